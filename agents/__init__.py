@@ -1,1 +1,10 @@
 """Grasp-search agents and the stacked-sparse-autoencoder evaluator."""
+
+import os
+
+# A search runs three thread pools on the same cores: torch (the evaluator), numba (the patch
+# features) and OpenCV. OpenMP's default is to spin for a while after every parallel region,
+# which on a small machine starves the other pools and makes millisecond calls take tens of
+# milliseconds. Passive waiting must be chosen before torch loads its OpenMP runtime, so it
+# is set here (unless the user set it); it has no effect if torch was imported first.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")

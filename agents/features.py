@@ -12,15 +12,19 @@ Patch geometry. Patch column ``i`` and row ``j`` (0..23) sample the image point
 ``p0``, patch x runs ``p0 -> p1`` (closing direction) and patch y runs ``p1 -> p2``. Angles are
 wrapped first: a rectangle and the same one turned by pi are one rectangle and give one patch.
 
-Sampling. For speed, all rectangles sharing (angle, width, height) are cut from one
-``cv2.warpAffine`` of the (pre-blurred) map onto a grid of patch-pixel pitch. That grid is
-anchored to the image, not to the batch, so a patch never depends on the other candidates; a
-centre is rounded to the nearest grid node, i.e. moved by at most half a patch pixel along each
-axis. The centre is exact when ``(24 / width) * d . (c + 0.5)`` and
+Sampling. All rectangles sharing (angle, width, height) form a group, and every patch is cut
+from the group's grid: the (pre-blurred) map resampled in the rectangles' frame at patch-pixel
+pitch. That grid is anchored to the image, not to the batch, so a patch never depends on the
+other candidates; a centre is rounded to the nearest grid node, i.e. moved by at most half a
+patch pixel along each axis. The centre is exact when ``(24 / width) * d . (c + 0.5)`` and
 ``(24 / height) * n . (c + 0.5)`` are integers (e.g. an axis-aligned 48 x 36 rectangle at
-``cx + 0.5`` even and ``cy + 0.5`` a multiple of 3). Shrinking is anti-aliased with an isotropic
-Gaussian pre-blur whose variance equals that of the box (area) filter of the stronger shrink,
-see :func:`antialias_sigma`; interpolation is bilinear. Outside the image everything reads 0.
+``cx + 0.5`` even and ``cy + 0.5`` a multiple of 3). A dense group warps its whole grid with
+one ``cv2.warpAffine`` and copies windows out of it; a sparse one (``sparse_remap``: few
+rectangles spread wide) samples just its patch pixels at the same points. The copying,
+point sampling and normalisation run per candidate in compiled, parallel loops
+(:mod:`agents.patch_kernel`). Shrinking is anti-aliased with an isotropic Gaussian pre-blur
+whose variance equals that of the box (area) filter of the stronger shrink, see
+:func:`antialias_sigma`; interpolation is bilinear. Outside the image everything reads 0.
 
 Missing depth. Depth 0 means missing, both in the map and in the patches. Depth and normal
 channels are resampled by normalised convolution with the depth-validity mask, so missing pixels
@@ -33,8 +37,10 @@ import argparse
 import time
 
 import cv2
+import numba
 import numpy as np
 
+from agents.patch_kernel import copy_windows, finish_grid, sample_patches
 from grasp_env.rectangles import closing_direction, wrap_angle
 
 FEATURE_CHANNELS = ("Y", "U", "V", "depth", "normal_x", "normal_y", "normal_z")
@@ -54,9 +60,6 @@ Y_STD_FLOOR = 0.05
 CHROMA_NEUTRAL = 128.0 / 255.0
 CHROMA_GAIN = 4.0
 DEPTH_SCALE_M = 0.02
-
-# Candidates normalised per chunk in patch_features: keeps the working set in cache.
-_CHUNK = 64
 
 
 # ----------------------------------------------------------------------------- validation
@@ -243,49 +246,26 @@ class _SourceMaps:
             self._full_blur[sigma] = self._blur(self.maps, sigma)
         return [m[cy0:cy1, cx0:cx1] for m in self._full_blur[sigma]], cx0, cy0
 
+    def interleaved_crop(self, sigma: float, x0: int, y0: int, x1: int, y1: int):
+        """:meth:`blurred_crop` as one C-contiguous ``(h, w, 8)`` map (point sampling)."""
+        crop = self.blurred_crop(sigma, x0, y0, x1, y1)
+        if crop is None:
+            return None
+        planes, cx0, cy0 = crop
+        return np.ascontiguousarray(np.concatenate(planes, axis=2)), cx0, cy0
 
-# Patch rows are runs of 24 floats. Grid rows are padded to a multiple of 24 floats, so every
-# run of a patch starts at the same offset modulo 24 (its column modulo 24): viewed with that
-# offset, the grid is a contiguous (K, 24) array whose rows include all of the patch's runs, and
-# one ``np.take`` per offset class gathers whole runs (a memcpy each) instead of single floats.
-_RUN = PATCH_SIZE
-_RUNS_PER_PATCH = len(FEATURE_CHANNELS) * PATCH_SIZE  # 168
-# With sparse_remap, a group whose grid has more nodes than this many times its patch pixels is
-# sampled patch by patch (cv2.remap) instead of warping the whole grid.
+
+# A group whose grid has more nodes than this many times its patch pixels is sampled patch by
+# patch (sparse_remap) instead of warping the whole grid.
 _SPARSE_GRID_RATIO = 2.0
-# (column, row) of the 576 pixels of a patch, row-major.
-_PATCH_NODES = np.stack(np.meshgrid(np.arange(PATCH_SIZE), np.arange(PATCH_SIZE)),
-                        axis=-1).reshape(-1, 2).astype(np.float64)
-
-
-def _finish_resampled(support: np.ndarray, depth_normals: np.ndarray,
-                      chroma: np.ndarray | None) -> None:
-    """Turn resampled channels into patch values, in place.
-
-    Normalised convolution: depth and normals are divided by the resampled validity
-    ``support`` (broadcast against ``depth_normals``), or 0 where it is below
-    ``MIN_VALID_FRACTION``; ``support`` is overwritten by that gain. ``chroma`` (U, V), when
-    given, gets the constant chroma normalisation of :func:`normalize_patches`.
-    """
-    valid = support >= MIN_VALID_FRACTION
-    np.divide(1.0, support, out=support, where=valid)
-    support *= valid
-    depth_normals *= support
-    if chroma is not None:
-        chroma -= np.float32(CHROMA_NEUTRAL)
-        chroma *= np.float32(CHROMA_GAIN)
 
 
 class _Workspace:
-    """Buffers reused across the groups of one call: warp output, channel grid, patch chunk."""
+    """Buffers reused across the groups of one call: the warp output and the channel grid."""
 
     def __init__(self):
-        self._warped = np.empty(0, dtype=np.float32)
+        self._warped = [np.empty(0, dtype=np.float32), np.empty(0, dtype=np.float32)]
         self._grid = np.empty(0, dtype=np.float32)
-        self._coords = np.empty(0, dtype=np.float32)
-        self._sampled = np.empty(0, dtype=np.float32)
-        self._support = np.empty(0, dtype=np.float32)
-        self.chunk = np.empty((_CHUNK, FEATURE_DIM), dtype=np.float32)
 
     @staticmethod
     def _view(buffer: np.ndarray, shape):
@@ -294,148 +274,114 @@ class _Workspace:
             buffer = np.empty(max(size, 2 * buffer.size), dtype=np.float32)
         return buffer, buffer[:size].reshape(shape)
 
-    def warped(self, height: int, width: int) -> np.ndarray:
-        """An ``(height, width, 4)`` warp destination."""
-        self._warped, view = self._view(self._warped, (height, width, 4))
-        return view
-
-    def coords(self, count: int) -> np.ndarray:
-        """``(count, 576, 2)`` remap coordinates."""
-        self._coords, view = self._view(self._coords, (count, PATCH_SIZE * PATCH_SIZE, 2))
-        return view
-
-    def sampled(self, count: int) -> np.ndarray:
-        """``(count, 576, 4)`` remap destination."""
-        self._sampled, view = self._view(self._sampled, (count, PATCH_SIZE * PATCH_SIZE, 4))
-        return view
-
-    def support(self, count: int) -> np.ndarray:
-        """``(count, 576)`` resampled validity of sparse patches."""
-        self._support, view = self._view(self._support, (count, PATCH_SIZE * PATCH_SIZE))
+    def warped(self, which: int, height: int, width: int) -> np.ndarray:
+        """Warp destination ``which`` (0 or 1), ``(height, width, 4)``."""
+        self._warped[which], view = self._view(self._warped[which], (height, width, 4))
         return view
 
     def grid(self, height: int, width: int) -> np.ndarray:
-        """A channel-major ``(8, height, width)`` grid: the 7 channels and the support."""
-        self._grid, view = self._view(self._grid, (len(FEATURE_CHANNELS) + 1, height, width))
+        """A channel-major ``(7, height, width)`` grid of patch values."""
+        self._grid, view = self._view(self._grid, (len(FEATURE_CHANNELS), height, width))
         return view
 
 
-class _GroupSampler:
-    """Patches of rectangles sharing (angle, width, height), cut from one warp per map.
+class _GroupGrid:
+    """Where the patches of rectangles sharing (angle, width, height) lie on their grid.
 
-    The warp lands on a channel-major grid of patch-pixel pitch; every patch is a 24x24 window
-    of it. With ``chroma=True`` the grid's U and V already carry the (constant) chroma
-    normalisation, which :func:`_normalize_chunk` then leaves alone.
+    The grid has patch-pixel pitch in the rectangles' frame and is anchored to the image;
+    every patch is the 24x24 window at its rounded centre (see the module docstring).
     """
 
-    def __init__(self, source: _SourceMaps, rects: np.ndarray, work: _Workspace,
-                 chroma: bool = False, sparse_remap: bool = False):
+    def __init__(self, rects: np.ndarray):
         angle, width, height = rects[0, 2], rects[0, 3], rects[0, 4]
+        self.sigma = antialias_sigma(width, height)
         d = closing_direction(angle)
         n = np.array([-d[1], d[0]])
         scale = np.array([PATCH_SIZE / width, PATCH_SIZE / height])
-        frame = np.stack([d, n]) * scale[:, None]  # image edge coords -> patch-grid coords
-
-        # Grid node (i, j) is centred at patch-grid coordinate (i + 0.5, j + 0.5); image pixel
+        self.frame = np.stack([d, n]) * scale[:, None]  # image edge coords -> grid coords
+        # Grid node (i, j) is centred at grid coordinate (i + 0.5, j + 0.5); image pixel
         # centre p sits at grid coordinate frame @ (p + 0.5).
-        centre_grid = (rects[:, 0:2] + 0.5) @ frame.T
-        start = np.rint(centre_grid - PATCH_SIZE / 2).astype(np.int64)  # (n, 2): column, row
-        lo = start.min(axis=0)
-        hi = start.max(axis=0) + PATCH_SIZE
-        rows, cols = start[:, 1] - lo[1], start[:, 0] - lo[0]
-        self.grid = None  # stays None when the grid misses the image
-        self._maps = None  # the source maps when sampling sparse patches one by one
-        self._work = work
-        self._chroma = chroma
-        self._shift = cols % _RUN
+        centre_grid = (rects[:, 0:2] + 0.5) @ self.frame.T
+        self.start = np.rint(centre_grid - PATCH_SIZE / 2).astype(np.int64)  # column, row
+        self.lo = self.start.min(axis=0)
+        self.hi = self.start.max(axis=0) + PATCH_SIZE
+        self.height = int(self.hi[1] - self.lo[1])
+        self.width = -(-int(self.hi[0] - self.lo[0]) // PATCH_SIZE) * PATCH_SIZE
+        self.sparse = (self.height * self.width
+                       > _SPARSE_GRID_RATIO * len(rects) * PATCH_SIZE * PATCH_SIZE)
 
-        # The image footprint of the output grid (+1 px for bilinear) bounds the blur crop.
-        grid_corners = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
-        image_corners = grid_corners @ np.linalg.inv(frame).T - 0.5
-        x0, y0 = np.floor(image_corners.min(axis=0)).astype(int) - 1
-        x1, y1 = np.ceil(image_corners.max(axis=0)).astype(int) + 2
-        crop = source.blurred_crop(antialias_sigma(width, height), x0, y0, x1, y1)
-        if crop is None:  # entirely outside the image: all patches read 0
-            return
-        planes, crop_x, crop_y = crop
-        grid_h = int(hi[1] - lo[1])
-        grid_w = -(-int(hi[0] - lo[0]) // _RUN) * _RUN  # padded: the extra columns go unused
-        sparse = grid_h * grid_w > _SPARSE_GRID_RATIO * len(rects) * PATCH_SIZE * PATCH_SIZE
-        if sparse_remap and sparse:
-            # Sparse patches: sample just their pixels. cv2.remap interpolates as warpAffine
-            # does, but warpAffine rounds its float32 sampling coordinates its own way: values
-            # differ by float32 rounding of the coordinates (~1e-5 px), not bit for bit.
-            # Crop pixel centre q of grid node g: inv(frame) @ (g + lo + 0.5) - crop - 0.5.
-            inverse = np.linalg.inv(frame)
-            self._maps = planes
-            self._origins = (start + 0.5) @ inverse.T - (np.array([crop_x, crop_y]) + 0.5)
-            self._steps = _PATCH_NODES @ inverse.T
-            return
-        # Affine map: crop pixel centre q -> output centre frame @ (q + crop + 0.5) - lo - 0.5.
-        offset = np.array([crop_x, crop_y]) + 0.5
-        matrix = np.hstack([frame, (frame @ offset - lo - 0.5)[:, None]])
-        grid = work.grid(grid_h, grid_w)
-        warped = work.warped(grid_h, grid_w)
-        for m, channels in zip(planes, (grid[0:4], grid[4:8]), strict=True):
-            cv2.warpAffine(m, matrix, (grid_w, grid_h), dst=warped, flags=cv2.INTER_LINEAR,
-                           borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-            cv2.split(warped, list(channels))
-        # Normalised convolution done once on the grid (whose pixels are the patch pixels).
-        _finish_resampled(grid[-1], grid[DEPTH_CHANNEL:-1], grid[1:3] if chroma else None)
-        self.grid = grid
-        # Run r = (c, j) of a patch starting at (row, col) begins at float
-        # c * plane + (row + j) * grid_w + col; the part not depending on the patch, in runs.
-        channel_runs = np.arange(len(FEATURE_CHANNELS)) * (grid_h * grid_w // _RUN)
-        self._run_offsets = (channel_runs[:, None] + np.arange(PATCH_SIZE) * (grid_w // _RUN))
-        self._run_offsets = self._run_offsets.ravel()
-        self._first_run = (rows * grid_w + cols - self._shift) // _RUN
+    def image_bounds(self, lo, hi) -> tuple[int, int, int, int]:
+        """Image pixels ``[x0, x1) x [y0, y1)`` whose bilinear taps grid nodes lo..hi use."""
+        corners = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+        image = corners @ np.linalg.inv(self.frame).T - 0.5
+        x0, y0 = np.floor(image.min(axis=0)).astype(int) - 1
+        x1, y1 = np.ceil(image.max(axis=0)).astype(int) + 2
+        return int(x0), int(y0), int(x1), int(y1)
 
-    def _remap_into(self, part: slice, dst: np.ndarray, work: _Workspace) -> None:
-        count = len(self._origins[part])
-        coords = work.coords(count)
-        np.add(self._origins[part, None, :], self._steps, out=coords, casting="same_kind")
-        patches = dst[:count].reshape(count, len(FEATURE_CHANNELS), -1)
-        support = work.support(count)
-        for m, channels in zip(self._maps, (list(patches.transpose(1, 0, 2)[0:4]),
-                                            [*patches.transpose(1, 0, 2)[4:7], support]),
-                               strict=True):
-            sampled = cv2.remap(m, coords, None, cv2.INTER_LINEAR, dst=work.sampled(count),
-                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-            cv2.split(sampled, channels)
-        _finish_resampled(support[:, None, :], patches[:, DEPTH_CHANNEL:],
-                          patches[:, 1:3] if self._chroma else None)
+    def point_geometry(self) -> np.ndarray:
+        """``(n, 6)`` image coordinates of patch pixel (0, 0) and the steps along patch x, y.
 
-    def patches_into(self, part: slice, dst: np.ndarray) -> np.ndarray:
-        """Write the raw patches of the group's rectangles ``part`` into ``dst`` ((n, 4032)).
-
-        Returns the order in which they were written: ``dst[k]`` is rectangle
-        ``order[k]`` of ``part`` (patches are gathered one column offset class at a time).
+        The points of grid node ``g`` are at ``inv(frame) @ (g + 0.5) - 0.5``.
         """
-        count = len(self._shift[part])
-        if self._maps is not None:
-            self._remap_into(part, dst, self._work)
-            return np.arange(count)
-        if self.grid is None:
-            dst[:count] = 0.0
-            if self._chroma:  # what the grid's transform makes of the 0 outside the image
-                uv = slice(PATCH_SIZE * PATCH_SIZE, 3 * PATCH_SIZE * PATCH_SIZE)
-                dst[:count, uv] = (np.float32(0.0) - np.float32(CHROMA_NEUTRAL)) * np.float32(
-                    CHROMA_GAIN)
-            return np.arange(count)
-        first_run, shift = self._first_run[part], self._shift[part]
-        order = np.argsort(shift, kind="stable")
-        shift = shift[order]
-        bounds = np.flatnonzero(np.diff(shift)) + 1
-        flat = self.grid.reshape(-1)
-        runs = dst[:count].reshape(count * _RUNS_PER_PATCH, _RUN)
-        for begin, end in zip(np.r_[0, bounds], np.r_[bounds, count], strict=True):
-            s = int(shift[begin])
-            records = flat[s: s + (flat.size - s) // _RUN * _RUN].reshape(-1, _RUN)
-            index = first_run[order[begin:end], None] + self._run_offsets
-            np.take(records, index.ravel(), axis=0, out=runs[begin * _RUNS_PER_PATCH:
-                                                               end * _RUNS_PER_PATCH],
-                    mode="clip")  # the indices are in range; "raise" would buffer the output
-        return order
+        inverse = np.linalg.inv(self.frame)
+        first = (self.start + 0.5) @ inverse.T - 0.5
+        steps = np.broadcast_to(inverse.T.reshape(1, 4), (len(first), 4))
+        return np.hstack([first, steps])
+
+    def warp(self, source: _SourceMaps, work: _Workspace, chroma: bool) -> np.ndarray | None:
+        """The finished ``(7, height, width)`` grid, or None when it misses the image."""
+        crop = source.blurred_crop(self.sigma, *self.image_bounds(self.lo, self.hi))
+        if crop is None:
+            return None
+        planes, crop_x, crop_y = crop
+        # Affine map: crop pixel centre q -> grid centre frame @ (q + crop + 0.5) - lo - 0.5.
+        offset = np.array([crop_x, crop_y]) + 0.5
+        matrix = np.hstack([self.frame, (self.frame @ offset - self.lo - 0.5)[:, None]])
+        warped = [work.warped(i, self.height, self.width) for i in range(2)]
+        for m, dst in zip(planes, warped, strict=True):
+            cv2.warpAffine(m, matrix, (self.width, self.height), dst=dst,
+                           flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        # Normalised convolution done once on the grid (whose pixels are the patch pixels).
+        grid = work.grid(self.height, self.width)
+        finish_grid(*warped, grid, np.float32(MIN_VALID_FRACTION), chroma,
+                    np.float32(CHROMA_NEUTRAL), np.float32(CHROMA_GAIN))
+        return grid
+
+    def window_starts(self) -> np.ndarray:
+        """``(n, 2)`` (row, column) of each patch's window in the grid."""
+        return np.ascontiguousarray((self.start - self.lo)[:, ::-1])
+
+
+def _write_outside(out: np.ndarray, rows: np.ndarray, normalise: bool) -> None:
+    """Patches that miss the image entirely: every value reads 0 (then normalised)."""
+    out[rows] = 0.0
+    if normalise:
+        uv = slice(PATCH_SIZE * PATCH_SIZE, 3 * PATCH_SIZE * PATCH_SIZE)
+        out[rows, uv] = (np.float32(0.0) - np.float32(CHROMA_NEUTRAL)) * np.float32(CHROMA_GAIN)
+
+
+def _sample_points(source: _SourceMaps, rectangles: np.ndarray, direct: list, out: np.ndarray,
+                   normalise: bool) -> None:
+    """Sample the sparse groups ``direct`` ([(rows, _GroupGrid)]) point by point.
+
+    One compiled call per blur, on one crop covering all of that blur's groups.
+    """
+    for sigma in sorted({plan.sigma for _, plan in direct}):
+        parts = [(rows, plan) for rows, plan in direct if plan.sigma == sigma]
+        rows = np.concatenate([r for r, _ in parts])
+        geometry = np.concatenate([plan.point_geometry() for _, plan in parts])
+        bounds = np.array([plan.image_bounds(plan.lo, plan.hi) for _, plan in parts])
+        crop = source.interleaved_crop(sigma, bounds[:, 0].min(), bounds[:, 1].min(),
+                                       bounds[:, 2].max(), bounds[:, 3].max())
+        if crop is None:
+            _write_outside(out, rows, normalise)
+            continue
+        values, crop_x, crop_y = crop
+        geometry[:, 0] -= crop_x
+        geometry[:, 1] -= crop_y
+        sample_patches(values, geometry, rows, out, np.float32(MIN_VALID_FRACTION), normalise,
+                       Y_STD_FLOOR, np.float32(CHROMA_NEUTRAL), np.float32(CHROMA_GAIN),
+                       np.float32(1.0 / DEPTH_SCALE_M))
 
 
 def _groups(rectangles: np.ndarray):
@@ -486,16 +432,20 @@ def _sample_groups(channels: np.ndarray, rectangles: np.ndarray, out: np.ndarray
     """Raw (or, with ``normalise``, normalised) flattened patches of all rectangles into out."""
     source = _SourceMaps(channels)
     work = _Workspace()
-    for index in _groups(rectangles):
-        sampler = _GroupSampler(source, rectangles[index], work, chroma=normalise,
-                                sparse_remap=sparse_remap)
-        for begin in range(0, len(index), _CHUNK):
-            part = slice(begin, begin + _CHUNK)
-            chunk = work.chunk[: len(index[part])]
-            order = sampler.patches_into(part, chunk)
-            if normalise:
-                _normalize_chunk(chunk)
-            out[index[part][order]] = chunk
+    direct = []
+    for rows in _groups(rectangles):
+        plan = _GroupGrid(rectangles[rows])
+        if sparse_remap and plan.sparse:
+            direct.append((rows, plan))
+            continue
+        grid = plan.warp(source, work, chroma=normalise)
+        if grid is None:
+            _write_outside(out, rows, normalise)
+            continue
+        copy_windows(grid, plan.window_starts(), rows, out, normalise, Y_STD_FLOOR,
+                     np.float32(1.0 / DEPTH_SCALE_M))
+    if direct:
+        _sample_points(source, rectangles, direct, out, normalise)
 
 
 # ----------------------------------------------------------------------------- normalisation
@@ -542,27 +492,6 @@ def _normalize(patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray
     return out
 
 
-def _normalize_chunk(chunk: np.ndarray) -> None:
-    """:func:`_normalize` in place on flattened patches whose U, V are already normalised.
-
-    The same float32 operations in the same order as :func:`_normalize`, so the results agree
-    to the last bit except that a missing depth reads +0 instead of -0.
-    """
-    patches = chunk.reshape(len(chunk), len(FEATURE_CHANNELS), -1)
-    y = patches[:, 0]
-    mean = y.mean(axis=1, keepdims=True)
-    var = np.square(y).mean(axis=1, keepdims=True) - np.square(mean)
-    gain = 1.0 / np.maximum(np.sqrt(np.maximum(var, 0.0)), np.float32(Y_STD_FLOOR))
-    y -= mean
-    y *= gain
-    depth = patches[:, DEPTH_CHANNEL]
-    valid = depth > 0
-    count = np.count_nonzero(valid, axis=1)[:, None]
-    mean = depth.sum(axis=1, keepdims=True) / np.maximum(count, 1).astype(np.float32)
-    np.subtract(depth, mean, out=depth, where=valid)  # missing depth is 0 and stays 0
-    depth *= np.float32(1.0 / DEPTH_SCALE_M)
-
-
 def normalize_patches(patches: np.ndarray) -> np.ndarray:
     """Per-patch normalisation of raw patches into network inputs.
 
@@ -605,12 +534,13 @@ def patch_features(channels: np.ndarray, rectangles: np.ndarray,
         Buffer to write into. Reusing one across calls saves the page faults of a fresh
         16 kB per candidate, a large share of the cost.
     sparse_remap : bool
-        False (default): every group is cut from one warp of its whole patch grid, and the
+        False (default): every group is cut from one warp of its whole patch grid; the
         result equals the reference implementation (the one the stored training features were
-        made with) to the bit. True: groups whose patches cover a small part of their grid
-        (few rectangles spread wide, e.g. pyramid layers) sample just their patch pixels,
-        much faster there; raw values then differ by float32 rounding of the sampling
-        coordinates (<= ~1e-5), i.e. up to ~5e-4 after the x20 (Y) and x50 (depth) gains.
+        made with) to float32 rounding of the normalisation sums (~1e-6). True: groups whose
+        patches cover a small part of their grid (few rectangles spread wide, e.g. pyramid
+        layers) sample just their patch pixels, much faster there; raw values then differ by
+        float32 rounding of the sampling coordinates (<= ~1e-5), i.e. up to ~5e-4 after the
+        x20 (Y) and x50 (depth) gains.
 
     Returns
     -------
@@ -666,13 +596,14 @@ def main(argv=None) -> None:
     parser.add_argument("--step", type=int, default=12, help="centre grid step (pixels)")
     parser.add_argument("--angles", type=int, default=12)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--threads", type=int, default=2, help="OpenCV threads")
+    parser.add_argument("--threads", type=int, default=2, help="OpenCV and numba threads")
     parser.add_argument("--small", action="store_true",
                         help="pyramid-layer case: angles x 3 sizes groups of --per-group "
                              "random rectangles on a 160x120 map")
     parser.add_argument("--per-group", type=int, default=20)
     args = parser.parse_args(argv)
     cv2.setNumThreads(args.threads)
+    numba.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
     sizes = [(40.0, 20.0), (60.0, 20.0), (80.0, 30.0)]
     rgb, depth, intrinsics, rects = _benchmark_inputs(rng, args.angles, sizes, args.step)

@@ -50,13 +50,14 @@ class EvaluatorScorer:
             # One feature buffer reused across calls: a fresh 16 kB per candidate costs
             # page faults comparable to the feature work itself.
             self._buffer = np.empty((self.chunk_size, FEATURE_DIM), dtype=np.float32)
+        # Chunks of whole (angle, size) groups: the features resample each group's region
+        # once per call, so a group split over many chunks would be resampled many times.
+        order = np.lexsort(rectangles[:, 2:5].T)
         for start in range(0, len(rectangles), self.chunk_size):
-            chunk = rectangles[start : start + self.chunk_size]
-            out = self._buffer[: len(chunk)]
-            # sparse_remap samples thinly populated (angle, size) groups patch by patch,
-            # as on the pyramid's small layers; it agrees with the dense path to ~5e-4.
-            patch_features(channels, chunk, out=out, sparse_remap=True)
-            scores[start : start + len(chunk)] = self.evaluator.score(out)
+            part = order[start : start + self.chunk_size]
+            out = self._buffer[: len(part)]
+            patch_features(channels, rectangles[part], out=out, sparse_remap=True)
+            scores[part] = self.evaluator.score(out)
         return scores
 
 
