@@ -18,13 +18,17 @@ pitch. That grid is anchored to the image, not to the batch, so a patch never de
 other candidates; a centre is rounded to the nearest grid node, i.e. moved by at most half a
 patch pixel along each axis. The centre is exact when ``(24 / width) * d . (c + 0.5)`` and
 ``(24 / height) * n . (c + 0.5)`` are integers (e.g. an axis-aligned 48 x 36 rectangle at
-``cx + 0.5`` even and ``cy + 0.5`` a multiple of 3). A dense group warps its whole grid with
-one ``cv2.warpAffine`` and copies windows out of it; a sparse one (``sparse_remap``: few
-rectangles spread wide) samples just its patch pixels at the same points. The copying,
-point sampling and normalisation run per candidate in compiled, parallel loops
-(:mod:`agents.patch_kernel`). Shrinking is anti-aliased with an isotropic Gaussian pre-blur
-whose variance equals that of the box (area) filter of the stronger shrink, see
-:func:`antialias_sigma`; interpolation is bilinear. Outside the image everything reads 0.
+``cx + 0.5`` even and ``cy + 0.5`` a multiple of 3). Shrinking is anti-aliased with an
+isotropic Gaussian pre-blur whose variance equals that of the box (area) filter of the
+stronger shrink, see :func:`antialias_sigma`; interpolation is bilinear. Outside the image
+everything reads 0.
+
+Two implementations give these patches. The reference one (the default, which the stored
+training features were made with) warps each group's grid with ``cv2.warpAffine`` and copies
+the windows out. The fast one (``patch_features(..., fast=True)``, what the search agents
+use; :mod:`agents.patch_grids`) resamples all grids of a batch in a few compiled parallel
+calls and samples sparse groups point by point; it agrees with the reference to float32
+rounding of the sampling coordinates.
 
 Missing depth. Depth 0 means missing, both in the map and in the patches. Depth and normal
 channels are resampled by normalised convolution with the depth-validity mask, so missing pixels
@@ -40,7 +44,7 @@ import cv2
 import numba
 import numpy as np
 
-from agents.patch_kernel import copy_windows, finish_grid, sample_patches
+from agents.patch_kernel import copy_windows, finish_grid
 from grasp_env.rectangles import closing_direction, wrap_angle
 
 FEATURE_CHANNELS = ("Y", "U", "V", "depth", "normal_x", "normal_y", "normal_z")
@@ -246,19 +250,6 @@ class _SourceMaps:
             self._full_blur[sigma] = self._blur(self.maps, sigma)
         return [m[cy0:cy1, cx0:cx1] for m in self._full_blur[sigma]], cx0, cy0
 
-    def interleaved_crop(self, sigma: float, x0: int, y0: int, x1: int, y1: int):
-        """:meth:`blurred_crop` as one C-contiguous ``(h, w, 8)`` map (point sampling)."""
-        crop = self.blurred_crop(sigma, x0, y0, x1, y1)
-        if crop is None:
-            return None
-        planes, cx0, cy0 = crop
-        return np.ascontiguousarray(np.concatenate(planes, axis=2)), cx0, cy0
-
-
-# A group whose grid has more nodes than this many times its patch pixels is sampled patch by
-# patch (sparse_remap) instead of warping the whole grid.
-_SPARSE_GRID_RATIO = 2.0
-
 
 class _Workspace:
     """Buffers reused across the groups of one call: the warp output and the channel grid."""
@@ -306,9 +297,7 @@ class _GroupGrid:
         self.lo = self.start.min(axis=0)
         self.hi = self.start.max(axis=0) + PATCH_SIZE
         self.height = int(self.hi[1] - self.lo[1])
-        self.width = -(-int(self.hi[0] - self.lo[0]) // PATCH_SIZE) * PATCH_SIZE
-        self.sparse = (self.height * self.width
-                       > _SPARSE_GRID_RATIO * len(rects) * PATCH_SIZE * PATCH_SIZE)
+        self.width = int(self.hi[0] - self.lo[0])
 
     def image_bounds(self, lo, hi) -> tuple[int, int, int, int]:
         """Image pixels ``[x0, x1) x [y0, y1)`` whose bilinear taps grid nodes lo..hi use."""
@@ -317,16 +306,6 @@ class _GroupGrid:
         x0, y0 = np.floor(image.min(axis=0)).astype(int) - 1
         x1, y1 = np.ceil(image.max(axis=0)).astype(int) + 2
         return int(x0), int(y0), int(x1), int(y1)
-
-    def point_geometry(self) -> np.ndarray:
-        """``(n, 6)`` image coordinates of patch pixel (0, 0) and the steps along patch x, y.
-
-        The points of grid node ``g`` are at ``inv(frame) @ (g + 0.5) - 0.5``.
-        """
-        inverse = np.linalg.inv(self.frame)
-        first = (self.start + 0.5) @ inverse.T - 0.5
-        steps = np.broadcast_to(inverse.T.reshape(1, 4), (len(first), 4))
-        return np.hstack([first, steps])
 
     def warp(self, source: _SourceMaps, work: _Workspace, chroma: bool) -> np.ndarray | None:
         """The finished ``(7, height, width)`` grid, or None when it misses the image."""
@@ -358,30 +337,6 @@ def _write_outside(out: np.ndarray, rows: np.ndarray, normalise: bool) -> None:
     if normalise:
         uv = slice(PATCH_SIZE * PATCH_SIZE, 3 * PATCH_SIZE * PATCH_SIZE)
         out[rows, uv] = (np.float32(0.0) - np.float32(CHROMA_NEUTRAL)) * np.float32(CHROMA_GAIN)
-
-
-def _sample_points(source: _SourceMaps, rectangles: np.ndarray, direct: list, out: np.ndarray,
-                   normalise: bool) -> None:
-    """Sample the sparse groups ``direct`` ([(rows, _GroupGrid)]) point by point.
-
-    One compiled call per blur, on one crop covering all of that blur's groups.
-    """
-    for sigma in sorted({plan.sigma for _, plan in direct}):
-        parts = [(rows, plan) for rows, plan in direct if plan.sigma == sigma]
-        rows = np.concatenate([r for r, _ in parts])
-        geometry = np.concatenate([plan.point_geometry() for _, plan in parts])
-        bounds = np.array([plan.image_bounds(plan.lo, plan.hi) for _, plan in parts])
-        crop = source.interleaved_crop(sigma, bounds[:, 0].min(), bounds[:, 1].min(),
-                                       bounds[:, 2].max(), bounds[:, 3].max())
-        if crop is None:
-            _write_outside(out, rows, normalise)
-            continue
-        values, crop_x, crop_y = crop
-        geometry[:, 0] -= crop_x
-        geometry[:, 1] -= crop_y
-        sample_patches(values, geometry, rows, out, np.float32(MIN_VALID_FRACTION), normalise,
-                       Y_STD_FLOOR, np.float32(CHROMA_NEUTRAL), np.float32(CHROMA_GAIN),
-                       np.float32(1.0 / DEPTH_SCALE_M))
 
 
 def _groups(rectangles: np.ndarray):
@@ -428,24 +383,27 @@ def extract_patches(channels: np.ndarray, rectangles: np.ndarray) -> np.ndarray:
 
 
 def _sample_groups(channels: np.ndarray, rectangles: np.ndarray, out: np.ndarray,
-                   normalise: bool, sparse_remap: bool = False) -> None:
+                   normalise: bool, fast: bool = False) -> None:
     """Raw (or, with ``normalise``, normalised) flattened patches of all rectangles into out."""
+    groups = _groups(rectangles)
+    if fast:
+        from agents.patch_grids import fast_patches  # imports this module's constants
+
+        fast_patches(channels, rectangles, groups, out, normalise)
+        return
     source = _SourceMaps(channels)
     work = _Workspace()
-    direct = []
-    for rows in _groups(rectangles):
+    one_grid = np.zeros(1, dtype=np.int64)
+    for rows in groups:
         plan = _GroupGrid(rectangles[rows])
-        if sparse_remap and plan.sparse:
-            direct.append((rows, plan))
-            continue
         grid = plan.warp(source, work, chroma=normalise)
         if grid is None:
             _write_outside(out, rows, normalise)
             continue
-        copy_windows(grid, plan.window_starts(), rows, out, normalise, Y_STD_FLOOR,
+        shape = np.array([[plan.height, plan.width]], dtype=np.int64)
+        copy_windows(grid.reshape(-1), one_grid, shape, np.zeros(len(rows), np.int64),
+                     plan.window_starts(), rows, out, normalise, Y_STD_FLOOR,
                      np.float32(1.0 / DEPTH_SCALE_M))
-    if direct:
-        _sample_points(source, rectangles, direct, out, normalise)
 
 
 # ----------------------------------------------------------------------------- normalisation
@@ -520,7 +478,7 @@ def normalize_patches(patches: np.ndarray) -> np.ndarray:
 
 
 def patch_features(channels: np.ndarray, rectangles: np.ndarray,
-                   out: np.ndarray | None = None, sparse_remap: bool = False) -> np.ndarray:
+                   out: np.ndarray | None = None, fast: bool = False) -> np.ndarray:
     """``normalize_patches(extract_patches(channels, rectangles))``, the evaluator's input.
 
     Works group by group and chunk by chunk so the patches stay in cache; the result equals the
@@ -533,12 +491,10 @@ def patch_features(channels: np.ndarray, rectangles: np.ndarray,
     out : (N, 4032) float32 C-contiguous array, optional
         Buffer to write into. Reusing one across calls saves the page faults of a fresh
         16 kB per candidate, a large share of the cost.
-    sparse_remap : bool
-        False (default): every group is cut from one warp of its whole patch grid; the
-        result equals the reference implementation (the one the stored training features were
-        made with) to float32 rounding of the normalisation sums (~1e-6). True: groups whose
-        patches cover a small part of their grid (few rectangles spread wide, e.g. pyramid
-        layers) sample just their patch pixels, much faster there; raw values then differ by
+    fast : bool
+        False (default): the reference implementation, which the stored training features
+        were made with. True: the compiled batch implementation (:mod:`agents.patch_grids`),
+        several times faster on search batches; raw values differ from the reference by
         float32 rounding of the sampling coordinates (<= ~1e-5), i.e. up to ~5e-4 after the
         x20 (Y) and x50 (depth) gains.
 
@@ -553,7 +509,7 @@ def patch_features(channels: np.ndarray, rectangles: np.ndarray,
         out = np.empty(shape, dtype=np.float32)
     elif out.shape != shape or out.dtype != np.float32 or not out.flags.c_contiguous:
         raise ValueError(f"out must be a C-contiguous float32 array of shape {shape}")
-    _sample_groups(channels, rectangles, out, normalise=True, sparse_remap=sparse_remap)
+    _sample_groups(channels, rectangles, out, normalise=True, fast=fast)
     return out
 
 
@@ -624,23 +580,26 @@ def main(argv=None) -> None:
         layer, rects = _small_benchmark_inputs(rng, channels, args.angles, args.per_group)
         groups = len(rects) // args.per_group
         buffer = np.zeros((len(rects), FEATURE_DIM), dtype=np.float32)
-        for sparse_remap in (False, True):
-            wall, cpu = best_of(lambda s=sparse_remap: patch_features(
-                layer, rects, out=buffer, sparse_remap=s), calls=10)
+        for fast in (False, True):
+            wall, cpu = best_of(lambda f=fast: patch_features(layer, rects, out=buffer, fast=f),
+                                calls=10)
             print(f"patch_features 160x120, {groups} groups x {args.per_group} rectangles, "
-                  f"sparse_remap={sparse_remap}: {wall * 1e3:.1f} ms wall = "
+                  f"fast={fast}: {wall * 1e3:.1f} ms wall = "
                   f"{wall * 1e3 / groups:.3f} ms per group; {cpu * 1e3:.1f} ms CPU")
         return
     map_wall, map_cpu = best_of(lambda: channel_map(rgb, depth, intrinsics))
     feat_wall, feat_cpu = best_of(lambda: patch_features(channels, rects))
     buffer = np.zeros((len(rects), FEATURE_DIM), dtype=np.float32)
     reuse_wall, reuse_cpu = best_of(lambda: patch_features(channels, rects, out=buffer))
+    fast_wall, fast_cpu = best_of(lambda: patch_features(channels, rects, out=buffer, fast=True))
     print(f"channel_map 640x480: {map_wall * 1e3:.1f} ms wall, {map_cpu * 1e3:.1f} ms CPU")
     print(f"patch_features: {len(rects)} candidates ({args.angles} angles x {len(sizes)} sizes): "
           f"{feat_wall * 1e3:.0f} ms wall = {len(rects) / feat_wall:,.0f} candidates/s; "
           f"{feat_cpu * 1e3:.0f} ms CPU = {len(rects) / feat_cpu:,.0f} candidates/CPU-s")
     print(f"  into a reused out= buffer: {len(rects) / reuse_wall:,.0f} candidates/s wall, "
           f"{len(rects) / reuse_cpu:,.0f} candidates/CPU-s")
+    print(f"  fast=True, reused buffer: {len(rects) / fast_wall:,.0f} candidates/s wall, "
+          f"{len(rects) / fast_cpu:,.0f} candidates/CPU-s")
 
 
 if __name__ == "__main__":

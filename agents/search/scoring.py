@@ -56,7 +56,7 @@ class EvaluatorScorer:
         for start in range(0, len(rectangles), self.chunk_size):
             part = order[start : start + self.chunk_size]
             out = self._buffer[: len(part)]
-            patch_features(channels, rectangles[part], out=out, sparse_remap=True)
+            patch_features(channels, rectangles[part], out=out, fast=True)
             scores[part] = self.evaluator.score(out)
         return scores
 

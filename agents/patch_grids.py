@@ -1,0 +1,153 @@
+"""The fast path of :func:`agents.features.patch_features` (``fast=True``): whole batches in a
+few compiled calls.
+
+The patches are those of the reference path (same grid anchoring, same rounded centres, see
+:mod:`agents.features`), computed differently. Per anti-aliasing blur, one crop of the map
+is blurred; then dense (angle, size) groups get their grids resampled in one parallel call
+and their windows copied out in another, and sparse groups (few rectangles spread wide) have
+their patch pixels sampled directly in a third. The geometry of every group is computed with
+array operations over the whole batch, so a layer with dozens of groups costs no more Python
+than one with a single group.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from agents import features as spec
+from agents.patch_kernel import copy_windows, sample_grids, sample_patches
+from grasp_env.rectangles import closing_direction
+
+PATCH = spec.PATCH_SIZE
+# Cost of copying a window out of a grid and normalising it, in point samples: a dense group
+# costs its grid's nodes plus this per rectangle, a sparse one 576 samples per rectangle.
+# Measured on the 2-core development machine; only speed depends on it.
+WINDOW_COST_SAMPLES = 120
+
+
+def _source(channels: np.ndarray) -> np.ndarray:
+    """``(H, W, 8)`` float32: the 7 channels and the depth validity (what is resampled)."""
+    valid = (channels[..., spec.DEPTH_CHANNEL] > 0).astype(np.float32)
+    return np.ascontiguousarray(np.concatenate([channels.astype(np.float32, copy=False),
+                                                valid[..., None]], axis=2))
+
+
+def _blurred_crop(source: np.ndarray, sigma: float, low, high):
+    """``source`` blurred with ``sigma`` over ``[low, high)`` (x, y), and the crop's corner.
+
+    The crop gets a margin of one kernel radius, so inside ``[low, high)`` it equals the
+    blurred whole map. A region that misses the map gives a 1x1 map of zeros far away.
+    """
+    margin = spec._blur_radius(sigma)
+    rows, cols = source.shape[:2]
+    x0, y0 = max(0, int(low[0]) - margin), max(0, int(low[1]) - margin)
+    x1, y1 = min(cols, int(high[0]) + margin), min(rows, int(high[1]) + margin)
+    if x1 <= x0 or y1 <= y0:
+        return np.zeros((1, 1, source.shape[2]), np.float32), (-(10**9), -(10**9))
+    crop = source[y0:y1, x0:x1]
+    if sigma > 0:
+        crop = cv2.GaussianBlur(crop, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+    return np.ascontiguousarray(crop), (x0, y0)
+
+
+class _BatchGeometry:
+    """Grid placement of every rectangle and every group, computed over the whole batch.
+
+    ``order`` sorts the rectangles by group; group ``g`` is ``order[bounds[g]:bounds[g+1]]``.
+    """
+
+    def __init__(self, rectangles: np.ndarray, groups: list[np.ndarray]):
+        self.order = np.concatenate(groups)
+        self.bounds = np.cumsum([0] + [len(g) for g in groups])
+        r = rectangles[self.order]
+        along = closing_direction(r[:, 2])
+        across = np.stack([-along[:, 1], along[:, 0]], axis=1)
+        self.step_x = along * (r[:, 3:4] / PATCH)  # image step of one grid node along x
+        self.step_y = across * (r[:, 4:5] / PATCH)
+        # Image pixel centre p sits at grid coordinate frame @ (p + 0.5), frame = the rows
+        # along * 24 / width and across * 24 / height (the reference path's arithmetic, so
+        # centres round alike); grid node g lies at image point inv(frame) @ (g + 0.5) - 0.5.
+        frame = np.stack([along * (PATCH / r[:, 3:4]), across * (PATCH / r[:, 4:5])], axis=1)
+        centre_grid = np.einsum("nij,nj->ni", frame, r[:, 0:2] + 0.5)
+        self.start = np.rint(centre_grid - PATCH / 2).astype(np.int64)  # column, row
+        starts = self.bounds[:-1]
+        self.lo = np.minimum.reduceat(self.start, starts, axis=0)
+        self.hi = np.maximum.reduceat(self.start, starts, axis=0) + PATCH
+        self.shape = np.ascontiguousarray((self.hi - self.lo)[:, ::-1])  # rows, columns
+        self.sizes = np.diff(self.bounds)
+        self.first_of_group = starts
+        shrink = np.maximum(r[starts, 3], r[starts, 4]) / PATCH
+        self.sigma = np.sqrt(np.maximum(shrink * shrink - 1.0, 0.0) / 12.0)  # antialias_sigma
+
+    def point(self, grid_xy: np.ndarray, members: np.ndarray) -> np.ndarray:
+        """Image point of grid node ``grid_xy`` in the frame of sorted rectangle ``members``."""
+        g = grid_xy + 0.5
+        return g[:, 0:1] * self.step_x[members] + g[:, 1:2] * self.step_y[members] - 0.5
+
+    def patch_geometry(self, members: np.ndarray) -> np.ndarray:
+        """``(n, 6)``: image point of patch pixel (0, 0) and the steps, sorted rectangles."""
+        first = self.point(self.start[members].astype(np.float64), members)
+        return np.hstack([first, self.step_x[members], self.step_y[members]])
+
+    def footprint(self, members: np.ndarray):
+        """Integer ``[low, high)`` image bounds (x, y) of every bilinear tap of ``members``."""
+        first = self.point(self.start[members].astype(np.float64), members)
+        span_x, span_y = (PATCH - 1) * self.step_x[members], (PATCH - 1) * self.step_y[members]
+        corners = np.stack([first, first + span_x, first + span_y, first + span_x + span_y])
+        low = np.floor(corners.min(axis=(0, 1))).astype(np.int64)
+        high = np.floor(corners.max(axis=(0, 1))).astype(np.int64) + 2
+        return low, high
+
+
+def fast_patches(channels: np.ndarray, rectangles: np.ndarray, groups: list[np.ndarray],
+                 out: np.ndarray, normalise: bool) -> None:
+    """Patches of validated, angle-wrapped ``rectangles`` into ``out`` (see module doc).
+
+    ``groups`` are the index arrays of the rectangles sharing (angle, width, height).
+    """
+    if len(rectangles) == 0:
+        return
+    source = _source(channels)
+    batch = _BatchGeometry(rectangles, groups)
+    nodes = batch.shape[:, 0] * batch.shape[:, 1]
+    dense = nodes + WINDOW_COST_SAMPLES * batch.sizes < PATCH * PATCH * batch.sizes
+    group_of_sorted = np.repeat(np.arange(len(batch.sizes)), batch.sizes)
+    constants = dict(y_std_floor=spec.Y_STD_FLOOR, depth=np.float32(1.0 / spec.DEPTH_SCALE_M),
+                     neutral=np.float32(spec.CHROMA_NEUTRAL), gain=np.float32(spec.CHROMA_GAIN),
+                     min_valid=np.float32(spec.MIN_VALID_FRACTION))
+    for sigma in np.unique(batch.sigma):
+        in_blur = batch.sigma == sigma
+        members = np.flatnonzero(in_blur[group_of_sorted])
+        crop, corner = _blurred_crop(source, float(sigma), *batch.footprint(members))
+        offset = np.array([corner[0], corner[1], 0, 0, 0, 0], dtype=np.float64)
+        dense_groups = np.flatnonzero(in_blur & dense)
+        if len(dense_groups):
+            _dense(batch, dense_groups, crop, offset, out, normalise, constants)
+        sparse = members[~dense[group_of_sorted[members]]]
+        if len(sparse):
+            sample_patches(crop, batch.patch_geometry(sparse) - offset, batch.order[sparse],
+                           out, constants["min_valid"], normalise, constants["y_std_floor"],
+                           constants["neutral"], constants["gain"], constants["depth"])
+
+
+def _dense(batch: _BatchGeometry, groups: np.ndarray, crop: np.ndarray, offset: np.ndarray,
+           out: np.ndarray, normalise: bool, constants: dict) -> None:
+    """Resample the grids of ``groups`` (indices into the batch's groups), copy the windows."""
+    shapes = np.ascontiguousarray(batch.shape[groups])
+    planes = shapes[:, 0] * shapes[:, 1] * len(spec.FEATURE_CHANNELS)
+    offsets = np.concatenate([[0], np.cumsum(planes)[:-1]]).astype(np.int64)
+    grids = np.empty(int(planes.sum()), dtype=np.float32)
+    firsts = batch.first_of_group[groups]
+    origin = batch.point(batch.lo[groups].astype(np.float64), firsts)
+    geometry = np.hstack([origin, batch.step_x[firsts], batch.step_y[firsts]]) - offset
+    row_group = np.repeat(np.arange(len(groups)), shapes[:, 0])
+    row_index = np.concatenate([np.arange(h) for h in shapes[:, 0]])
+    sample_grids(crop, geometry, shapes, offsets, row_group, row_index, grids,
+                 constants["min_valid"], normalise, constants["neutral"], constants["gain"])
+    members = np.concatenate([np.arange(batch.bounds[g], batch.bounds[g + 1]) for g in groups])
+    group_of = np.repeat(np.arange(len(groups)), batch.sizes[groups])
+    local = batch.start[members] - batch.lo[groups][group_of]
+    copy_windows(grids, offsets, shapes, group_of, np.ascontiguousarray(local[:, ::-1]),
+                 batch.order[members], out, normalise, constants["y_std_floor"],
+                 constants["depth"])
