@@ -513,6 +513,23 @@ def patch_features(channels: np.ndarray, rectangles: np.ndarray,
     return out
 
 
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the feature kernels, so a timed call does not.
+
+    The first call in a process otherwise pays ~1 s to load them, ~15 s to compile them
+    when no cache exists.
+    """
+    rng = np.random.default_rng(0)
+    channels = rng.random((40, 60, len(FEATURE_CHANNELS)), dtype=np.float32)
+    dense = np.column_stack([rng.uniform(10, 50, 80), rng.uniform(10, 30, 80),
+                             np.full(80, 0.3), np.full(80, 30.0), np.full(80, 20.0)])
+    sparse = np.array([[5.0, 5.0, 1.0, 10.0, 8.0], [55.0, 35.0, 1.0, 10.0, 8.0]])
+    rectangles = np.vstack([dense, sparse])
+    for fast in (False, True):
+        patch_features(channels, rectangles, fast=fast)
+    extract_patches(channels, rectangles)
+
+
 # ----------------------------------------------------------------------------- benchmark
 
 

@@ -264,6 +264,18 @@ def parse_args(argv):
 _WORKER_STATE: dict = {}
 
 
+def _warm_up(agents: dict) -> None:
+    """Load the evaluators and the feature kernels now, so no timed search pays for it."""
+    from agents.features import warm_up
+    from agents.search import DefaultScorer
+
+    warm_up()
+    for agent in agents.values():
+        for value in vars(agent).values():
+            if isinstance(value, DefaultScorer):
+                value.load()
+
+
 def _scene_task(payload):
     """Run every agent on one (object, seed) scene; the worker entry point."""
     config, (obj, seed), out, video = payload
@@ -273,6 +285,7 @@ def _scene_task(payload):
     if key not in _WORKER_STATE:
         _WORKER_STATE.clear()
         _WORKER_STATE[key] = (build_agents(config.agents), {})
+        _warm_up(_WORKER_STATE[key][0])
     agents, envs = _WORKER_STATE[key]
     if obj not in envs:
         envs[obj] = PyramidGraspEnv(

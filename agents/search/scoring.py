@@ -75,12 +75,16 @@ class DefaultScorer:
         self.chunk_size = chunk_size
         self._scorer: EvaluatorScorer | None = None
 
-    def __call__(self, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray:
+    def load(self) -> EvaluatorScorer:
+        """Load the evaluator now (e.g. before timing searches); returns the inner scorer."""
         if self._scorer is None:
             from agents.evaluator import load_default
 
             self._scorer = EvaluatorScorer(load_default(stage=self.stage), self.chunk_size)
-        return self._scorer(layer, rectangles)
+        return self._scorer
+
+    def __call__(self, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray:
+        return self.load()(layer, rectangles)
 
 
 def resolve_scorer(scorer=None, evaluator=None, stage: str = "main") -> Scorer:

@@ -16,6 +16,7 @@ from agents.features import (
     extract_patches,
     normalize_patches,
     patch_features,
+    warm_up,
 )
 from grasp_env.rectangles import closing_direction
 
@@ -347,3 +348,11 @@ def test_fast_path_matches_reference_on_dense_and_sparse_groups(per_group, sprea
     np.testing.assert_allclose(fast, reference, rtol=1e-5, atol=5e-4)
     wrong = patch_features(layer, rects[:, [1, 0, 2, 3, 4]], fast=True)  # the test can fail
     assert np.abs(wrong - reference).max() > 0.1
+
+
+def test_warm_up_leaves_results_unchanged():
+    channels = smooth_channels(np.random.default_rng(14))
+    rects = np.vstack([rect(60, 50, 0.2, 40, 20), rect(120, 90, -0.7, 60, 30)])
+    before = patch_features(channels, rects, fast=True)
+    warm_up()
+    np.testing.assert_array_equal(patch_features(channels, rects, fast=True), before)

@@ -45,6 +45,13 @@ def test_resolve_scorer_choices():
         DefaultScorer("huge")
 
 
+def test_default_scorer_loads_once_on_demand():
+    scorer = DefaultScorer("cascade")
+    inner = scorer.load()
+    assert isinstance(inner, EvaluatorScorer) and inner.evaluator.hidden == (16, 8)
+    assert scorer.load() is inner
+
+
 @pytest.mark.skipif(importlib.util.find_spec("agents.features") is None,
                     reason="agents.features not written yet")
 def test_evaluator_scorer_chunks_give_the_same_scores():
