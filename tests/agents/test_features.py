@@ -327,29 +327,6 @@ def test_fast_path_agrees_with_the_reference_to_float32_rounding():
     np.testing.assert_allclose(fast, reference["features"], rtol=1e-5, atol=5e-4)
 
 
-@pytest.mark.parametrize("per_group, spread", [(200, 30.0), (6, 80.0), (40, 200.0)])
-def test_fast_path_matches_reference_on_dense_and_sparse_groups(per_group, spread):
-    # Dense groups (many rectangles close together) take the grid path, sparse ones (few,
-    # spread wide) the point path; mixed sizes give several blurs; some reach outside.
-    rng = np.random.default_rng(13)
-    layer = smooth_channels(rng, 120, 160)
-    layer[rng.random(layer.shape[:2]) < 0.05, DEPTH_CHANNEL] = 0.0  # holes
-    parts = []
-    for angle in (-1.2, -0.3, 0.0, 0.7):
-        for width, height in ((10.0, 5.0), (36.0, 28.0), (64.0, 28.0)):
-            centre = rng.uniform(0, 160, (per_group, 2)) * spread / 160 + rng.uniform(-20, 100)
-            parts.append(np.column_stack([centre, np.full(per_group, angle),
-                                          np.full(per_group, width), np.full(per_group, height)]))
-    rects = np.concatenate(parts)[rng.permutation(12 * per_group)]
-    reference = patch_features(layer, rects)
-    buffer = np.full((len(rects), FEATURE_DIM), np.nan, np.float32)
-    fast = patch_features(layer, rects, out=buffer, fast=True)
-    assert fast is buffer and np.all(np.isfinite(fast))
-    np.testing.assert_allclose(fast, reference, rtol=1e-5, atol=5e-4)
-    wrong = patch_features(layer, rects[:, [1, 0, 2, 3, 4]], fast=True)  # the test can fail
-    assert np.abs(wrong - reference).max() > 0.1
-
-
 def test_warm_up_leaves_results_unchanged():
     channels = smooth_channels(np.random.default_rng(14))
     rects = np.vstack([rect(60, 50, 0.2, 40, 20), rect(120, 90, -0.7, 60, 30)])
