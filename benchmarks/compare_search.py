@@ -103,6 +103,7 @@ def _versions() -> dict:
     import cv2
     import gymnasium
     import mujoco
+    import numba
     import torch
 
     return {
@@ -112,6 +113,7 @@ def _versions() -> dict:
         "torch": torch.__version__,
         "numpy": np.__version__,
         "opencv": cv2.__version__,
+        "numba": numba.__version__,
         "machine": f"{platform.machine()}, {os.cpu_count()} cpus, {platform.platform()}",
         "torch_threads": torch.get_num_threads(),
     }

@@ -89,7 +89,7 @@ def _speedup_table(summary, objects, agents) -> str:
     med.append("3.1x-12.2x")
     rows.append(med)
     return _table(
-        rows, ["object"] + [f"{a} vs global" for a in agents] + ["paper pyramid-3 vs global (time)"]
+        rows, ["object"] + [f"{a} vs global" for a in others] + ["paper pyramid-3 vs global (time)"]
     )
 
 

@@ -52,6 +52,14 @@ def test_report_and_figures(quick_run):
                     "2-layer vs 3-layer"):
         assert heading in report
     assert "paper" in report
+    # Every table row has as many cells as its header (a shifted column mislabels figures).
+    tables = [block.splitlines() for block in report.split("\n\n") if block.startswith("|")]
+    assert tables
+    for table in tables:
+        widths = {line.count("|") for line in table}
+        assert len(widths) == 1, table
+    speedup = next(t for t in tables if "vs global" in t[0])
+    assert "global vs global" not in speedup[0] and "pyramid-3 vs global" in speedup[0]
     for png in ("search_time.png", "score.png", "rectangles_flashlight.png",
                 "rectangles_cosmetic.png"):
         assert (out / png).stat().st_size > 1000
