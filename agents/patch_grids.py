@@ -37,18 +37,20 @@ def _blurred_crop(source: np.ndarray, sigma: float, low, high):
     """``source`` blurred with ``sigma`` over ``[low, high)`` (x, y), and the crop's corner.
 
     The crop gets a margin of one kernel radius, so inside ``[low, high)`` it equals the
-    blurred whole map. A region that misses the map gives a 1x1 map of zeros far away.
+    blurred whole map. A region that misses the map gives a 2x2 map of zeros far away.
     """
     margin = spec._blur_radius(sigma)
     rows, cols = source.shape[:2]
     x0, y0 = max(0, int(low[0]) - margin), max(0, int(low[1]) - margin)
     x1, y1 = min(cols, int(high[0]) + margin), min(rows, int(high[1]) + margin)
     if x1 <= x0 or y1 <= y0:
-        return np.zeros((1, 1, source.shape[2]), np.float32), (-(10**9), -(10**9))
+        return np.zeros((2, 2, source.shape[2]), np.float32), (-(10**9), -(10**9))
     crop = source[y0:y1, x0:x1]
     if sigma > 0:
         crop = cv2.GaussianBlur(crop, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
-    return np.ascontiguousarray(crop), (x0, y0)
+    # The kernels need 2 x 2 pixels; a zero pad reads as the outside of the map does.
+    pad = ((0, max(0, 2 - crop.shape[0])), (0, max(0, 2 - crop.shape[1])), (0, 0))
+    return np.ascontiguousarray(np.pad(crop, pad) if any(p[1] for p in pad) else crop), (x0, y0)
 
 
 class _BatchGeometry:

@@ -112,6 +112,41 @@ def copy_windows(grids, offsets, shapes, group_of, starts, rows, out, normalise,
             _normalise(dst, False, y_std_floor, 0.0, 1.0, inverse_depth_scale)
 
 
+@numba.njit(cache=True, inline="always")
+def _axis(i, fraction, n):
+    """Bilinear taps along one axis, zero-padded: ``(cell, w0, w1)``.
+
+    The sample lies between pixels ``i`` and ``i + 1`` at ``fraction``. ``cell`` is clamped
+    so that pixels ``cell`` and ``cell + 1`` both exist, and ``w0``, ``w1`` are their weights:
+    a tap outside the map weighs 0, so no load ever needs a bound check.
+    """
+    one, zero = np.float32(1.0), np.float32(0.0)
+    cell = min(max(i, 0), n - 2)
+    w0 = (one - fraction) if i == cell else (fraction if i + 1 == cell else zero)
+    w1 = (one - fraction) if i == cell + 1 else (fraction if i + 1 == cell + 1 else zero)
+    return cell, w0, w1
+
+
+@numba.njit(cache=True, inline="always")
+def _taps(width, height, px, py):
+    """Offset (in floats) of the top-left tap of an ``(H, W, 8)`` map and the 4 weights."""
+    fx, fy = np.floor(px), np.floor(py)
+    cx, wx0, wx1 = _axis(np.int64(fx), np.float32(px - fx), width)
+    cy, wy0, wy1 = _axis(np.int64(fy), np.float32(py - fy), height)
+    top = (np.uint64(cy) * np.uint64(width) + np.uint64(cx)) * np.uint64(SOURCE_CHANNELS)
+    return top, wx0 * wy0, wx1 * wy0, wx0 * wy1, wx1 * wy1
+
+
+@numba.njit(cache=True, inline="always")
+def _interpolate(flat, top, row_stride, channel, w00, w10, w01, w11):
+    """One channel of the bilinear sample whose taps start at ``top``."""
+    right = np.uint64(SOURCE_CHANNELS)
+    c = np.uint64(channel)
+    bottom = top + row_stride
+    return (w00 * flat[top + c] + w10 * flat[top + right + c]
+            + w01 * flat[bottom + c] + w11 * flat[bottom + right + c])
+
+
 @numba.njit(cache=True, parallel=True)
 def sample_grids(source, geometry, shapes, offsets, row_group, row_index, grids, min_valid,
                  chroma, chroma_neutral, chroma_gain):
@@ -125,65 +160,28 @@ def sample_grids(source, geometry, shapes, offsets, row_group, row_index, grids,
     """
     height, width = source.shape[0], source.shape[1]
     flat = source.reshape(-1)
-    one = np.float32(1.0)
+    row_stride = np.uint64(width * SOURCE_CHANNELS)
+    one, zero = np.float32(1.0), np.float32(0.0)
     for t in numba.prange(len(row_group)):
         g, r = row_group[t], row_index[t]
-        x0, y0, ux, uy, vx, vy = geometry[g]
+        x0 = geometry[g, 0] + r * geometry[g, 4]
+        y0 = geometry[g, 1] + r * geometry[g, 5]
+        ux, uy = geometry[g, 2], geometry[g, 3]
         columns = shapes[g, 1]
-        plane = shapes[g, 0] * columns
-        first = offsets[g] + r * columns
-        acc = np.empty(SOURCE_CHANNELS, dtype=np.float32)
+        plane = np.uint64(shapes[g, 0] * columns)
+        first = np.uint64(offsets[g] + r * columns)
         for c in range(columns):
-            _bilinear(flat, height, width, x0 + c * ux + r * vx, y0 + c * uy + r * vy, acc)
-            support = acc[CHANNELS]
-            gain = one / support if support >= min_valid else np.float32(0.0)
-            at = first + c
-            grids[at] = acc[0]
-            if chroma:
-                grids[at + plane] = (acc[1] - chroma_neutral) * chroma_gain
-                grids[at + 2 * plane] = (acc[2] - chroma_neutral) * chroma_gain
-            else:
-                grids[at + plane] = acc[1]
-                grids[at + 2 * plane] = acc[2]
-            for n in range(DEPTH, CHANNELS):
-                grids[at + n * plane] = acc[n] * gain
-
-
-@numba.njit(cache=True, inline="always")
-def _tap(flat, height, width, x, y, weight, acc):
-    if 0 <= x < width and 0 <= y < height:  # outside the map everything reads 0
-        base = np.uint64((y * width + x) * SOURCE_CHANNELS)
-        for c in range(SOURCE_CHANNELS):
-            acc[c] += weight * flat[base + np.uint64(c)]
-
-
-@numba.njit(cache=True, inline="always")
-def _bilinear(flat, height, width, px, py, acc):
-    """The 8 channels of an ``(height, width, 8)`` map (``flat``) at ``(px, py)`` into acc.
-
-    Pixel centres sit at integer coordinates; taps outside the map read 0.
-    """
-    one = np.float32(1.0)
-    fx, fy = np.floor(px), np.floor(py)
-    ax, ay = np.float32(px - fx), np.float32(py - fy)
-    w00, w10 = (one - ax) * (one - ay), ax * (one - ay)
-    w01, w11 = (one - ax) * ay, ax * ay
-    ix, iy = int(fx), int(fy)
-    if 0 <= ix and ix + 1 < width and 0 <= iy and iy + 1 < height:
-        # All four taps inside: unsigned offsets, no bound or sign checks.
-        right = np.uint64(SOURCE_CHANNELS)
-        top = (np.uint64(iy) * np.uint64(width) + np.uint64(ix)) * right
-        bottom = top + np.uint64(width) * right
-        for c in range(SOURCE_CHANNELS):
-            uc = np.uint64(c)
-            acc[c] = (w00 * flat[top + uc] + w10 * flat[top + right + uc]
-                      + w01 * flat[bottom + uc] + w11 * flat[bottom + right + uc])
-    else:
-        acc[:] = 0.0
-        _tap(flat, height, width, ix, iy, w00, acc)
-        _tap(flat, height, width, ix + 1, iy, w10, acc)
-        _tap(flat, height, width, ix, iy + 1, w01, acc)
-        _tap(flat, height, width, ix + 1, iy + 1, w11, acc)
+            top, w00, w10, w01, w11 = _taps(width, height, x0 + c * ux, y0 + c * uy)
+            support = _interpolate(flat, top, row_stride, CHANNELS, w00, w10, w01, w11)
+            gain = one / support if support >= min_valid else zero
+            at = first + np.uint64(c)
+            for n in range(CHANNELS):
+                v = _interpolate(flat, top, row_stride, n, w00, w10, w01, w11)
+                if n >= DEPTH:
+                    v *= gain
+                elif n >= 1 and chroma:
+                    v = (v - chroma_neutral) * chroma_gain
+                grids[at + np.uint64(n) * plane] = v
 
 
 @numba.njit(cache=True, parallel=True)
@@ -200,23 +198,21 @@ def sample_patches(source, geometry, rows, out, min_valid, normalise, y_std_floo
     """
     height, width = source.shape[0], source.shape[1]
     flat = source.reshape(-1)
-    one = np.float32(1.0)
+    row_stride = np.uint64(width * SOURCE_CHANNELS)
+    one, zero = np.float32(1.0), np.float32(0.0)
     for k in numba.prange(len(rows)):
         dst = out[rows[k]]
-        x0, y0, ux, uy, vx, vy = geometry[k]
-        values = np.empty(PIXELS * SOURCE_CHANNELS, dtype=np.float32)
+        x0, y0 = geometry[k, 0], geometry[k, 1]
+        ux, uy, vx, vy = geometry[k, 2], geometry[k, 3], geometry[k, 4], geometry[k, 5]
         for j in range(PATCH):
             for i in range(PATCH):
-                at = (j * PATCH + i) * SOURCE_CHANNELS
-                _bilinear(flat, height, width, x0 + i * ux + j * vx, y0 + i * uy + j * vy,
-                          values[at:at + SOURCE_CHANNELS])
-        for p in range(PIXELS):  # channel-last samples -> channel-major patch
-            at = p * SOURCE_CHANNELS
-            support = values[at + CHANNELS]
-            gain = one / support if support >= min_valid else np.float32(0.0)
-            for c in range(DEPTH):
-                dst[c * PIXELS + p] = values[at + c]
-            for c in range(DEPTH, CHANNELS):
-                dst[c * PIXELS + p] = values[at + c] * gain
+                top, w00, w10, w01, w11 = _taps(width, height, x0 + i * ux + j * vx,
+                                                y0 + i * uy + j * vy)
+                support = _interpolate(flat, top, row_stride, CHANNELS, w00, w10, w01, w11)
+                gain = one / support if support >= min_valid else zero
+                p = j * PATCH + i
+                for n in range(CHANNELS):
+                    v = _interpolate(flat, top, row_stride, n, w00, w10, w01, w11)
+                    dst[n * PIXELS + p] = v * gain if n >= DEPTH else v
         if normalise:
             _normalise(dst, True, y_std_floor, chroma_neutral, chroma_gain, inverse_depth_scale)
