@@ -16,7 +16,10 @@ state is restored between agents) for lift success. Writes to ``--out``:
 * with ``--video``: ``videos/<object>__<agent>__<seed>.mp4`` of each execution.
 
 A rerun with the same ``--out`` resumes, skipping recorded runs; Ctrl-C leaves a valid
-``results.json`` (it is rewritten atomically after every scene).
+``results.json`` (it is rewritten atomically after every scene). Agents are built afresh
+for every scene (evaluators loaded and kernels compiled before the clock starts), so a
+resumed or multi-worker run records what a fresh one does; a seeded random agent draws
+the same numbers in every scene.
 """
 
 from __future__ import annotations
@@ -261,17 +264,17 @@ def parse_args(argv):
     return args
 
 
-# Per process: the agents and one env per object, built once and reused for every scene
-# (compiling a scene and loading the evaluators is far costlier than one search).
+# Per process: one env per object, built once and reused for every scene (compiling a
+# scene is far costlier than a search). Agents are built afresh for every scene, so an
+# agent with state (a random one) gives the same result whatever ran before it: a resumed
+# or multi-worker run equals a fresh one.
 _WORKER_STATE: dict = {}
 
 
-def _warm_up(agents: dict) -> None:
-    """Load the evaluators and the feature kernels now, so no timed search pays for it."""
-    from agents.features import warm_up
+def _load_evaluators(agents: dict) -> None:
+    """Load the agents' default evaluators now, so no timed search pays for it."""
     from agents.search import DefaultScorer
 
-    warm_up()
     for agent in agents.values():
         for value in vars(agent).values():
             if isinstance(value, DefaultScorer):
@@ -283,12 +286,16 @@ def _scene_task(payload):
     config, (obj, seed), out, video = payload
     from grasp_env.env import PyramidGraspEnv
 
-    key = (tuple(config.agents), config.depth_noise, video)
+    key = (config.depth_noise, video)
     if key not in _WORKER_STATE:
+        from agents.features import warm_up
+
         _WORKER_STATE.clear()
-        _WORKER_STATE[key] = (build_agents(config.agents), {})
-        _warm_up(_WORKER_STATE[key][0])
-    agents, envs = _WORKER_STATE[key]
+        _WORKER_STATE[key] = {}
+        warm_up()  # compile or load the feature kernels once per process
+    envs = _WORKER_STATE[key]
+    agents = build_agents(config.agents)
+    _load_evaluators(agents)
     if obj not in envs:
         envs[obj] = PyramidGraspEnv(
             object=obj,

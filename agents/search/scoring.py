@@ -8,6 +8,7 @@ the full observation). Agents call it once per layer or stage with the whole bat
 
 from __future__ import annotations
 
+import threading
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -20,6 +21,24 @@ class Scorer(Protocol):
     """Scores ``(N, 5)`` rectangles in ``layer``'s pixels; higher is better."""
 
     def __call__(self, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray: ...
+
+
+_SCRATCH = threading.local()
+
+
+def _feature_buffer(rows: int, dim: int) -> np.ndarray:
+    """A ``(>= rows, dim)`` float32 scratch buffer shared by the scorers of this thread.
+
+    A fresh 16 kB per candidate costs page faults comparable to the feature work itself;
+    sharing the buffer keeps that cost out of searches even when agents are rebuilt (the
+    benchmark builds fresh ones per scene). Scorers fill and score it chunk by chunk, so
+    sequential scorers never see each other's features.
+    """
+    buffer = getattr(_SCRATCH, "features", None)
+    if buffer is None or len(buffer) < rows or buffer.shape[1] != dim:
+        buffer = np.empty((rows, dim), dtype=np.float32)
+        _SCRATCH.features = buffer
+    return buffer
 
 
 class EvaluatorScorer:
@@ -38,7 +57,6 @@ class EvaluatorScorer:
             raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
         self.evaluator = evaluator
         self.chunk_size = int(chunk_size)
-        self._buffer: np.ndarray | None = None
 
     def __call__(self, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray:
         from agents.features import FEATURE_DIM, patch_features  # lazy: optional at import
@@ -46,16 +64,13 @@ class EvaluatorScorer:
         rectangles = np.asarray(rectangles, dtype=np.float32).reshape(-1, 5)
         scores = np.empty(len(rectangles), dtype=np.float32)
         channels = layer.channels
-        if self._buffer is None or len(self._buffer) < min(len(rectangles), self.chunk_size):
-            # One feature buffer reused across calls: a fresh 16 kB per candidate costs
-            # page faults comparable to the feature work itself.
-            self._buffer = np.empty((self.chunk_size, FEATURE_DIM), dtype=np.float32)
+        buffer = _feature_buffer(min(len(rectangles), self.chunk_size), FEATURE_DIM)
         # Chunks of whole (angle, size) groups: the features resample each group's region
         # once per call, so a group split over many chunks would be resampled many times.
         order = np.lexsort(rectangles[:, 2:5].T)
         for start in range(0, len(rectangles), self.chunk_size):
             part = order[start : start + self.chunk_size]
-            out = self._buffer[: len(part)]
+            out = buffer[: len(part)]
             patch_features(channels, rectangles[part], out=out, fast=True)
             scores[part] = self.evaluator.score(out)
         return scores

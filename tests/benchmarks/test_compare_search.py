@@ -103,3 +103,21 @@ def test_agent_spec_parsing():
     assert parse("my.module:MyAgent:alpha=7.5") == ("my.module:MyAgent", {"alpha": 7.5})
     with pytest.raises(ValueError, match="key=value"):
         parse("pyramid:layers=")
+
+
+def test_a_resumed_run_equals_a_fresh_one_even_for_a_stateful_agent(tmp_path):
+    # Agents are rebuilt per scene, so a random agent's draws do not depend on which scenes
+    # this process (or an earlier, interrupted run) searched before.
+    common = ["--no-execute", "--agents", "random:seed=5", "pyramid-3", "--seeds", "2"]
+    fresh, resumed = tmp_path / "fresh", tmp_path / "resumed"
+    both = ["--objects", "flashlight", "cosmetic"]
+    assert compare_search.main([*common, *both, "--out", str(fresh)]) == 0
+    assert compare_search.main([*common, "--objects", "cosmetic", "--out", str(resumed)]) == 0
+    assert compare_search.main([*common, *both, "--out", str(resumed)]) == 0
+
+    def rectangles(out):
+        runs = json.loads((out / "results.json").read_text())["runs"]
+        return {(r["object"], r["seed"], r["agent"]): r["rectangle"] for r in runs}
+
+    assert len(rectangles(fresh)) == 8
+    assert rectangles(resumed) == rectangles(fresh)
