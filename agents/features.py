@@ -341,14 +341,11 @@ def _write_outside(out: np.ndarray, rows: np.ndarray, normalise: bool) -> None:
 
 def _groups(rectangles: np.ndarray):
     """Indices (increasing) of the rectangles of each distinct (wrapped angle, width, height)."""
-    codes = np.zeros(len(rectangles), dtype=np.int64)
-    for column in (2, 3, 4):  # one integer code per distinct triple, without a row-wise sort
-        _, inverse = np.unique(rectangles[:, column], return_inverse=True)
-        codes = codes * (inverse.max(initial=0) + 1) + inverse.ravel()
     if len(rectangles) == 0:
         return []
-    order = np.argsort(codes, kind="stable")
-    bounds = np.flatnonzero(np.diff(codes[order])) + 1
+    order = np.lexsort(rectangles[:, [4, 3, 2]].T)  # by angle, then width, then height; stable
+    keys = rectangles[order][:, 2:5]
+    bounds = np.flatnonzero(np.any(keys[1:] != keys[:-1], axis=1)) + 1
     return np.split(order, bounds)
 
 

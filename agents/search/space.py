@@ -143,7 +143,15 @@ class Grid:
             (idx[:, 0] >= 0) & (idx[:, 0] < self.nx) & (idx[:, 1] >= 0) & (idx[:, 1] < self.ny)
             & (idx[:, 3] >= 0) & (idx[:, 3] < self.n_sizes)
         )
-        return np.unique(idx[inside], axis=0)
+        idx = idx[inside]
+        # Rows sorted and deduplicated through one integer key (ix most significant), as
+        # np.unique(axis=0) would give them, at a fraction of its cost.
+        key = ((idx[:, 0] * self.ny + idx[:, 1]) * self.n_angles + idx[:, 2]) * self.n_sizes
+        key = np.unique(key + idx[:, 3])
+        key, size = np.divmod(key, self.n_sizes)
+        key, angle = np.divmod(key, self.n_angles)
+        x, y = np.divmod(key, self.ny)
+        return np.stack([x, y, angle, size], axis=1)
 
     def rectangles(self, idx: np.ndarray) -> np.ndarray:
         """``(N, 5)`` float64 rectangles, full-image pixels, of candidate indices."""
