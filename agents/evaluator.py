@@ -61,6 +61,10 @@ class GraspEvaluator:
         self.chunk_size = int(chunk_size)
         self._folded = self._fold_layers()
 
+    # Below this many rows numpy scores the batch on one thread: waking torch's thread pool
+    # (asleep after the compiled feature code ran) costs ~1 ms, more than such a batch.
+    SMALL_BATCH = 512
+
     @property
     def input_dim(self) -> int:
         """Length of one feature vector."""
@@ -88,6 +92,15 @@ class GraspEvaluator:
             ]
             return [(w.T.float().contiguous(), b.float().contiguous()) for w, b in layers]
 
+    @property
+    def _folded(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        return self._folded_torch
+
+    @_folded.setter
+    def _folded(self, layers) -> None:
+        self._folded_torch = layers
+        self._folded_numpy = [(w.numpy(), b.numpy()) for w, b in layers]  # views, no copy
+
     def refresh(self) -> None:
         """Recompute the folded weights after ``self.model`` was changed in place."""
         self._folded = self._fold_layers()
@@ -108,6 +121,8 @@ class GraspEvaluator:
             )
         if features.dtype.kind != "f":
             raise ValueError(f"features must be floating point, got dtype {features.dtype}")
+        if 0 < features.shape[0] < self.SMALL_BATCH:
+            return self._score_small(features)
         out = np.empty(features.shape[0], dtype=np.float32)
         (w1, b1), (w2, b2), (w3, b3) = self._folded
         with torch.inference_mode():
@@ -119,6 +134,16 @@ class GraspEvaluator:
                 h = torch.sigmoid(torch.addmm(b2, h, w2))
                 out[start : start + x.shape[0]] = torch.addmm(b3, h, w3).squeeze(1).numpy()
         return out
+
+    def _score_small(self, features: np.ndarray) -> np.ndarray:
+        """:meth:`score` of a small batch with numpy (same maths, float32)."""
+        (w1, b1), (w2, b2), (w3, b3) = self._folded_numpy
+        half = np.float32(0.5)
+        h = np.asarray(features, dtype=np.float32) @ w1 + b1
+        h = half + half * np.tanh(half * h)  # the sigmoid, without exp overflow
+        h = h @ w2 + b2
+        h = half + half * np.tanh(half * h)
+        return (h @ w3 + b3)[:, 0].astype(np.float32)
 
     def probability(self, features: np.ndarray) -> np.ndarray:
         """``P(graspable)`` = sigmoid(phi), shape ``(N,)`` float32."""

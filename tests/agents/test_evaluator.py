@@ -50,6 +50,17 @@ def test_score_is_chunk_size_invariant_and_accepts_float16(evaluator, features):
     assert evaluator.score(features[:0]).shape == (0,)
 
 
+def test_small_batches_score_like_large_ones(evaluator, features):
+    # Batches below SMALL_BATCH rows take a numpy path, larger ones torch.
+    large = np.concatenate([features, features[::-1]])
+    assert len(features) < GraspEvaluator.SMALL_BATCH <= len(large)
+    together = evaluator.score(large)[: len(features)]
+    np.testing.assert_allclose(evaluator.score(features), together, rtol=1e-5, atol=1e-5)
+    with torch.inference_mode():
+        expected = evaluator.model(torch.from_numpy(large)).numpy()
+    np.testing.assert_allclose(evaluator.score(large), expected, rtol=1e-4, atol=1e-4)
+
+
 def test_probability_is_sigmoid_of_score(evaluator, features):
     phi = evaluator.score(features[:20]).astype(np.float64)
     np.testing.assert_allclose(evaluator.probability(features[:20]), 1 / (1 + np.exp(-phi)), 1e-6)
