@@ -19,22 +19,13 @@ from agents.features import (
     warm_up,
 )
 from grasp_env.rectangles import closing_direction
+from tests.agents.channel_maps import smooth_channels
 
 cv2.setNumThreads(1)
 
 REFERENCE = Path(__file__).parent / "fixtures" / "features_reference.npz"
 
 KINECT = np.array([[525.0, 0.0, 319.5], [0.0, 525.0, 239.5], [0.0, 0.0, 1.0]])
-
-
-def smooth_channels(rng, height=160, width=200, sigma=3.0):
-    """A smooth random (H, W, 7) channel map with valid (positive) depth everywhere."""
-    noise = rng.standard_normal((height, width, 7)).astype(np.float32)
-    field = np.dstack([cv2.GaussianBlur(np.ascontiguousarray(noise[..., k]), (0, 0), sigma)
-                       for k in range(7)])
-    field /= field.std(axis=(0, 1))
-    field[..., DEPTH_CHANNEL] = 1.0 + 0.05 * field[..., DEPTH_CHANNEL]
-    return field
 
 
 def rect(cx, cy, angle, width, height):

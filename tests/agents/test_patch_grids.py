@@ -1,21 +1,11 @@
 """Tests of agents/patch_grids.py: the fast batch path against the reference path."""
 
-import cv2
 import numpy as np
 import pytest
 
 import agents.patch_grids as patch_grids
 from agents.features import DEPTH_CHANNEL, FEATURE_DIM, patch_features
-
-
-def smooth_channels(rng, height, width, sigma=3.0):
-    """A smooth random (H, W, 7) channel map with valid (positive) depth everywhere."""
-    noise = rng.standard_normal((height, width, 7)).astype(np.float32)
-    field = np.dstack([cv2.GaussianBlur(np.ascontiguousarray(noise[..., k]), (0, 0), sigma)
-                       for k in range(7)])
-    field /= field.std(axis=(0, 1))
-    field[..., DEPTH_CHANNEL] = 1.0 + 0.05 * field[..., DEPTH_CHANNEL]
-    return field
+from tests.agents.channel_maps import smooth_channels
 
 
 def batch(rng, per_group, spread):
