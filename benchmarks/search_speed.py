@@ -103,10 +103,26 @@ def main(argv=None):
     print("\n| agent | median x faster | median x fewer evals | median seconds | "
           "median evaluator share |")
     print("|---|---|---|---|---|")
+    medians = {}
     for a, values in speedups.items():
-        fast, fewer, secs, share = np.median(np.array(values), axis=0)
+        fast, fewer, secs, share = medians[a] = np.median(np.array(values), axis=0)
         print(f"| {a} | {fast:.1f} | {fewer:.1f} | {secs:.4f} | {share:.0%} |")
+    if "pyramid-3" in medians and "global" in args.agents:
+        print_goals(*medians["pyramid-3"])
     return rows
+
+
+def print_goals(fast: float, fewer: float, seconds: float, share: float) -> None:
+    """The issue's goals for pyramid-3 (medians over the objects), met or not."""
+    goals = [
+        ("evaluates >= 10x fewer candidates than global search", f"{fewer:.1f}x", fewer >= 10),
+        ("is >= 8x faster than global search", f"{fast:.1f}x", fast >= 8),
+        ("one search takes <= 100 ms", f"{seconds * 1e3:.0f} ms", seconds <= 0.1),
+        ("the evaluator takes at least half the search time", f"{share:.0%}", share >= 0.5),
+    ]
+    print("\nGoals for pyramid-3 (2 cores):")
+    for text, value, met in goals:
+        print(f"- {text}: {value}, {'MET' if met else 'NOT MET'}")
 
 
 if __name__ == "__main__":
