@@ -191,19 +191,34 @@ def channel_map(rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray) -> n
 # ----------------------------------------------------------------------------- patch extraction
 
 
-def antialias_sigma(width: float, height: float) -> float:
+def antialias_sigma(width, height):
     """Std (pixels) of the isotropic Gaussian pre-blur for a ``width x height`` rectangle.
 
     The stronger shrink ``k = max(width, height) / 24`` sets it: the Gaussian gets the variance
     ``(k**2 - 1) / 12`` of a k-pixel box (area) filter beyond one pixel; 0 when not shrinking.
+    Scalars give a float, arrays an array.
     """
-    k = max(width, height) / PATCH_SIZE
-    return float(np.sqrt((k * k - 1.0) / 12.0)) if k > 1.0 else 0.0
+    k = np.maximum(width, height) / PATCH_SIZE
+    sigma = np.sqrt(np.maximum(k * k - 1.0, 0.0) / 12.0)
+    return float(sigma) if np.ndim(sigma) == 0 else sigma
 
 
 def _blur_radius(sigma: float) -> int:
     # OpenCV's kernel size for float images: round(8 sigma + 1) | 1.
     return 0 if sigma <= 0 else (int(round(sigma * 8 + 1)) | 1) // 2
+
+
+def blur_crop_bounds(sigma: float, x0: int, y0: int, x1: int, y1: int, width: int,
+                     height: int) -> tuple[int, int, int, int] | None:
+    """``[x0, x1) x [y0, y1)`` grown by the blur kernel's radius, clipped to the map.
+
+    Blurring that crop gives, inside the region, the values of the blurred whole map (at the
+    map's edges both replicate the border). None when the region misses the map.
+    """
+    margin = _blur_radius(sigma)
+    cx0, cy0 = max(0, int(x0) - margin), max(0, int(y0) - margin)
+    cx1, cy1 = min(width, int(x1) + margin), min(height, int(y1) + margin)
+    return None if cx1 <= cx0 or cy1 <= cy0 else (cx0, cy0, cx1, cy1)
 
 
 class _SourceMaps:
@@ -232,15 +247,13 @@ class _SourceMaps:
     def blurred_crop(self, sigma: float, x0: int, y0: int, x1: int, y1: int):
         """Both maps pre-blurred with ``sigma`` over ``[x0, x1) x [y0, y1)`` (clipped).
 
-        A crop gets a margin of one kernel radius so its blurred values equal those of the
-        blurred full map. Returns the two crops and the crop's top-left corner, or None when
-        the region misses the image.
+        The crop is :func:`blur_crop_bounds`. Returns the two crops and the crop's top-left
+        corner, or None when the region misses the image.
         """
-        margin = _blur_radius(sigma)
-        cx0, cy0 = max(0, x0 - margin), max(0, y0 - margin)
-        cx1, cy1 = min(self.width, x1 + margin), min(self.height, y1 + margin)
-        if cx1 <= cx0 or cy1 <= cy0:
+        bounds = blur_crop_bounds(sigma, x0, y0, x1, y1, self.width, self.height)
+        if bounds is None:
             return None
+        cx0, cy0, cx1, cy1 = bounds
         if sigma not in self._full_blur:
             area = self._requested_area.get(sigma, 0) + (cx1 - cx0) * (cy1 - cy0)
             self._requested_area[sigma] = area

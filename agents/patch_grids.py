@@ -36,15 +36,14 @@ def _source(channels: np.ndarray) -> np.ndarray:
 def _blurred_crop(source: np.ndarray, sigma: float, low, high):
     """``source`` blurred with ``sigma`` over ``[low, high)`` (x, y), and the crop's corner.
 
-    The crop gets a margin of one kernel radius, so inside ``[low, high)`` it equals the
-    blurred whole map. A region that misses the map gives a 2x2 map of zeros far away.
+    The crop is :func:`agents.features.blur_crop_bounds`, so inside ``[low, high)`` it equals
+    the blurred whole map. A region that misses the map gives a 2x2 map of zeros far away.
     """
-    margin = spec._blur_radius(sigma)
     rows, cols = source.shape[:2]
-    x0, y0 = max(0, int(low[0]) - margin), max(0, int(low[1]) - margin)
-    x1, y1 = min(cols, int(high[0]) + margin), min(rows, int(high[1]) + margin)
-    if x1 <= x0 or y1 <= y0:
+    bounds = spec.blur_crop_bounds(sigma, low[0], low[1], high[0], high[1], cols, rows)
+    if bounds is None:
         return np.zeros((2, 2, source.shape[2]), np.float32), (-(10**9), -(10**9))
+    x0, y0, x1, y1 = bounds
     crop = source[y0:y1, x0:x1]
     if sigma > 0:
         crop = cv2.GaussianBlur(crop, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
@@ -79,8 +78,7 @@ class _BatchGeometry:
         self.shape = np.ascontiguousarray((self.hi - self.lo)[:, ::-1])  # rows, columns
         self.sizes = np.diff(self.bounds)
         self.first_of_group = starts
-        shrink = np.maximum(r[starts, 3], r[starts, 4]) / PATCH
-        self.sigma = np.sqrt(np.maximum(shrink * shrink - 1.0, 0.0) / 12.0)  # antialias_sigma
+        self.sigma = spec.antialias_sigma(r[starts, 3], r[starts, 4])
 
     def point(self, grid_xy: np.ndarray, members: np.ndarray) -> np.ndarray:
         """Image point of grid node ``grid_xy`` in the frame of sorted rectangle ``members``."""
