@@ -530,14 +530,23 @@ def warm_up() -> None:
     when no cache exists.
     """
     rng = np.random.default_rng(0)
-    channels = rng.random((40, 60, len(FEATURE_CHANNELS)), dtype=np.float32)
-    dense = np.column_stack([rng.uniform(10, 50, 80), rng.uniform(10, 30, 80),
-                             np.full(80, 0.3), np.full(80, 30.0), np.full(80, 20.0)])
-    sparse = np.array([[5.0, 5.0, 1.0, 10.0, 8.0], [55.0, 35.0, 1.0, 10.0, 8.0]])
-    rectangles = np.vstack([dense, sparse])
-    for fast in (False, True):
-        patch_features(channels, rectangles, fast=fast)
-    extract_patches(channels, rectangles)
+    # A small batch and a large one: the kernels have serial and parallel builds.
+    for scale, dense_count, sparse_count in ((1, 80, 2), (5, 800, 60)):
+        rows, cols = 40 * scale, 60 * scale
+        channels = rng.random((rows, cols, len(FEATURE_CHANNELS)), dtype=np.float32)
+        dense = np.column_stack([rng.uniform(10, cols - 10, dense_count),
+                                 rng.uniform(10, rows - 10, dense_count),
+                                 np.full(dense_count, 0.3), np.full(dense_count, 30.0),
+                                 np.full(dense_count, 20.0)])
+        # One group of small rectangles spread over the map: sampled point by point.
+        sparse = np.column_stack([np.linspace(5, cols - 5, sparse_count),
+                                  np.linspace(5, rows - 5, sparse_count),
+                                  np.ones(sparse_count), np.full(sparse_count, 10.0),
+                                  np.full(sparse_count, 8.0)])
+        rectangles = np.vstack([dense, sparse])
+        for fast in (False, True):
+            patch_features(channels, rectangles, fast=fast)
+        extract_patches(channels, rectangles)
 
 
 # ----------------------------------------------------------------------------- benchmark

@@ -16,14 +16,12 @@ import cv2
 import numpy as np
 
 from agents import features as spec
-from agents.patch_kernel import copy_windows, sample_grids, sample_patches
+from agents.patch_kernel import WINDOW_COST_SAMPLES, copy_windows, sample_grids, sample_patches
 from grasp_env.rectangles import closing_direction
 
 PATCH = spec.PATCH_SIZE
-# Cost of copying a window out of a grid and normalising it, in point samples: a dense group
-# costs its grid's nodes plus this per rectangle, a sparse one 576 samples per rectangle.
-# Measured on the 2-core development machine; only speed depends on it.
-WINDOW_COST_SAMPLES = 120
+# A dense group costs its grid's nodes plus WINDOW_COST_SAMPLES per rectangle, a sparse one
+# 576 samples per rectangle.
 
 
 def _source(channels: np.ndarray) -> np.ndarray:

@@ -4,11 +4,13 @@
 
 * :func:`copy_windows`: a patch is a 24x24 window of a group's resampled grid (dense
   groups); copy it out and normalise it in one pass.
+* :func:`sample_grids`: resample the grids of dense groups from the source map.
 * :func:`sample_patches`: sample a patch's 576 points straight from the source map (sparse
   groups, whose grid would be mostly unused), then normalise it.
 
-Both write rows of the ``(N, 4032)`` output in place, so nothing is gathered or scattered in
-Python and every core works.
+They write rows of the ``(N, 4032)`` output (or the grids) in place, so nothing is gathered
+or scattered in Python. Each is compiled twice, parallel and serial, over one per-item body,
+and small batches take the serial one.
 """
 
 from __future__ import annotations
@@ -21,6 +23,20 @@ PIXELS = PATCH * PATCH
 CHANNELS = 7  # Y U V depth nx ny nz
 SOURCE_CHANNELS = 8  # ... and the depth validity, which is resampled with them
 DEPTH = 3
+
+# Copying a window out of a grid and normalising it costs about as much as this many point
+# samples (measured on the 2-core development machine; only speed depends on it).
+WINDOW_COST_SAMPLES = 120
+# A parallel launch wakes the sleeping worker threads (OpenMP waits passively, see
+# agents/__init__.py): 0.1-0.2 ms on the development machine, the cost of some 15,000 point
+# samples on one core. Smaller batches (a pyramid's refinement windows) run on the calling
+# thread.
+PARALLEL_MIN_SAMPLES = 30_000
+
+
+def _parallel_if(samples: int, parallel, serial):
+    """The parallel kernel for at least ``PARALLEL_MIN_SAMPLES`` of work, else the serial one."""
+    return parallel if samples >= PARALLEL_MIN_SAMPLES else serial
 
 
 # Reassociation lets LLVM vectorise the patch sums (the order of a float sum changes its last
@@ -87,7 +103,41 @@ def finish_grid(colour_depth, normals_valid, grid, min_valid, chroma, chroma_neu
                 grid[4 + n, r, c] = normals_valid[r, c, n] * gain
 
 
+@numba.njit(cache=True, inline="always")
+def _copy_window(k, grids, offsets, shapes, group_of, starts, rows, out, normalise, y_std_floor,
+                 inverse_depth_scale):
+    """Window ``k`` of :func:`copy_windows`."""
+    dst = out[rows[k]]
+    g = group_of[k]
+    width = shapes[g, 1]
+    plane = shapes[g, 0] * width
+    first = offsets[g] + starts[k, 0] * width + starts[k, 1]
+    for c in range(CHANNELS):
+        for j in range(PATCH):
+            src = np.uint64(first + c * plane + j * width)
+            base = np.uint64(c * PIXELS + j * PATCH)
+            for i in range(PATCH):
+                dst[base + np.uint64(i)] = grids[src + np.uint64(i)]
+    if normalise:
+        _normalise(dst, False, y_std_floor, 0.0, 1.0, inverse_depth_scale)
+
+
 @numba.njit(cache=True, parallel=True)
+def _copy_windows_parallel(grids, offsets, shapes, group_of, starts, rows, out, normalise,
+                           y_std_floor, inverse_depth_scale):
+    for k in numba.prange(len(rows)):
+        _copy_window(k, grids, offsets, shapes, group_of, starts, rows, out, normalise,
+                     y_std_floor, inverse_depth_scale)
+
+
+@numba.njit(cache=True)
+def _copy_windows_serial(grids, offsets, shapes, group_of, starts, rows, out, normalise,
+                         y_std_floor, inverse_depth_scale):
+    for k in range(len(rows)):
+        _copy_window(k, grids, offsets, shapes, group_of, starts, rows, out, normalise,
+                     y_std_floor, inverse_depth_scale)
+
+
 def copy_windows(grids, offsets, shapes, group_of, starts, rows, out, normalise, y_std_floor,
                  inverse_depth_scale):
     """``out[rows[k]]`` = the 24x24 window at ``starts[k]`` (row, column) of a grid.
@@ -96,20 +146,10 @@ def copy_windows(grids, offsets, shapes, group_of, starts, rows, out, normalise,
     (U and V already normalised when ``normalise``): grid ``g`` starts at ``offsets[g]`` and
     has shape ``shapes[g]``; rectangle ``k`` belongs to grid ``group_of[k]``.
     """
-    for k in numba.prange(len(rows)):
-        dst = out[rows[k]]
-        g = group_of[k]
-        width = shapes[g, 1]
-        plane = shapes[g, 0] * width
-        first = offsets[g] + starts[k, 0] * width + starts[k, 1]
-        for c in range(CHANNELS):
-            for j in range(PATCH):
-                src = np.uint64(first + c * plane + j * width)
-                base = np.uint64(c * PIXELS + j * PATCH)
-                for i in range(PATCH):
-                    dst[base + np.uint64(i)] = grids[src + np.uint64(i)]
-        if normalise:
-            _normalise(dst, False, y_std_floor, 0.0, 1.0, inverse_depth_scale)
+    kernel = _parallel_if(len(rows) * WINDOW_COST_SAMPLES, _copy_windows_parallel,
+                          _copy_windows_serial)
+    kernel(grids, offsets, shapes, group_of, starts, rows, out, normalise, y_std_floor,
+           inverse_depth_scale)
 
 
 @numba.njit(cache=True, inline="always")
@@ -147,7 +187,51 @@ def _interpolate(flat, top, row_stride, channel, w00, w10, w01, w11):
             + w01 * flat[bottom + c] + w11 * flat[bottom + right + c])
 
 
+@numba.njit(cache=True, inline="always")
+def _sample_grid_row(t, source, geometry, shapes, offsets, row_group, row_index, grids,
+                     min_valid, chroma, chroma_neutral, chroma_gain):
+    """Work-list row ``t`` of :func:`sample_grids`."""
+    height, width = source.shape[0], source.shape[1]
+    flat = source.reshape(-1)
+    row_stride = np.uint64(width * SOURCE_CHANNELS)
+    one, zero = np.float32(1.0), np.float32(0.0)
+    g, r = row_group[t], row_index[t]
+    x0 = geometry[g, 0] + r * geometry[g, 4]
+    y0 = geometry[g, 1] + r * geometry[g, 5]
+    ux, uy = geometry[g, 2], geometry[g, 3]
+    columns = shapes[g, 1]
+    plane = np.uint64(shapes[g, 0] * columns)
+    first = np.uint64(offsets[g] + r * columns)
+    for c in range(columns):
+        top, w00, w10, w01, w11 = _taps(width, height, x0 + c * ux, y0 + c * uy)
+        support = _interpolate(flat, top, row_stride, CHANNELS, w00, w10, w01, w11)
+        gain = one / support if support >= min_valid else zero
+        at = first + np.uint64(c)
+        for n in range(CHANNELS):
+            v = _interpolate(flat, top, row_stride, n, w00, w10, w01, w11)
+            if n >= DEPTH:
+                v *= gain
+            elif n >= 1 and chroma:
+                v = (v - chroma_neutral) * chroma_gain
+            grids[at + np.uint64(n) * plane] = v
+
+
 @numba.njit(cache=True, parallel=True)
+def _sample_grids_parallel(source, geometry, shapes, offsets, row_group, row_index, grids,
+                           min_valid, chroma, chroma_neutral, chroma_gain):
+    for t in numba.prange(len(row_group)):
+        _sample_grid_row(t, source, geometry, shapes, offsets, row_group, row_index, grids,
+                         min_valid, chroma, chroma_neutral, chroma_gain)
+
+
+@numba.njit(cache=True)
+def _sample_grids_serial(source, geometry, shapes, offsets, row_group, row_index, grids,
+                         min_valid, chroma, chroma_neutral, chroma_gain):
+    for t in range(len(row_group)):
+        _sample_grid_row(t, source, geometry, shapes, offsets, row_group, row_index, grids,
+                         min_valid, chroma, chroma_neutral, chroma_gain)
+
+
 def sample_grids(source, geometry, shapes, offsets, row_group, row_index, grids, min_valid,
                  chroma, chroma_neutral, chroma_gain):
     """Resample grids of patch values from ``source`` (as :func:`sample_patches` samples).
@@ -158,33 +242,52 @@ def sample_grids(source, geometry, shapes, offsets, row_group, row_index, grids,
     ``row_group[t]``. Depth and normals get the normalised convolution, U and V (with
     ``chroma``) their constant normalisation.
     """
+    kernel = _parallel_if(len(grids) // CHANNELS, _sample_grids_parallel, _sample_grids_serial)
+    kernel(source, geometry, shapes, offsets, row_group, row_index, grids, min_valid, chroma,
+           chroma_neutral, chroma_gain)
+
+
+@numba.njit(cache=True, inline="always")
+def _sample_patch(k, source, geometry, rows, out, min_valid, normalise, y_std_floor,
+                  chroma_neutral, chroma_gain, inverse_depth_scale):
+    """Patch ``k`` of :func:`sample_patches`."""
     height, width = source.shape[0], source.shape[1]
     flat = source.reshape(-1)
     row_stride = np.uint64(width * SOURCE_CHANNELS)
     one, zero = np.float32(1.0), np.float32(0.0)
-    for t in numba.prange(len(row_group)):
-        g, r = row_group[t], row_index[t]
-        x0 = geometry[g, 0] + r * geometry[g, 4]
-        y0 = geometry[g, 1] + r * geometry[g, 5]
-        ux, uy = geometry[g, 2], geometry[g, 3]
-        columns = shapes[g, 1]
-        plane = np.uint64(shapes[g, 0] * columns)
-        first = np.uint64(offsets[g] + r * columns)
-        for c in range(columns):
-            top, w00, w10, w01, w11 = _taps(width, height, x0 + c * ux, y0 + c * uy)
+    dst = out[rows[k]]
+    x0, y0 = geometry[k, 0], geometry[k, 1]
+    ux, uy, vx, vy = geometry[k, 2], geometry[k, 3], geometry[k, 4], geometry[k, 5]
+    for j in range(PATCH):
+        for i in range(PATCH):
+            top, w00, w10, w01, w11 = _taps(width, height, x0 + i * ux + j * vx,
+                                            y0 + i * uy + j * vy)
             support = _interpolate(flat, top, row_stride, CHANNELS, w00, w10, w01, w11)
             gain = one / support if support >= min_valid else zero
-            at = first + np.uint64(c)
+            p = j * PATCH + i
             for n in range(CHANNELS):
                 v = _interpolate(flat, top, row_stride, n, w00, w10, w01, w11)
-                if n >= DEPTH:
-                    v *= gain
-                elif n >= 1 and chroma:
-                    v = (v - chroma_neutral) * chroma_gain
-                grids[at + np.uint64(n) * plane] = v
+                dst[n * PIXELS + p] = v * gain if n >= DEPTH else v
+    if normalise:
+        _normalise(dst, True, y_std_floor, chroma_neutral, chroma_gain, inverse_depth_scale)
 
 
 @numba.njit(cache=True, parallel=True)
+def _sample_patches_parallel(source, geometry, rows, out, min_valid, normalise, y_std_floor,
+                             chroma_neutral, chroma_gain, inverse_depth_scale):
+    for k in numba.prange(len(rows)):
+        _sample_patch(k, source, geometry, rows, out, min_valid, normalise, y_std_floor,
+                      chroma_neutral, chroma_gain, inverse_depth_scale)
+
+
+@numba.njit(cache=True)
+def _sample_patches_serial(source, geometry, rows, out, min_valid, normalise, y_std_floor,
+                           chroma_neutral, chroma_gain, inverse_depth_scale):
+    for k in range(len(rows)):
+        _sample_patch(k, source, geometry, rows, out, min_valid, normalise, y_std_floor,
+                      chroma_neutral, chroma_gain, inverse_depth_scale)
+
+
 def sample_patches(source, geometry, rows, out, min_valid, normalise, y_std_floor,
                    chroma_neutral, chroma_gain, inverse_depth_scale):
     """``out[rows[k]]`` = the patch of rectangle ``k`` sampled from ``source``.
@@ -196,23 +299,6 @@ def sample_patches(source, geometry, rows, out, min_valid, normalise, y_std_floo
     convolution), or 0 where it is below ``min_valid``; then, with ``normalise``, the patch
     becomes a network input.
     """
-    height, width = source.shape[0], source.shape[1]
-    flat = source.reshape(-1)
-    row_stride = np.uint64(width * SOURCE_CHANNELS)
-    one, zero = np.float32(1.0), np.float32(0.0)
-    for k in numba.prange(len(rows)):
-        dst = out[rows[k]]
-        x0, y0 = geometry[k, 0], geometry[k, 1]
-        ux, uy, vx, vy = geometry[k, 2], geometry[k, 3], geometry[k, 4], geometry[k, 5]
-        for j in range(PATCH):
-            for i in range(PATCH):
-                top, w00, w10, w01, w11 = _taps(width, height, x0 + i * ux + j * vx,
-                                                y0 + i * uy + j * vy)
-                support = _interpolate(flat, top, row_stride, CHANNELS, w00, w10, w01, w11)
-                gain = one / support if support >= min_valid else zero
-                p = j * PATCH + i
-                for n in range(CHANNELS):
-                    v = _interpolate(flat, top, row_stride, n, w00, w10, w01, w11)
-                    dst[n * PIXELS + p] = v * gain if n >= DEPTH else v
-        if normalise:
-            _normalise(dst, True, y_std_floor, chroma_neutral, chroma_gain, inverse_depth_scale)
+    kernel = _parallel_if(len(rows) * PIXELS, _sample_patches_parallel, _sample_patches_serial)
+    kernel(source, geometry, rows, out, min_valid, normalise, y_std_floor, chroma_neutral,
+           chroma_gain, inverse_depth_scale)

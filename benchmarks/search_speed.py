@@ -1,12 +1,21 @@
 """How fast is each grasp search? Per object and agent, over several seeds, in one run.
 
-    python benchmarks/search_speed.py [--objects ...] [--agents ...] [--seeds 5]
+    python benchmarks/search_speed.py [--objects ...] [--agents ...] [--seeds 5] [--repeats 3]
 
 Prints, per object and agent, the median search seconds, evaluations and score, the
-ratios against global search (same scenes, same run) and the evaluator's share of the
-search time. Goals on 2 cores: pyramid-3 evaluates >= 10x fewer candidates and is >= 8x
-faster than global search (median over the paper's six objects), one pyramid-3 search
-takes <= 100 ms, and the evaluator's share of search time is at least half.
+ratios against global search (same scenes, same run) and where the time goes: the
+evaluator network's share and the scoring share (patch features + network; the rest is
+the search's own work: search area, pyramid, channel maps, bookkeeping).
+
+The agents take turns on each scene, ``--repeats`` rounds, in an order rotated every round,
+so a slow spell on this shared machine hits them all alike. A search's time is the fastest
+of its repeats (the convention of ``timeit``: the slower runs measure the neighbours); the
+median over all runs is printed beside it. The built-in agents are deterministic, so their
+repeats differ only in time.
+
+Goals on 2 cores: pyramid-3 evaluates >= 10x fewer candidates and is >= 8x faster than
+global search (median over the paper's six objects), one pyramid-3 search takes <= 100 ms,
+and the evaluator's share of search time is at least half.
 """
 
 import argparse
@@ -17,64 +26,102 @@ import numpy as np
 
 import grasp_env
 from agents.evaluator import load_default
+from agents.features import warm_up
 from agents.search import make
+from agents.search.scoring import EvaluatorScorer
 from grasp_env.env import PyramidGraspEnv
 
 DEFAULT_AGENTS = ("global", "cascade", "pyramid-2", "pyramid-3")
 
 
-class TimedEvaluator:
-    """Wraps an evaluator and adds up the wall time spent in ``score``."""
+class Clock:
+    """Wall seconds added up by the timed wrappers that share it."""
 
-    def __init__(self, evaluator):
-        self.evaluator = evaluator
+    def __init__(self):
         self.seconds = 0.0
 
-    def score(self, features):
+    def timed(self, call, *args):
         start = time.perf_counter()
         try:
-            return self.evaluator.score(features)
+            return call(*args)
         finally:
             self.seconds += time.perf_counter() - start
+
+
+class TimedEvaluator:
+    """An evaluator whose ``score`` calls are timed on ``clock``."""
+
+    def __init__(self, evaluator, clock: Clock):
+        self.evaluator, self.clock = evaluator, clock
+
+    def score(self, features):
+        return self.clock.timed(self.evaluator.score, features)
 
     def __getattr__(self, name):
         return getattr(self.evaluator, name)
 
 
-def build(spec: str, main: TimedEvaluator, coarse: TimedEvaluator):
-    kwargs = {"evaluator": main}
-    if spec == "cascade":
-        kwargs["coarse_evaluator"] = coarse
+class TimedScorer:
+    """A scorer (patch features + evaluator) whose calls are timed on ``clock``."""
+
+    def __init__(self, scorer, clock: Clock):
+        self.scorer, self.clock = scorer, clock
+
+    def __call__(self, layer, rectangles):
+        return self.clock.timed(self.scorer, layer, rectangles)
+
+
+def build(spec: str, network: Clock, scoring: Clock):
+    """Agent ``spec`` scoring with the shipped evaluators, timed on the two clocks."""
     if spec == "random":
-        kwargs = {}
+        return make(spec)
+
+    def scorer(stage: str):
+        evaluator = TimedEvaluator(load_default(stage), network)
+        return TimedScorer(EvaluatorScorer(evaluator), scoring)
+
+    kwargs = {"scorer": scorer("main")}
+    if spec == "cascade":
+        kwargs["coarse_scorer"] = scorer("cascade")
     return make(spec, **kwargs)
 
 
-def run(objects, agents, seeds: int) -> dict:
-    main, coarse = TimedEvaluator(load_default("main")), TimedEvaluator(load_default("cascade"))
-    built = {a: build(a, main, coarse) for a in agents}
+def run(objects, agents, seeds: int, repeats: int = 3) -> dict:
+    """``{(object, agent): figures}``; see the module doc for how searches are timed."""
+    warm_up()
+    network, scoring = Clock(), Clock()
+    built = {a: build(a, network, scoring) for a in agents}
     rows = {}
     for obj in objects:
         env = PyramidGraspEnv(object=obj)
         observations = [env.reset(seed=s)[0] for s in range(seeds)]
         env.close()
-        for a, agent in built.items():
+        for agent in built.values():
             agent.search(observations[0])  # warm-up (lazy loads, allocations): not timed
-            secs, evals, scores, share = [], [], [], []
-            for obs in observations:
-                main.seconds = coarse.seconds = 0.0
-                result = agent.search(obs)
-                secs.append(result.seconds)
-                evals.append(result.evaluations)
-                scores.append(result.score)
-                share.append((main.seconds + coarse.seconds) / result.seconds)
+        runs = {(a, s): [] for a in agents for s in range(seeds)}
+        for round_ in range(repeats):
+            names = list(agents[round_ % len(agents):]) + list(agents[:round_ % len(agents)])
+            for s, obs in enumerate(observations):
+                for a in names:
+                    network.seconds = scoring.seconds = 0.0
+                    result = built[a].search(obs)
+                    runs[a, s].append((result, network.seconds, scoring.seconds))
+        for a in agents:
+            best = [min(runs[a, s], key=lambda r: r[0].seconds) for s in range(seeds)]
+            every = [r[0].seconds for s in range(seeds) for r in runs[a, s]]
             rows[obj, a] = {
-                "seconds": statistics.median(secs),
-                "evaluations": statistics.median(evals),
-                "score": statistics.median(scores),
-                "evaluator_share": statistics.median(share),
+                "seconds": statistics.median(r.seconds for r, _, _ in best),
+                "seconds_all_runs": statistics.median(every),
+                "evaluations": statistics.median(r.evaluations for r, _, _ in best),
+                "score": statistics.median(r.score for r, _, _ in best),
+                "evaluator_share": statistics.median(n / r.seconds for r, n, _ in best),
+                "scoring_share": statistics.median(c / r.seconds for r, _, c in best),
             }
     return rows
+
+
+def _ratio(base, value) -> float:
+    return base / value if base is not None and value > 0 else float("nan")
 
 
 def main(argv=None):
@@ -82,41 +129,56 @@ def main(argv=None):
     p.add_argument("--objects", nargs="+", default=list(grasp_env.PAPER_OBJECTS))
     p.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS))
     p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--repeats", type=int, default=3,
+                   help="rounds over every scene; a search's time is its fastest round")
     args = p.parse_args(argv)
     if args.seeds < 1:
         p.error("--seeds must be >= 1")
-    rows = run(args.objects, args.agents, args.seeds)
-    print(f"median of {args.seeds} seeds per object; ratios against global search, same scenes")
-    print("| object | agent | seconds | evaluations | score | evaluator share | "
-          "x faster | x fewer evals |")
-    print("|---|---|---|---|---|---|---|---|")
-    speedups = {a: [] for a in args.agents}
+    if args.repeats < 1:
+        p.error("--repeats must be >= 1")
+    rows = run(args.objects, args.agents, args.seeds, args.repeats)
+    print(f"median of {args.seeds} seeds per object, each the fastest of {args.repeats} "
+          "interleaved runs; ratios against global search, same scenes")
+    print("| object | agent | seconds | seconds (all runs) | evaluations | score | "
+          "evaluator share | scoring share | x faster | x fewer evals |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    columns = ("fast", "fast_all", "fewer", "seconds", "evaluator_share", "scoring_share")
+    per_agent = {a: [] for a in args.agents}
     for obj in args.objects:
         base = rows.get((obj, "global"))
         for a in args.agents:
             r = rows[obj, a]
-            fast = base["seconds"] / r["seconds"] if base else float("nan")
-            fewer = base["evaluations"] / max(r["evaluations"], 1) if base else float("nan")
-            speedups[a].append((fast, fewer, r["seconds"], r["evaluator_share"]))
-            print(f"| {obj} | {a} | {r['seconds']:.4f} | {r['evaluations']:.0f} | "
-                  f"{r['score']:.2f} | {r['evaluator_share']:.0%} | {fast:.1f} | {fewer:.1f} |")
-    print("\n| agent | median x faster | median x fewer evals | median seconds | "
-          "median evaluator share |")
-    print("|---|---|---|---|---|")
+            fast = _ratio(base and base["seconds"], r["seconds"])
+            fast_all = _ratio(base and base["seconds_all_runs"], r["seconds_all_runs"])
+            fewer = _ratio(base and base["evaluations"], max(r["evaluations"], 1))
+            per_agent[a].append((fast, fast_all, fewer, r["seconds"], r["evaluator_share"],
+                                 r["scoring_share"]))
+            print(f"| {obj} | {a} | {r['seconds']:.4f} | {r['seconds_all_runs']:.4f} | "
+                  f"{r['evaluations']:.0f} | {r['score']:.2f} | {r['evaluator_share']:.0%} | "
+                  f"{r['scoring_share']:.0%} | {fast:.1f} | {fewer:.1f} |")
+    print("\n| agent | median x faster | (all runs) | median x fewer evals | median seconds | "
+          "median evaluator share | median scoring share |")
+    print("|---|---|---|---|---|---|---|")
     medians = {}
-    for a, values in speedups.items():
-        fast, fewer, secs, share = medians[a] = np.median(np.array(values), axis=0)
-        print(f"| {a} | {fast:.1f} | {fewer:.1f} | {secs:.4f} | {share:.0%} |")
+    for a, values in per_agent.items():
+        m = medians[a] = dict(zip(columns, np.median(np.array(values), axis=0), strict=True))
+        print(f"| {a} | {m['fast']:.1f} | {m['fast_all']:.1f} | {m['fewer']:.1f} | "
+              f"{m['seconds']:.4f} | {m['evaluator_share']:.0%} | {m['scoring_share']:.0%} |")
     if "pyramid-3" in medians and "global" in args.agents:
-        print_goals(*medians["pyramid-3"])
+        m = medians["pyramid-3"]
+        print_goals(m["fast"], m["fewer"], m["seconds"], m["evaluator_share"],
+                    fast_all_runs=m["fast_all"])
     return rows
 
 
-def print_goals(fast: float, fewer: float, seconds: float, share: float) -> None:
+def print_goals(fast: float, fewer: float, seconds: float, share: float,
+                fast_all_runs: float | None = None) -> None:
     """The issue's goals for pyramid-3 (medians over the objects), met or not."""
+    speed = f"{fast:.1f}x" + ("" if fast_all_runs is None else
+                              f" ({fast_all_runs:.1f}x by the median of all runs)")
     goals = [
         ("evaluates >= 10x fewer candidates than global search", f"{fewer:.1f}x", fewer >= 10),
-        ("is >= 8x faster than global search", f"{fast:.1f}x", fast >= 8),
+        ("is >= 8x faster than global search", speed, fast >= 8),
         ("one search takes <= 100 ms", f"{seconds * 1e3:.0f} ms", seconds <= 0.1),
         ("the evaluator takes at least half the search time", f"{share:.0%}", share >= 0.5),
     ]

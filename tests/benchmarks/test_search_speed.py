@@ -3,18 +3,24 @@
 import sys
 from pathlib import Path
 
+import pytest
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 import search_speed  # noqa: E402
 
 
 def test_small_run_prints_rows_ratios_and_goals(capsys):
     rows = search_speed.main(["--objects", "cosmetic", "--agents", "global", "pyramid-3",
-                              "--seeds", "1"])
+                              "--seeds", "1", "--repeats", "2"])
     out = capsys.readouterr().out
     assert set(rows) == {("cosmetic", "global"), ("cosmetic", "pyramid-3")}
     pyramid, base = rows["cosmetic", "pyramid-3"], rows["cosmetic", "global"]
     assert 0 < pyramid["evaluations"] < base["evaluations"]
-    assert 0 < pyramid["evaluator_share"] <= 1
+    for r in (pyramid, base):
+        # The network is part of scoring, scoring part of the search.
+        assert 0 < r["evaluator_share"] < r["scoring_share"] <= 1
+        # One seed: the fastest of two runs is at most their median.
+        assert 0 < r["seconds"] <= r["seconds_all_runs"]
     assert "| cosmetic | pyramid-3 |" in out and "Goals for pyramid-3" in out
     assert out.count("MET") == 4  # every goal gets a verdict
 
@@ -24,3 +30,11 @@ def test_goal_verdicts(capsys):
     out = capsys.readouterr().out
     assert "12.0x, MET" in out and "9.0x, MET" in out and "50 ms, MET" in out
     assert "40%, NOT MET" in out
+
+
+def test_bad_counts_are_refused(capsys):
+    for flag in ("--seeds", "--repeats"):
+        with pytest.raises(SystemExit) as stop:
+            search_speed.main([flag, "0"])
+        assert stop.value.code == 2
+        assert f"{flag} must be >= 1" in capsys.readouterr().err
