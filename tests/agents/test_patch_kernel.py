@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from agents.features import FEATURE_DIM, normalize_patches
+from agents import patch_kernel
+from agents.features import FEATURE_DIM, normalize_patches, patch_features
 from agents.patch_kernel import PATCH, PIXELS, copy_windows, sample_patches
 
 HEIGHT, WIDTH = 50, 70
@@ -93,3 +94,20 @@ def test_copy_windows_copies_the_window_and_normalises_it():
     expected = normalize_patches(out.reshape(3, 7, PATCH, PATCH))
     expected[:, PIXELS:3 * PIXELS] = out[:, PIXELS:3 * PIXELS]  # U, V: normalised on the grid
     np.testing.assert_allclose(normalised, expected, atol=2e-5)
+
+
+def test_serial_and_parallel_builds_agree(monkeypatch):
+    """Small batches run the serial build of each kernel, large ones the parallel build."""
+    rng = np.random.default_rng(2)
+    channels = rng.random((80, 120, 7), dtype=np.float32)
+    dense = np.column_stack([rng.uniform(20, 100, 60), rng.uniform(20, 60, 60),
+                             np.full(60, 0.4), np.full(60, 30.0), np.full(60, 20.0)])
+    sparse = np.array([[10.0, 10.0, 1.0, 10.0, 8.0], [110.0, 70.0, 1.0, 10.0, 8.0]])
+    rectangles = np.vstack([dense, sparse])
+    outputs = {}
+    for threshold in (0, 10**12):  # everything parallel / everything serial
+        monkeypatch.setattr(patch_kernel, "PARALLEL_MIN_SAMPLES", threshold)
+        outputs[threshold] = [patch_features(channels, rectangles, fast=fast)
+                              for fast in (False, True)]
+    for parallel, serial in zip(outputs[0], outputs[10**12], strict=True):
+        np.testing.assert_array_equal(parallel, serial)
