@@ -44,6 +44,7 @@ import cv2
 import numba
 import numpy as np
 
+from agents import channel_kernel
 from agents.patch_kernel import copy_windows, finish_grid
 from grasp_env.rectangles import closing_direction, wrap_angle
 
@@ -116,48 +117,13 @@ def _check_rectangles(rectangles: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------- channel map
 
 
-def _surface_normals(depth: np.ndarray, valid: np.ndarray, intrinsics: np.ndarray):
-    """Unit camera-frame normals as three (H, W) float32 arrays facing the camera, 0 if unknown.
-
-    The deprojected points are smoothed by normalised convolution with the validity mask (a
-    weighted centroid of real points, so holes neither pull depth towards 0 nor bend a plane),
-    then the normal is the cross product of the point differences across +-r pixels in v and u.
-    """
-    h, w = depth.shape
-    fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
-    ray_x = ((np.arange(w, dtype=np.float32) - np.float32(cx)) / np.float32(fx))[None, :]
-    ray_y = ((np.arange(h, dtype=np.float32) - np.float32(cy)) / np.float32(fy))[:, None]
-    mask = valid.astype(np.float32)
-    weighted = cv2.merge([depth * ray_x, depth * ray_y, depth, mask])  # depth is 0 if missing
-    weighted = cv2.GaussianBlur(weighted, (0, 0), NORMAL_SMOOTHING_SIGMA_PX,
-                                borderType=cv2.BORDER_REPLICATE)
-    support = weighted[..., 3]
-    supported = support >= MIN_VALID_FRACTION
-    points = weighted[..., :3] / np.maximum(support, np.float32(1e-6))[..., None]
-
-    r = NORMAL_DIFF_RADIUS_PX
-    ok = valid & supported
-    ok[:, :r] = ok[:, -r:] = ok[:r, :] = ok[-r:, :] = False
-    ok[:, r:-r] &= supported[:, 2 * r:] & supported[:, : -2 * r]
-    ok[r:-r, :] &= supported[2 * r:, :] & supported[: -2 * r, :]
-    along_u = np.zeros_like(points)
-    along_v = np.zeros_like(points)
-    np.subtract(points[:, 2 * r:], points[:, : -2 * r], out=along_u[:, r:-r])
-    np.subtract(points[2 * r:, :], points[: -2 * r, :], out=along_v[r:-r, :])
-    # along_v x along_u points towards the camera (for a fronto-parallel plane it is -z).
-    au, av = cv2.split(along_u), cv2.split(along_v)
-    nx = av[1] * au[2] - av[2] * au[1]
-    ny = av[2] * au[0] - av[0] * au[2]
-    nz = av[0] * au[1] - av[1] * au[0]
-    length = cv2.magnitude(cv2.magnitude(nx, ny), nz)
-    ok &= length > 1e-12
-    inverse = np.zeros_like(length)
-    np.divide(1.0, length, out=inverse, where=ok)
-    return nx * inverse, ny * inverse, nz * inverse
-
-
 def channel_map(rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
     """Per-pixel evaluator channels of one RGB-D frame.
+
+    Surface normals: the deprojected points are smoothed by normalised convolution with the
+    validity mask (a weighted centroid of real points, so holes neither pull depth towards 0
+    nor bend a plane), then the normal is the cross product of the point differences across
+    ``+-NORMAL_DIFF_RADIUS_PX`` pixels in v and u (loops in :mod:`agents.channel_kernel`).
 
     Parameters
     ----------
@@ -179,13 +145,17 @@ def channel_map(rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray) -> n
     if depth.shape[0] <= 2 * NORMAL_DIFF_RADIUS_PX or depth.shape[1] <= 2 * NORMAL_DIFF_RADIUS_PX:
         raise ValueError(f"depth must be larger than {2 * NORMAL_DIFF_RADIUS_PX} pixels per side, "
                          f"got {depth.shape}")
-    depth = depth.astype(np.float32, copy=False)
-    valid = np.isfinite(depth) & (depth > 0)
-    clean_depth = np.where(valid, depth, np.float32(0.0))
-    yuv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2YUV).astype(np.float32)
-    yuv *= np.float32(1.0 / 255.0)
-    normals = _surface_normals(clean_depth, valid, intrinsics)
-    return cv2.merge([*cv2.split(yuv), clean_depth, *normals])
+    depth = np.ascontiguousarray(depth, dtype=np.float32)
+    fx, fy, cx, cy = (np.float32(intrinsics[i, j]) for i, j in ((0, 0), (1, 1), (0, 2), (1, 2)))
+    weighted = np.empty((*depth.shape, 4), np.float32)
+    clean_depth = channel_kernel.weighted_points(depth, fx, fy, cx, cy, weighted)
+    blurred = cv2.GaussianBlur(weighted, (0, 0), NORMAL_SMOOTHING_SIGMA_PX,
+                               borderType=cv2.BORDER_REPLICATE)
+    yuv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2YUV)
+    out = np.empty((*depth.shape, len(FEATURE_CHANNELS)), np.float32)
+    channel_kernel.assemble(yuv, clean_depth, blurred, NORMAL_DIFF_RADIUS_PX,
+                            np.float32(MIN_VALID_FRACTION), out)
+    return out
 
 
 # ----------------------------------------------------------------------------- patch extraction
@@ -530,6 +500,9 @@ def warm_up() -> None:
     when no cache exists.
     """
     rng = np.random.default_rng(0)
+    depth = rng.uniform(0.7, 0.8, (40, 60)).astype(np.float32)
+    channel_map(rng.integers(0, 256, (40, 60, 3), dtype=np.uint8), depth,
+                np.array([[50.0, 0, 30], [0, 50.0, 20], [0, 0, 1]]))
     # A small batch and a large one: the kernels have serial and parallel builds.
     for scale, dense_count, sparse_count in ((1, 80, 2), (5, 800, 60)):
         rows, cols = 40 * scale, 60 * scale
