@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 
@@ -27,6 +28,9 @@ class AreaConfig:
         inlier_distance: RANSAC inlier band around the plane (metres).
         iterations: RANSAC plane hypotheses, evaluated in one batch.
         stride: Pixel stride of the subsample the plane is fitted on.
+        score_points: Hypotheses are ranked on an evenly spaced subset of at most this many
+            of those points (the winner is then refined on all of them): the ranking only
+            needs the inlier fraction, which a thousand points estimate to a few percent.
         opening: Side of an elliptic opening kernel applied first (pixels; 1 = none). Off by
             default: it erases thin parts (scissor blades, a comb's teeth) while the blob
             size test below already removes the 1-5 px specks of sensor noise.
@@ -40,6 +44,7 @@ class AreaConfig:
     inlier_distance: float = 0.004
     iterations: int = 64
     stride: int = 8
+    score_points: int = 1200
     opening: int = 1
     min_pixels: int = 20
     margin: int = 8
@@ -53,7 +58,7 @@ class AreaConfig:
             )
         if self.inlier_distance <= 0:
             raise ValueError(f"AreaConfig.inlier_distance must be > 0, got {self.inlier_distance}")
-        for name in ("iterations", "stride", "opening", "min_pixels"):
+        for name in ("iterations", "stride", "score_points", "opening", "min_pixels"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"AreaConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.margin < 0:
@@ -127,8 +132,12 @@ def _grow_interval(lo: int, hi: int, size: int, limit: int) -> tuple[int, int]:
     return max(lo + shift, 0), min(hi + shift, limit - 1)
 
 
-def fit_plane_ransac(points: np.ndarray, inlier_distance: float, iterations: int, rng):
+def fit_plane_ransac(points: np.ndarray, inlier_distance: float, iterations: int, rng,
+                     score_points: int | None = None):
     """Dominant plane of ``(N, 3)`` points: batched RANSAC, then least squares on the inliers.
+
+    The hypotheses are ranked on every ``ceil(N / score_points)``-th point (all points for
+    None); the least-squares refinement uses the best one's inliers among all points.
 
     Returns:
         ``(4,)`` plane ``(a, b, c, d)`` with unit normal and ``d >= 0``, or None when
@@ -144,11 +153,12 @@ def fit_plane_ransac(points: np.ndarray, inlier_distance: float, iterations: int
         return None
     normals = normals[good] / norms[good, None]
     offsets = -np.einsum("ij,ij->i", normals, samples[good, 0])
-    distances = points @ normals.T  # in place from here: the same values, 3x faster
+    every = 1 if score_points is None else max(1, -(-len(points) // int(score_points)))
+    distances = points[::every] @ normals.T  # in place from here: the same values, 3x faster
     distances += offsets
     inliers = np.abs(distances, out=distances) < inlier_distance
     best = int(np.argmax(np.count_nonzero(inliers, axis=0)))
-    support = points[inliers[:, best]]
+    support = points[np.abs(points @ normals[best] + offsets[best]) < inlier_distance]
     if len(support) < 3:
         return None
     centroid = support.mean(axis=0)
@@ -159,17 +169,43 @@ def fit_plane_ransac(points: np.ndarray, inlier_distance: float, iterations: int
     return np.append(normal, offset)
 
 
-def height_above_plane(depth: np.ndarray, intrinsics: np.ndarray, plane: np.ndarray) -> np.ndarray:
-    """Signed distance (metres) of every pixel's 3D point from the plane, camera side positive."""
-    rows, cols = depth.shape
+def _plane_terms(intrinsics: np.ndarray, plane: np.ndarray, rows: int, cols: int):
+    """Per-column and per-row float32 terms: height = (along_u[u] + along_v[v]) z + d."""
     fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
     # n . (z (u - cx) / fx, z (v - cy) / fy, z) + d, separable in u and v.
     along_u = (plane[0] * (np.arange(cols) - cx) / fx).astype(np.float32)
     along_v = (plane[1] * (np.arange(rows) - cy) / fy + plane[2]).astype(np.float32)
+    return along_u, along_v
+
+
+def height_above_plane(depth: np.ndarray, intrinsics: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """Signed distance (metres) of every pixel's 3D point from the plane, camera side positive."""
+    along_u, along_v = _plane_terms(intrinsics, plane, *depth.shape)
     height = np.add(along_u[None, :], along_v[:, None])
     height *= depth
     height += np.float32(plane[3])
     return height
+
+
+@numba.njit(cache=True)
+def _raised_pixels(depth, valid, along_u, along_v, offset, low, high):
+    """uint8 mask of valid pixels whose :func:`height_above_plane` lies in ``(low, high)``.
+
+    One pass over the image (the same float32 arithmetic as the numpy function), plus
+    whether each row and each column has such a pixel.
+    """
+    rows, cols = depth.shape
+    raised = np.zeros((rows, cols), np.uint8)
+    any_row = np.zeros(rows, np.bool_)
+    any_col = np.zeros(cols, np.bool_)
+    for v in range(rows):
+        for u in range(cols):
+            height = (along_u[u] + along_v[v]) * depth[v, u] + offset
+            if valid[v, u] and height > low and height < high:
+                raised[v, u] = 1
+                any_row[v] = True
+                any_col[u] = True
+    return raised, any_row, any_col
 
 
 def object_mask(depth, intrinsics, config: AreaConfig, valid=None):
@@ -186,17 +222,19 @@ def object_mask(depth, intrinsics, config: AreaConfig, valid=None):
     y = (v - intrinsics[1, 2]) / intrinsics[1, 1] * z
     points = np.stack([x, y, z], axis=1)
     rng = np.random.default_rng(config.seed)
-    plane = fit_plane_ransac(points, config.inlier_distance, config.iterations, rng)
+    plane = fit_plane_ransac(points, config.inlier_distance, config.iterations, rng,
+                             config.score_points)
     if plane is None:
         return np.zeros_like(valid), None
-    height = height_above_plane(depth, intrinsics, plane)  # invalid pixels masked below
-    raw = valid & (height > config.min_height) & (height < config.max_height)
-    opened = raw.astype(np.uint8)
+    opened, any_row, any_col = _raised_pixels(
+        depth, valid, *_plane_terms(intrinsics, plane, rows, cols), np.float32(plane[3]),
+        np.float32(config.min_height), np.float32(config.max_height))
     if config.opening > 1:
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (config.opening, config.opening))
         opened = cv2.morphologyEx(opened, cv2.MORPH_OPEN, kernel)
+        any_row, any_col = opened.any(axis=1), opened.any(axis=0)
     mask = np.zeros_like(valid)
-    rows_on, cols_on = np.flatnonzero(opened.any(axis=1)), np.flatnonzero(opened.any(axis=0))
+    rows_on, cols_on = np.flatnonzero(any_row), np.flatnonzero(any_col)
     if len(rows_on) == 0:
         return mask, plane
     # Label only the bounding box of the candidate pixels: cheaper than the whole image.
