@@ -9,11 +9,13 @@
   groups, whose grid would be mostly unused), then normalise it.
 
 They write rows of the ``(N, 4032)`` output (or the grids) in place, so nothing is gathered
-or scattered in Python. Each is compiled twice, parallel and serial, over one per-item body,
-and small batches take the serial one.
+or scattered in Python. Each is compiled twice (:func:`_builds`), parallel and serial, and
+small batches take the serial one.
 """
 
 from __future__ import annotations
+
+import types
 
 import numba
 import numpy as np
@@ -37,6 +39,20 @@ PARALLEL_MIN_SAMPLES = 30_000
 def _parallel_if(samples: int, parallel, serial):
     """The parallel kernel for at least ``PARALLEL_MIN_SAMPLES`` of work, else the serial one."""
     return parallel if samples >= PARALLEL_MIN_SAMPLES else serial
+
+
+def _builds(kernel):
+    """Parallel and serial numba builds of ``kernel``, a function with ``numba.prange`` loops.
+
+    The serial build compiles a renamed copy: numba's disk cache tells functions apart by
+    name, not by compile options, so one name would let one build load the other. (A body
+    shared through a helper function instead runs ~1.5x slower: the call hides from LLVM that
+    the arrays do not overlap.)
+    """
+    serial = types.FunctionType(kernel.__code__, kernel.__globals__, kernel.__name__ + "_serial",
+                                kernel.__defaults__, kernel.__closure__)
+    serial.__qualname__ = kernel.__qualname__ + "_serial"
+    return (numba.njit(cache=True, parallel=True)(kernel), numba.njit(cache=True)(serial))
 
 
 # Reassociation lets LLVM vectorise the patch sums (the order of a float sum changes its last
@@ -103,39 +119,25 @@ def finish_grid(colour_depth, normals_valid, grid, min_valid, chroma, chroma_neu
                 grid[4 + n, r, c] = normals_valid[r, c, n] * gain
 
 
-@numba.njit(cache=True, inline="always")
-def _copy_window(k, grids, offsets, shapes, group_of, starts, rows, out, normalise, y_std_floor,
-                 inverse_depth_scale):
-    """Window ``k`` of :func:`copy_windows`."""
-    dst = out[rows[k]]
-    g = group_of[k]
-    width = shapes[g, 1]
-    plane = shapes[g, 0] * width
-    first = offsets[g] + starts[k, 0] * width + starts[k, 1]
-    for c in range(CHANNELS):
-        for j in range(PATCH):
-            src = np.uint64(first + c * plane + j * width)
-            base = np.uint64(c * PIXELS + j * PATCH)
-            for i in range(PATCH):
-                dst[base + np.uint64(i)] = grids[src + np.uint64(i)]
-    if normalise:
-        _normalise(dst, False, y_std_floor, 0.0, 1.0, inverse_depth_scale)
-
-
-@numba.njit(cache=True, parallel=True)
-def _copy_windows_parallel(grids, offsets, shapes, group_of, starts, rows, out, normalise,
-                           y_std_floor, inverse_depth_scale):
+def _copy_windows(grids, offsets, shapes, group_of, starts, rows, out, normalise, y_std_floor,
+                  inverse_depth_scale):
     for k in numba.prange(len(rows)):
-        _copy_window(k, grids, offsets, shapes, group_of, starts, rows, out, normalise,
-                     y_std_floor, inverse_depth_scale)
+        dst = out[rows[k]]
+        g = group_of[k]
+        width = shapes[g, 1]
+        plane = shapes[g, 0] * width
+        first = offsets[g] + starts[k, 0] * width + starts[k, 1]
+        for c in range(CHANNELS):
+            for j in range(PATCH):
+                src = np.uint64(first + c * plane + j * width)
+                base = np.uint64(c * PIXELS + j * PATCH)
+                for i in range(PATCH):
+                    dst[base + np.uint64(i)] = grids[src + np.uint64(i)]
+        if normalise:
+            _normalise(dst, False, y_std_floor, 0.0, 1.0, inverse_depth_scale)
 
 
-@numba.njit(cache=True)
-def _copy_windows_serial(grids, offsets, shapes, group_of, starts, rows, out, normalise,
-                         y_std_floor, inverse_depth_scale):
-    for k in range(len(rows)):
-        _copy_window(k, grids, offsets, shapes, group_of, starts, rows, out, normalise,
-                     y_std_floor, inverse_depth_scale)
+_copy_windows_parallel, _copy_windows_serial = _builds(_copy_windows)
 
 
 def copy_windows(grids, offsets, shapes, group_of, starts, rows, out, normalise, y_std_floor,
@@ -187,49 +189,66 @@ def _interpolate(flat, top, row_stride, channel, w00, w10, w01, w11):
             + w01 * flat[bottom + c] + w11 * flat[bottom + right + c])
 
 
-@numba.njit(cache=True, inline="always")
-def _sample_grid_row(t, source, geometry, shapes, offsets, row_group, row_index, grids,
-                     min_valid, chroma, chroma_neutral, chroma_gain):
-    """Work-list row ``t`` of :func:`sample_grids`."""
+def _sample_grids(source, geometry, shapes, offsets, row_group, row_index, grids, min_valid,
+                  chroma, chroma_neutral, chroma_gain, chunks):
+    """:func:`sample_grids` over ``chunks`` slices of the work list.
+
+    A row's nodes are first sampled node-major into a scratch row (8 contiguous channels per
+    node, as the source stores them), then written plane by plane, so both loops stream.
+    """
     height, width = source.shape[0], source.shape[1]
     flat = source.reshape(-1)
     row_stride = np.uint64(width * SOURCE_CHANNELS)
+    right = np.uint64(SOURCE_CHANNELS)
     one, zero = np.float32(1.0), np.float32(0.0)
-    g, r = row_group[t], row_index[t]
-    x0 = geometry[g, 0] + r * geometry[g, 4]
-    y0 = geometry[g, 1] + r * geometry[g, 5]
-    ux, uy = geometry[g, 2], geometry[g, 3]
-    columns = shapes[g, 1]
-    plane = np.uint64(shapes[g, 0] * columns)
-    first = np.uint64(offsets[g] + r * columns)
-    for c in range(columns):
-        top, w00, w10, w01, w11 = _taps(width, height, x0 + c * ux, y0 + c * uy)
-        support = _interpolate(flat, top, row_stride, CHANNELS, w00, w10, w01, w11)
-        gain = one / support if support >= min_valid else zero
-        at = first + np.uint64(c)
-        for n in range(CHANNELS):
-            v = _interpolate(flat, top, row_stride, n, w00, w10, w01, w11)
-            if n >= DEPTH:
-                v *= gain
-            elif n >= 1 and chroma:
-                v = (v - chroma_neutral) * chroma_gain
-            grids[at + np.uint64(n) * plane] = v
+    n_rows = len(row_group)
+    max_cols = 0
+    for g in range(len(shapes)):
+        max_cols = max(max_cols, shapes[g, 1])
+    for chunk in numba.prange(chunks):
+        row = np.empty(max_cols * SOURCE_CHANNELS, np.float32)
+        for t in range(chunk * n_rows // chunks, (chunk + 1) * n_rows // chunks):
+            g, r = row_group[t], row_index[t]
+            x0 = geometry[g, 0] + r * geometry[g, 4]
+            y0 = geometry[g, 1] + r * geometry[g, 5]
+            ux, uy = geometry[g, 2], geometry[g, 3]
+            columns = shapes[g, 1]
+            for c in range(columns):
+                top, w00, w10, w01, w11 = _taps(width, height, x0 + c * ux, y0 + c * uy)
+                bottom = top + row_stride
+                at = c * SOURCE_CHANNELS
+                for n in range(SOURCE_CHANNELS):
+                    k = np.uint64(n)
+                    row[at + n] = (w00 * flat[top + k] + w10 * flat[top + right + k]
+                                   + w01 * flat[bottom + k] + w11 * flat[bottom + right + k])
+            plane = shapes[g, 0] * columns
+            first = offsets[g] + r * columns
+            for c in range(columns):
+                grids[first + c] = row[c * SOURCE_CHANNELS]
+            if chroma:
+                for n in range(1, DEPTH):
+                    for c in range(columns):
+                        value = row[c * SOURCE_CHANNELS + n]
+                        grids[first + n * plane + c] = (value - chroma_neutral) * chroma_gain
+            else:
+                for n in range(1, DEPTH):
+                    for c in range(columns):
+                        grids[first + n * plane + c] = row[c * SOURCE_CHANNELS + n]
+            for c in range(columns):  # the validity becomes the normalised convolution's gain
+                support = row[c * SOURCE_CHANNELS + CHANNELS]
+                gain = one / support if support >= min_valid else zero
+                row[c * SOURCE_CHANNELS + CHANNELS] = gain
+            for n in range(DEPTH, CHANNELS):
+                for c in range(columns):
+                    gain = row[c * SOURCE_CHANNELS + CHANNELS]
+                    grids[first + n * plane + c] = row[c * SOURCE_CHANNELS + n] * gain
 
 
-@numba.njit(cache=True, parallel=True)
-def _sample_grids_parallel(source, geometry, shapes, offsets, row_group, row_index, grids,
-                           min_valid, chroma, chroma_neutral, chroma_gain):
-    for t in numba.prange(len(row_group)):
-        _sample_grid_row(t, source, geometry, shapes, offsets, row_group, row_index, grids,
-                         min_valid, chroma, chroma_neutral, chroma_gain)
+# Work-list slices of a parallel sample_grids call, each with its own row scratch: enough for
+# the threads to balance, few enough that the scratch allocations do not show.
+SAMPLE_CHUNKS = 64
 
-
-@numba.njit(cache=True)
-def _sample_grids_serial(source, geometry, shapes, offsets, row_group, row_index, grids,
-                         min_valid, chroma, chroma_neutral, chroma_gain):
-    for t in range(len(row_group)):
-        _sample_grid_row(t, source, geometry, shapes, offsets, row_group, row_index, grids,
-                         min_valid, chroma, chroma_neutral, chroma_gain)
+_sample_grids_parallel, _sample_grids_serial = _builds(_sample_grids)
 
 
 def sample_grids(source, geometry, shapes, offsets, row_group, row_index, grids, min_valid,
@@ -243,49 +262,36 @@ def sample_grids(source, geometry, shapes, offsets, row_group, row_index, grids,
     ``chroma``) their constant normalisation.
     """
     kernel = _parallel_if(len(grids) // CHANNELS, _sample_grids_parallel, _sample_grids_serial)
+    chunks = SAMPLE_CHUNKS if kernel is _sample_grids_parallel else 1
     kernel(source, geometry, shapes, offsets, row_group, row_index, grids, min_valid, chroma,
-           chroma_neutral, chroma_gain)
+           chroma_neutral, chroma_gain, chunks)
 
 
-@numba.njit(cache=True, inline="always")
-def _sample_patch(k, source, geometry, rows, out, min_valid, normalise, y_std_floor,
-                  chroma_neutral, chroma_gain, inverse_depth_scale):
-    """Patch ``k`` of :func:`sample_patches`."""
+def _sample_patches(source, geometry, rows, out, min_valid, normalise, y_std_floor,
+                    chroma_neutral, chroma_gain, inverse_depth_scale):
     height, width = source.shape[0], source.shape[1]
     flat = source.reshape(-1)
     row_stride = np.uint64(width * SOURCE_CHANNELS)
     one, zero = np.float32(1.0), np.float32(0.0)
-    dst = out[rows[k]]
-    x0, y0 = geometry[k, 0], geometry[k, 1]
-    ux, uy, vx, vy = geometry[k, 2], geometry[k, 3], geometry[k, 4], geometry[k, 5]
-    for j in range(PATCH):
-        for i in range(PATCH):
-            top, w00, w10, w01, w11 = _taps(width, height, x0 + i * ux + j * vx,
-                                            y0 + i * uy + j * vy)
-            support = _interpolate(flat, top, row_stride, CHANNELS, w00, w10, w01, w11)
-            gain = one / support if support >= min_valid else zero
-            p = j * PATCH + i
-            for n in range(CHANNELS):
-                v = _interpolate(flat, top, row_stride, n, w00, w10, w01, w11)
-                dst[n * PIXELS + p] = v * gain if n >= DEPTH else v
-    if normalise:
-        _normalise(dst, True, y_std_floor, chroma_neutral, chroma_gain, inverse_depth_scale)
-
-
-@numba.njit(cache=True, parallel=True)
-def _sample_patches_parallel(source, geometry, rows, out, min_valid, normalise, y_std_floor,
-                             chroma_neutral, chroma_gain, inverse_depth_scale):
     for k in numba.prange(len(rows)):
-        _sample_patch(k, source, geometry, rows, out, min_valid, normalise, y_std_floor,
-                      chroma_neutral, chroma_gain, inverse_depth_scale)
+        dst = out[rows[k]]
+        x0, y0 = geometry[k, 0], geometry[k, 1]
+        ux, uy, vx, vy = geometry[k, 2], geometry[k, 3], geometry[k, 4], geometry[k, 5]
+        for j in range(PATCH):
+            for i in range(PATCH):
+                top, w00, w10, w01, w11 = _taps(width, height, x0 + i * ux + j * vx,
+                                                y0 + i * uy + j * vy)
+                support = _interpolate(flat, top, row_stride, CHANNELS, w00, w10, w01, w11)
+                gain = one / support if support >= min_valid else zero
+                p = j * PATCH + i
+                for n in range(CHANNELS):
+                    v = _interpolate(flat, top, row_stride, n, w00, w10, w01, w11)
+                    dst[n * PIXELS + p] = v * gain if n >= DEPTH else v
+        if normalise:
+            _normalise(dst, True, y_std_floor, chroma_neutral, chroma_gain, inverse_depth_scale)
 
 
-@numba.njit(cache=True)
-def _sample_patches_serial(source, geometry, rows, out, min_valid, normalise, y_std_floor,
-                           chroma_neutral, chroma_gain, inverse_depth_scale):
-    for k in range(len(rows)):
-        _sample_patch(k, source, geometry, rows, out, min_valid, normalise, y_std_floor,
-                      chroma_neutral, chroma_gain, inverse_depth_scale)
+_sample_patches_parallel, _sample_patches_serial = _builds(_sample_patches)
 
 
 def sample_patches(source, geometry, rows, out, min_valid, normalise, y_std_floor,
