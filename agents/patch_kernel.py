@@ -45,9 +45,9 @@ def _builds(kernel):
     """Parallel and serial numba builds of ``kernel``, a function with ``numba.prange`` loops.
 
     The serial build compiles a renamed copy: numba's disk cache tells functions apart by
-    name, not by compile options, so one name would let one build load the other. (A body
-    shared through a helper function instead runs ~1.5x slower: the call hides from LLVM that
-    the arrays do not overlap.)
+    name, not by compile options, so one name would let one build load the other. (Sharing
+    the body through a helper function instead made sample_grids ~1.3x slower, as measured
+    here, inlined or not.)
     """
     serial = types.FunctionType(kernel.__code__, kernel.__globals__, kernel.__name__ + "_serial",
                                 kernel.__defaults__, kernel.__closure__)
