@@ -170,7 +170,11 @@ def fit_plane_ransac(points: np.ndarray, inlier_distance: float, iterations: int
 
 
 def _plane_terms(intrinsics: np.ndarray, plane: np.ndarray, rows: int, cols: int):
-    """Per-column and per-row float32 terms: height = (along_u[u] + along_v[v]) z + d."""
+    """Per-column and per-row float32 terms of the height of pixel (v, u) above the plane.
+
+    height = (along_u[u] + along_v[v]) z + d: the signed distance (metres, camera side
+    positive) of the pixel's 3D point.
+    """
     fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
     # n . (z (u - cx) / fx, z (v - cy) / fy, z) + d, separable in u and v.
     along_u = (plane[0] * (np.arange(cols) - cx) / fx).astype(np.float32)
@@ -178,21 +182,11 @@ def _plane_terms(intrinsics: np.ndarray, plane: np.ndarray, rows: int, cols: int
     return along_u, along_v
 
 
-def height_above_plane(depth: np.ndarray, intrinsics: np.ndarray, plane: np.ndarray) -> np.ndarray:
-    """Signed distance (metres) of every pixel's 3D point from the plane, camera side positive."""
-    along_u, along_v = _plane_terms(intrinsics, plane, *depth.shape)
-    height = np.add(along_u[None, :], along_v[:, None])
-    height *= depth
-    height += np.float32(plane[3])
-    return height
-
-
 @numba.njit(cache=True)
 def _raised_pixels(depth, valid, along_u, along_v, offset, low, high):
-    """uint8 mask of valid pixels whose :func:`height_above_plane` lies in ``(low, high)``.
+    """uint8 mask of valid pixels whose height (see :func:`_plane_terms`) is in ``(low, high)``.
 
-    One pass over the image (the same float32 arithmetic as the numpy function), plus
-    whether each row and each column has such a pixel.
+    One float32 pass over the image, plus whether each row and each column has such a pixel.
     """
     rows, cols = depth.shape
     raised = np.zeros((rows, cols), np.uint8)
