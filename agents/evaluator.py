@@ -17,6 +17,7 @@ Run ``python -m agents.train --data DIR --out FILE --stage main|cascade`` to mak
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import time
 from pathlib import Path
@@ -24,6 +25,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from threadpoolctl import ThreadpoolController
 
 from agents.sae import StackedSparseAutoencoder
 
@@ -32,6 +34,12 @@ FORMAT_VERSION = 1
 FEATURE_DIM = 4032  # 7 channels x 24 x 24, as agents/features.py makes them
 STAGE_HIDDEN: dict[str, tuple[int, int]] = {"main": (64, 32), "cascade": (16, 8)}
 _REQUIRED_KEYS = ("format", "format_version", "config", "state_dict", "normalisation", "summary")
+
+
+@functools.cache
+def _blas():
+    """The BLAS libraries loaded in this process (numpy's among them), found once."""
+    return ThreadpoolController().select(user_api="blas")
 
 
 class EvaluatorFileError(ValueError):
@@ -136,14 +144,20 @@ class GraspEvaluator:
         return out
 
     def _score_small(self, features: np.ndarray) -> np.ndarray:
-        """:meth:`score` of a small batch with numpy (same maths, float32)."""
+        """:meth:`score` of a small batch with numpy (same maths, float32), on one thread.
+
+        numpy's OpenBLAS would split even these products over its own threads, which then
+        spin for a while after the call and take a core from the compiled feature code and
+        torch: that doubled the time of the next pyramid search.
+        """
         (w1, b1), (w2, b2), (w3, b3) = self._folded_numpy
         half = np.float32(0.5)
-        h = np.asarray(features, dtype=np.float32) @ w1 + b1
-        h = half + half * np.tanh(half * h)  # the sigmoid, without exp overflow
-        h = h @ w2 + b2
-        h = half + half * np.tanh(half * h)
-        return (h @ w3 + b3)[:, 0].astype(np.float32)
+        with _blas().limit(limits=1):
+            h = np.asarray(features, dtype=np.float32) @ w1 + b1
+            h = half + half * np.tanh(half * h)  # the sigmoid, without exp overflow
+            h = h @ w2 + b2
+            h = half + half * np.tanh(half * h)
+            return (h @ w3 + b3)[:, 0].astype(np.float32)
 
     def probability(self, features: np.ndarray) -> np.ndarray:
         """``P(graspable)`` = sigmoid(phi), shape ``(N,)`` float32."""
