@@ -145,28 +145,56 @@ def fit_plane_ransac(points: np.ndarray, inlier_distance: float, iterations: int
     """
     if len(points) < 3:
         return None
-    samples = points[rng.integers(0, len(points), size=(iterations, 3))]
-    normals = np.cross(samples[:, 1] - samples[:, 0], samples[:, 2] - samples[:, 0])
-    norms = np.linalg.norm(normals, axis=1)
-    good = norms > 1e-12
-    if not good.any():
-        return None
-    normals = normals[good] / norms[good, None]
-    offsets = -np.einsum("ij,ij->i", normals, samples[good, 0])
+    triples = rng.integers(0, len(points), size=(iterations, 3))
     every = 1 if score_points is None else max(1, -(-len(points) // int(score_points)))
-    distances = points[::every] @ normals.T  # in place from here: the same values, 3x faster
-    distances += offsets
-    inliers = np.abs(distances, out=distances) < inlier_distance
-    best = int(np.argmax(np.count_nonzero(inliers, axis=0)))
-    support = points[np.abs(points @ normals[best] + offsets[best]) < inlier_distance]
-    if len(support) < 3:
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    normal, offset = _ransac(points, triples, float(inlier_distance), every)
+    if not np.isfinite(offset):
         return None
-    centroid = support.mean(axis=0)
-    normal = np.linalg.svd(support - centroid, full_matrices=False)[2][-1]
-    offset = -float(normal @ centroid)
     if offset < 0:
         normal, offset = -normal, -offset
     return np.append(normal, offset)
+
+
+@numba.njit(cache=True)
+def _ransac(points, triples, inlier_distance, every):
+    """The loops of :func:`fit_plane_ransac`: hypotheses from the point ``triples``, ranked by
+    their inliers among every ``every``-th point; the best refined by least squares (the
+    normal of least variance of its inliers). ``offset`` is NaN when nothing fits."""
+    best_count, best = -1, np.zeros(4)
+    plane = np.zeros(4)
+    for h in range(len(triples)):
+        a, b, c = points[triples[h, 0]], points[triples[h, 1]], points[triples[h, 2]]
+        normal = np.cross(b - a, c - a)
+        norm = np.sqrt(normal[0] ** 2 + normal[1] ** 2 + normal[2] ** 2)
+        if not norm > 1e-12:
+            continue
+        plane[:3] = normal / norm
+        plane[3] = -(plane[0] * a[0] + plane[1] * a[1] + plane[2] * a[2])
+        count = 0
+        for i in range(0, len(points), every):
+            count += _distance(plane, points, i) < inlier_distance
+        if count > best_count:
+            best_count, best = count, plane.copy()
+    if best_count < 0:
+        return best[:3], np.nan
+    inliers = np.array([i for i in range(len(points))
+                        if _distance(best, points, i) < inlier_distance])
+    if len(inliers) < 3:
+        return best[:3], np.nan
+    support = points[inliers]
+    centroid = support.sum(axis=0) / len(support)
+    centred = support - centroid
+    normal = np.linalg.eigh(centred.T @ centred)[1][:, 0]  # ascending: least variance first
+    return normal, -(normal[0] * centroid[0] + normal[1] * centroid[1]
+                     + normal[2] * centroid[2])
+
+
+@numba.njit(cache=True, inline="always")
+def _distance(plane, points, i):
+    """|distance| of point ``i`` from ``plane`` (a, b, c, d)."""
+    return abs(plane[0] * points[i, 0] + plane[1] * points[i, 1] + plane[2] * points[i, 2]
+               + plane[3])
 
 
 def _plane_terms(intrinsics: np.ndarray, plane: np.ndarray, rows: int, cols: int):
