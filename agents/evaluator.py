@@ -17,7 +17,6 @@ Run ``python -m agents.train --data DIR --out FILE --stage main|cascade`` to mak
 from __future__ import annotations
 
 import argparse
-import functools
 import os
 import time
 from pathlib import Path
@@ -25,7 +24,6 @@ from typing import Any
 
 import numpy as np
 import torch
-from threadpoolctl import ThreadpoolController
 
 from agents.sae import StackedSparseAutoencoder
 
@@ -34,12 +32,6 @@ FORMAT_VERSION = 1
 FEATURE_DIM = 4032  # 7 channels x 24 x 24, as agents/features.py makes them
 STAGE_HIDDEN: dict[str, tuple[int, int]] = {"main": (64, 32), "cascade": (16, 8)}
 _REQUIRED_KEYS = ("format", "format_version", "config", "state_dict", "normalisation", "summary")
-
-
-@functools.cache
-def _blas():
-    """The BLAS libraries loaded in this process (numpy's among them), found once."""
-    return ThreadpoolController().select(user_api="blas")
 
 
 class EvaluatorFileError(ValueError):
@@ -69,10 +61,6 @@ class GraspEvaluator:
         self.chunk_size = int(chunk_size)
         self._folded = self._fold_layers()
 
-    # Below this many rows numpy scores the batch on one thread: waking torch's thread pool
-    # (asleep after the compiled feature code ran) costs ~1 ms, more than such a batch.
-    SMALL_BATCH = 512
-
     @property
     def input_dim(self) -> int:
         """Length of one feature vector."""
@@ -100,15 +88,6 @@ class GraspEvaluator:
             ]
             return [(w.T.float().contiguous(), b.float().contiguous()) for w, b in layers]
 
-    @property
-    def _folded(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        return self._folded_torch
-
-    @_folded.setter
-    def _folded(self, layers) -> None:
-        self._folded_torch = layers
-        self._folded_numpy = [(w.numpy(), b.numpy()) for w, b in layers]  # views, no copy
-
     def refresh(self) -> None:
         """Recompute the folded weights after ``self.model`` was changed in place."""
         self._folded = self._fold_layers()
@@ -129,8 +108,6 @@ class GraspEvaluator:
             )
         if features.dtype.kind != "f":
             raise ValueError(f"features must be floating point, got dtype {features.dtype}")
-        if 0 < features.shape[0] < self.SMALL_BATCH:
-            return self._score_small(features)
         out = np.empty(features.shape[0], dtype=np.float32)
         (w1, b1), (w2, b2), (w3, b3) = self._folded
         with torch.inference_mode():
@@ -142,22 +119,6 @@ class GraspEvaluator:
                 h = torch.sigmoid(torch.addmm(b2, h, w2))
                 out[start : start + x.shape[0]] = torch.addmm(b3, h, w3).squeeze(1).numpy()
         return out
-
-    def _score_small(self, features: np.ndarray) -> np.ndarray:
-        """:meth:`score` of a small batch with numpy (same maths, float32), on one thread.
-
-        numpy's OpenBLAS would split even these products over its own threads, which then
-        spin for a while after the call and take a core from the compiled feature code and
-        torch: that doubled the time of the next pyramid search.
-        """
-        (w1, b1), (w2, b2), (w3, b3) = self._folded_numpy
-        half = np.float32(0.5)
-        with _blas().limit(limits=1):
-            h = np.asarray(features, dtype=np.float32) @ w1 + b1
-            h = half + half * np.tanh(half * h)  # the sigmoid, without exp overflow
-            h = h @ w2 + b2
-            h = half + half * np.tanh(half * h)
-            return (h @ w3 + b3)[:, 0].astype(np.float32)
 
     def probability(self, features: np.ndarray) -> np.ndarray:
         """``P(graspable)`` = sigmoid(phi), shape ``(N,)`` float32."""

@@ -50,43 +50,6 @@ def test_score_is_chunk_size_invariant_and_accepts_float16(evaluator, features):
     assert evaluator.score(features[:0]).shape == (0,)
 
 
-def test_small_batches_score_like_large_ones(evaluator, features):
-    # Batches below SMALL_BATCH rows take a numpy path, larger ones torch.
-    large = np.concatenate([features, features[::-1]])
-    assert len(features) < GraspEvaluator.SMALL_BATCH <= len(large)
-    together = evaluator.score(large)[: len(features)]
-    np.testing.assert_allclose(evaluator.score(features), together, rtol=1e-5, atol=1e-5)
-    with torch.inference_mode():
-        expected = evaluator.model(torch.from_numpy(large)).numpy()
-    np.testing.assert_allclose(evaluator.score(large), expected, rtol=1e-4, atol=1e-4)
-
-
-def test_small_batches_use_one_blas_thread_and_restore_the_setting(evaluator, features,
-                                                                   monkeypatch):
-    """numpy's BLAS threads spin after a call and slow what runs next; small batches avoid them."""
-    from threadpoolctl import ThreadpoolController
-
-    from agents import evaluator as module
-
-    def blas_threads():
-        return [lib["num_threads"] for lib in ThreadpoolController().info()
-                if lib["user_api"] == "blas"]
-
-    before = blas_threads()
-    seen = []
-    limit = module._blas().limit
-
-    def recording_limit(**kwargs):
-        context = limit(**kwargs)  # applied on creation, undone when the block ends
-        seen.append(blas_threads())
-        return context
-
-    monkeypatch.setattr(module._blas(), "limit", recording_limit)
-    evaluator.score(features[:10])
-    assert seen and all(threads == [1] * len(threads) for threads in seen)
-    assert blas_threads() == before
-
-
 def test_probability_is_sigmoid_of_score(evaluator, features):
     phi = evaluator.score(features[:20]).astype(np.float64)
     np.testing.assert_allclose(evaluator.probability(features[:20]), 1 / (1 + np.exp(-phi)), 1e-6)
