@@ -16,7 +16,13 @@ import cv2
 import numpy as np
 
 from agents import features as spec
-from agents.patch_kernel import WINDOW_COST_SAMPLES, copy_windows, sample_grids, sample_patches
+from agents.patch_kernel import (
+    WINDOW_COST_SAMPLES,
+    copy_windows,
+    covered_spans,
+    sample_grids,
+    sample_patches,
+)
 from grasp_env.rectangles import closing_direction
 
 PATCH = spec.PATCH_SIZE
@@ -92,9 +98,14 @@ class _BatchGeometry:
         """Integer ``[low, high)`` image bounds (x, y) of every bilinear tap of ``members``."""
         first = self.point(self.start[members].astype(np.float64), members)
         span_x, span_y = (PATCH - 1) * self.step_x[members], (PATCH - 1) * self.step_y[members]
-        corners = np.stack([first, first + span_x, first + span_y, first + span_x + span_y])
-        low = np.floor(corners.min(axis=(0, 1))).astype(np.int64)
-        high = np.floor(corners.max(axis=(0, 1))).astype(np.int64) + 2
+        # Per axis the corners lie at first + {0, a, b, a + b} (a, b: the spans' components),
+        # so their extremes are first + min(a, 0) + min(b, 0) and first + max(a, 0) + max(b, 0).
+        # (numpy's min over a stack of the corners was 20x slower.)
+        low, high = np.empty(2, np.int64), np.empty(2, np.int64)
+        for axis in range(2):
+            a, b, f = span_x[:, axis], span_y[:, axis], first[:, axis]
+            low[axis] = np.floor((f + np.minimum(a, 0.0) + np.minimum(b, 0.0)).min())
+            high[axis] = np.floor((f + np.maximum(a, 0.0) + np.maximum(b, 0.0)).max()) + 2
         return low, high
 
 
@@ -139,13 +150,17 @@ def _dense(batch: _BatchGeometry, groups: np.ndarray, crop: np.ndarray, offset: 
     firsts = batch.first_of_group[groups]
     origin = batch.point(batch.lo[groups].astype(np.float64), firsts)
     geometry = np.hstack([origin, batch.step_x[firsts], batch.step_y[firsts]]) - offset
-    row_group = np.repeat(np.arange(len(groups)), shapes[:, 0])
-    row_index = np.concatenate([np.arange(h) for h in shapes[:, 0]])
-    sample_grids(crop, geometry, shapes, offsets, row_group, row_index, grids,
-                 constants["min_valid"], normalise, constants["neutral"], constants["gain"])
     members = np.concatenate([np.arange(batch.bounds[g], batch.bounds[g + 1]) for g in groups])
     group_of = np.repeat(np.arange(len(groups)), batch.sizes[groups])
-    local = batch.start[members] - batch.lo[groups][group_of]
-    copy_windows(grids, offsets, shapes, group_of, np.ascontiguousarray(local[:, ::-1]),
-                 batch.order[members], out, normalise, constants["y_std_floor"],
-                 constants["depth"])
+    starts = np.ascontiguousarray((batch.start[members] - batch.lo[groups][group_of])[:, ::-1])
+    # Only the nodes some window reads are sampled (see covered_spans).
+    first_row = np.concatenate([[0], np.cumsum(shapes[:, 0])[:-1]]).astype(np.int64)
+    spans = covered_spans(shapes, first_row, group_of, starts)
+    used = np.flatnonzero(spans[:, 1] > spans[:, 0])
+    row_group = np.repeat(np.arange(len(groups)), shapes[:, 0])[used]
+    row_index = used - first_row[row_group]
+    sample_grids(crop, geometry, shapes, offsets, row_group, row_index,
+                 np.ascontiguousarray(spans[used]), grids, constants["min_valid"], normalise,
+                 constants["neutral"], constants["gain"])
+    copy_windows(grids, offsets, shapes, group_of, starts, batch.order[members], out,
+                 normalise, constants["y_std_floor"], constants["depth"])

@@ -189,12 +189,13 @@ def _interpolate(flat, top, row_stride, channel, w00, w10, w01, w11):
             + w01 * flat[bottom + c] + w11 * flat[bottom + right + c])
 
 
-def _sample_grids(source, geometry, shapes, offsets, row_group, row_index, grids, min_valid,
-                  chroma, chroma_neutral, chroma_gain, chunks):
+def _sample_grids(source, geometry, shapes, offsets, row_group, row_index, row_span, grids,
+                  min_valid, chroma, chroma_neutral, chroma_gain, chunks):
     """:func:`sample_grids` over ``chunks`` slices of the work list.
 
-    A row's nodes are first sampled node-major into a scratch row (8 contiguous channels per
-    node, as the source stores them), then written plane by plane, so both loops stream.
+    Per row, the taps of all its nodes are found first (a loop LLVM vectorises), then each
+    node's 8 source channels are interpolated and written to the 7 planes. (Sampling into a
+    node-major scratch row and writing the planes from it afterwards took 2.5x longer.)
     """
     height, width = source.shape[0], source.shape[1]
     flat = source.reshape(-1)
@@ -206,42 +207,41 @@ def _sample_grids(source, geometry, shapes, offsets, row_group, row_index, grids
     for g in range(len(shapes)):
         max_cols = max(max_cols, shapes[g, 1])
     for chunk in numba.prange(chunks):
-        row = np.empty(max_cols * SOURCE_CHANNELS, np.float32)
+        tops = np.empty(max_cols, np.uint64)
+        weights = np.empty((4, max_cols), np.float32)
+        values = np.empty(SOURCE_CHANNELS, np.float32)
         for t in range(chunk * n_rows // chunks, (chunk + 1) * n_rows // chunks):
             g, r = row_group[t], row_index[t]
-            x0 = geometry[g, 0] + r * geometry[g, 4]
-            y0 = geometry[g, 1] + r * geometry[g, 5]
+            lo, nodes = row_span[t, 0], row_span[t, 1] - row_span[t, 0]
+            x0 = geometry[g, 0] + r * geometry[g, 4] + lo * geometry[g, 2]
+            y0 = geometry[g, 1] + r * geometry[g, 5] + lo * geometry[g, 3]
             ux, uy = geometry[g, 2], geometry[g, 3]
-            columns = shapes[g, 1]
-            for c in range(columns):
+            for c in range(nodes):
                 top, w00, w10, w01, w11 = _taps(width, height, x0 + c * ux, y0 + c * uy)
+                tops[c] = top
+                weights[0, c], weights[1, c] = w00, w10
+                weights[2, c], weights[3, c] = w01, w11
+            plane = np.uint64(shapes[g, 0] * shapes[g, 1])
+            first = np.uint64(offsets[g] + r * shapes[g, 1] + lo)
+            for c in range(nodes):
+                top = tops[c]
                 bottom = top + row_stride
-                at = c * SOURCE_CHANNELS
+                w00, w10, w01, w11 = weights[0, c], weights[1, c], weights[2, c], weights[3, c]
                 for n in range(SOURCE_CHANNELS):
                     k = np.uint64(n)
-                    row[at + n] = (w00 * flat[top + k] + w10 * flat[top + right + k]
-                                   + w01 * flat[bottom + k] + w11 * flat[bottom + right + k])
-            plane = shapes[g, 0] * columns
-            first = offsets[g] + r * columns
-            for c in range(columns):
-                grids[first + c] = row[c * SOURCE_CHANNELS]
-            if chroma:
-                for n in range(1, DEPTH):
-                    for c in range(columns):
-                        value = row[c * SOURCE_CHANNELS + n]
-                        grids[first + n * plane + c] = (value - chroma_neutral) * chroma_gain
-            else:
-                for n in range(1, DEPTH):
-                    for c in range(columns):
-                        grids[first + n * plane + c] = row[c * SOURCE_CHANNELS + n]
-            for c in range(columns):  # the validity becomes the normalised convolution's gain
-                support = row[c * SOURCE_CHANNELS + CHANNELS]
+                    values[n] = (w00 * flat[top + k] + w10 * flat[top + right + k]
+                                 + w01 * flat[bottom + k] + w11 * flat[bottom + right + k])
+                support = values[CHANNELS]  # the normalised convolution's gain
                 gain = one / support if support >= min_valid else zero
-                row[c * SOURCE_CHANNELS + CHANNELS] = gain
-            for n in range(DEPTH, CHANNELS):
-                for c in range(columns):
-                    gain = row[c * SOURCE_CHANNELS + CHANNELS]
-                    grids[first + n * plane + c] = row[c * SOURCE_CHANNELS + n] * gain
+                at = first + np.uint64(c)
+                grids[at] = values[0]
+                for n in range(1, DEPTH):
+                    value = values[n]
+                    if chroma:
+                        value = (value - chroma_neutral) * chroma_gain
+                    grids[at + np.uint64(n) * plane] = value
+                for n in range(DEPTH, CHANNELS):
+                    grids[at + np.uint64(n) * plane] = values[n] * gain
 
 
 # Work-list slices of a parallel sample_grids call, each with its own row scratch: enough for
@@ -251,20 +251,49 @@ SAMPLE_CHUNKS = 64
 _sample_grids_parallel, _sample_grids_serial = _builds(_sample_grids)
 
 
-def sample_grids(source, geometry, shapes, offsets, row_group, row_index, grids, min_valid,
-                 chroma, chroma_neutral, chroma_gain):
+def sample_grids(source, geometry, shapes, offsets, row_group, row_index, row_span, grids,
+                 min_valid, chroma, chroma_neutral, chroma_gain):
     """Resample grids of patch values from ``source`` (as :func:`sample_patches` samples).
 
     Grid ``g`` (shape ``shapes[g]``, channel-major, flat in ``grids`` from ``offsets[g]``) has
     node ``(r, c)`` at source point ``(x, y) + c (ux, uy) + r (vx, vy)``, ``geometry[g]`` =
     ``(x, y, ux, uy, vx, vy)``. Row ``t`` of the work list is row ``row_index[t]`` of grid
-    ``row_group[t]``. Depth and normals get the normalised convolution, U and V (with
-    ``chroma``) their constant normalisation.
+    ``row_group[t]``, of which only columns ``row_span[t, 0] <= c < row_span[t, 1]`` are
+    sampled (the rest of the row is left as it was). Depth and normals get the normalised
+    convolution, U and V (with ``chroma``) their constant normalisation.
     """
-    kernel = _parallel_if(len(grids) // CHANNELS, _sample_grids_parallel, _sample_grids_serial)
+    nodes = int(np.sum(row_span[:, 1] - row_span[:, 0]))
+    kernel = _parallel_if(nodes, _sample_grids_parallel, _sample_grids_serial)
     chunks = SAMPLE_CHUNKS if kernel is _sample_grids_parallel else 1
-    kernel(source, geometry, shapes, offsets, row_group, row_index, grids, min_valid, chroma,
-           chroma_neutral, chroma_gain, chunks)
+    kernel(source, geometry, shapes, offsets, row_group, row_index, row_span, grids, min_valid,
+           chroma, chroma_neutral, chroma_gain, chunks)
+
+
+@numba.njit(cache=True)
+def covered_spans(shapes, first_row, group_of, starts):
+    """Per grid row, the columns ``[low, high)`` that some 24x24 window covers.
+
+    Grid ``g`` has rows ``first_row[g] ..`` in the result; window ``k`` of grid
+    ``group_of[k]`` starts at ``starts[k]`` (row, column). Rows no window covers get
+    ``low == high``. The windows of a group lie on a lattice closer than 24 nodes, so what
+    they cover of a row is one interval: for a turned group's grid (the bounding box of a
+    turned area) about 30% of the nodes are never read and need not be sampled.
+    """
+    total = first_row[-1] + shapes[-1, 0]
+    spans = np.empty((total, 2), np.int64)
+    for g in range(len(shapes)):
+        for r in range(shapes[g, 0]):
+            spans[first_row[g] + r, 0] = shapes[g, 1]
+            spans[first_row[g] + r, 1] = 0
+    for k in range(len(group_of)):
+        g = group_of[k]
+        for r in range(starts[k, 0], starts[k, 0] + PATCH):
+            at = first_row[g] + r
+            spans[at, 0] = min(spans[at, 0], starts[k, 1])
+            spans[at, 1] = max(spans[at, 1], starts[k, 1] + PATCH)
+    for t in range(total):
+        spans[t, 1] = max(spans[t, 1], spans[t, 0])
+    return spans
 
 
 def _sample_patches(source, geometry, rows, out, min_valid, normalise, y_std_floor,

@@ -111,3 +111,27 @@ def test_serial_and_parallel_builds_agree(monkeypatch):
                               for fast in (False, True)]
     for parallel, serial in zip(outputs[0], outputs[10**12], strict=True):
         np.testing.assert_array_equal(parallel, serial)
+
+
+def test_covered_spans_are_the_columns_the_windows_read():
+    rng = np.random.default_rng(3)
+    shapes = np.array([[60, 50], [40, 70]], dtype=np.int64)
+    first_row = np.array([0, 60], dtype=np.int64)
+    group_of = np.repeat([0, 1], 20)
+    starts = np.column_stack([
+        np.concatenate([rng.integers(0, 60 - PATCH + 1, 20), rng.integers(0, 40 - PATCH + 1, 20)]),
+        np.concatenate([rng.integers(0, 50 - PATCH + 1, 20), rng.integers(0, 70 - PATCH + 1, 20)]),
+    ]).astype(np.int64)
+    spans = patch_kernel.covered_spans(shapes, first_row, group_of, starts)
+    assert spans.shape == (100, 2)
+    for g in range(2):
+        read = np.zeros(shapes[g], bool)
+        for r0, c0 in starts[group_of == g]:
+            read[r0:r0 + PATCH, c0:c0 + PATCH] = True
+        for r in range(shapes[g, 0]):
+            low, high = spans[first_row[g] + r]
+            columns = np.flatnonzero(read[r])
+            if len(columns) == 0:
+                assert low == high
+            else:  # the tightest interval holding every column a window reads
+                assert (low, high) == (columns[0], columns[-1] + 1)
