@@ -15,8 +15,10 @@ state is restored between agents) for lift success. Writes to ``--out``:
   ``rectangles_<object>.png`` (Figs. 6 and 8: each method's rectangle on the image);
 * with ``--video``: ``videos/<object>__<agent>__<seed>.mp4`` of each execution.
 
-A rerun with the same ``--out`` resumes, skipping recorded runs; Ctrl-C leaves a valid
-``results.json`` (it is rewritten atomically after every scene). Agents are built afresh
+A rerun with the same ``--out`` resumes, skipping recorded runs, if the package code and
+assets are those that recorded them (a fingerprint in ``results.json``; plug-in agents'
+own code is not covered); Ctrl-C leaves a valid ``results.json`` (it is rewritten
+atomically after every scene). Agents are built afresh
 for every scene (evaluators loaded and kernels compiled before the clock starts), so a
 resumed or multi-worker run records what a fresh one does; a seeded random agent draws
 the same numbers in every scene.
@@ -25,6 +27,7 @@ the same numbers in every scene.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import platform
@@ -63,6 +66,8 @@ class Config:
     """The env's depth model."""
     versions: dict = field(default_factory=dict)
     """Library versions and the machine, recorded for honesty."""
+    fingerprint: str = ""
+    """:func:`code_fingerprint` of the code and assets that recorded the runs."""
 
 
 def parse_agent_spec(spec: str) -> tuple[str, dict]:
@@ -120,6 +125,24 @@ def _versions() -> dict:
         "machine": f"{platform.machine()}, {os.cpu_count()} cpus, {platform.platform()}",
         "torch_threads": torch.get_num_threads(),
     }
+
+
+def code_fingerprint() -> str:
+    """SHA-256 of the packages and assets a run depends on (their files, by path and bytes).
+
+    Any change there (code, evaluator weights, meshes, scene) can change a recorded run, so a
+    resumed run refuses results with another fingerprint rather than mixing them.
+    """
+    import agents
+
+    digest = hashlib.sha256()
+    root = Path(agents.__file__).resolve().parents[1]
+    for package in ("agents", "grasp_env", "assets"):
+        for path in sorted((root / package).rglob("*")):
+            if path.is_file() and "__pycache__" not in path.parts:
+                digest.update(path.relative_to(root).as_posix().encode() + b"\0")
+                digest.update(path.read_bytes())
+    return digest.hexdigest()
 
 
 def run_scene(
@@ -210,8 +233,16 @@ def load_previous(path: Path, config: Config) -> list[dict]:
         raise ValueError(
             f"{path} exists but is not a results file ({error}); use another --out"
         ) from None
-    if old.get("config", {}).get("execute") != config.execute:
+    recorded = old.get("config") or {}
+    if recorded.get("execute") != config.execute:
         raise ValueError(f"{path} was made with execute={not config.execute}; use another --out")
+    if recorded.get("depth_noise") != config.depth_noise:
+        raise ValueError(f"{path} was made with depth_noise={recorded.get('depth_noise')!r}, "
+                         f"not {config.depth_noise!r}; use another --out")
+    if recorded.get("fingerprint") != config.fingerprint:
+        raise ValueError(f"{path} was recorded by other code or assets (fingerprint "
+                         f"{str(recorded.get('fingerprint'))[:12] or 'none'}, now "
+                         f"{config.fingerprint[:12]}); use another --out")
     return runs
 
 
@@ -317,6 +348,7 @@ def main(argv=None) -> int:
         seeds=list(range(args.seeds)),
         execute=not args.no_execute,
         depth_noise=args.depth_noise,
+        fingerprint=code_fingerprint(),
     )
     try:
         for obj in config.objects:  # fail fast, before anything is written

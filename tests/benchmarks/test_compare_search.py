@@ -73,6 +73,42 @@ def test_rerun_resumes_without_duplicates(quick_run):
     assert after == before
 
 
+@pytest.mark.parametrize("field, value, message", [
+    ("fingerprint", "0" * 64, "other code or assets"),
+    ("depth_noise", "none", "depth_noise"),
+])
+def test_results_of_other_code_or_settings_are_not_resumed(quick_run, tmp_path, capsys, field,
+                                                            value, message):
+    out, argv = quick_run
+    results = json.loads((out / "results.json").read_text())
+    assert len(results["config"]["fingerprint"]) == 64
+    results["config"][field] = value
+    stale = tmp_path / "stale"
+    stale.mkdir()
+    (stale / "results.json").write_text(json.dumps(results))
+    before = (stale / "results.json").read_bytes()
+    argv = [*argv[:argv.index("--out")], "--out", str(stale), *argv[argv.index("--out") + 2:]]
+    assert compare_search.main(argv) == 2
+    assert message in capsys.readouterr().err
+    assert (stale / "results.json").read_bytes() == before
+    assert sorted(p.name for p in stale.iterdir()) == ["results.json"]
+
+
+def test_code_fingerprint_follows_the_files(tmp_path, monkeypatch):
+    first = compare_search.code_fingerprint()
+    assert first == compare_search.code_fingerprint()
+    import agents
+
+    copy = tmp_path / "tree"
+    for name in ("agents", "grasp_env", "assets"):
+        (copy / name).mkdir(parents=True)
+        (copy / name / "a.txt").write_text(name)
+    monkeypatch.setattr(agents, "__file__", str(copy / "agents" / "__init__.py"))
+    before = compare_search.code_fingerprint()
+    (copy / "assets" / "a.txt").write_text("changed weights")
+    assert compare_search.code_fingerprint() != before
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
