@@ -322,14 +322,21 @@ def _write_outside(out: np.ndarray, rows: np.ndarray, normalise: bool) -> None:
         out[rows, uv] = (np.float32(0.0) - np.float32(CHROMA_NEUTRAL)) * np.float32(CHROMA_GAIN)
 
 
+def group_order(rectangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(order, bounds)``: ``order[bounds[g]:bounds[g + 1]]`` are the indices (increasing) of
+    the rectangles of the ``g``-th distinct (wrapped angle, width, height)."""
+    order = np.lexsort(rectangles[:, [4, 3, 2]].T)  # by angle, then width, then height; stable
+    keys = rectangles[order, 2:5]
+    change = np.flatnonzero(np.any(keys[1:] != keys[:-1], axis=1)) + 1
+    return order, np.concatenate([[0], change, [len(rectangles)]]).astype(np.int64)
+
+
 def _groups(rectangles: np.ndarray):
     """Indices (increasing) of the rectangles of each distinct (wrapped angle, width, height)."""
     if len(rectangles) == 0:
         return []
-    order = np.lexsort(rectangles[:, [4, 3, 2]].T)  # by angle, then width, then height; stable
-    keys = rectangles[order][:, 2:5]
-    bounds = np.flatnonzero(np.any(keys[1:] != keys[:-1], axis=1)) + 1
-    return np.split(order, bounds)
+    order, bounds = group_order(rectangles)
+    return np.split(order, bounds[1:-1])
 
 
 def _prepare(channels, rectangles):
@@ -365,12 +372,12 @@ def extract_patches(channels: np.ndarray, rectangles: np.ndarray) -> np.ndarray:
 def _sample_groups(channels: np.ndarray, rectangles: np.ndarray, out: np.ndarray,
                    normalise: bool, fast: bool = False) -> None:
     """Raw (or, with ``normalise``, normalised) flattened patches of all rectangles into out."""
-    groups = _groups(rectangles)
     if fast:
         from agents.patch_grids import fast_patches  # imports this module's constants
 
-        fast_patches(channels, rectangles, groups, out, normalise)
+        fast_patches(channels, rectangles, *group_order(rectangles), out, normalise)
         return
+    groups = _groups(rectangles)
     source = _SourceMaps(channels)
     work = _Workspace()
     one_grid = np.zeros(1, dtype=np.int64)

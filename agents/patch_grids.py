@@ -62,9 +62,9 @@ class _BatchGeometry:
     ``order`` sorts the rectangles by group; group ``g`` is ``order[bounds[g]:bounds[g+1]]``.
     """
 
-    def __init__(self, rectangles: np.ndarray, groups: list[np.ndarray]):
-        self.order = np.concatenate(groups)
-        self.bounds = np.cumsum([0] + [len(g) for g in groups])
+    def __init__(self, rectangles: np.ndarray, order: np.ndarray, bounds: np.ndarray):
+        self.order = order
+        self.bounds = bounds
         r = rectangles[self.order]
         along = closing_direction(r[:, 2])
         across = np.stack([-along[:, 1], along[:, 0]], axis=1)
@@ -81,6 +81,7 @@ class _BatchGeometry:
         self.hi = np.maximum.reduceat(self.start, starts, axis=0) + PATCH
         self.shape = np.ascontiguousarray((self.hi - self.lo)[:, ::-1])  # rows, columns
         self.sizes = np.diff(self.bounds)
+        self.group_of_sorted = np.repeat(np.arange(len(self.sizes)), self.sizes)
         self.first_of_group = starts
         self.sigma = spec.antialias_sigma(r[starts, 3], r[starts, 4])
 
@@ -109,19 +110,20 @@ class _BatchGeometry:
         return low, high
 
 
-def fast_patches(channels: np.ndarray, rectangles: np.ndarray, groups: list[np.ndarray],
-                 out: np.ndarray, normalise: bool) -> None:
+def fast_patches(channels: np.ndarray, rectangles: np.ndarray, order: np.ndarray,
+                 bounds: np.ndarray, out: np.ndarray, normalise: bool) -> None:
     """Patches of validated, angle-wrapped ``rectangles`` into ``out`` (see module doc).
 
-    ``groups`` are the index arrays of the rectangles sharing (angle, width, height).
+    ``order[bounds[g]:bounds[g + 1]]`` are the rectangles of group ``g`` (those sharing
+    angle, width and height), see :func:`agents.features.group_order`.
     """
     if len(rectangles) == 0:
         return
     source = _source(channels)
-    batch = _BatchGeometry(rectangles, groups)
+    batch = _BatchGeometry(rectangles, order, bounds)
     nodes = batch.shape[:, 0] * batch.shape[:, 1]
     dense = nodes + WINDOW_COST_SAMPLES * batch.sizes < PATCH * PATCH * batch.sizes
-    group_of_sorted = np.repeat(np.arange(len(batch.sizes)), batch.sizes)
+    group_of_sorted = batch.group_of_sorted
     constants = dict(y_std_floor=spec.Y_STD_FLOOR, depth=np.float32(1.0 / spec.DEPTH_SCALE_M),
                      neutral=np.float32(spec.CHROMA_NEUTRAL), gain=np.float32(spec.CHROMA_GAIN),
                      min_valid=np.float32(spec.MIN_VALID_FRACTION))
@@ -150,8 +152,11 @@ def _dense(batch: _BatchGeometry, groups: np.ndarray, crop: np.ndarray, offset: 
     firsts = batch.first_of_group[groups]
     origin = batch.point(batch.lo[groups].astype(np.float64), firsts)
     geometry = np.hstack([origin, batch.step_x[firsts], batch.step_y[firsts]]) - offset
-    members = np.concatenate([np.arange(batch.bounds[g], batch.bounds[g + 1]) for g in groups])
-    group_of = np.repeat(np.arange(len(groups)), batch.sizes[groups])
+    # The sorted rectangles of these groups, and each one's group among them.
+    position = np.full(len(batch.sizes), -1, np.int64)
+    position[groups] = np.arange(len(groups))
+    members = np.flatnonzero(position[batch.group_of_sorted] >= 0)
+    group_of = position[batch.group_of_sorted[members]]
     starts = np.ascontiguousarray((batch.start[members] - batch.lo[groups][group_of])[:, ::-1])
     # Only the nodes some window reads are sampled (see covered_spans).
     first_row = np.concatenate([[0], np.cumsum(shapes[:, 0])[:-1]]).astype(np.int64)
