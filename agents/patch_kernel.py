@@ -213,11 +213,13 @@ def _sample_grids(source, geometry, shapes, offsets, row_group, row_index, row_s
         for t in range(chunk * n_rows // chunks, (chunk + 1) * n_rows // chunks):
             g, r = row_group[t], row_index[t]
             lo, nodes = row_span[t, 0], row_span[t, 1] - row_span[t, 0]
-            x0 = geometry[g, 0] + r * geometry[g, 4] + lo * geometry[g, 2]
-            y0 = geometry[g, 1] + r * geometry[g, 5] + lo * geometry[g, 3]
+            x0 = geometry[g, 0] + r * geometry[g, 4]
+            y0 = geometry[g, 1] + r * geometry[g, 5]
             ux, uy = geometry[g, 2], geometry[g, 3]
             for c in range(nodes):
-                top, w00, w10, w01, w11 = _taps(width, height, x0 + c * ux, y0 + c * uy)
+                column = lo + c  # node (r, column) at x0 + column * ux: one rounding per point
+                top, w00, w10, w01, w11 = _taps(width, height, x0 + column * ux,
+                                                y0 + column * uy)
                 tops[c] = top
                 weights[0, c], weights[1, c] = w00, w10
                 weights[2, c], weights[3, c] = w01, w11
