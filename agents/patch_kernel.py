@@ -246,7 +246,7 @@ def _sample_grids(source, geometry, shapes, offsets, row_group, row_index, row_s
                     grids[at + np.uint64(n) * plane] = values[n] * gain
 
 
-# Work-list slices of a parallel sample_grids call, each with its own row scratch: enough for
+# Work-list slices of a parallel sample_grids call, each with its own tap scratch: enough for
 # the threads to balance, few enough that the scratch allocations do not show.
 SAMPLE_CHUNKS = 64
 

@@ -134,13 +134,15 @@ def code_fingerprint() -> str:
     resumed run refuses results with another fingerprint rather than mixing them.
     """
     import agents
+    import assets
 
     digest = hashlib.sha256()
-    root = Path(agents.__file__).resolve().parents[1]
-    for package in ("agents", "grasp_env", "assets"):
-        for path in sorted((root / package).rglob("*")):
+    for package in (agents, grasp_env, assets):
+        folder = Path(package.__file__).resolve().parent
+        for path in sorted(folder.rglob("*")):
             if path.is_file() and "__pycache__" not in path.parts:
-                digest.update(path.relative_to(root).as_posix().encode() + b"\0")
+                name = f"{package.__name__}/{path.relative_to(folder).as_posix()}"
+                digest.update(name.encode() + b"\0")
                 digest.update(path.read_bytes())
     return digest.hexdigest()
 
@@ -241,7 +243,7 @@ def load_previous(path: Path, config: Config) -> list[dict]:
                          f"not {config.depth_noise!r}; use another --out")
     if recorded.get("fingerprint") != config.fingerprint:
         raise ValueError(f"{path} was recorded by other code or assets (fingerprint "
-                         f"{str(recorded.get('fingerprint'))[:12] or 'none'}, now "
+                         f"{(recorded.get('fingerprint') or 'none')[:12]}, now "
                          f"{config.fingerprint[:12]}); use another --out")
     return runs
 
