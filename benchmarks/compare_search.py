@@ -18,10 +18,10 @@ state is restored between agents) for lift success. Writes to ``--out``:
 A rerun with the same ``--out`` resumes, skipping recorded runs, if the package code and
 assets are those that recorded them (a fingerprint in ``results.json``; plug-in agents'
 own code is not covered); Ctrl-C leaves a valid ``results.json`` (it is rewritten
-atomically after every scene). Agents are built afresh
-for every scene (evaluators loaded and kernels compiled before the clock starts), so a
-resumed or multi-worker run records what a fresh one does; a seeded random agent draws
-the same numbers in every scene.
+atomically after every scene). Agents are built afresh for every scene (evaluators
+loaded and kernels compiled before the clock starts) and reset with the scene's
+:func:`episode_seed`, so a resumed or multi-worker run records what a fresh one does, and a
+seeded random agent draws its own numbers in every scene.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ import statistics
 import sys
 import tempfile
 import time
+import zlib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -147,6 +148,12 @@ def code_fingerprint() -> str:
     return digest.hexdigest()
 
 
+def episode_seed(obj: str, seed: int) -> int:
+    """The seed agents are reset with on scene ``(obj, seed)``: a checksum of both, the same in
+    every process (unlike ``hash``)."""
+    return zlib.crc32(f"{obj}/{seed}".encode())
+
+
 def run_scene(
     env, agents: dict, obj: str, seed: int, config: Config, out: Path, video: bool
 ) -> tuple[list[dict], dict]:
@@ -154,6 +161,8 @@ def run_scene(
     obs, _ = env.reset(seed=seed)
     runs, drawn = [], {}
     for spec, agent in agents.items():
+        if callable(getattr(agent, "reset", None)):  # plug-ins need only search()
+            agent.reset(seed=episode_seed(obj, seed))
         result = agent.search(obs)
         rect = np.asarray(result.rectangle, dtype=np.float32)
         record = {
@@ -298,9 +307,9 @@ def parse_args(argv):
 
 
 # Per process: one env per object, built once and reused for every scene (compiling a
-# scene is far costlier than a search). Agents are built afresh for every scene, so an
-# agent with state (a random one) gives the same result whatever ran before it: a resumed
-# or multi-worker run equals a fresh one.
+# scene is far costlier than a search). Agents are built afresh and reset for every scene,
+# so an agent with state (a random one) gives the same result whatever ran before it: a
+# resumed or multi-worker run equals a fresh one.
 _WORKER_STATE: dict = {}
 
 

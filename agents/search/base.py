@@ -63,6 +63,15 @@ class SearchAgent(abc.ABC):
         """Gymnasium-style action: the rectangle of :meth:`search`."""
         return self.search(obs).rectangle
 
+    def reset(self, seed: int | None = None) -> None:
+        """Start a new episode (call it beside ``env.reset``); deterministic agents ignore it.
+
+        An agent that draws random numbers restarts its generator from ``seed`` (mixed with
+        its own construction seed), so each episode gets its own reproducible draws whatever
+        ran before. ``None`` keeps the current generator.
+        """
+        del seed  # nothing to restart here
+
 
 def validate_observation(obs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Check an observation and return ``(rgb uint8, depth float32, intrinsics float64)``.

@@ -17,7 +17,8 @@ class RandomAgent(SearchAgent):
 
     Args:
         seed: Seed or ``numpy.random.Generator``; the same seed gives the same sequence
-            of rectangles.
+            of rectangles. :meth:`reset` with an episode seed restarts the sequence from
+            both seeds.
         sizes: ``(width, height)`` pairs to choose from, full-resolution pixels.
         area / area_config: As for the grid agents.
     """
@@ -28,13 +29,22 @@ class RandomAgent(SearchAgent):
                  area=None, area_config: AreaConfig | None = None):
         if isinstance(seed, np.random.Generator):
             self.rng = seed
+            self._base_seed = int(seed.integers(2**63))  # what reset() mixes with the episode's
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0:
             self.rng = np.random.default_rng(int(seed))
+            self._base_seed = int(seed)
         else:
             raise ValueError(f"seed must be an int >= 0 or a numpy Generator, got {seed!r}")
         self.sizes = SearchSpace(sizes=tuple(map(tuple, np.asarray(sizes).tolist()))).size_array
         self.area_config = area_config or AreaConfig()
         self.fixed_area = as_area(area)
+
+    def reset(self, seed: int | None = None) -> None:
+        if seed is None:
+            return
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"episode seed must be an int >= 0 or None, got {seed!r}")
+        self.rng = np.random.default_rng([self._base_seed, int(seed)])
 
     def search(self, obs: dict) -> SearchResult:
         start = time.perf_counter()

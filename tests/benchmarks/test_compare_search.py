@@ -158,3 +158,32 @@ def test_a_resumed_run_equals_a_fresh_one_even_for_a_stateful_agent(tmp_path):
 
     assert len(rectangles(fresh)) == 8
     assert rectangles(resumed) == rectangles(fresh)
+
+
+def test_agents_are_reset_with_each_scenes_own_seed(tmp_path):
+    import numpy as np
+
+    from agents.search import SearchAgent, SearchResult
+    from grasp_env.env import PyramidGraspEnv
+
+    class Recorder(SearchAgent):
+        def __init__(self):
+            self.seeds = []
+
+        def reset(self, seed=None):
+            self.seeds.append(seed)
+
+        def search(self, obs):
+            return SearchResult(np.array([320, 240, 0, 50, 28], np.float32), 0.0, 0, 0.0)
+
+    config = compare_search.Config(objects=["cosmetic"], agents=["recorder"], seeds=[0, 1],
+                                   execute=False)
+    env = PyramidGraspEnv(object="cosmetic")
+    agent = Recorder()
+    for seed in (0, 1, 0):
+        compare_search.run_scene(env, {"recorder": agent}, "cosmetic", seed, config, tmp_path,
+                                 False)
+    env.close()
+    expected = [compare_search.episode_seed("cosmetic", s) for s in (0, 1, 0)]
+    assert agent.seeds == expected and expected[0] != expected[1]
+    assert compare_search.episode_seed("comb", 0) != expected[0]

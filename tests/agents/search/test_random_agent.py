@@ -41,3 +41,26 @@ def test_auto_area_and_result_fields():
 def test_bad_seed_raises(seed):
     with pytest.raises(ValueError, match="seed"):
         RandomAgent(sizes=SIZES, seed=seed)
+
+
+def test_reset_gives_each_episode_its_own_reproducible_draws():
+    obs = observation()
+    agent = RandomAgent(sizes=SIZES, seed=7)
+    episodes = {}
+    for episode in (0, 1, 0):
+        agent.reset(seed=episode)
+        episodes.setdefault(episode, []).append(_rectangles(agent, obs, 5))
+    np.testing.assert_array_equal(*episodes[0])  # the same episode seed, the same draws
+    assert not np.allclose(episodes[0][0], episodes[1][0])
+    other = RandomAgent(sizes=SIZES, seed=8)
+    other.reset(seed=0)
+    assert not np.allclose(_rectangles(other, obs, 5), episodes[0][0])  # mixed with seed=8
+    before = agent.rng.bit_generator.state
+    agent.reset(seed=None)
+    assert agent.rng.bit_generator.state == before
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "0", True])
+def test_bad_episode_seed_raises(seed):
+    with pytest.raises(ValueError, match="episode seed"):
+        RandomAgent(sizes=SIZES, seed=0).reset(seed=seed)
