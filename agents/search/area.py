@@ -211,10 +211,11 @@ def _plane_terms(intrinsics: np.ndarray, plane: np.ndarray, rows: int, cols: int
 
 
 @numba.njit(cache=True)
-def _raised_pixels(depth, valid, along_u, along_v, offset, low, high):
+def _raised_pixels(depth, along_u, along_v, offset, low, high):
     """uint8 mask of valid pixels whose height (see :func:`_plane_terms`) is in ``(low, high)``.
 
-    One float32 pass over the image, plus whether each row and each column has such a pixel.
+    One float32 pass over the image (a depth is valid when finite and > 0), plus whether
+    each row and each column has such a pixel.
     """
     rows, cols = depth.shape
     raised = np.zeros((rows, cols), np.uint8)
@@ -222,49 +223,67 @@ def _raised_pixels(depth, valid, along_u, along_v, offset, low, high):
     any_col = np.zeros(cols, np.bool_)
     for v in range(rows):
         for u in range(cols):
-            height = (along_u[u] + along_v[v]) * depth[v, u] + offset
-            if valid[v, u] and height > low and height < high:
+            z = depth[v, u]
+            height = (along_u[u] + along_v[v]) * z + offset
+            if z > 0 and z < np.inf and height > low and height < high:
                 raised[v, u] = 1
                 any_row[v] = True
                 any_col[u] = True
     return raised, any_row, any_col
 
 
-def object_mask(depth, intrinsics, config: AreaConfig, valid=None):
-    """Pixels of objects standing on the table, and the table plane (or None)."""
-    depth = np.asarray(depth, dtype=np.float32)
-    if valid is None:
-        valid = np.isfinite(depth) & (depth > 0)
+def _valid(depth: np.ndarray) -> np.ndarray:
+    """Pixels with a depth reading: finite and > 0."""
+    return np.isfinite(depth) & (depth > 0)
+
+
+def _object_pixels(depth, intrinsics, config: AreaConfig):
+    """``(mask, plane, box)``: :func:`object_mask`'s mask and plane, and the inclusive
+    ``(x0, y0, x1, y1)`` bounding box of the mask (None when it is empty)."""
     rows, cols = depth.shape
-    sub_v, sub_u = np.mgrid[0 : rows : config.stride, 0 : cols : config.stride]
-    keep = valid[sub_v, sub_u]
-    z = depth[sub_v, sub_u][keep].astype(np.float64)
-    u, v = sub_u[keep], sub_v[keep]
+    sub = depth[:: config.stride, :: config.stride]
+    sub_v, sub_u = np.nonzero(_valid(sub))  # row-major, as a boolean mask orders them
+    z = sub[sub_v, sub_u].astype(np.float64)
+    u, v = sub_u * config.stride, sub_v * config.stride
     x = (u - intrinsics[0, 2]) / intrinsics[0, 0] * z
     y = (v - intrinsics[1, 2]) / intrinsics[1, 1] * z
     points = np.stack([x, y, z], axis=1)
     rng = np.random.default_rng(config.seed)
     plane = fit_plane_ransac(points, config.inlier_distance, config.iterations, rng,
                              config.score_points)
+    mask = np.zeros((rows, cols), dtype=bool)
     if plane is None:
-        return np.zeros_like(valid), None
+        return mask, None, None
     opened, any_row, any_col = _raised_pixels(
-        depth, valid, *_plane_terms(intrinsics, plane, rows, cols), np.float32(plane[3]),
+        depth, *_plane_terms(intrinsics, plane, rows, cols), np.float32(plane[3]),
         np.float32(config.min_height), np.float32(config.max_height))
     if config.opening > 1:
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (config.opening, config.opening))
         opened = cv2.morphologyEx(opened, cv2.MORPH_OPEN, kernel)
         any_row, any_col = opened.any(axis=1), opened.any(axis=0)
-    mask = np.zeros_like(valid)
     rows_on, cols_on = np.flatnonzero(any_row), np.flatnonzero(any_col)
     if len(rows_on) == 0:
-        return mask, plane
+        return mask, plane, None
     # Label only the bounding box of the candidate pixels: cheaper than the whole image.
-    box = np.s_[rows_on[0] : rows_on[-1] + 1, cols_on[0] : cols_on[-1] + 1]
+    y0, x0 = rows_on[0], cols_on[0]
+    box = np.s_[y0 : rows_on[-1] + 1, x0 : cols_on[-1] + 1]
     _, labels, stats, _ = cv2.connectedComponentsWithStats(opened[box], connectivity=8)
     big = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] >= config.min_pixels)
     big = big[big != 0]  # label 0 is the background
+    if len(big) == 0:
+        return mask, plane, None
     mask[box] = np.isin(labels, big)
+    # The mask's bounding box is the union of its components' boxes.
+    left, top = stats[big, cv2.CC_STAT_LEFT], stats[big, cv2.CC_STAT_TOP]
+    right = left + stats[big, cv2.CC_STAT_WIDTH] - 1
+    bottom = top + stats[big, cv2.CC_STAT_HEIGHT] - 1
+    return mask, plane, (int(x0 + left.min()), int(y0 + top.min()), int(x0 + right.max()),
+                         int(y0 + bottom.max()))
+
+
+def object_mask(depth, intrinsics, config: AreaConfig):
+    """Pixels of objects standing on the table, and the table plane (or None)."""
+    mask, plane, _ = _object_pixels(np.asarray(depth, dtype=np.float32), intrinsics, config)
     return mask, plane
 
 
@@ -281,17 +300,15 @@ def find_search_area(depth, intrinsics, config: AreaConfig | None = None) -> Sea
     if depth.ndim != 2:
         raise ValueError(f"depth must be (H, W), got shape {depth.shape}")
     intrinsics = np.asarray(intrinsics, dtype=np.float64)
-    valid = np.isfinite(depth) & (depth > 0)
-    mask, plane = object_mask(depth, intrinsics, config, valid)
-    found = bool(mask.any())
-    box_of = mask if found else valid
-    if not box_of.any():
+    mask, plane, box = _object_pixels(depth, intrinsics, config)
+    if box is not None:
+        x0, y0, x1, y1 = SearchArea(*box, mask, True, plane).padded_bounds(config.margin,
+                                                                           depth.shape)
+        return SearchArea(x0, y0, x1, y1, mask, True, plane)
+    valid = _valid(depth)
+    if not valid.any():
         rows, cols = depth.shape
         return SearchArea(0, 0, cols - 1, rows - 1, mask, False, plane)
-    ys = np.flatnonzero(box_of.any(axis=1))
-    xs = np.flatnonzero(box_of.any(axis=0))
-    area = SearchArea(int(xs[0]), int(ys[0]), int(xs[-1]), int(ys[-1]), mask, found, plane)
-    if not found:
-        return area
-    x0, y0, x1, y1 = area.padded_bounds(config.margin, depth.shape)
-    return SearchArea(x0, y0, x1, y1, mask, True, plane)
+    ys = np.flatnonzero(valid.any(axis=1))
+    xs = np.flatnonzero(valid.any(axis=0))
+    return SearchArea(int(xs[0]), int(ys[0]), int(xs[-1]), int(ys[-1]), mask, False, plane)

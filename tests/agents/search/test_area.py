@@ -92,15 +92,17 @@ def test_raised_pixels_match_the_height_map():
     rng = np.random.default_rng(3)
     depth = rng.uniform(0.6, 0.9, (60, 80)).astype(np.float32)
     depth[rng.random(depth.shape) < 0.1] = 0.0
-    valid = depth > 0
+    depth[rng.random(depth.shape) < 0.02] = np.nan  # also missing
+    depth[0, :3] = [np.inf, -np.inf, -0.5]
+    valid = np.isfinite(depth) & (depth > 0)
     intrinsics = np.array([[525.0, 0, 40], [0, 525.0, 30], [0, 0, 1]])
     plane = np.array([0.05, -0.6, -0.8, 0.64])
     plane[:3] /= np.linalg.norm(plane[:3])
     terms = _plane_terms(intrinsics, plane, *depth.shape)
-    height = (terms[0][None, :] + terms[1][:, None]) * depth + np.float32(plane[3])
-    low, high = np.float32(np.quantile(height, 0.3)), np.float32(np.quantile(height, 0.7))
-    raised, any_row, any_col = _raised_pixels(depth, valid, *terms, np.float32(plane[3]), low,
-                                              high)
+    with np.errstate(invalid="ignore"):
+        height = (terms[0][None, :] + terms[1][:, None]) * depth + np.float32(plane[3])
+    low, high = (np.float32(np.nanquantile(height[valid], q)) for q in (0.3, 0.7))
+    raised, any_row, any_col = _raised_pixels(depth, *terms, np.float32(plane[3]), low, high)
     expected = valid & (height > low) & (height < high)
     assert 0 < expected.sum() < expected.size
     np.testing.assert_array_equal(raised.astype(bool), expected)
