@@ -16,7 +16,9 @@ Sampling. All rectangles sharing (angle, width, height) form a group, and every 
 from the group's grid: the (pre-blurred) map resampled in the rectangles' frame at patch-pixel
 pitch. That grid is anchored to the image, not to the batch, so a patch never depends on the
 other candidates; a centre is rounded to the nearest grid node, i.e. moved by at most half a
-patch pixel along each axis. The centre is exact when ``(24 / width) * d . (c + 0.5)`` and
+patch pixel along each axis. When the map is a crop, ``origin`` (its pixel (0, 0) in the
+whole image) anchors the grid to the whole image, so a rectangle gets the same patch from
+any crop that holds its context. The centre is exact when ``(24 / width) * d . (c + 0.5)`` and
 ``(24 / height) * n . (c + 0.5)`` are integers (e.g. an axis-aligned 48 x 36 rectangle at
 ``cx + 0.5`` even and ``cy + 0.5`` a multiple of 3). Shrinking is anti-aliased with an
 isotropic Gaussian pre-blur whose variance equals that of the box (area) filter of the
@@ -266,7 +268,8 @@ class _GroupGrid:
     every patch is the 24x24 window at its rounded centre (see the module docstring).
     """
 
-    def __init__(self, rects: np.ndarray):
+    def __init__(self, rects: np.ndarray, origin: np.ndarray):
+        self.origin = origin  # the map's pixel (0, 0) in the image the grid is anchored to
         angle, width, height = rects[0, 2], rects[0, 3], rects[0, 4]
         self.sigma = antialias_sigma(width, height)
         d = closing_direction(angle)
@@ -274,8 +277,8 @@ class _GroupGrid:
         scale = np.array([PATCH_SIZE / width, PATCH_SIZE / height])
         self.frame = np.stack([d, n]) * scale[:, None]  # image edge coords -> grid coords
         # Grid node (i, j) is centred at grid coordinate (i + 0.5, j + 0.5); image pixel
-        # centre p sits at grid coordinate frame @ (p + 0.5).
-        centre_grid = (rects[:, 0:2] + 0.5) @ self.frame.T
+        # centre p (map pixel p - origin) sits at grid coordinate frame @ (p + 0.5).
+        centre_grid = (rects[:, 0:2] + origin + 0.5) @ self.frame.T
         self.start = np.rint(centre_grid - PATCH_SIZE / 2).astype(np.int64)  # column, row
         self.lo = self.start.min(axis=0)
         self.hi = self.start.max(axis=0) + PATCH_SIZE
@@ -285,7 +288,7 @@ class _GroupGrid:
     def image_bounds(self, lo, hi) -> tuple[int, int, int, int]:
         """Image pixels ``[x0, x1) x [y0, y1)`` whose bilinear taps grid nodes lo..hi use."""
         corners = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
-        image = corners @ np.linalg.inv(self.frame).T - 0.5
+        image = corners @ np.linalg.inv(self.frame).T - 0.5 - self.origin
         x0, y0 = np.floor(image.min(axis=0)).astype(int) - 1
         x1, y1 = np.ceil(image.max(axis=0)).astype(int) + 2
         return int(x0), int(y0), int(x1), int(y1)
@@ -296,8 +299,9 @@ class _GroupGrid:
         if crop is None:
             return None
         planes, crop_x, crop_y = crop
-        # Affine map: crop pixel centre q -> grid centre frame @ (q + crop + 0.5) - lo - 0.5.
-        offset = np.array([crop_x, crop_y]) + 0.5
+        # Affine map: crop pixel centre q -> grid centre
+        # frame @ (q + crop + origin + 0.5) - lo - 0.5.
+        offset = np.array([crop_x, crop_y]) + self.origin + 0.5
         matrix = np.hstack([self.frame, (self.frame @ offset - self.lo - 0.5)[:, None]])
         warped = [work.warped(i, self.height, self.width) for i in range(2)]
         for m, dst in zip(planes, warped, strict=True):
@@ -339,6 +343,18 @@ def _groups(rectangles: np.ndarray):
     return np.split(order, bounds[1:-1])
 
 
+def _check_origin(origin) -> np.ndarray:
+    if origin is None:
+        return np.zeros(2)
+    try:
+        values = np.asarray(origin, dtype=np.float64)
+    except (TypeError, ValueError):
+        values = np.full(2, np.nan)
+    if values.shape != (2,) or not np.all(np.isfinite(values)):
+        raise ValueError(f"origin must be a finite (x, y) pair, got {origin!r}")
+    return values
+
+
 def _prepare(channels, rectangles):
     channels = _check_channels(channels)
     rectangles = _check_rectangles(rectangles).copy()
@@ -346,7 +362,7 @@ def _prepare(channels, rectangles):
     return channels, rectangles
 
 
-def extract_patches(channels: np.ndarray, rectangles: np.ndarray) -> np.ndarray:
+def extract_patches(channels: np.ndarray, rectangles: np.ndarray, origin=None) -> np.ndarray:
     """Resample each rectangle's region of a channel map to a 24x24 patch in its own frame.
 
     Parameters
@@ -355,6 +371,9 @@ def extract_patches(channels: np.ndarray, rectangles: np.ndarray) -> np.ndarray:
         Output of :func:`channel_map`.
     rectangles : (N, 5)
         ``[cx, cy, angle, width, height]`` in pixels of ``channels``; may reach outside the image.
+    origin : (x, y), optional
+        Where pixel (0, 0) of ``channels`` lies in the image the patch grids are anchored to
+        (default ``(0, 0)``: the map is the whole image). See the module docstring.
 
     Returns
     -------
@@ -365,24 +384,25 @@ def extract_patches(channels: np.ndarray, rectangles: np.ndarray) -> np.ndarray:
     """
     channels, rectangles = _prepare(channels, rectangles)
     out = np.empty((len(rectangles), FEATURE_DIM), dtype=np.float32)
-    _sample_groups(channels, rectangles, out, normalise=False)
+    _sample_groups(channels, rectangles, out, normalise=False, origin=_check_origin(origin))
     return out.reshape(len(rectangles), len(FEATURE_CHANNELS), PATCH_SIZE, PATCH_SIZE)
 
 
 def _sample_groups(channels: np.ndarray, rectangles: np.ndarray, out: np.ndarray,
-                   normalise: bool, fast: bool = False) -> None:
+                   normalise: bool, fast: bool = False, origin=None) -> None:
     """Raw (or, with ``normalise``, normalised) flattened patches of all rectangles into out."""
+    origin = np.zeros(2) if origin is None else origin
     if fast:
         from agents.patch_grids import fast_patches  # imports this module's constants
 
-        fast_patches(channels, rectangles, *group_order(rectangles), out, normalise)
+        fast_patches(channels, rectangles, *group_order(rectangles), out, normalise, origin)
         return
     groups = _groups(rectangles)
     source = _SourceMaps(channels)
     work = _Workspace()
     one_grid = np.zeros(1, dtype=np.int64)
     for rows in groups:
-        plan = _GroupGrid(rectangles[rows])
+        plan = _GroupGrid(rectangles[rows], origin)
         grid = plan.warp(source, work, chroma=normalise)
         if grid is None:
             _write_outside(out, rows, normalise)
@@ -465,7 +485,8 @@ def normalize_patches(patches: np.ndarray) -> np.ndarray:
 
 
 def patch_features(channels: np.ndarray, rectangles: np.ndarray,
-                   out: np.ndarray | None = None, fast: bool = False) -> np.ndarray:
+                   out: np.ndarray | None = None, fast: bool = False,
+                   origin=None) -> np.ndarray:
     """``normalize_patches(extract_patches(channels, rectangles))``, the evaluator's input.
 
     Works group by group and chunk by chunk so the patches stay in cache; the result equals the
@@ -473,7 +494,7 @@ def patch_features(channels: np.ndarray, rectangles: np.ndarray,
 
     Parameters
     ----------
-    channels, rectangles
+    channels, rectangles, origin
         As for :func:`extract_patches`.
     out : (N, 4032) float32 C-contiguous array, optional
         Buffer to write into. Reusing one across calls saves the page faults of a fresh
@@ -491,12 +512,13 @@ def patch_features(channels: np.ndarray, rectangles: np.ndarray,
         ``out`` when given.
     """
     channels, rectangles = _prepare(channels, rectangles)
+    origin = _check_origin(origin)
     shape = (len(rectangles), FEATURE_DIM)
     if out is None:
         out = np.empty(shape, dtype=np.float32)
     elif out.shape != shape or out.dtype != np.float32 or not out.flags.c_contiguous:
         raise ValueError(f"out must be a C-contiguous float32 array of shape {shape}")
-    _sample_groups(channels, rectangles, out, normalise=True, fast=fast)
+    _sample_groups(channels, rectangles, out, normalise=True, fast=fast, origin=origin)
     return out
 
 

@@ -62,7 +62,9 @@ class _BatchGeometry:
     ``order`` sorts the rectangles by group; group ``g`` is ``order[bounds[g]:bounds[g+1]]``.
     """
 
-    def __init__(self, rectangles: np.ndarray, order: np.ndarray, bounds: np.ndarray):
+    def __init__(self, rectangles: np.ndarray, order: np.ndarray, bounds: np.ndarray,
+                 origin: np.ndarray):
+        self.origin = origin  # the map's pixel (0, 0) in the image the grids are anchored to
         self.order = order
         self.bounds = bounds
         r = rectangles[self.order]
@@ -70,11 +72,12 @@ class _BatchGeometry:
         across = np.stack([-along[:, 1], along[:, 0]], axis=1)
         self.step_x = along * (r[:, 3:4] / PATCH)  # image step of one grid node along x
         self.step_y = across * (r[:, 4:5] / PATCH)
-        # Image pixel centre p sits at grid coordinate frame @ (p + 0.5), frame = the rows
-        # along * 24 / width and across * 24 / height (the reference path's arithmetic, so
-        # centres round alike); grid node g lies at image point inv(frame) @ (g + 0.5) - 0.5.
+        # Image pixel centre p (map pixel p - origin) sits at grid coordinate
+        # frame @ (p + 0.5), frame = the rows along * 24 / width and across * 24 / height (the
+        # reference path's arithmetic, so centres round alike); grid node g lies at image
+        # point inv(frame) @ (g + 0.5) - 0.5.
         frame = np.stack([along * (PATCH / r[:, 3:4]), across * (PATCH / r[:, 4:5])], axis=1)
-        centre_grid = np.einsum("nij,nj->ni", frame, r[:, 0:2] + 0.5)
+        centre_grid = np.einsum("nij,nj->ni", frame, r[:, 0:2] + origin + 0.5)
         self.start = np.rint(centre_grid - PATCH / 2).astype(np.int64)  # column, row
         starts = self.bounds[:-1]
         self.lo = np.minimum.reduceat(self.start, starts, axis=0)
@@ -86,9 +89,10 @@ class _BatchGeometry:
         self.sigma = spec.antialias_sigma(r[starts, 3], r[starts, 4])
 
     def point(self, grid_xy: np.ndarray, members: np.ndarray) -> np.ndarray:
-        """Image point of grid node ``grid_xy`` in the frame of sorted rectangle ``members``."""
+        """Map point of grid node ``grid_xy`` in the frame of sorted rectangle ``members``."""
         g = grid_xy + 0.5
-        return g[:, 0:1] * self.step_x[members] + g[:, 1:2] * self.step_y[members] - 0.5
+        return (g[:, 0:1] * self.step_x[members] + g[:, 1:2] * self.step_y[members] - 0.5
+                - self.origin)
 
     def patch_geometry(self, members: np.ndarray) -> np.ndarray:
         """``(n, 6)``: image point of patch pixel (0, 0) and the steps, sorted rectangles."""
@@ -111,16 +115,18 @@ class _BatchGeometry:
 
 
 def fast_patches(channels: np.ndarray, rectangles: np.ndarray, order: np.ndarray,
-                 bounds: np.ndarray, out: np.ndarray, normalise: bool) -> None:
+                 bounds: np.ndarray, out: np.ndarray, normalise: bool,
+                 origin: np.ndarray | None = None) -> None:
     """Patches of validated, angle-wrapped ``rectangles`` into ``out`` (see module doc).
 
     ``order[bounds[g]:bounds[g + 1]]`` are the rectangles of group ``g`` (those sharing
-    angle, width and height), see :func:`agents.features.group_order`.
+    angle, width and height), see :func:`agents.features.group_order`. ``origin`` is the
+    map's pixel (0, 0) in the image the grids are anchored to.
     """
     if len(rectangles) == 0:
         return
     source = _source(channels)
-    batch = _BatchGeometry(rectangles, order, bounds)
+    batch = _BatchGeometry(rectangles, order, bounds, np.zeros(2) if origin is None else origin)
     nodes = batch.shape[:, 0] * batch.shape[:, 1]
     dense = nodes + WINDOW_COST_SAMPLES * batch.sizes < PATCH * PATCH * batch.sizes
     group_of_sorted = batch.group_of_sorted

@@ -47,6 +47,14 @@ class ImageLayer:
         """``2^-level``: layer pixels per full-resolution pixel."""
         return 2.0**-self.level
 
+    @property
+    def anchor(self) -> tuple[float, float]:
+        """Pixel (0, 0) of this layer in the whole observation's layer ``level``
+        (``offset / 2^level``): the ``origin`` its patch grids are anchored to, so a rectangle
+        gets the same features from any crop of the layer that holds its context."""
+        factor = 2.0**-self.level
+        return (self.offset[0] * factor, self.offset[1] * factor)
+
     @cached_property
     def channels(self) -> np.ndarray:
         """``(h, w, 7)`` float32 feature channels, computed on first use and then kept."""

@@ -71,7 +71,7 @@ class EvaluatorScorer:
         for start in range(0, len(rectangles), self.chunk_size):
             part = order[start : start + self.chunk_size]
             out = buffer[: len(part)]
-            patch_features(channels, rectangles[part], out=out, fast=True)
+            patch_features(channels, rectangles[part], out=out, fast=True, origin=layer.anchor)
             scores[part] = self.evaluator.score(out)
         return scores
 

@@ -129,6 +129,31 @@ def test_patch_does_not_depend_on_the_rest_of_the_batch():
     np.testing.assert_allclose(extract_patches(channels, batch)[25], alone, atol=1e-4)
 
 
+@pytest.mark.parametrize("fast", [False, True])
+def test_a_crop_with_its_origin_gives_the_whole_maps_patches(fast):
+    # The grids are anchored to the image through origin, so the crop's rounding of the
+    # centres to grid nodes is the whole map's; without origin the patches shift.
+    rng = np.random.default_rng(5)
+    channels = smooth_channels(rng, 160, 200, sigma=1.5)
+    rects = np.column_stack([rng.uniform(80, 120, 40), rng.uniform(60, 100, 40),
+                             rng.choice([-1.1, 0.0, 0.4], 40), np.full(40, 48.0),
+                             rng.choice([20.0, 30.0], 40)])
+    whole = patch_features(channels, rects, fast=fast)
+    x0, y0 = 37, 22  # the crop holds every patch and its blur's context
+    crop = np.ascontiguousarray(channels[y0:150, x0:190])
+    shifted = rects - [x0, y0, 0, 0, 0]
+    np.testing.assert_allclose(patch_features(crop, shifted, fast=fast, origin=(x0, y0)),
+                               whole, atol=1e-4)
+    assert np.abs(patch_features(crop, shifted, fast=fast) - whole).max() > 0.1
+
+
+@pytest.mark.parametrize("origin", [(1.0,), (np.nan, 0.0), "ab"])
+def test_bad_origin_raises(origin):
+    with pytest.raises(ValueError, match="origin"):
+        patch_features(smooth_channels(np.random.default_rng(0), 40, 40),
+                       rect(20, 20, 0.0, 10, 8), origin=origin)
+
+
 def test_tilted_plane_normals_within_three_degrees():
     true_normal = np.array([0.35, -0.25, -1.0])
     true_normal /= np.linalg.norm(true_normal)  # faces the camera (negative z)

@@ -78,3 +78,33 @@ def test_plain_gymnasium_loop(spec, kwargs):
     env.close()
     if spec.endswith("CentreAgent"):
         assert sum(rewards) >= 1  # the centroid of an upright bottle is a fine grasp
+
+
+class RecordingScorer:
+    """An EvaluatorScorer that keeps every (rectangle in full-image pixels, score) it made."""
+
+    def __init__(self, evaluator):
+        from agents.search import EvaluatorScorer
+
+        self.inner, self.scores = EvaluatorScorer(evaluator), {}
+
+    def __call__(self, layer, rectangles):
+        scores = self.inner(layer, rectangles)
+        if layer.level == 0:
+            for r, s in zip(layer.to_image(rectangles), scores, strict=True):
+                self.scores[tuple(np.round(r, 6))] = float(s)
+        return scores
+
+
+def test_a_rectangle_scores_alike_in_the_pyramid_window_and_in_global_search(env):
+    # The pyramid's bottom layer scores a crop around its window, global search the whole
+    # area: the features (and so the scores) must not depend on the crop.
+    evaluator = untrained_evaluator("main", 0)
+    for seed in (0, 1):
+        obs, _ = env.reset(seed=seed)
+        full, window = RecordingScorer(evaluator), RecordingScorer(evaluator)
+        make("global", scorer=full).search(obs)
+        make("pyramid-3", scorer=window).search(obs)
+        assert len(window.scores) == 27
+        for rectangle, score in window.scores.items():
+            assert score == pytest.approx(full.scores[rectangle], abs=1e-3), rectangle
