@@ -135,14 +135,16 @@ def code_fingerprint() -> str:
     resumed run refuses results with another fingerprint rather than mixing them.
     """
     import agents
-    import assets
+    from grasp_env.paths import assets_dir
 
     digest = hashlib.sha256()
-    for package in (agents, grasp_env, assets):
-        folder = Path(package.__file__).resolve().parent
+    folders = {"agents": Path(agents.__file__).resolve().parent,
+               "grasp_env": Path(grasp_env.__file__).resolve().parent,
+               "assets": assets_dir().resolve()}
+    for label, folder in folders.items():
         for path in sorted(folder.rglob("*")):
             if path.is_file() and "__pycache__" not in path.parts:
-                name = f"{package.__name__}/{path.relative_to(folder).as_posix()}"
+                name = f"{label}/{path.relative_to(folder).as_posix()}"
                 digest.update(name.encode() + b"\0")
                 digest.update(path.read_bytes())
     return digest.hexdigest()

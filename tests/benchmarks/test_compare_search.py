@@ -97,14 +97,16 @@ def test_results_of_other_code_or_settings_are_not_resumed(quick_run, tmp_path, 
 def test_code_fingerprint_follows_the_files(tmp_path, monkeypatch):
     assert compare_search.code_fingerprint() == compare_search.code_fingerprint()
     import agents
-    import assets
     import grasp_env
+    import grasp_env.paths
 
     copy = tmp_path / "tree"
-    for package in (agents, grasp_env, assets):
-        (copy / package.__name__).mkdir(parents=True)
-        (copy / package.__name__ / "a.txt").write_text(package.__name__)
-        monkeypatch.setattr(package, "__file__", str(copy / package.__name__ / "__init__.py"))
+    for name in ("agents", "grasp_env", "assets"):
+        (copy / name).mkdir(parents=True)
+        (copy / name / "a.txt").write_text(name)
+    monkeypatch.setattr(agents, "__file__", str(copy / "agents" / "__init__.py"))
+    monkeypatch.setattr(grasp_env, "__file__", str(copy / "grasp_env" / "__init__.py"))
+    monkeypatch.setattr(grasp_env.paths, "assets_dir", lambda: copy / "assets")
     before = compare_search.code_fingerprint()
     (copy / "assets" / "a.txt").write_text("changed weights")
     assert compare_search.code_fingerprint() != before
