@@ -1,10 +1,18 @@
 """Grasp-search agents and the stacked-sparse-autoencoder evaluator."""
 
 import os
+import sys
+import warnings
 
 # A search runs three thread pools on the same cores: torch (the evaluator), numba (the patch
 # features) and OpenCV. OpenMP's default is to spin for a while after every parallel region,
 # which on a small machine starves the other pools and makes millisecond calls take tens of
 # milliseconds. Passive waiting must be chosen before torch loads its OpenMP runtime, so it
 # is set here (unless the user set it); it has no effect if torch was imported first.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+if "OMP_WAIT_POLICY" not in os.environ:
+    os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+    if "torch" in sys.modules:
+        warnings.warn(
+            "agents was imported after torch, so OpenMP keeps its spinning threads and searches "
+            "may run several times slower; import agents first or set OMP_WAIT_POLICY=PASSIVE",
+            RuntimeWarning, stacklevel=2)
