@@ -384,14 +384,15 @@ def extract_patches(channels: np.ndarray, rectangles: np.ndarray, origin=None) -
     """
     channels, rectangles = _prepare(channels, rectangles)
     out = np.empty((len(rectangles), FEATURE_DIM), dtype=np.float32)
-    _sample_groups(channels, rectangles, out, normalise=False, origin=_check_origin(origin))
+    _sample_groups(channels, rectangles, out, normalise=False, fast=False,
+                   origin=_check_origin(origin))
     return out.reshape(len(rectangles), len(FEATURE_CHANNELS), PATCH_SIZE, PATCH_SIZE)
 
 
 def _sample_groups(channels: np.ndarray, rectangles: np.ndarray, out: np.ndarray,
-                   normalise: bool, fast: bool = False, origin=None) -> None:
-    """Raw (or, with ``normalise``, normalised) flattened patches of all rectangles into out."""
-    origin = np.zeros(2) if origin is None else origin
+                   normalise: bool, fast: bool, origin: np.ndarray) -> None:
+    """Raw (or, with ``normalise``, normalised) flattened patches of all rectangles into out;
+    ``origin`` as :func:`_check_origin` returns it."""
     if fast:
         from agents.patch_grids import fast_patches  # imports this module's constants
 

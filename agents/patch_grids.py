@@ -116,7 +116,7 @@ class _BatchGeometry:
 
 def fast_patches(channels: np.ndarray, rectangles: np.ndarray, order: np.ndarray,
                  bounds: np.ndarray, out: np.ndarray, normalise: bool,
-                 origin: np.ndarray | None = None) -> None:
+                 origin: np.ndarray) -> None:
     """Patches of validated, angle-wrapped ``rectangles`` into ``out`` (see module doc).
 
     ``order[bounds[g]:bounds[g + 1]]`` are the rectangles of group ``g`` (those sharing
@@ -126,7 +126,7 @@ def fast_patches(channels: np.ndarray, rectangles: np.ndarray, order: np.ndarray
     if len(rectangles) == 0:
         return
     source = _source(channels)
-    batch = _BatchGeometry(rectangles, order, bounds, np.zeros(2) if origin is None else origin)
+    batch = _BatchGeometry(rectangles, order, bounds, origin)
     nodes = batch.shape[:, 0] * batch.shape[:, 1]
     dense = nodes + WINDOW_COST_SAMPLES * batch.sizes < PATCH * PATCH * batch.sizes
     group_of_sorted = batch.group_of_sorted

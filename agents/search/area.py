@@ -238,8 +238,8 @@ def _valid(depth: np.ndarray) -> np.ndarray:
 
 
 def _object_pixels(depth, intrinsics, config: AreaConfig):
-    """``(mask, plane, box)``: :func:`object_mask`'s mask and plane, and the inclusive
-    ``(x0, y0, x1, y1)`` bounding box of the mask (None when it is empty)."""
+    """``(mask, plane, box)``: the pixels of objects standing on the table, the table plane
+    (or None) and the mask's inclusive ``(x0, y0, x1, y1)`` bounding box (None when empty)."""
     rows, cols = depth.shape
     sub = depth[:: config.stride, :: config.stride]
     sub_v, sub_u = np.nonzero(_valid(sub))  # row-major, as a boolean mask orders them
@@ -279,12 +279,6 @@ def _object_pixels(depth, intrinsics, config: AreaConfig):
     bottom = top + stats[big, cv2.CC_STAT_HEIGHT] - 1
     return mask, plane, (int(x0 + left.min()), int(y0 + top.min()), int(x0 + right.max()),
                          int(y0 + bottom.max()))
-
-
-def object_mask(depth, intrinsics, config: AreaConfig):
-    """Pixels of objects standing on the table, and the table plane (or None)."""
-    mask, plane, _ = _object_pixels(np.asarray(depth, dtype=np.float32), intrinsics, config)
-    return mask, plane
 
 
 def find_search_area(depth, intrinsics, config: AreaConfig | None = None) -> SearchArea:

@@ -59,7 +59,7 @@ class EvaluatorScorer:
         self.chunk_size = int(chunk_size)
 
     def __call__(self, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray:
-        from agents.features import FEATURE_DIM, patch_features  # lazy: optional at import
+        from agents.features import FEATURE_DIM, group_order, patch_features  # lazy import
 
         rectangles = np.asarray(rectangles, dtype=np.float32).reshape(-1, 5)
         scores = np.empty(len(rectangles), dtype=np.float32)
@@ -67,7 +67,7 @@ class EvaluatorScorer:
         buffer = _feature_buffer(min(len(rectangles), self.chunk_size), FEATURE_DIM)
         # Chunks of whole (angle, size) groups: the features resample each group's region
         # once per call, so a group split over many chunks would be resampled many times.
-        order = np.lexsort(rectangles[:, 2:5].T)
+        order, _ = group_order(rectangles)
         for start in range(0, len(rectangles), self.chunk_size):
             part = order[start : start + self.chunk_size]
             out = buffer[: len(part)]
