@@ -332,7 +332,7 @@ def _scene_task(payload):
 
     key = (config.depth_noise, video)
     if key not in _WORKER_STATE:
-        from agents.features import warm_up
+        from agents.perception.patches import warm_up
 
         _WORKER_STATE.clear()
         _WORKER_STATE[key] = {}

@@ -231,7 +231,7 @@ def _bar_figure(path, summary, objects, agents, key, ylabel, log=False):
 def _rectangles_figure(path, obj, image, agents):
     import cv2
 
-    from grasp_env.rectangles import rectangle_corners
+    from grasp_env.geometry.rectangles import rectangle_corners
 
     bgr = cv2.cvtColor(image["rgb"], cv2.COLOR_RGB2BGR)
     for a in agents:

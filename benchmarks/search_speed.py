@@ -25,8 +25,8 @@ import time
 import numpy as np
 
 import grasp_env
-from agents.evaluator import load_default
-from agents.features import warm_up
+from agents.evaluators.sae import load_default
+from agents.perception.patches import warm_up
 from agents.search import make
 from agents.search.scoring import EvaluatorScorer
 from grasp_env.env import PyramidGraspEnv

@@ -1,4 +1,4 @@
-"""The PyramidGrasp-v0 environment."""
+"""The PyramidGrasp-v0 environment: the Gymnasium face of scene, sensor, gripper and task."""
 
 import time
 from dataclasses import dataclass
@@ -9,16 +9,18 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from grasp_env import camera
 from grasp_env.execution import GraspExecutor, SimulationUnstable, warning_summary
-from grasp_env.grasp_pose import NoDepthError, pose_to_rectangle, rectangle_to_pose
-from grasp_env.kinect import KinectNoise
+from grasp_env.geometry import camera
+from grasp_env.geometry.grasp_pose import NoDepthError, rectangle_to_pose
+from grasp_env.geometry.rectangles import wrap_angle
+from grasp_env.gripper import gripper_geometry
 from grasp_env.objects import PAPER_OBJECTS, load_object
-from grasp_env.rectangles import wrap_angle
 from grasp_env.scene import Scene, build_scene
+from grasp_env.sensors import make_depth_model
+from grasp_env.sensors.kinect import FOCAL_PX, IMAGE_HEIGHT, IMAGE_WIDTH
+from grasp_env.task import SingleObjectTask
 from grasp_env.timing import Timing
 
-IMAGE_WIDTH, IMAGE_HEIGHT = 640, 480
 # Every value info["failure"] can take besides None.
 FAILURE_REASONS = (
     "no_depth",
@@ -29,20 +31,13 @@ FAILURE_REASONS = (
     "collision",
     "sim_unstable",
 )
-MAX_OPENING = 0.10  # the jaws open 2 x 5 cm
-PAD_LENGTH = 0.04  # pad extent across the closing axis: the rectangle "height" in metres
-REFERENCE_CLEARANCE = 0.02  # reference rectangles are this much wider than the object
-# Objects spawn in this box around the table centre (x, y half extents, metres) with any yaw.
-SPAWN_HALF_EXTENT = np.array([0.10, 0.07])
-CLEAN_MAX_RANGE = 3.0  # metres: depth_noise="none" keeps the Kinect's far limit
-SPAWN_DROP = 0.003  # objects start this far above the table and settle
 # Camera pose jitter (standard deviations): position (m), tilt and roll (rad), yaw (rad).
 CAMERA_JITTER = (0.005, np.radians(0.7), np.radians(1.5))
 
 
 @dataclass
 class _SceneSlot:
-    """A compiled scene with its simulation state and renderers (one per object)."""
+    """A compiled scene with its simulation state and renderers (one per set of objects)."""
 
     scene: Scene
     data: mujoco.MjData
@@ -60,8 +55,8 @@ class PyramidGraspEnv(gym.Env, EzPickle):
     A table with one object lies under a Kinect v1 looking straight down from 0.8 m
     (640x480, fx = fy = 525 px, small seeded pose jitter). An agent looks at the RGB-D
     frame and answers with one oriented grasp rectangle in the image. The env maps the
-    rectangle to a vertical parallel-jaw grasp (:func:`grasp_env.rectangle_to_pose`),
-    executes it with a gantry gripper in MuJoCo (open, approach, descend, close, lift
+    rectangle to a vertical parallel-jaw grasp
+    (:func:`grasp_env.geometry.grasp_pose.rectangle_to_pose`), executes it with a gantry gripper in MuJoCo (open, approach, descend, close, lift
     15 cm, hold 1 s) and reports whether the object was lifted.
 
     ## Action Space
@@ -77,6 +72,9 @@ class PyramidGraspEnv(gym.Env, EzPickle):
     planar depth, 0 where the sensor has no reading; ``intrinsics`` ``(3, 3)`` float32.
     The simulator's ground truth never appears in it. ``step`` returns the observation
     the grasp was planned on.
+
+    The rules (spawning, success, reward, termination, reference grasps) are the task's,
+    :class:`grasp_env.task.SingleObjectTask`.
 
     ## Rewards
     1.0 if the object is lifted at least 5 cm above its settled height and still held
@@ -103,8 +101,9 @@ class PyramidGraspEnv(gym.Env, EzPickle):
     - ``object``: ``"random"`` (default: one of the paper's six, drawn at each reset), a
       name from :func:`grasp_env.list_objects` (e.g. ``"flashlight"``, ``"ycb:037_scissors"``)
       or a path to a ``.obj``/``.stl``/``.ply`` mesh in metres.
-    - ``depth_noise``: ``"kinect"`` (default, :class:`grasp_env.kinect.KinectNoise`) or
-      ``"none"`` (clean metric depth).
+    - ``depth_noise``: a registered depth model (:mod:`grasp_env.sensors`): ``"kinect"``
+      (default, :class:`grasp_env.sensors.kinect.KinectNoise`), ``"none"`` (clean metric
+      depth) or one added with :func:`grasp_env.sensors.register_depth_model`.
     - ``render_mode``: ``None``, ``"rgb_array"`` (overview camera) or ``"rgb_array_list"``
       (the frames of the last grasp execution, for videos).
     - ``camera_jitter``: jitter the Kinect pose at each reset (default True).
@@ -129,8 +128,6 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         EzPickle.__init__(
             self, object, depth_noise, render_mode, camera_jitter, object_mass, settle_seconds
         )
-        if depth_noise not in ("kinect", "none"):
-            raise ValueError(f"depth_noise must be 'kinect' or 'none', got {depth_noise!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
@@ -140,24 +137,27 @@ class PyramidGraspEnv(gym.Env, EzPickle):
             raise ValueError(f"settle_seconds must be >= 0, got {settle_seconds!r}")
         if not isinstance(object, str):
             raise ValueError(f"object must be a name or a mesh path, got {object!r}")
-        self.object_choices = PAPER_OBJECTS if object == "random" else (object,)
+        self.depth_model = make_depth_model(depth_noise)
+        self.task = SingleObjectTask(PAPER_OBJECTS if object == "random" else (object,))
         self.object_mass = object_mass
         self.render_mode = render_mode
         self.camera_jitter = camera_jitter
         self.settle_seconds = settle_seconds
-        self.noise = KinectNoise() if depth_noise == "kinect" else None
         # Load (and so validate) the requested object now: a bad name or file fails at make.
         self._objects = {}
         if object != "random":
             self._object_model(object)
 
-        k = camera.intrinsics_matrix(525.0, 525.0, (IMAGE_WIDTH - 1) / 2, (IMAGE_HEIGHT - 1) / 2)
+        k = camera.intrinsics_matrix(
+            FOCAL_PX, FOCAL_PX, (IMAGE_WIDTH - 1) / 2, (IMAGE_HEIGHT - 1) / 2
+        )
         self.intrinsics = k.astype(np.float32)
-        max_range = self.noise.max_range_m if self.noise else CLEAN_MAX_RANGE
         self.observation_space = spaces.Dict(
             {
                 "rgb": spaces.Box(0, 255, (IMAGE_HEIGHT, IMAGE_WIDTH, 3), np.uint8),
-                "depth": spaces.Box(0.0, max_range, (IMAGE_HEIGHT, IMAGE_WIDTH), np.float32),
+                "depth": spaces.Box(
+                    0.0, self.depth_model.max_range_m, (IMAGE_HEIGHT, IMAGE_WIDTH), np.float32
+                ),
                 "intrinsics": spaces.Box(-np.inf, np.inf, (3, 3), np.float32),
             }
         )
@@ -168,7 +168,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
                 np.float32,
             ),
         )
-        self._slots: dict[str, _SceneSlot] = {}
+        self._slots: dict[tuple[str, ...], _SceneSlot] = {}
         self._slot: _SceneSlot | None = None
         self._episode = None
         self._frames: list[np.ndarray] = []
@@ -179,12 +179,12 @@ class PyramidGraspEnv(gym.Env, EzPickle):
             self._objects[name] = load_object(name, mass=self.object_mass)
         return self._objects[name]
 
-    def _scene_slot(self, name: str) -> _SceneSlot:
-        if name not in self._slots:
-            scene = build_scene(self._object_model(name))
+    def _scene_slot(self, names: tuple[str, ...]) -> _SceneSlot:
+        if names not in self._slots:
+            scene = build_scene([self._object_model(name) for name in names])
             data = mujoco.MjData(scene.model)
             cam = scene.kinect_camera
-            self._slots[name] = _SceneSlot(
+            self._slots[names] = _SceneSlot(
                 scene=scene,
                 data=data,
                 executor=GraspExecutor(scene, frame_callback=self._record_frame),
@@ -192,25 +192,25 @@ class PyramidGraspEnv(gym.Env, EzPickle):
                 base_cam_pos=scene.model.cam_pos[cam].copy(),
                 base_cam_quat=scene.model.cam_quat[cam].copy(),
             )
-        return self._slots[name]
+        return self._slots[names]
 
     # -- Gymnasium API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         rng = self.np_random
-        name = self.object_choices[int(rng.integers(len(self.object_choices)))]
-        slot = self._scene_slot(name)
+        names = self.task.episode_objects(rng)
+        slot = self._scene_slot(names)
         self._slot = slot
         scene, model, data = slot.scene, slot.scene.model, slot.data
 
         t0 = time.perf_counter()
         mujoco.mj_resetDataKeyframe(model, data, scene.home_key)
         self._place_camera(slot, rng)
-        self._place_object(slot, rng)
+        self.task.spawn(scene, data, rng)
         mujoco.mj_forward(model, data)
         mujoco.mj_step(model, data, nstep=max(1, round(self.settle_seconds / model.opt.timestep)))
         if np.any(data.warning.number) or not np.all(np.isfinite(data.qpos)):
-            raise RuntimeError(f"object {name!r} did not settle: {warning_summary(data)}")
+            raise RuntimeError(f"objects {list(names)} did not settle: {warning_summary(data)}")
         settle_s = time.perf_counter() - t0
 
         t0 = time.perf_counter()
@@ -224,18 +224,21 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         state = np.empty(mujoco.mj_stateSize(model, state_spec))
         mujoco.mj_getState(model, data, state, state_spec)
         obs = {"rgb": rgb, "depth": depth, "intrinsics": self.intrinsics.copy()}
+        indices = range(len(scene.objects))
         self._episode = {
-            "object": name,
+            "objects": names,
             "obs": obs,
             "camera_pose": camera_pose,
             "state": state,
-            "object_z": float(scene.object_position(data)[2]),
-            "object_pose": (scene.object_position(data), scene.object_rotation(data)),
+            "settled_z": np.array([scene.object_position(data, i)[2] for i in indices]),
+            "object_poses": [
+                (scene.object_position(data, i), scene.object_rotation(data, i)) for i in indices
+            ],
             "render_s": render_s,
         }
         self._frames = []
         info = {
-            "object": name,
+            "object": names[0],
             "camera_pose": camera_pose.copy(),
             "timing": Timing(settle_s=settle_s, render_s=render_s),
         }
@@ -246,8 +249,9 @@ class PyramidGraspEnv(gym.Env, EzPickle):
             raise RuntimeError("call reset() before step()")
         rectangle = self._validate_action(action)
         info = self.execute_rectangle(rectangle)
-        reward = 1.0 if info["success"] else 0.0
-        return self._copy_obs(self._episode["obs"]), reward, True, False, info
+        reward = self.task.reward(info["success"])
+        terminated = self.task.terminated(info["success"])
+        return self._copy_obs(self._episode["obs"]), reward, terminated, False, info
 
     def render(self):
         if self.render_mode is None or self._slot is None:
@@ -284,7 +288,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
             "lift_height": 0.0,
             "failure": None,
             "grasp_pose": None,
-            "object": ep["object"],
+            "object": ep["objects"][0],
         }
         steps = 0
         try:
@@ -296,11 +300,12 @@ class PyramidGraspEnv(gym.Env, EzPickle):
             if info["failure"] is None:
                 result = self._run_grasp(pose)
                 steps = result.sim_steps
+                outcome = self.task.outcome(result)
                 info.update(
-                    success=result.success,
+                    success=outcome.success,
                     grasped=result.grasped,
                     lift_height=result.lift_height,
-                    failure=result.failure,
+                    failure=outcome.failure,
                 )
         except NoDepthError:
             info["failure"] = "no_depth"
@@ -313,7 +318,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
 
     def _refusal(self, pose) -> str | None:
         """Why a grasp pose cannot be attempted at all, or None."""
-        if pose.opening > MAX_OPENING:
+        if pose.opening > gripper_geometry().max_opening:
             return "too_wide"
         if not self._slot.executor.reachable(pose.position):
             return "out_of_reach"
@@ -327,7 +332,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         data.warning.number[:] = 0
         mujoco.mj_forward(model, data)
         self._frames = []
-        return slot.executor.run(data, pose.position, pose.yaw, pose.opening, ep["object_z"])
+        return slot.executor.run(data, pose.position, pose.yaw, pose.opening, ep["settled_z"])
 
     def reference_rectangles(self) -> np.ndarray:
         """Image rectangles of the object's known-good grasps, from its true settled pose.
@@ -339,20 +344,14 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         if self._episode is None:
             raise RuntimeError("call reset() before reference_rectangles()")
         ep = self._episode
-        obj = self._object_model(ep["object"])
-        pos, rot = ep["object_pose"]
-        rects = []
-        for hint in obj.grasps:
-            centre = pos + rot @ np.asarray(hint.position)
-            axis = rot @ np.array([np.cos(hint.yaw), np.sin(hint.yaw), 0.0])
-            yaw = float(np.arctan2(axis[1], axis[0]))
-            opening = min(hint.opening + REFERENCE_CLEARANCE, MAX_OPENING - 0.005)
-            rect = pose_to_rectangle(
-                centre, yaw, opening, PAD_LENGTH, self.intrinsics, ep["camera_pose"]
-            )
-            if 0 <= rect[0] < IMAGE_WIDTH and 0 <= rect[1] < IMAGE_HEIGHT:
-                rects.append(rect)
-        return np.array(rects, dtype=np.float32).reshape(-1, 5)
+        rects, _ = self.task.reference_rectangles(
+            [self._object_model(name) for name in ep["objects"]],
+            ep["object_poses"],
+            self.intrinsics,
+            ep["camera_pose"],
+            (IMAGE_WIDTH, IMAGE_HEIGHT),
+        )
+        return rects
 
     # -- helpers ---------------------------------------------------------------------------
     def _validate_action(self, action) -> np.ndarray:
@@ -398,21 +397,6 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         mujoco.mju_mulQuat(q, slot.base_cam_quat, dq)
         model.cam_quat[cam] = q
 
-    def _place_object(self, slot: _SceneSlot, rng: np.random.Generator):
-        scene, data = slot.scene, slot.data
-        xy = rng.uniform(-SPAWN_HALF_EXTENT, SPAWN_HALF_EXTENT)
-        yaw = rng.uniform(-np.pi, np.pi)
-        data.qpos[scene.object_qpos] = [
-            xy[0],
-            xy[1],
-            scene.table_z + SPAWN_DROP,
-            np.cos(yaw / 2),
-            0.0,
-            0.0,
-            np.sin(yaw / 2),
-        ]
-        data.qvel[scene.object_qvel] = 0.0
-
     def _render_kinect(self, slot: _SceneSlot, rng: np.random.Generator):
         renderer, data = slot.kinect, slot.data
         renderer.update_scene(data, camera=slot.scene.kinect_camera)
@@ -420,12 +404,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         renderer.enable_depth_rendering()  # the same scene, read back as depth
         depth = renderer.render().astype(np.float32)
         renderer.disable_depth_rendering()
-        if self.noise is not None:
-            depth = self.noise.apply(depth, self.intrinsics, rng)
-        else:
-            # Clean depth still has a sensor's range: empty pixels read ~zfar * extent.
-            depth[~np.isfinite(depth) | (depth > CLEAN_MAX_RANGE)] = 0.0
-        return rgb, depth
+        return rgb, self.depth_model.apply(depth, self.intrinsics, rng)
 
     def _overview_frame(self, data: mujoco.MjData) -> np.ndarray:
         slot = self._slot

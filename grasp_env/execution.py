@@ -2,27 +2,25 @@
 
 The gripper follows the classic top-down script: open, move above the grasp,
 descend, close, lift, hold. Joint targets are ramped (smoothstep) so the
-force-limited servos track them without impacts. The outcome follows
-robosuite/ManiSkill: *grasped* (both pads touch the object after closing) and
-*success* (lifted and still held at the end) are separate predicates, and the
-lift is measured against the object's *settled* height (dm_control's lift).
+force-limited servos track them without impacts. The script measures what happened
+(:class:`ExecutionResult`): whether the descent was blocked, which object both pads
+touch after closing (robosuite/ManiSkill's *grasped*), how far it rose above its
+*settled* height (dm_control's lift) and whether the pads still hold it. Whether that
+counts as success is the task's rule (:mod:`grasp_env.task`).
 """
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from grasp_env.gripper import OPENING_MARGIN, gripper_geometry
 from grasp_env.scene import Scene
 
-# Heights and margins of the script (metres).
+# Heights of the script (metres).
 PRE_GRASP_CLEARANCE = 0.12  # the approach stops this far above the grasp height
-GRASP_DEPTH = 0.02  # pad centres go this far below the surface the rectangle sees ...
-PAD_FLOOR = 0.017  # ... but never below this height above the table (pad half-height 15 mm + 2 mm)
-OPENING_MARGIN = 0.01  # the jaws open this much wider than the rectangle asks
 LIFT = 0.15
-SUCCESS_LIFT = 0.05  # success: object at least this much above its settled height, held
 BLOCKED_TOLERANCE = 0.008  # a descent that stops this far above its target hit something
 
 # The ramped targets change every this many physics steps (8 ms): smooth for the servos,
@@ -39,14 +37,26 @@ HOLD = (0.0, 1.0)
 
 @dataclass
 class ExecutionResult:
-    """What one grasp attempt did."""
+    """What one grasp attempt did.
 
-    success: bool = False
-    grasped: bool = False
+    Attributes:
+        blocked: The descent stopped short of the grasp height (it hit something).
+        grasped_object: Index (in the scene) of the object both pads touch after closing,
+            or None.
+        lift_height: How far that object rose above its settled height (m).
+        held: Both pads still touch it at the end of the hold.
+        sim_steps: Physics steps run.
+    """
+
+    blocked: bool = False
+    grasped_object: int | None = None
     lift_height: float = 0.0
-    failure: str | None = None
+    held: bool = False
     sim_steps: int = 0
-    phases: list = field(default_factory=list)
+
+    @property
+    def grasped(self) -> bool:
+        return self.grasped_object is not None
 
 
 class SimulationUnstable(RuntimeError):
@@ -78,6 +88,7 @@ class GraspExecutor:
         self._act = np.array([scene.actuators[a] for a in ("x", "y", "z", "yaw", "grip")])
         self._ctrl_low = model.actuator_ctrlrange[self._act, 0]
         self._ctrl_high = model.actuator_ctrlrange[self._act, 1]
+        self._gripper = gripper_geometry()
         self._steps = 0
 
     # -- geometry -----------------------------------------------------------------------
@@ -88,7 +99,7 @@ class GraspExecutor:
 
     def grasp_height(self, surface_z: float) -> float:
         """Height of the pad centres for a grasp whose rectangle sees ``surface_z``."""
-        return max(surface_z - GRASP_DEPTH, self.scene.table_z + PAD_FLOOR)
+        return self._gripper.grasp_height(surface_z, self.scene.table_z)
 
     # -- execution ----------------------------------------------------------------------
     def run(
@@ -97,9 +108,13 @@ class GraspExecutor:
         position: np.ndarray,
         yaw: float,
         opening: float,
-        settled_object_z: float,
+        settled_object_z,
     ) -> ExecutionResult:
-        """Execute the grasp and return its outcome. Raises :class:`SimulationUnstable`."""
+        """Execute the grasp and measure what it did; raises :class:`SimulationUnstable`.
+
+        ``settled_object_z`` holds each scene object's settled height (its lift is
+        measured against it).
+        """
         self._steps = 0
         result = ExecutionResult()
         grasp_z = self.grasp_height(float(position[2]))
@@ -110,30 +125,29 @@ class GraspExecutor:
         self._move(data, above, *APPROACH)
         down = self._joint_targets(target, half_open)
         self._move(data, down, *DESCEND)
-        result.phases.append("descend")
         if self.scene.tcp_position(data)[2] > grasp_z + BLOCKED_TOLERANCE:
-            result.failure = "collision"
+            result.blocked = True
             return self._finish(result)
 
         closed = down.copy()
         closed[4] = 0.0  # commanded fully closed: the grip servo saturates into a force
         self._move(data, closed, *CLOSE)
-        result.phases.append("close")
-        result.grasped = all(self.scene.pads_touching_object(data))
-        if not result.grasped:
-            result.failure = "missed"
+        result.grasped_object = next(
+            (i for i in range(len(self.scene.objects)) if all(self.scene.pads_touching(data, i))),
+            None,
+        )
+        if result.grasped_object is None:
             return self._finish(result)
 
         lifted = closed.copy()
         lifted[2] += LIFT
         self._move(data, lifted, *LIFT_PHASE)
         self._move(data, lifted, *HOLD)
-        result.phases.append("hold")
-        result.lift_height = float(self.scene.object_position(data)[2] - settled_object_z)
-        held = all(self.scene.pads_touching_object(data))
-        result.success = bool(held and result.lift_height >= SUCCESS_LIFT)
-        if not result.success:
-            result.failure = "slipped"
+        index = result.grasped_object
+        result.lift_height = float(
+            self.scene.object_position(data, index)[2] - np.asarray(settled_object_z)[index]
+        )
+        result.held = all(self.scene.pads_touching(data, index))
         return self._finish(result)
 
     def _finish(self, result: ExecutionResult) -> ExecutionResult:

@@ -1,22 +1,43 @@
 """Building the MuJoCo scene and naming its parts.
 
-``scene.xml`` holds the table, the cameras and the gantry gripper; the object is
-added with :func:`grasp_env.objects.add_object` and the whole compiled once per
-object. :class:`Scene` gives small named accessors so no other module does raw
-index arithmetic on ``MjModel``.
+:func:`build_scene` composes ``scene.xml`` (the table, the cameras, the floor and the
+light), the gripper it includes (``gripper.xml``) and N objects, each added as a free body
+by :func:`add_object`, and compiles the whole once. :class:`Scene` gives small named
+accessors so no other module does raw index arithmetic on ``MjModel``.
 """
 
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from grasp_env.objects import ObjectModel, add_object
+from grasp_env.objects import ObjectModel
+from grasp_env.objects.meshes import hull_mesh, mass_properties
 from grasp_env.paths import asset_path
 
-OBJECT_BODY = "object"
-ARM_JOINTS = ("x", "y", "z", "yaw", "left_finger", "right_finger")
 ARM_ACTUATORS = ("x", "y", "z", "yaw", "grip")
+COLLISION_FRICTION = (0.8, 0.01, 0.0001)
+VISUAL_GROUP = 2  # Menagerie's convention: visual geoms in group 2, collision geoms in 3
+COLLISION_GROUP = 3
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """One object's body in a compiled scene."""
+
+    name: str
+    """The catalogue name (or mesh path) it was loaded from."""
+    body: int
+    qpos: slice
+    """Its free joint's 7 position coordinates in ``data.qpos``."""
+    qvel: slice
+    """Its free joint's 6 velocity coordinates in ``data.qvel``."""
+    geoms: frozenset
+    """Its collision geoms."""
 
 
 @dataclass(frozen=True)
@@ -25,15 +46,8 @@ class Scene:
 
     model: mujoco.MjModel
     table_z: float
-    table_half_extent: np.ndarray
-    object_qpos: slice
-    object_qvel: slice
-    object_body: int
-    object_geoms: frozenset
+    objects: tuple[SceneObject, ...]
     pad_geoms: tuple[int, int]
-    hand_geoms: frozenset
-    table_geom: int
-    arm_qpos: np.ndarray
     actuators: dict
     kinect_camera: int
     overview_camera: int
@@ -41,11 +55,11 @@ class Scene:
     grip_max: float
     tcp_site: int
 
-    def object_position(self, data: mujoco.MjData) -> np.ndarray:
-        return data.xpos[self.object_body].copy()
+    def object_position(self, data: mujoco.MjData, index: int = 0) -> np.ndarray:
+        return data.xpos[self.objects[index].body].copy()
 
-    def object_rotation(self, data: mujoco.MjData) -> np.ndarray:
-        return data.xmat[self.object_body].reshape(3, 3).copy()
+    def object_rotation(self, data: mujoco.MjData, index: int = 0) -> np.ndarray:
+        return data.xmat[self.objects[index].body].reshape(3, 3).copy()
 
     def tcp_position(self, data: mujoco.MjData) -> np.ndarray:
         return data.site_xpos[self.tcp_site].copy()
@@ -61,18 +75,88 @@ class Scene:
         b = np.isin(g2, list(geoms_a)) & np.isin(g1, list(geoms_b))
         return bool(np.any(a | b))
 
-    def pads_touching_object(self, data: mujoco.MjData) -> tuple[bool, bool]:
-        return tuple(
-            self.contacts_between(data, (pad,), self.object_geoms) for pad in self.pad_geoms
-        )
+    def pads_touching(self, data: mujoco.MjData, index: int = 0) -> tuple[bool, bool]:
+        """Whether the left and the right pad touch object ``index``."""
+        geoms = self.objects[index].geoms
+        return tuple(self.contacts_between(data, (pad,), geoms) for pad in self.pad_geoms)
 
 
-def build_scene(obj: ObjectModel) -> Scene:
-    """Compile ``scene.xml`` with ``obj`` added as a free body named ``object``."""
+def build_scene(objects: Sequence[ObjectModel]) -> Scene:
+    """Compile ``scene.xml`` with each of ``objects`` added as a free body.
+
+    The bodies are named ``object_0``, ``object_1``, ... in the order given.
+    """
+    if not objects:
+        raise ValueError("a scene needs at least one object")
     spec = mujoco.MjSpec.from_file(str(asset_path("scene.xml")))
-    add_object(spec, obj, body_name=OBJECT_BODY)
+    for i, obj in enumerate(objects):
+        add_object(spec, obj, body_name=f"object_{i}")
     model = spec.compile()
-    return _name_parts(model)
+    return _name_parts(model, [obj.name for obj in objects])
+
+
+def add_object(
+    spec: mujoco.MjSpec, model: ObjectModel, body_name: str
+) -> mujoco.MjsBody:
+    """Add ``model`` to ``spec.worldbody`` as a free body named ``body_name``.
+
+    Visual meshes become geoms in group 2 that do not collide and weigh nothing;
+    hulls become collision geoms in group 3 (condim 4, friction 0.8), each
+    weighing its share of the volume. The body's mass, centre of mass and
+    inertia are set explicitly from the hull union, since MuJoCo's inertia of
+    scanned shells is wrong. Meshes are named ``<body_name>_visual_<i>`` and
+    ``<body_name>_hull_<i>``.
+    """
+    visuals, pieces, hull_masses, com, inertia = _spec_geometry(model)
+    body = spec.worldbody.add_body(name=body_name)
+    body.add_freejoint(name=f"{body_name}_freejoint")
+    body.explicitinertial = True
+    body.mass = model.mass
+    body.ipos = com
+    body.fullinertia = [
+        inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]
+    ]  # fmt: skip
+    for i, (vertices, faces) in enumerate(visuals):
+        mesh = spec.add_mesh(name=f"{body_name}_visual_{i}", uservert=vertices, userface=faces)
+        # Shell inertia only fixes the mesh frame; it copes with open or overlapping meshes.
+        mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+        body.add_geom(
+            name=f"{body_name}_visual_{i}",
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=mesh.name,
+            contype=0,
+            conaffinity=0,
+            group=VISUAL_GROUP,
+            density=0.0,
+            rgba=model.rgba,
+        )
+    for i, ((vertices, faces), hull_mass) in enumerate(zip(pieces, hull_masses, strict=True)):
+        mesh = spec.add_mesh(name=f"{body_name}_hull_{i}", uservert=vertices, userface=faces)
+        body.add_geom(
+            name=f"{body_name}_hull_{i}",
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=mesh.name,
+            group=COLLISION_GROUP,
+            condim=4,
+            friction=COLLISION_FRICTION,
+            mass=float(hull_mass),
+            rgba=(*model.rgba[:3], 0.5),
+        )
+    return body
+
+
+@functools.lru_cache(maxsize=64)
+def _spec_geometry(model: ObjectModel):
+    """Flat vertex/face lists for MjSpec and the mass properties, computed once per model."""
+    visuals = [(v.ravel().tolist(), f.ravel().tolist()) for v, f in model.visual]
+    pieces = []
+    for hull in model.hulls:
+        piece = hull_mesh(hull)
+        pieces.append((piece.vertices.ravel().tolist(), piece.faces.ravel().tolist()))
+    hull_masses, com, inertia = mass_properties(model.hulls, model.mass)
+    return visuals, pieces, hull_masses, com, inertia
+
+
 
 
 def _id(model, kind, name: str) -> int:
@@ -82,43 +166,29 @@ def _id(model, kind, name: str) -> int:
     return i
 
 
-def _name_parts(model: mujoco.MjModel) -> Scene:
-    obj_types = mujoco.mjtObj
-    body = _id(model, obj_types.mjOBJ_BODY, OBJECT_BODY)
+def _scene_object(model: mujoco.MjModel, index: int, name: str) -> SceneObject:
+    body = _id(model, mujoco.mjtObj.mjOBJ_BODY, f"object_{index}")
     joint = model.body_jntadr[body]
     qadr, dadr = model.jnt_qposadr[joint], model.jnt_dofadr[joint]
-    object_geoms = frozenset(
+    geoms = frozenset(
         int(g) for g in np.flatnonzero(model.geom_bodyid == body) if model.geom_contype[g]
     )
-    hand_bodies = [
-        _id(model, obj_types.mjOBJ_BODY, n) for n in ("hand", "left_finger", "right_finger")
-    ]
-    hand_geoms = frozenset(
-        int(g)
-        for g in np.flatnonzero(np.isin(model.geom_bodyid, hand_bodies))
-        if model.geom_contype[g]
-    )
+    return SceneObject(name, int(body), slice(qadr, qadr + 7), slice(dadr, dadr + 6), geoms)
+
+
+def _name_parts(model: mujoco.MjModel, names: Sequence[str]) -> Scene:
+    obj_types = mujoco.mjtObj
     table = _id(model, obj_types.mjOBJ_GEOM, "table_top")
     table_z = float(model.body_pos[model.geom_bodyid[table]][2] + model.geom_size[table][2])
-    arm_qpos = np.array(
-        [model.jnt_qposadr[_id(model, obj_types.mjOBJ_JOINT, j)] for j in ARM_JOINTS]
-    )
     grip = _id(model, obj_types.mjOBJ_ACTUATOR, "grip")
     return Scene(
         model=model,
         table_z=table_z,
-        table_half_extent=model.geom_size[table][:2].copy(),
-        object_qpos=slice(qadr, qadr + 7),
-        object_qvel=slice(dadr, dadr + 6),
-        object_body=body,
-        object_geoms=object_geoms,
+        objects=tuple(_scene_object(model, i, name) for i, name in enumerate(names)),
         pad_geoms=(
             _id(model, obj_types.mjOBJ_GEOM, "left_pad"),
             _id(model, obj_types.mjOBJ_GEOM, "right_pad"),
         ),
-        hand_geoms=hand_geoms,
-        table_geom=table,
-        arm_qpos=arm_qpos,
         actuators={a: _id(model, obj_types.mjOBJ_ACTUATOR, a) for a in ARM_ACTUATORS},
         kinect_camera=_id(model, obj_types.mjOBJ_CAMERA, "kinect"),
         overview_camera=_id(model, obj_types.mjOBJ_CAMERA, "overview"),

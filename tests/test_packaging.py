@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CHECK = """
 import pathlib, grasp_env, agents.search
 from grasp_env.paths import asset_path
-from agents.evaluator import default_weights_path
+from agents.evaluators.sae import default_weights_path
 here = pathlib.Path(grasp_env.__file__).resolve().parent
 assert str(here).startswith({target!r}), here
 for part in ("scene.xml", "gripper.xml"):

@@ -28,7 +28,7 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
-from grasp_env.meshes import convex_pieces, save_hulls, validate_mesh
+from grasp_env.objects.meshes import convex_pieces, save_hulls, validate_mesh
 from grasp_env.paths import asset_path
 
 DEFAULT_SOURCE = Path("/work/shared/data/ycb")

@@ -33,7 +33,7 @@ class SearchResult:
 
     Attributes:
         rectangle: Chosen grasp ``[cx, cy, angle, width, height]``, ``(5,)`` float32,
-            full-image pixels (see :mod:`grasp_env.rectangles`).
+            full-image pixels (see :mod:`grasp_env.geometry.rectangles`).
         score: Score of the chosen rectangle (``nan`` when nothing was scored).
         evaluations: Number of rectangle evaluations over all layers and stages.
         seconds: Wall time of the whole search, from observation to answer.

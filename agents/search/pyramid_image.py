@@ -58,7 +58,7 @@ class ImageLayer:
     @cached_property
     def channels(self) -> np.ndarray:
         """``(h, w, 7)`` float32 feature channels, computed on first use and then kept."""
-        from agents.features import channel_map  # lazy: the feature module is optional here
+        from agents.perception.patches import channel_map  # lazy: the feature module is optional here
 
         return channel_map(self.rgb, self.depth, self.intrinsics.astype(np.float32))
 

@@ -59,7 +59,7 @@ class EvaluatorScorer:
         self.chunk_size = int(chunk_size)
 
     def __call__(self, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray:
-        from agents.features import FEATURE_DIM, group_order, patch_features  # lazy import
+        from agents.perception.patches import FEATURE_DIM, group_order, patch_features  # lazy import
 
         rectangles = np.asarray(rectangles, dtype=np.float32).reshape(-1, 5)
         scores = np.empty(len(rectangles), dtype=np.float32)
@@ -93,7 +93,7 @@ class DefaultScorer:
     def load(self) -> EvaluatorScorer:
         """Load the evaluator now (e.g. before timing searches); returns the inner scorer."""
         if self._scorer is None:
-            from agents.evaluator import load_default
+            from agents.evaluators.sae import load_default
 
             self._scorer = EvaluatorScorer(load_default(stage=self.stage), self.chunk_size)
         return self._scorer

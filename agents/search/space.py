@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from agents.search.area import SearchArea
-from grasp_env.rectangles import wrap_angle
+from grasp_env.geometry.rectangles import wrap_angle
 
 # Width (opening) x height (jaw size) in full-resolution pixels. At 0.8 m and
 # f = 525 px, 50 / 70 / 90 px span 7.6 / 10.7 / 13.7 cm: enough clearance around

@@ -126,7 +126,7 @@ def test_unstable_simulation_is_reported_and_reset_recovers(flashlight):
     state = flashlight._episode["state"]
     # Corrupt the saved state with an absurd object velocity.
     nq = slot.scene.model.nq
-    state[1 + nq + slot.scene.object_qvel.start] = 1e12
+    state[1 + nq + slot.scene.objects[0].qvel.start] = 1e12
     info = flashlight.execute_rectangle(flashlight.reference_rectangles()[0])
     assert info["failure"] == "sim_unstable" and not info["success"]
     flashlight.reset(seed=5)
@@ -217,11 +217,11 @@ def test_every_scene_compiles_and_steps_without_warnings(name):
     from grasp_env.objects import load_object
     from grasp_env.scene import build_scene
 
-    scene = build_scene(load_object(name))
+    scene = build_scene([load_object(name)])
     model = scene.model
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, scene.home_key)
-    data.qpos[scene.object_qpos][:3] = [0.0, 0.0, scene.table_z + 0.003]
+    data.qpos[scene.objects[0].qpos][:3] = [0.0, 0.0, scene.table_z + 0.003]
     rng = np.random.default_rng(0)
     low, high = model.actuator_ctrlrange.T
     for _ in range(50):  # 1 s: a new random control every 20 ms

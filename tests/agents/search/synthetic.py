@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from grasp_env.rectangles import wrap_angle
+from grasp_env.geometry.rectangles import wrap_angle
 
 KINECT = np.array([[525.0, 0.0, 319.5], [0.0, 525.0, 239.5], [0.0, 0.0, 1.0]], dtype=np.float32)
 

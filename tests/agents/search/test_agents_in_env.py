@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import grasp_env  # noqa: F401  (registers the env)
-from agents.evaluator import STAGE_HIDDEN, GraspEvaluator
-from agents.sae import StackedSparseAutoencoder
+from agents.evaluators.sae import STAGE_HIDDEN, GraspEvaluator
+from agents.learning.sae_training import StackedSparseAutoencoder
 from agents.search import SearchResult, make
 from grasp_env.env import FAILURE_REASONS
 

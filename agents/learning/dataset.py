@@ -1,0 +1,303 @@
+"""Label grasp rectangles with our own simulator.
+
+    python -m agents.learning.dataset --scenes 120 --trials-per-scene 64 --out data/grasps
+
+Each scene (object, seed) is reset and rendered once; then every candidate rectangle
+is executed on the *same* settled state, restored in the simulator, and labelled by
+lift success. Candidates mix the object's reference grasps, perturbations of them
+(position, angle, width) and rectangles sampled over the object, so that positives
+and negatives are both well represented.
+
+Output, in ``--out``:
+
+* ``shard_NNNNN.npz``: ``--scenes-per-shard`` scenes each (see :mod:`agents.learning.shards`):
+  features, labels, rectangles, lift heights, objects, scene seeds and indices;
+* ``cornell/pcdNNNNr.png``, ``pcdNNNN.txt``, ``pcdNNNNcpos.txt``, ``pcdNNNNcneg.txt``:
+  every scene in the Cornell grasping dataset layout (:mod:`agents.learning.cornell`);
+* ``meta.json``: the arguments; a rerun with the same arguments resumes, skipping
+  finished shards, and a rerun with different ones is refused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+import grasp_env  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
+from agents.learning import shards
+from agents.learning.cornell import write_cornell_scene
+from agents.perception.patches import channel_map, patch_features
+
+DEFAULT_OBJECTS = (
+    "flashlight",
+    "comb",
+    "plastic_bottle",
+    "shovel",
+    "scissors",
+    "cosmetic",
+    "ycb:004_sugar_box",
+    "ycb:005_tomato_soup_can",
+    "ycb:006_mustard_bottle",
+    "ycb:021_bleach_cleanser",
+    "ycb:033_spatula",
+    "ycb:037_scissors",
+    "ycb:040_large_marker",
+    "ycb:042_adjustable_wrench",
+    "ycb:061_foam_brick",
+)
+# Fractions of a scene's trials by kind of candidate (the rest: sampled over the object).
+REFERENCE_SHARE, PERTURBED_SHARE, TABLE_SHARE = 0.15, 0.45, 0.05
+JAW_HEIGHT_PX = 28.0  # 4 cm pads seen from 0.8 m (fx = 525)
+# Widths of rectangles sampled over the object: the span of the search agents' sizes
+# (agents.search.space.DEFAULT_SIZES), a little beyond on both sides.
+SAMPLED_WIDTH_PX = (30.0, 72.0)
+OBJECT_ABOVE_TABLE = 0.008  # metres: depth this much nearer than the table is "object"
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """What a dataset run generates (recorded in ``meta.json``)."""
+
+    scenes: int
+    """Number of scenes (one object each, objects taken in turn)."""
+    trials_per_scene: int
+    """Rectangles executed per scene."""
+    objects: tuple[str, ...] = DEFAULT_OBJECTS
+    """Objects, by name, ``ycb:*`` or mesh path."""
+    seed: int = 0
+    """Base seed: scene i uses seed + i for the env and the candidate sampler."""
+    scenes_per_shard: int = 4
+    """Scenes written together in one shard (the unit of resume)."""
+    depth_noise: str = "kinect"
+    """The env's depth noise model."""
+    cornell: bool = True
+    """Also write each scene in the Cornell layout."""
+
+
+def _validate(config: DatasetConfig) -> None:
+    if config.scenes < 1:
+        raise ValueError(f"--scenes must be >= 1, got {config.scenes}")
+    if config.trials_per_scene < 1:
+        raise ValueError(f"--trials-per-scene must be >= 1, got {config.trials_per_scene}")
+    if config.scenes_per_shard < 1:
+        raise ValueError(f"--scenes-per-shard must be >= 1, got {config.scenes_per_shard}")
+    if not config.objects:
+        raise ValueError("--objects must name at least one object")
+
+
+def candidate_rectangles(
+    obs: dict, references: np.ndarray, count: int, rng: np.random.Generator
+) -> np.ndarray:
+    """``count`` candidate rectangles for one observation, ``(count, 5)`` float32."""
+    depth = obs["depth"]
+    h, w = depth.shape
+    valid = depth > 0
+    table_depth = np.median(depth[valid]) if valid.any() else 0.8
+    ys, xs = np.nonzero(valid & (depth < table_depth - OBJECT_ABOVE_TABLE))
+    if xs.size == 0:  # nothing above the table: sample anywhere
+        ys, xs = np.nonzero(np.ones_like(depth, bool))
+
+    n_ref = round(REFERENCE_SHARE * count) if len(references) else 0
+    n_pert = round(PERTURBED_SHARE * count) if len(references) else 0
+    n_table = round(TABLE_SHARE * count)
+    n_obj = count - n_ref - n_pert - n_table
+
+    parts = []
+    if n_ref:
+        r = references[rng.integers(len(references), size=n_ref)].astype(np.float64)
+        r[:, :2] += rng.normal(0, 1.5, (n_ref, 2))
+        r[:, 2] += rng.normal(0, np.radians(4), n_ref)
+        parts.append(r)
+    if n_pert:
+        r = references[rng.integers(len(references), size=n_pert)].astype(np.float64)
+        r[:, :2] += rng.normal(0, 10.0, (n_pert, 2))
+        r[:, 2] += rng.normal(0, np.radians(35), n_pert)
+        r[:, 3] *= rng.uniform(0.6, 1.5, n_pert)
+        parts.append(r)
+    pick = rng.integers(xs.size, size=n_obj)
+    parts.append(_random_rects(xs[pick], ys[pick], rng))
+    table = np.stack(
+        [rng.uniform(0.2 * w, 0.8 * w, n_table), rng.uniform(0.2 * h, 0.8 * h, n_table)]
+    )
+    parts.append(_random_rects(table[0], table[1], rng))
+
+    rects = np.concatenate(parts)
+    rects[:, 0] = np.clip(rects[:, 0], 0, w - 1)
+    rects[:, 1] = np.clip(rects[:, 1], 0, h - 1)
+    rects[:, 2] = grasp_env.geometry.rectangles.wrap_angle(rects[:, 2])
+    rects[:, 3] = np.clip(rects[:, 3], 12.0, 90.0)
+    return rects.astype(np.float32)
+
+
+def _random_rects(cx, cy, rng: np.random.Generator) -> np.ndarray:
+    n = len(cx)
+    return np.stack(
+        [
+            np.asarray(cx, np.float64) + rng.uniform(-0.5, 0.5, n),
+            np.asarray(cy, np.float64) + rng.uniform(-0.5, 0.5, n),
+            rng.uniform(-np.pi / 2, np.pi / 2, n),
+            rng.uniform(*SAMPLED_WIDTH_PX, n),
+            np.full(n, JAW_HEIGHT_PX),
+        ],
+        axis=1,
+    )
+
+
+_ENVS: dict = {}  # per worker process: one env per object, reused across shards
+
+
+def _env_for(name: str, depth_noise: str):
+    from grasp_env.env import PyramidGraspEnv
+
+    key = (name, depth_noise)
+    if key not in _ENVS:
+        _ENVS[key] = PyramidGraspEnv(object=name, depth_noise=depth_noise)
+    return _ENVS[key]
+
+
+def label_scene(config: DatasetConfig, scene_index: int) -> tuple[dict[str, np.ndarray], dict]:
+    """Render scene ``scene_index`` once and label its candidates by executing them.
+
+    Returns the shard records of its trials and the observation they were planned on.
+    """
+    name = config.objects[scene_index % len(config.objects)]
+    seed = config.seed + scene_index
+    env = _env_for(name, config.depth_noise)
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng([seed, 1])  # the sampler's own stream
+    rects = candidate_rectangles(obs, env.reference_rectangles(), config.trials_per_scene, rng)
+    infos = [env.execute_rectangle(r) for r in rects]
+    labels = np.array([i["success"] for i in infos], np.uint8)
+    channels = channel_map(obs["rgb"], obs["depth"], obs["intrinsics"])
+    records = {
+        "features": patch_features(channels, rects),
+        "labels": labels,
+        "rectangles": rects,
+        "lift_height": np.array([i["lift_height"] for i in infos], np.float32),
+        "scene_seed": np.full(len(rects), seed, np.int64),
+        "scene_index": np.full(len(rects), scene_index, np.int64),
+        "object": np.array([name] * len(rects)),
+    }
+    return records, obs
+
+
+def generate_shard(config: DatasetConfig, out: str, shard_index: int) -> int:
+    """Label and write one shard; returns the number of trials it holds."""
+    first = shard_index * config.scenes_per_shard
+    scene_ids = range(first, min(first + config.scenes_per_shard, config.scenes))
+    parts = []
+    for scene_index in scene_ids:
+        records, obs = label_scene(config, scene_index)
+        parts.append(records)
+        if config.cornell:
+            good = records["labels"] == 1
+            write_cornell_scene(
+                Path(out) / "cornell",
+                scene_index,
+                obs["rgb"],
+                obs["depth"],
+                obs["intrinsics"],
+                records["rectangles"][good],
+                records["rectangles"][~good],
+            )
+    merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    shards.write_shard(out, shard_index, merged)
+    return len(merged["labels"])
+
+
+def _check_resumable(out: Path, config: DatasetConfig) -> None:
+    wanted = asdict(config) | {"objects": list(config.objects)}
+    if not (out / shards.META_FILENAME).exists():
+        return
+    meta = shards.read_meta(out)
+    recorded = meta.get("config")
+    if recorded != wanted:
+        raise ValueError(
+            f"{out} holds a dataset made with other arguments ({recorded}); "
+            "use another --out or the same arguments to resume"
+        )
+
+
+def generate(config: DatasetConfig, out: str | Path, workers: int = 1) -> dict:
+    """Generate (or resume) a dataset; returns counts and the measured trial rate."""
+    _validate(config)
+    for name in config.objects:  # fail fast on a bad object name or file
+        grasp_env.load_object(name)
+    out = Path(out)
+    _check_resumable(out, config)
+    shards.write_meta(out, {"config": asdict(config) | {"objects": list(config.objects)}})
+    n_shards = -(-config.scenes // config.scenes_per_shard)
+    todo = sorted(set(range(n_shards)) - shards.finished_shards(out))
+    trials, t0 = 0, time.perf_counter()
+    with tqdm(total=n_shards, initial=n_shards - len(todo), desc="shards", unit="shard") as bar:
+        if workers <= 1:
+            for i in todo:
+                trials += generate_shard(config, str(out), i)
+                bar.update()
+        else:
+            ctx = multiprocessing.get_context("spawn")  # GL contexts do not survive fork
+            with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+                futures = [pool.submit(generate_shard, config, str(out), i) for i in todo]
+                for f in futures:
+                    trials += f.result()
+                    bar.update()
+    seconds = time.perf_counter() - t0
+    return {
+        "shards": n_shards,
+        "new_trials": trials,
+        "seconds": seconds,
+        "trials_per_s": trials / seconds if trials else 0.0,
+    }
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description="Label grasp rectangles with the simulator.")
+    p.add_argument("--scenes", type=int, required=True, help="number of scenes")
+    p.add_argument("--trials-per-scene", type=int, required=True, help="rectangles per scene")
+    p.add_argument("--out", required=True, help="dataset directory")
+    p.add_argument(
+        "--objects",
+        nargs="+",
+        default=list(DEFAULT_OBJECTS),
+        help="object names, ycb:* names or mesh paths (taken in turn)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="base seed")
+    p.add_argument("--scenes-per-shard", type=int, default=4, help="scenes per shard")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes")
+    p.add_argument("--depth-noise", choices=["kinect", "none"], default="kinect")
+    p.add_argument("--no-cornell", action="store_true", help="skip the Cornell-layout export")
+    args = p.parse_args(argv)
+    config = DatasetConfig(
+        scenes=args.scenes,
+        trials_per_scene=args.trials_per_scene,
+        objects=tuple(args.objects),
+        seed=args.seed,
+        scenes_per_shard=args.scenes_per_shard,
+        depth_noise=args.depth_noise,
+        cornell=not args.no_cornell,
+    )
+    try:
+        stats = generate(config, args.out, workers=args.workers)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    data = shards.load_dataset(args.out)
+    rate = data["labels"].mean() if len(data["labels"]) else 0.0
+    print(
+        f"{len(data['labels'])} labelled trials in {args.out} ({rate:.1%} positive); "
+        f"{stats['new_trials']} new in {stats['seconds']:.1f} s = "
+        f"{stats['trials_per_s']:.1f} trials/s with {args.workers} worker(s) (goal >= 20/s)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,459 @@
+"""Train the grasp evaluator on a labelled-grasp dataset and report how well it generalises.
+
+    python -m agents.learning.train --data data/grasps --out assets/weights/evaluator_main.pt
+    python -m agents.learning.train --data data/grasps --stage cascade \\
+        --out assets/weights/evaluator_cascade.pt
+
+Steps:
+
+1. Load the shards (:mod:`agents.learning.shards`) and hold out whole scenes (a scene is one
+   ``(scene_seed, scene_index)`` pair: one render, many grasp trials), so no trial of a
+   test scene is seen in training.
+2. Standardise features, pre-train both hidden layers as sparse auto-encoders, fine-tune
+   the stack (:mod:`agents.learning.sae_training`); save the scene-split model as the evaluator file.
+3. With two or more objects, train a second model with some objects left out entirely
+   and report it too (how the evaluator does on objects it never saw); not saved.
+4. Write ``report.json``, ``report.md`` and ``training_curves.png`` to ``--report`` and
+   print the markdown, including whether the goals (held-out-scene ROC AUC >= 0.90,
+   accuracy >= 85 %) are met.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from scipy.stats import rankdata
+
+from agents.evaluators.sae import FEATURE_DIM, STAGE_HIDDEN, GraspEvaluator
+from agents.learning.sae_training import FinetuneConfig, PretrainConfig, StackedSparseAutoencoder, finetune, pretrain
+from agents.learning.shards import load_dataset
+
+GOAL_AUC = 0.90
+GOAL_ACCURACY = 0.85
+
+
+# --- metrics ---------------------------------------------------------------------------
+
+
+def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """Area under the ROC curve (Mann-Whitney U with average ranks for ties).
+
+    Returns NaN when only one class is present.
+    """
+    scores, labels = np.asarray(scores, np.float64), np.asarray(labels).astype(bool)
+    n_pos = int(labels.sum())
+    n_neg = labels.size - n_pos
+    if n_pos == 0 or n_neg == 0:
+        return float("nan")
+    ranks = rankdata(scores)  # 1-based, ties share their average rank
+    return float((ranks[labels].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def threshold_metrics(scores: np.ndarray, labels: np.ndarray, threshold: float = 0.0) -> dict:
+    """Accuracy, precision and recall of ``score > threshold`` (phi > 0 is P > 0.5)."""
+    predicted = np.asarray(scores) > threshold
+    labels = np.asarray(labels).astype(bool)
+    true_pos = int((predicted & labels).sum())
+    return {
+        "accuracy": float((predicted == labels).mean()),
+        "precision": true_pos / int(predicted.sum()) if predicted.any() else float("nan"),
+        "recall": true_pos / int(labels.sum()) if labels.any() else float("nan"),
+    }
+
+
+def group_ids(*keys: np.ndarray) -> np.ndarray:
+    """Dense integer id per row for the distinct combinations of ``keys``."""
+    stacked = np.stack([np.asarray(k) for k in keys], axis=1)
+    return np.unique(stacked, axis=0, return_inverse=True)[1].reshape(-1)
+
+
+def top1_precision(scores: np.ndarray, labels: np.ndarray, groups: np.ndarray) -> dict:
+    """How often the top-scored rectangle of each group (scene) is a successful grasp.
+
+    Returns:
+        ``precision`` over all groups, ``groups`` (count), and ``achievable``: the share
+        of groups holding at least one positive (the best any scorer can reach).
+    """
+    scores, labels, groups = map(np.asarray, (scores, labels, groups))
+    order = np.lexsort((-scores, groups))  # by group, best score first
+    sorted_groups = groups[order]
+    first = np.flatnonzero(np.r_[True, sorted_groups[1:] != sorted_groups[:-1]])
+    any_positive = np.maximum.reduceat(labels[order].astype(np.int64), first)
+    return {
+        "precision": float(labels[order[first]].mean()),
+        "groups": int(first.size),
+        "achievable": float(any_positive.mean()),
+    }
+
+
+# --- splits ----------------------------------------------------------------------------
+
+
+def split_by_scene(
+    data: dict[str, np.ndarray], test_fraction: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Row indices (train, test), holding out ``test_fraction`` of the scenes."""
+    scenes = group_ids(data["scene_seed"], data["scene_index"])
+    n_scenes = int(scenes.max()) + 1
+    if n_scenes < 2:
+        raise ValueError("the dataset holds a single scene; a held-out-scene split needs >= 2")
+    n_test = min(n_scenes - 1, max(1, round(test_fraction * n_scenes)))
+    test_scenes = rng.choice(n_scenes, size=n_test, replace=False)
+    is_test = np.isin(scenes, test_scenes)
+    return np.flatnonzero(~is_test), np.flatnonzero(is_test)
+
+
+def split_by_object(
+    data: dict[str, np.ndarray], test_fraction: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Row indices (train, test) and the held-out object names (>= 2 objects needed)."""
+    objects = np.unique(data["object"])
+    if objects.size < 2:
+        raise ValueError(f"an object split needs >= 2 objects, got {objects.tolist()}")
+    n_test = min(objects.size - 1, max(1, round(test_fraction * objects.size)))
+    held_out = np.sort(rng.choice(objects, size=n_test, replace=False))
+    is_test = np.isin(data["object"], held_out)
+    return np.flatnonzero(~is_test), np.flatnonzero(is_test), held_out.tolist()
+
+
+# --- training and evaluation -----------------------------------------------------------
+
+
+def train_model(
+    features: np.ndarray,
+    labels: np.ndarray,
+    hidden: tuple[int, int],
+    pretrain_config: PretrainConfig,
+    finetune_config: FinetuneConfig,
+    seed: int,
+    validation: tuple[np.ndarray, np.ndarray] | None = None,
+    progress: bool = True,
+) -> tuple[StackedSparseAutoencoder, dict[str, Any]]:
+    """Standardise, pre-train and fine-tune a model; returns it and its loss histories."""
+    if np.unique(labels).size < 2:
+        raise ValueError("the training split holds only one class; cannot train a classifier")
+    generator = torch.Generator().manual_seed(seed)
+    model = StackedSparseAutoencoder(features.shape[1], hidden, generator=generator)
+    model.fit_normalisation(features)
+    layers = pretrain(model, features, pretrain_config, generator, progress=progress)
+    tuning = finetune(
+        model, features, labels, finetune_config, generator, validation, progress=progress
+    )
+    return model.eval(), {"pretrain": layers, "finetune": tuning}
+
+
+def evaluate(
+    evaluator: GraspEvaluator, data: dict[str, np.ndarray], rows: np.ndarray
+) -> dict[str, Any]:
+    """Held-out metrics of ``evaluator`` on ``rows`` of ``data``."""
+    scores = evaluator.score(data["features"][rows])
+    labels = data["labels"][rows]
+    scenes = group_ids(data["scene_seed"][rows], data["scene_index"][rows])
+    return {
+        "records": int(rows.size),
+        "positive_rate": float(labels.mean()),
+        "roc_auc": roc_auc(scores, labels),
+        **threshold_metrics(scores, labels),
+        "top1_per_scene": top1_precision(scores, labels, scenes),
+        "mean_score": {
+            "positive": float(scores[labels == 1].mean()) if labels.any() else float("nan"),
+            "negative": float(scores[labels == 0].mean()) if not labels.all() else float("nan"),
+        },
+    }
+
+
+def run_split(
+    name: str,
+    data: dict[str, np.ndarray],
+    train_rows: np.ndarray,
+    test_rows: np.ndarray,
+    args: argparse.Namespace,
+    extra: dict[str, Any] | None = None,
+) -> tuple[GraspEvaluator, dict[str, Any]]:
+    """Train on ``train_rows``, evaluate on ``test_rows``; returns evaluator and result."""
+    started = time.perf_counter()
+    features, labels = data["features"], data["labels"]
+    model, histories = train_model(
+        features[train_rows],
+        labels[train_rows],
+        tuple(args.hidden),
+        pretrain_config(args),
+        finetune_config(args),
+        args.seed,
+        validation=(features[test_rows], labels[test_rows]),
+        progress=not args.no_progress,
+    )
+    evaluator = GraspEvaluator(model)
+    result = {
+        "split": name,
+        **(extra or {}),
+        "train_records": int(train_rows.size),
+        "train_positive_rate": float(labels[train_rows].mean()),
+        "held_out": evaluate(evaluator, data, test_rows),
+        "train_seconds": time.perf_counter() - started,
+        "histories": histories,
+    }
+    return evaluator, result
+
+
+def pretrain_config(args: argparse.Namespace) -> PretrainConfig:
+    """Pre-training settings from the command line."""
+    return PretrainConfig(
+        epochs=args.epochs_pretrain,
+        batch_size=args.batch_size,
+        learning_rate=args.lr,
+        lambda_sparse=args.lambda_sparse,
+        max_samples=args.pretrain_samples,
+    )
+
+
+def finetune_config(args: argparse.Namespace) -> FinetuneConfig:
+    """Fine-tuning settings from the command line."""
+    return FinetuneConfig(
+        epochs=args.epochs_finetune,
+        batch_size=args.batch_size,
+        learning_rate=args.lr,
+        weight_decay=args.weight_decay,
+    )
+
+
+def goals(result: dict[str, Any]) -> dict[str, bool]:
+    """Whether the held-out-scene result meets the project's goals."""
+    held_out = result["held_out"]
+    return {
+        f"roc_auc >= {GOAL_AUC}": bool(held_out["roc_auc"] >= GOAL_AUC),
+        f"accuracy >= {GOAL_ACCURACY}": bool(held_out["accuracy"] >= GOAL_ACCURACY),
+    }
+
+
+# --- report ----------------------------------------------------------------------------
+
+
+def plot_curves(results: list[dict[str, Any]], path: Path) -> None:
+    """Pre-training reconstruction and fine-tuning loss per epoch, one row per split."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(results), 3, figsize=(13, 3.4 * len(results)), squeeze=False)
+    for row, result in zip(axes, results, strict=True):
+        for layer, (ax, history) in enumerate(
+            zip(row[:2], result["histories"]["pretrain"], strict=True), start=1
+        ):
+            epochs = np.arange(1, len(history["reconstruction"]) + 1)
+            ax.plot(epochs, history["reconstruction"], marker="o", label="reconstruction")
+            ax.set_title(f"{result['split']}: layer {layer} auto-encoder")
+            ax.set_xlabel("epoch")
+            ax.set_ylabel("squared error per input")
+            twin = ax.twinx()
+            twin.plot(epochs, history["sparsity"], color="tab:orange", ls="--", label="mean |a|")
+            twin.set_ylabel("mean |a|")
+            handles = ax.get_lines() + twin.get_lines()
+            ax.legend(handles, [h.get_label() for h in handles], loc="upper right", fontsize=8)
+        tuning = result["histories"]["finetune"]
+        epochs = np.arange(1, len(tuning["loss"]) + 1)
+        row[2].plot(epochs, tuning["loss"], marker="o", label="train (class-weighted)")
+        if "validation_loss" in tuning:
+            row[2].plot(epochs, tuning["validation_loss"], marker="s", label="held out")
+        row[2].set_title(f"{result['split']}: fine-tuning")
+        row[2].set_xlabel("epoch")
+        row[2].set_ylabel("binary cross-entropy")
+        row[2].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def markdown(report: dict[str, Any]) -> str:
+    """Human-readable summary of ``report``."""
+    lines = [
+        f"# Evaluator training report ({report['stage']}, hidden={report['hidden']})",
+        "",
+        f"Data: `{report['data']}`, {report['records']} records, "
+        f"{report['positive_rate']:.1%} positive, {report['scenes']} scenes, "
+        f"objects: {', '.join(report['objects'])}",
+        "",
+        "| split | train | held out | pos. rate | ROC AUC | accuracy | precision | recall "
+        "| top-1/scene (achievable) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for result in report["splits"]:
+        h = result["held_out"]
+        top = h["top1_per_scene"]
+        name = result["split"]
+        if "held_out_objects" in result:
+            name += f" ({', '.join(result['held_out_objects'])})"
+        lines.append(
+            f"| {name} | {result['train_records']} | {h['records']} | {h['positive_rate']:.1%} "
+            f"| {h['roc_auc']:.3f} | {h['accuracy']:.1%} | {h['precision']:.1%} "
+            f"| {h['recall']:.1%} | {top['precision']:.1%} of {top['groups']} "
+            f"({top['achievable']:.1%}) |"
+        )
+    lines += ["", "Goals on held-out scenes:"]
+    for goal, met in report["goals"].items():
+        lines.append(f"- {goal}: {'MET' if met else 'NOT MET'}")
+    lines += ["", f"Model: `{report['model']}`; curves: `{report['curves']}`"]
+    return "\n".join(lines) + "\n"
+
+
+def _json_ready(value):
+    """NaN -> None so the JSON is standard."""
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+# --- command line ----------------------------------------------------------------------
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """The command-line options (see ``--help``)."""
+    parser = argparse.ArgumentParser(description="Train the SAE grasp evaluator.")
+    parser.add_argument("--data", required=True, type=Path, help="dataset directory (shards)")
+    parser.add_argument("--out", required=True, type=Path, help="evaluator file to write (.pt)")
+    parser.add_argument(
+        "--stage",
+        choices=sorted(STAGE_HIDDEN),
+        default="main",
+        help="model size: the main evaluator or the cascade's first stage",
+    )
+    parser.add_argument(
+        "--hidden",
+        type=int,
+        nargs=2,
+        metavar=("H1", "H2"),
+        help="hidden layer sizes (default: by --stage)",
+    )
+    parser.add_argument(
+        "--lambda-sparse",
+        type=float,
+        default=PretrainConfig.lambda_sparse,
+        help="L1 code penalty of the auto-encoders (eq. 5)",
+    )
+    parser.add_argument(
+        "--epochs-pretrain",
+        type=int,
+        default=PretrainConfig.epochs,
+        help="pre-training epochs per layer",
+    )
+    parser.add_argument(
+        "--pretrain-samples",
+        type=int,
+        default=PretrainConfig.max_samples,
+        help="pre-train on a random subset of at most this many records",
+    )
+    parser.add_argument(
+        "--epochs-finetune", type=int, default=FinetuneConfig.epochs, help="fine-tuning epochs"
+    )
+    parser.add_argument("--batch-size", type=int, default=256)
+    parser.add_argument("--lr", type=float, default=1e-3, help="Adam(W) learning rate")
+    parser.add_argument("--weight-decay", type=float, default=FinetuneConfig.weight_decay)
+    parser.add_argument(
+        "--test-fraction", type=float, default=0.2, help="share of scenes (and of objects) held out"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of splits, init and batches")
+    # One thread: batch-256 products are too small to split well; measured 53 s vs 96 s
+    # (2 threads) for 30k records on the shared 2-core machine.
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    parser.add_argument(
+        "--report", type=Path, help="report directory (default: <out without .pt>_report)"
+    )
+    parser.add_argument(
+        "--no-object-split", action="store_true", help="skip the leave-objects-out model"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    args = parser.parse_args(argv)
+    args.hidden = tuple(args.hidden) if args.hidden else STAGE_HIDDEN[args.stage]
+    if not 0 < args.test_fraction < 1:
+        parser.error("--test-fraction must be in (0, 1)")
+    if args.report is None:
+        args.report = args.out.with_name(f"{args.out.stem}_report")
+    return args
+
+
+def train(args: argparse.Namespace) -> dict[str, Any]:
+    """Run the whole training and reporting; returns the report dict."""
+    torch.set_num_threads(args.threads)
+    data = load_dataset(args.data)
+    if data["features"].shape[1] != FEATURE_DIM:
+        raise ValueError(
+            f"{args.data}: features have {data['features'].shape[1]} values, "
+            f"the evaluator expects {FEATURE_DIM}"
+        )
+    rng = np.random.default_rng(args.seed)
+    train_rows, test_rows = split_by_scene(data, args.test_fraction, rng)
+    evaluator, scene_result = run_split("held-out scenes", data, train_rows, test_rows, args)
+    results = [scene_result]
+    objects = np.unique(data["object"]).tolist()
+    if len(objects) >= 2 and not args.no_object_split:
+        train_rows, test_rows, held_out = split_by_object(data, args.test_fraction, rng)
+        _, object_result = run_split(
+            "held-out objects",
+            data,
+            train_rows,
+            test_rows,
+            args,
+            extra={"held_out_objects": held_out},
+        )
+        results.append(object_result)
+
+    args.report.mkdir(parents=True, exist_ok=True)
+    curves = args.report / "training_curves.png"
+    plot_curves(results, curves)
+    report = {
+        "stage": args.stage,
+        "hidden": list(args.hidden),
+        "data": str(args.data),
+        "records": int(data["labels"].size),
+        "positive_rate": float(data["labels"].mean()),
+        "scenes": int(group_ids(data["scene_seed"], data["scene_index"]).max() + 1),
+        "objects": objects,
+        "settings": {
+            "pretrain": asdict(pretrain_config(args)),
+            "finetune": asdict(finetune_config(args)),
+            "seed": args.seed,
+            "test_fraction": args.test_fraction,
+        },
+        "splits": results,
+        "goals": goals(scene_result),
+        "model": str(args.out),
+        "curves": str(curves),
+    }
+    evaluator.summary = _json_ready(
+        {k: v for k, v in report.items() if k not in ("splits", "model", "curves")}
+        | {"held_out_scenes": scene_result["held_out"]}
+    )
+    evaluator.save(args.out)
+    (args.report / "report.json").write_text(json.dumps(_json_ready(report), indent=2))
+    text = markdown(report)
+    (args.report / "report.md").write_text(text)
+    print(text)
+    return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``python -m agents.learning.train``; returns the exit status."""
+    args = parse_args(argv)
+    try:
+        train(args)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

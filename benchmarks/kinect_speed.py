@@ -1,0 +1,60 @@
+"""How long does the Kinect noise model take on one 640x480 frame?
+
+    python -m benchmarks.kinect_speed [--repeats 50]
+
+A table plane 0.8 m away with a 10 cm box on it; prints the best and the median time of
+:meth:`grasp_env.sensors.kinect.KinectNoise.apply`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import tyro
+
+from grasp_env.geometry.camera import intrinsics_matrix
+from grasp_env.sensors.kinect import FOCAL_PX, IMAGE_HEIGHT, IMAGE_WIDTH, KinectNoise
+
+
+@dataclass
+class Config:
+    """Options of ``python -m benchmarks.kinect_speed``."""
+
+    repeats: int = 50
+    """Frames timed (after one untimed frame that builds the cached tables)."""
+
+
+def demo_scene() -> tuple[np.ndarray, np.ndarray]:
+    """A table plane 0.8 m away with a 10 cm box on it; returns (depth, K)."""
+    k = intrinsics_matrix(FOCAL_PX, FOCAL_PX, (IMAGE_WIDTH - 1) / 2, (IMAGE_HEIGHT - 1) / 2)
+    depth = np.full((IMAGE_HEIGHT, IMAGE_WIDTH), 0.8, dtype=np.float32)
+    depth[180:300, 260:380] = 0.7
+    return depth, k
+
+
+def time_one_frame(repeats: int) -> tuple[float, float]:
+    """Best and median seconds for one frame of the demo scene."""
+    depth, k = demo_scene()
+    model = KinectNoise()
+    rng = np.random.default_rng(0)
+    model.apply(depth, k, rng)  # builds the cached tables and buffers
+    seconds = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        model.apply(depth, k, rng)
+        seconds.append(time.perf_counter() - start)
+    return float(np.min(seconds)), float(np.median(seconds))
+
+
+def main(config: Config) -> None:
+    if config.repeats < 1:
+        raise SystemExit(f"error: --repeats must be >= 1, got {config.repeats}")
+    best, median = time_one_frame(config.repeats)
+    print(f"KinectNoise.apply, {IMAGE_WIDTH}x{IMAGE_HEIGHT}: best {best * 1e3:.1f} ms, "
+          f"median {median * 1e3:.1f} ms")
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Config))

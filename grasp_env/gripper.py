@@ -1,0 +1,70 @@
+"""The parallel-jaw gripper's dimensions, read from its MJCF (``assets/gripper.xml``).
+
+The MJCF is the one source of the pad size and the finger travel; everything that plans
+grasps (the reference grasps of :mod:`grasp_env.objects`, the grasp script of
+:mod:`grasp_env.execution`, the env's opening check) asks :func:`gripper_geometry` instead
+of repeating the numbers. The rule that places the pads below the surface the rectangle
+sees is defined here too, since both the planner and the script follow it.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import mujoco
+
+from grasp_env.paths import asset_path
+
+GRASP_DEPTH = 0.02  # pad centres go this far below the surface the jaws close around ...
+PAD_FLOOR_CLEARANCE = 0.002  # ... but the pad bottoms stay this far above the table
+OPENING_MARGIN = 0.01  # the jaws open this much wider than the grasp asks
+
+
+@dataclass(frozen=True)
+class GripperGeometry:
+    """Sizes of the parallel-jaw gripper (metres), as compiled from its MJCF.
+
+    Attributes:
+        max_opening: Distance between the pads' inner faces when fully open.
+        pad_thickness: Pad extent along the closing direction.
+        pad_length: Pad extent across the closing direction (the rectangle's ``height``).
+        pad_height: Pad extent along the vertical.
+    """
+
+    max_opening: float
+    pad_thickness: float
+    pad_length: float
+    pad_height: float
+
+    @property
+    def jaw_clearance(self) -> float:
+        """Distance from the TCP to each open pad's inner face."""
+        return self.max_opening / 2
+
+    @property
+    def pad_floor(self) -> float:
+        """Lowest height of the pad centres above the table."""
+        return self.pad_height / 2 + PAD_FLOOR_CLEARANCE
+
+    def grasp_height(self, surface_z: float, table_z: float = 0.0) -> float:
+        """Height of the pad centres for a grasp whose jaws close around ``surface_z``."""
+        return max(surface_z - GRASP_DEPTH, table_z + self.pad_floor)
+
+
+@functools.cache
+def gripper_geometry() -> GripperGeometry:
+    """The gripper's sizes, compiled once per process from ``gripper.xml``."""
+    model = mujoco.MjSpec.from_file(str(asset_path("gripper.xml"))).compile()
+    pad = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "left_pad")
+    fingers = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+               for name in ("left_finger", "right_finger")]
+    if pad < 0 or min(fingers) < 0:
+        raise RuntimeError("gripper.xml lacks the 'left_pad' geom or the finger joints")
+    half = model.geom_size[pad]
+    return GripperGeometry(
+        max_opening=float(sum(model.jnt_range[j][1] for j in fingers)),
+        pad_thickness=float(2 * half[0]),
+        pad_length=float(2 * half[1]),
+        pad_height=float(2 * half[2]),
+    )

@@ -1,0 +1,33 @@
+"""Objects: the catalogue, the paper's builders, mesh loading and grasp hints.
+
+* :mod:`~grasp_env.objects.catalogue`: :func:`load_object` by name or mesh path;
+* :mod:`~grasp_env.objects.paper`: the paper's six objects as a table of builders;
+* :mod:`~grasp_env.objects.meshes`: mesh files, validation, convex decomposition;
+* :mod:`~grasp_env.objects.grasp_hints`: known-good grasps from the geometry.
+"""
+
+from grasp_env.objects.catalogue import (
+    DEFAULT_DENSITY,
+    PAPER_OBJECTS,
+    YCB_OBJECTS,
+    YCB_PREFIX,
+    ObjectModel,
+    footprint,
+    list_objects,
+    load_object,
+)
+from grasp_env.objects.grasp_hints import GraspHint
+from grasp_env.objects.meshes import ObjectLoadError
+
+__all__ = [
+    "DEFAULT_DENSITY",
+    "PAPER_OBJECTS",
+    "YCB_OBJECTS",
+    "YCB_PREFIX",
+    "GraspHint",
+    "ObjectLoadError",
+    "ObjectModel",
+    "footprint",
+    "list_objects",
+    "load_object",
+]

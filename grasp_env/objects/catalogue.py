@@ -1,0 +1,215 @@
+"""The object catalogue: the paper's six objects, ten YCB scans and user meshes.
+
+Every object is an :class:`ObjectModel` in its own frame: z up, resting in
+its stable pose on a table at z = 0 (lowest point at z = 0), x/y centred on
+the bounding box of its footprint. It carries convex collision pieces, visual
+meshes, a mass and known-good vertical parallel-jaw grasps
+(:class:`~grasp_env.objects.grasp_hints.GraspHint`).
+:func:`grasp_env.scene.add_object` puts one into a ``mujoco.MjSpec``.
+
+* The paper's objects (:data:`PAPER_OBJECTS`, built in :mod:`grasp_env.objects.paper`)
+  are built from convex primitives at realistic size and mass; their grasp locations are
+  chosen by hand and their openings and heights computed from the geometry.
+* ``"ycb:<name>"`` loads the scans prepared by ``tools/prepare_ycb.py``
+  (``assets/objects/ycb``); their grasps are derived from the geometry.
+* Any other string is a ``.obj/.stl/.ply`` path in metres, already in its
+  resting pose (z up). Its mass is ``mass``, else ``density`` (default
+  :data:`DEFAULT_DENSITY`) times its volume.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import shapely
+import trimesh
+
+from grasp_env.objects import paper
+from grasp_env.objects.grasp_hints import GraspHint, derive_grasps, footprint_of, grasps_at
+from grasp_env.objects.meshes import (
+    ObjectLoadError,
+    convex_pieces,
+    flatten_base,
+    hull_mesh,
+    load_hulls,
+    load_mesh_file,
+    total_volume,
+)
+from grasp_env.objects.paper import PAPER_CATALOGUE
+from grasp_env.paths import asset_path
+
+PAPER_OBJECTS = tuple(PAPER_CATALOGUE)
+YCB_OBJECTS = (
+    "004_sugar_box",
+    "005_tomato_soup_can",
+    "006_mustard_bottle",
+    "019_pitcher_base",
+    "021_bleach_cleanser",
+    "033_spatula",
+    "037_scissors",
+    "040_large_marker",
+    "042_adjustable_wrench",
+    "061_foam_brick",
+)
+YCB_PREFIX = "ycb:"
+DEFAULT_DENSITY = 500.0  # kg/m^3 for a user mesh of unknown material (plastic/wood-like)
+FLAT_BASE_TOLERANCE = 0.0015  # scanned/user hull vertices this close to z = 0 are put on it
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectModel:
+    """A MuJoCo-ready object in its own frame (see the module docstring)."""
+
+    name: str
+    hulls: tuple[np.ndarray, ...]
+    visual: tuple[tuple[np.ndarray, np.ndarray], ...]
+    mass: float
+    rgba: tuple[float, float, float, float]
+    grasps: tuple[GraspHint, ...]
+    source: str
+
+
+def list_objects() -> list[str]:
+    """Names :func:`load_object` knows: the six paper objects, then ``"ycb:<name>"``."""
+    return list(PAPER_OBJECTS) + [YCB_PREFIX + name for name in YCB_OBJECTS]
+
+
+def load_object(
+    name_or_path: str, *, mass: float | None = None, density: float | None = None
+) -> ObjectModel:
+    """Load a catalogue object by name or a user mesh by path.
+
+    Parameters
+    ----------
+    name_or_path : a name from :func:`list_objects` or a ``.obj/.stl/.ply`` file (metres).
+    mass : total mass in kg; overrides everything else.
+    density : kg/m^3, used with the object's volume when ``mass`` is not given.
+        Catalogue objects default to their realistic mass, user meshes to
+        :data:`DEFAULT_DENSITY`.
+
+    Results are cached in-process (a changed file is reloaded); arrays are read-only.
+
+    Raises
+    ------
+    ObjectLoadError
+        Unknown name, missing/unreadable/degenerate file, or a bad mass or density.
+    """
+    if not isinstance(name_or_path, str | os.PathLike):
+        raise ObjectLoadError(f"object must be a name or a mesh path, got {name_or_path!r}")
+    for label, value in (("mass", mass), ("density", density)):
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise ObjectLoadError(f"{label} must be a positive number, got {value!r}")
+    name = os.fspath(name_or_path)
+    if name in PAPER_CATALOGUE or name.startswith(YCB_PREFIX):
+        return _load_catalogue(name, mass, density)
+    path = Path(name).expanduser()
+    if path.suffix.lower() not in (".obj", ".stl", ".ply") and not path.exists():
+        raise ObjectLoadError(
+            f"unknown object {name!r}; known objects: {', '.join(list_objects())}"
+        )
+    try:
+        stat = path.resolve().stat()
+    except OSError:
+        raise ObjectLoadError(f"{path}: mesh file not found") from None
+    return _load_user_mesh(str(path.resolve()), stat.st_mtime_ns, stat.st_size, mass, density)
+
+
+def footprint(model: ObjectModel) -> shapely.Geometry:
+    """The object's footprint: the union of its hulls' xy projections (a shapely geometry)."""
+    return footprint_of(model.hulls)
+
+
+# -- loading ------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=64)
+def _load_catalogue(name: str, mass: float | None, density: float | None) -> ObjectModel:
+    if name in PAPER_CATALOGUE:
+        hulls, rgba, default_mass, hint_spots = paper.build(name)
+        visual = (_merged_visual(hulls),)
+        grasps = grasps_at(hulls, hint_spots)
+        source = "builtin"
+    else:
+        hulls, visual, rgba, default_mass = _read_ycb(name)
+        grasps = derive_grasps(hulls)
+        source = "ycb"
+    return _frozen_model(
+        name, hulls, visual, _choose_mass(hulls, default_mass, mass, density), rgba, grasps, source
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _load_user_mesh(
+    path: str, mtime_ns: int, size: int, mass: float | None, density: float | None
+) -> ObjectModel:
+    del mtime_ns, size  # part of the cache key only: a changed file is reloaded
+    mesh = load_mesh_file(path)
+    low, high = mesh.bounds
+    mesh.apply_translation([-(low[0] + high[0]) / 2, -(low[1] + high[1]) / 2, -low[2]])
+    hulls = flatten_base(convex_pieces(mesh), FLAT_BASE_TOLERANCE)
+    if mass is None:
+        volume = abs(float(mesh.volume)) if mesh.is_watertight else total_volume(hulls)
+        mass = (density or DEFAULT_DENSITY) * volume
+    visual = ((np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)),)
+    return _frozen_model(
+        Path(path).stem,
+        hulls,
+        visual,
+        float(mass),
+        (0.6, 0.6, 0.62, 1.0),
+        derive_grasps(hulls),
+        path,
+    )
+
+
+def _read_ycb(name: str):
+    short = name[len(YCB_PREFIX) :]
+    if short not in YCB_OBJECTS:
+        raise ObjectLoadError(f"unknown YCB object {name!r}; known: {', '.join(YCB_OBJECTS)}")
+    folder = asset_path("objects", "ycb", short)
+    if not (folder / "meta.json").is_file():
+        raise ObjectLoadError(f"{folder}: YCB assets missing; run tools/prepare_ycb.py")
+    meta = json.loads((folder / "meta.json").read_text())
+    with np.load(folder / "visual.npz") as data:
+        visual = ((data["vertices"].astype(np.float64), data["faces"].astype(np.int64)),)
+    hulls = flatten_base(load_hulls(folder / "hulls.npz"), FLAT_BASE_TOLERANCE)
+    return hulls, visual, tuple(meta["rgba"]), float(meta["mass"])
+
+
+def _choose_mass(hulls, default_mass: float, mass: float | None, density: float | None) -> float:
+    if mass is not None:
+        return float(mass)
+    if density is not None:
+        return float(density * total_volume(hulls))
+    return default_mass
+
+
+def _frozen_model(name, hulls, visual, mass, rgba, grasps, source) -> ObjectModel:
+    def frozen(array, dtype):
+        array = np.array(array, dtype=dtype)
+        array.setflags(write=False)
+        return array
+
+    return ObjectModel(
+        name=name,
+        hulls=tuple(frozen(h, np.float64) for h in hulls),
+        visual=tuple((frozen(v, np.float64), frozen(f, np.int64)) for v, f in visual),
+        mass=float(mass),
+        rgba=tuple(float(c) for c in rgba),
+        grasps=tuple(
+            GraspHint(frozen(g.position, np.float64), float(g.yaw), float(g.opening))
+            for g in grasps
+        ),
+        source=source,
+    )
+
+
+def _merged_visual(hulls) -> tuple[np.ndarray, np.ndarray]:
+    """All hull surfaces as one visual mesh (one geom renders faster than many)."""
+    merged = trimesh.util.concatenate([hull_mesh(h) for h in hulls])
+    return np.asarray(merged.vertices), np.asarray(merged.faces)

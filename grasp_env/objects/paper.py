@@ -1,0 +1,225 @@
+"""The paper's six objects, built from convex primitives at realistic size and mass.
+
+:data:`PAPER_CATALOGUE` is the table of them: per name, a builder of its convex pieces and
+hand-picked grasp spots in the object's design frame, its colour and its mass. The
+builders only describe shapes; :func:`build` turns the object onto its stable face and
+centres it (the frame every :class:`~grasp_env.objects.ObjectModel` uses). To add an
+object of this kind, write a builder from the primitives below and add a row.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+import trimesh
+
+from grasp_env.objects.meshes import hull_mesh, mass_properties
+
+def _ring(x: float, radius: float, sections: int) -> np.ndarray:
+    """Points of a polygon of ``sections`` sides around the x axis at ``x``, one flat face down."""
+    # Two vertices symmetric about straight down: the face between them rests flat.
+    angles = -np.pi / 2 + np.pi / sections + 2 * np.pi * np.arange(sections) / sections
+    return np.column_stack([np.full(sections, x), radius * np.cos(angles), radius * np.sin(angles)])
+
+
+def _frustum_x(x0: float, x1: float, r0: float, r1: float, sections: int = 24) -> np.ndarray:
+    """A (truncated) cone or prism along x between two polygon rings."""
+    return np.vstack([_ring(x0, r0, sections), _ring(x1, r1, sections)])
+
+
+def _frustum_z(z0: float, z1: float, r0: float, r1: float, sections: int = 32) -> np.ndarray:
+    """An upright cylinder or truncated cone about the z axis."""
+    angles = 2 * np.pi * np.arange(sections) / sections
+    ring = np.column_stack([np.cos(angles), np.sin(angles)])
+    return np.vstack(
+        [
+            np.column_stack([ring * r0, np.full(sections, z0)]),
+            np.column_stack([ring * r1, np.full(sections, z1)]),
+        ]
+    )
+
+
+def _prism(polygon_xy, z0: float, z1: float) -> np.ndarray:
+    """A vertical prism over a convex polygon, between heights ``z0`` and ``z1``."""
+    poly = np.asarray(polygon_xy, dtype=np.float64)
+    n = len(poly)
+    return np.vstack(
+        [np.column_stack([poly, np.full(n, z0)]), np.column_stack([poly, np.full(n, z1)])]
+    )
+
+
+def _box(low, high) -> np.ndarray:
+    low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+    corners = np.array(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij")).reshape(3, -1).T
+    return low + corners * (high - low)
+
+
+def _rest_and_centre(hulls: list[np.ndarray], spots) -> tuple[tuple[np.ndarray, ...], list]:
+    """Turn the object onto the stable hull face nearest to "down", then centre it.
+
+    A face is stable when the centre of mass projects inside it; the object
+    frame then has its lowest point at z = 0 and its footprint's bounding box
+    centred on x/y = 0. Grasp spots ``(x, y, yaw)`` of the design frame are
+    moved along (the turn is a small tilt, so yaws are kept).
+    """
+    _, com, _ = mass_properties(tuple(hulls), 1.0)
+    hull = hull_mesh(np.vstack(hulls))
+    best_normal, best_score = None, -np.inf
+    for normal in np.unique(np.round(hull.face_normals, 9), axis=0):
+        normal = normal / np.linalg.norm(normal)
+        support = hull.vertices @ normal
+        on_face = hull.vertices[support >= support.max() - 1e-7]
+        # Project onto the face plane in 2D and test the centre of mass against the face polygon.
+        basis = np.linalg.svd(np.eye(3) - np.outer(normal, normal))[0][:, :2]
+        face = shapely.MultiPoint(on_face @ basis).convex_hull
+        if face.area > 0 and face.buffer(-1e-4).contains(shapely.Point(com @ basis)):
+            if -normal[2] > best_score:
+                best_normal, best_score = normal, -normal[2]
+    if best_normal is None:
+        raise RuntimeError("object has no stable resting face")
+    rotation = trimesh.geometry.align_vectors(best_normal, [0.0, 0.0, -1.0])[:3, :3]
+    turned = [h @ rotation.T for h in hulls]
+    stacked = np.vstack(turned)
+    low, high = stacked.min(axis=0), stacked.max(axis=0)
+    shift = np.array([-(low[0] + high[0]) / 2, -(low[1] + high[1]) / 2, -low[2]])
+    moved = [(*(rotation @ [x, y, 0.0] + shift)[:2], yaw) for x, y, yaw in spots]
+    return tuple(h + shift for h in turned), moved
+
+
+def _flashlight():
+    """22 cm aluminium torch lying on its side; the octagonal head stops it rolling."""
+    hulls = [
+        _frustum_x(-0.110, -0.095, 0.0165, 0.0165),  # tail cap
+        _frustum_x(-0.095, 0.040, 0.016, 0.016),  # 3.2 cm barrel
+        _frustum_x(0.040, 0.060, 0.016, 0.021, sections=8),  # flared neck
+        _frustum_x(0.060, 0.110, 0.022, 0.022, sections=8),  # 4.4 cm octagonal head
+        _box([-0.060, -0.004, 0.012], [-0.020, 0.004, 0.019]),  # pocket clip on the barrel
+    ]
+    spots = [
+        (-0.075, 0.0, np.pi / 2),
+        (-0.035, 0.0, np.pi / 2),
+        (0.005, 0.0, np.pi / 2),
+        (0.085, 0.0, np.pi / 2),
+    ]
+    return hulls, spots
+
+
+def _comb():
+    """18 x 4 cm comb: a 1.2 cm thick spine and 16 thin teeth."""
+    teeth = np.linspace(-0.082, 0.082, 16)
+    hulls = [_box([-0.09, 0.005, 0.0], [0.09, 0.020, 0.012])]
+    hulls += [_box([x - 0.0015, -0.020, 0.0], [x + 0.0015, 0.006, 0.004]) for x in teeth]
+    # Across spine and teeth, centred on a tooth so the grasp centre lies on material.
+    spots = [(teeth[k], 0.0, np.pi / 2) for k in (2, 7, 13)]
+    return hulls, spots
+
+
+def _plastic_bottle():
+    """21.5 cm PET bottle, 6.5 cm across, standing, part filled (0.15 kg)."""
+    hulls = [
+        _frustum_z(0.0, 0.150, 0.0325, 0.0325),  # body
+        _frustum_z(0.150, 0.180, 0.0325, 0.014),  # shoulder
+        _frustum_z(0.180, 0.200, 0.014, 0.014),  # neck
+        _frustum_z(0.200, 0.215, 0.0155, 0.0155),  # cap
+    ]
+    spots = [(0.0, 0.0, yaw) for yaw in (0.0, np.pi / 3, -np.pi / 3)]
+    return hulls, spots
+
+
+def _shovel():
+    """30 cm hand trowel: 3 cm round handle, a shank, a tapered blade with low side walls."""
+    blade = [(0.0, -0.042), (0.0, 0.042), (0.15, 0.012), (0.15, -0.012)]
+    hulls = [
+        _frustum_x(-0.150, -0.030, 0.015, 0.015),  # wooden handle, axis 1.5 cm up
+        _box([-0.035, -0.006, 0.002], [0.005, 0.006, 0.014]),  # steel shank down to the blade
+        _prism(blade, 0.0, 0.003),  # blade
+        _prism([(0.0, 0.039), (0.0, 0.042), (0.15, 0.012), (0.15, 0.009)], 0.0, 0.022),  # wall
+        _prism([(0.0, -0.042), (0.0, -0.039), (0.15, -0.009), (0.15, -0.012)], 0.0, 0.022),
+    ]
+    hulls[0] = hulls[0] + np.array([0.0, 0.0, 0.015])
+    spots = [
+        (-0.135, 0.0, np.pi / 2),
+        (-0.105, 0.0, np.pi / 2),
+        (-0.075, 0.0, np.pi / 2),
+        (0.115, 0.0, np.pi / 2),
+    ]
+    return hulls, spots
+
+
+def _scissors():
+    """19.5 cm closed scissors lying flat: blades, pivot, shanks and two 1 cm thick loops."""
+    hulls = [
+        _prism([(-0.005, 0.0), (0.02, 0.010), (0.125, 0.002), (0.125, 0.0)], 0.0, 0.007),
+        _prism([(-0.005, 0.0), (0.02, -0.010), (0.125, -0.002), (0.125, 0.0)], 0.0, 0.007),
+        _frustum_z(0.0, 0.010, 0.008, 0.008, sections=16) + np.array([0.010, 0.0, 0.0]),
+    ]
+    for sign in (1.0, -1.0):
+        hulls.append(
+            _prism(
+                [
+                    (0.005, 0.0),
+                    (0.005, 0.006 * sign),
+                    (-0.040, 0.020 * sign),
+                    (-0.040, 0.011 * sign),
+                ],
+                0.0,
+                0.010,
+            )
+        )
+        centre = np.array([-0.055, 0.022 * sign])
+        for k in range(6):  # a ring of 6 convex segments
+            a0, a1 = 2 * np.pi * k / 6, 2 * np.pi * (k + 1) / 6
+            arc = np.array([[np.cos(a), np.sin(a)] for a in np.linspace(a0, a1, 4)])
+            hulls.append(
+                _prism(np.vstack([centre + 0.016 * arc, centre + 0.010 * arc[::-1]]), 0.0, 0.010)
+            )
+    # Across the pivot and the closed blades: grasps across a finger loop slip (tried in the env).
+    spots = [(x, 0.0, np.pi / 2) for x in (0.01, 0.035, 0.055, 0.07)]
+    return hulls, spots
+
+
+def _cosmetic():
+    """12 cm cosmetics bottle, 4.6 cm across, standing, with a 3.2 cm cap."""
+    hulls = [
+        _frustum_z(0.0, 0.090, 0.023, 0.023),  # body
+        _frustum_z(0.090, 0.096, 0.023, 0.017),  # shoulder
+        _frustum_z(0.096, 0.120, 0.016, 0.016),  # cap
+    ]
+    spots = [(0.0, 0.0, yaw) for yaw in (0.0, np.pi / 3, -np.pi / 3)]
+    return hulls, spots
+
+
+@dataclass(frozen=True)
+class PaperObject:
+    """One row of :data:`PAPER_CATALOGUE`.
+
+    Attributes:
+        shape: Builder of the convex pieces (point sets) and grasp spots ``(x, y, yaw)`` in
+            the design frame.
+        rgba: Colour.
+        mass: Mass in kg.
+    """
+
+    shape: Callable[[], tuple[list[np.ndarray], list]]
+    rgba: tuple[float, float, float, float]
+    mass: float
+
+
+PAPER_CATALOGUE: dict[str, PaperObject] = {
+    "flashlight": PaperObject(_flashlight, (0.18, 0.18, 0.2, 1.0), 0.18),
+    "comb": PaperObject(_comb, (0.42, 0.22, 0.10, 1.0), 0.035),
+    "plastic_bottle": PaperObject(_plastic_bottle, (0.35, 0.62, 0.88, 1.0), 0.15),
+    "shovel": PaperObject(_shovel, (0.15, 0.45, 0.20, 1.0), 0.25),
+    "scissors": PaperObject(_scissors, (0.95, 0.50, 0.10, 1.0), 0.09),
+    "cosmetic": PaperObject(_cosmetic, (0.90, 0.62, 0.70, 1.0), 0.12),
+}
+
+
+def build(name: str) -> tuple[tuple[np.ndarray, ...], tuple, float, list]:
+    """Pieces (resting and centred), colour, mass and grasp spots of paper object ``name``."""
+    row = PAPER_CATALOGUE[name]
+    hulls, spots = _rest_and_centre(*row.shape())
+    return hulls, row.rgba, row.mass, spots

@@ -1,0 +1,100 @@
+"""Depth models: what the simulated sensor does to the clean rendered depth.
+
+A depth model is any object with ``max_range_m`` (its farthest reading, which bounds the
+observation space) and ``apply(depth, intrinsics, rng) -> depth``, which turns the clean
+metric planar depth that MuJoCo renders into what the sensor reports (0 = no reading),
+drawing every random number from ``rng``. The env picks one by name
+(``gym.make(..., depth_noise=NAME)``):
+
+* ``"kinect"``: :class:`~grasp_env.sensors.kinect.KinectNoise`, structured-light Kinect v1
+  artefacts (the default);
+* ``"none"``: :class:`CleanDepth`, the rendered depth within the Kinect's range.
+
+Add your own with :func:`register_depth_model`::
+
+    from grasp_env.sensors import register_depth_model
+    register_depth_model("my_sensor", MySensorModel)      # a class or factory, no arguments
+    env = gym.make("PyramidGrasp-v0", depth_noise="my_sensor")
+
+Worker processes (``--workers`` in the benchmark and the dataset command) start fresh, so
+a model registered in a script is known there only if the module that registers it is
+imported by the agents or objects they load; register it in your package's import.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from grasp_env.sensors.kinect import KinectNoise
+
+__all__ = [
+    "CleanDepth",
+    "DepthModel",
+    "KinectNoise",
+    "available_depth_models",
+    "make_depth_model",
+    "register_depth_model",
+]
+
+
+@runtime_checkable
+class DepthModel(Protocol):
+    """What the env asks of a depth model."""
+
+    max_range_m: float
+
+    def apply(
+        self, depth: np.ndarray, intrinsics: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class CleanDepth:
+    """The rendered depth as it is, with a sensor's range: farther or empty pixels read 0."""
+
+    max_range_m: float = KinectNoise.max_range_m
+
+    def apply(self, depth: np.ndarray, intrinsics: np.ndarray, rng: np.random.Generator):
+        del intrinsics, rng  # a perfect sensor needs neither
+        # MuJoCo's empty pixels read about zfar * extent: no reading.
+        depth[~np.isfinite(depth) | (depth > self.max_range_m)] = 0.0
+        return depth
+
+
+_REGISTRY: dict[str, Callable[[], DepthModel]] = {"kinect": KinectNoise, "none": CleanDepth}
+
+
+def register_depth_model(
+    name: str, factory: Callable[[], DepthModel], *, overwrite: bool = False
+) -> None:
+    """Make ``depth_noise=name`` build ``factory()``; a taken name needs ``overwrite=True``."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"a depth model's name must be a non-empty string, got {name!r}")
+    if not callable(factory):
+        raise ValueError(f"depth model {name!r}: factory must be callable, got {factory!r}")
+    if name in _REGISTRY and not overwrite:
+        raise ValueError(f"depth model {name!r} is already registered (pass overwrite=True)")
+    _REGISTRY[name] = factory
+
+
+def available_depth_models() -> list[str]:
+    """Names :func:`make_depth_model` accepts."""
+    return sorted(_REGISTRY)
+
+
+def make_depth_model(name: str) -> DepthModel:
+    """Build the registered depth model ``name``; raises ValueError naming the choices."""
+    if name not in _REGISTRY:
+        raise ValueError(
+            f"depth_noise must be one of {available_depth_models()}, got {name!r}"
+        )
+    model = _REGISTRY[name]()
+    if not isinstance(model, DepthModel):
+        raise ValueError(
+            f"depth model {name!r} built {model!r}, which lacks max_range_m or apply()"
+        )
+    return model

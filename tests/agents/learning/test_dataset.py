@@ -1,0 +1,122 @@
+"""agents.learning.dataset end to end: simulator labels, shards, Cornell export, resume, training."""
+
+import numpy as np
+import pytest
+
+from agents.learning import shards
+from agents.learning.cornell import read_cornell_scene
+from agents.learning.dataset import DatasetConfig, candidate_rectangles, generate
+from agents.evaluators.sae import GraspEvaluator
+from agents.learning.train import main as train_main
+
+OBJECTS = ("flashlight", "cosmetic")
+
+
+@pytest.fixture(scope="module")
+def tiny_dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("grasps")
+    config = DatasetConfig(scenes=2, trials_per_scene=8, objects=OBJECTS, scenes_per_shard=1)
+    stats = generate(config, out)
+    return out, config, stats
+
+
+def test_shards_hold_labelled_simulator_trials(tiny_dataset):
+    out, _, stats = tiny_dataset
+    data = shards.load_dataset(out)
+    assert stats["new_trials"] == 16 and len(data["labels"]) == 16
+    assert data["features"].shape == (16, 4032)
+    assert set(data["object"]) == set(OBJECTS)
+    assert set(np.unique(data["labels"])) <= {0, 1}
+    # Reference grasps are among the candidates, so each scene has successes, and
+    # the sampled rectangles give failures.
+    for scene in (0, 1):
+        labels = data["labels"][data["scene_index"] == scene]
+        assert 0 < labels.sum() < len(labels)
+    lifted = data["lift_height"][data["labels"] == 1]
+    assert np.all(lifted >= 0.05)
+
+
+def test_cornell_export_matches_the_labels(tiny_dataset):
+    out, _, _ = tiny_dataset
+    data = shards.load_dataset(out)
+    scene = read_cornell_scene(out / "cornell", 0)
+    mask = data["scene_index"] == 0
+    assert len(scene.positives) == int(data["labels"][mask].sum())
+    assert len(scene.positives) + len(scene.negatives) == int(mask.sum())
+    assert scene.rgb.shape == (480, 640, 3) and (scene.depth > 0).mean() > 0.5
+
+
+def test_resume_completes_a_partial_run_without_duplicates(tiny_dataset, tmp_path):
+    out, config, _ = tiny_dataset
+    partial = tmp_path / "partial"
+    generate(DatasetConfig(**{**config.__dict__}), partial)
+    first = shards.shard_path(partial, 0).read_bytes()
+    shards.shard_path(partial, 1).unlink()  # as if interrupted before the second shard
+    stats = generate(config, partial)
+    assert stats["new_trials"] == 8  # only the missing shard was redone
+    assert shards.shard_path(partial, 0).read_bytes() == first
+    a, b = shards.load_dataset(out), shards.load_dataset(partial)
+    assert len(b["labels"]) == 16
+    np.testing.assert_array_equal(a["labels"], b["labels"])  # same seeds, same labels
+    np.testing.assert_array_equal(a["rectangles"], b["rectangles"])
+
+
+def test_rerun_with_other_arguments_is_refused(tiny_dataset):
+    out, config, _ = tiny_dataset
+    with pytest.raises(ValueError, match="other arguments"):
+        generate(DatasetConfig(**{**config.__dict__, "trials_per_scene": 9}), out)
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [({"scenes": 0}, "scenes"), ({"trials_per_scene": 0}, "trials"), ({"objects": ()}, "objects")],
+)
+def test_bad_arguments_raise(tmp_path, change, message):
+    config = DatasetConfig(**{"scenes": 1, "trials_per_scene": 1, "objects": OBJECTS, **change})
+    with pytest.raises(ValueError, match=message):
+        generate(config, tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+
+
+def test_unknown_object_is_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(ValueError, match="no_such_thing"):
+        generate(DatasetConfig(scenes=1, trials_per_scene=1, objects=("no_such_thing",)),
+                 tmp_path / "y")
+    assert not (tmp_path / "y").exists()
+
+
+def test_candidates_mix_references_perturbations_and_samples():
+    rng = np.random.default_rng(0)
+    depth = np.full((480, 640), 0.8, np.float32)
+    depth[200:280, 280:360] = 0.75
+    obs = {"depth": depth}
+    refs = np.array([[320.0, 240.0, 0.3, 45.0, 28.0]], np.float32)
+    rects = candidate_rectangles(obs, refs, 200, rng)
+    assert rects.shape == (200, 5) and rects.dtype == np.float32
+    near_ref = np.linalg.norm(rects[:, :2] - refs[0, :2], axis=1) < 5
+    assert 0.1 < near_ref.mean() < 0.9
+    assert np.all((rects[:, 2] >= -np.pi / 2) & (rects[:, 2] < np.pi / 2))
+    assert np.all(rects[:, 3] > 0)
+
+
+def test_train_on_simulator_data_then_load_and_score(tiny_dataset, tmp_path):
+    out, _, _ = tiny_dataset
+    model = tmp_path / "evaluator.pt"
+    code = train_main([
+        "--data", str(out), "--out", str(model), "--epochs-pretrain", "1",
+        "--epochs-finetune", "2", "--no-object-split", "--no-progress", "--test-fraction", "0.5",
+    ])
+    assert code == 0 and model.exists()
+    evaluator = GraspEvaluator.load(model)
+    data = shards.load_dataset(out)
+    scores = evaluator.score(data["features"])
+    assert scores.shape == (16,) and np.all(np.isfinite(scores))
+
+
+def test_train_on_an_empty_directory_fails_clearly(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    code = train_main(["--data", str(tmp_path / "empty"), "--out", str(tmp_path / "m.pt")])
+    assert code != 0
+    assert "empty" in capsys.readouterr().err
+    assert not (tmp_path / "m.pt").exists()
+

@@ -1,0 +1,136 @@
+"""Tests for agents/shards.py: validated, atomic shard storage of labelled grasps."""
+
+import os
+
+import numpy as np
+import pytest
+
+from agents.learning import shards
+from agents.learning.shards import (
+    FEATURE_DIM,
+    finished_shards,
+    load_dataset,
+    read_meta,
+    shard_path,
+    write_meta,
+    write_shard,
+)
+
+
+def make_records(n: int, seed: int, feature_dim: int = FEATURE_DIM) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return {
+        "features": rng.normal(size=(n, feature_dim)).astype(np.float32),
+        "labels": rng.integers(0, 2, size=n).astype(np.uint8),
+        "rectangles": rng.uniform(0, 100, size=(n, 5)).astype(np.float32),
+        "lift_height": rng.uniform(0, 0.1, size=n).astype(np.float32),
+        "scene_seed": np.full(n, seed, dtype=np.int64),
+        "scene_index": rng.integers(0, 5, size=n),
+        "object": np.array(["box", "mug"])[rng.integers(0, 2, size=n)],
+    }
+
+
+def test_round_trip_concatenates_shards_in_order(tmp_path):
+    first, second = make_records(7, seed=1), make_records(5, seed=2)
+    write_meta(tmp_path, {"generator": "test"})
+    write_shard(tmp_path, 1, second)
+    write_shard(tmp_path, 0, first)
+
+    data = load_dataset(tmp_path)
+
+    assert data["features"].dtype == np.float16 and data["features"].shape == (12, FEATURE_DIM)
+    np.testing.assert_array_equal(
+        data["features"], np.concatenate([first["features"], second["features"]]).astype(np.float16)
+    )
+    np.testing.assert_array_equal(data["scene_seed"], [1] * 7 + [2] * 5)
+    objects = np.concatenate([first["object"], second["object"]])
+    np.testing.assert_array_equal(data["object"], objects)
+    assert data["labels"].dtype == np.uint8 and data["rectangles"].dtype == np.float32
+    assert read_meta(tmp_path)["generator"] == "test"
+    assert read_meta(tmp_path)["feature_dim"] == FEATURE_DIM
+
+
+def test_finished_shards_lists_only_complete_shards(tmp_path):
+    assert finished_shards(tmp_path / "missing") == set()
+    write_shard(tmp_path, 0, make_records(3, seed=0))
+    write_shard(tmp_path, 4, make_records(3, seed=4))
+    (tmp_path / ".shard_00002.npz.abc.tmp").write_bytes(b"half a shard")
+    assert finished_shards(tmp_path) == {0, 4}
+
+
+def test_failed_write_leaves_no_file(tmp_path, monkeypatch):
+    def crash(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(shards.np, "savez", crash)
+    with pytest.raises(OSError, match="disk full"):
+        write_shard(tmp_path, 0, make_records(3, seed=0))
+    assert os.listdir(tmp_path) == []
+
+
+def test_truncated_shard_raises_naming_it(tmp_path):
+    write_shard(tmp_path, 0, make_records(4, seed=0))
+    path = write_shard(tmp_path, 1, make_records(4, seed=1))
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(ValueError, match="shard_00001.npz"):
+        load_dataset(tmp_path)
+
+
+def test_empty_or_missing_directory_raises(tmp_path):
+    with pytest.raises(ValueError, match="no shard"):
+        load_dataset(tmp_path)
+    with pytest.raises(ValueError, match="not found"):
+        load_dataset(tmp_path / "nowhere")
+
+
+def test_mismatched_feature_dim_raises_naming_shard(tmp_path):
+    write_shard(tmp_path, 0, make_records(3, seed=0, feature_dim=16), feature_dim=16)
+    write_shard(tmp_path, 1, make_records(3, seed=1, feature_dim=8), feature_dim=8)
+    with pytest.raises(ValueError, match="shard_00001.npz.*features"):
+        load_dataset(tmp_path)
+
+
+def test_meta_feature_dim_must_match_shards(tmp_path):
+    write_meta(tmp_path, {"feature_dim": 16})
+    write_shard(tmp_path, 0, make_records(3, seed=0, feature_dim=8), feature_dim=8)
+    with pytest.raises(ValueError, match="shard_00000.npz"):
+        load_dataset(tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("labels", np.array([0, 1, 2]), "0 or 1"),
+        ("labels", np.zeros(4, dtype=np.uint8), "rows"),
+        ("rectangles", np.zeros((3, 4), dtype=np.float32), "rectangles"),
+        ("features", np.zeros((3, 10), dtype=np.float32), "features"),
+        ("object", np.zeros(3), "object"),
+        ("lift_height", np.array([0.0, np.nan, 0.0]), "NaN"),
+    ],
+)
+def test_write_shard_rejects_bad_records(tmp_path, field, value, message):
+    records = make_records(3, seed=0)
+    records[field] = value
+    with pytest.raises(ValueError, match=message):
+        write_shard(tmp_path, 0, records)
+    assert finished_shards(tmp_path) == set()
+
+
+def test_write_shard_rejects_missing_field_and_bad_index(tmp_path):
+    records = make_records(3, seed=0)
+    del records["scene_seed"]
+    with pytest.raises(ValueError, match="scene_seed"):
+        write_shard(tmp_path, 0, records)
+    with pytest.raises(ValueError, match="shard_index"):
+        shard_path(tmp_path, -1)
+
+
+def test_read_meta_rejects_missing_corrupt_and_other_versions(tmp_path):
+    with pytest.raises(ValueError, match="meta.json.*not found"):
+        read_meta(tmp_path)
+    (tmp_path / "meta.json").write_text("{not json")
+    with pytest.raises(ValueError, match="meta.json"):
+        read_meta(tmp_path)
+    (tmp_path / "meta.json").write_text('{"format_version": 99, "feature_dim": 4032}')
+    with pytest.raises(ValueError, match="format_version 99"):
+        read_meta(tmp_path)

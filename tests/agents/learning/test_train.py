@@ -1,0 +1,147 @@
+"""Tests for agents/train.py: metrics, splits, and an end-to-end run of the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from agents.evaluators.sae import FEATURE_DIM, GraspEvaluator
+from agents.learning.shards import write_meta, write_shard
+from agents.learning.train import (
+    group_ids,
+    main,
+    roc_auc,
+    split_by_object,
+    split_by_scene,
+    threshold_metrics,
+    top1_precision,
+)
+
+torch.set_num_threads(1)
+
+
+def pairwise_auc(scores, labels):
+    pos, neg = scores[labels == 1], scores[labels == 0]
+    diff = pos[:, None] - neg[None, :]
+    return (diff > 0).mean() + 0.5 * (diff == 0).mean()
+
+
+def test_roc_auc_matches_pairwise_definition_with_ties():
+    rng = np.random.default_rng(0)
+    scores = rng.integers(0, 5, size=200).astype(float)  # many ties
+    labels = (rng.random(200) < 0.3).astype(np.uint8)
+    assert roc_auc(scores, labels) == pytest.approx(pairwise_auc(scores, labels))
+    assert roc_auc(np.array([0.1, 0.9]), np.array([0, 1])) == 1.0
+    assert roc_auc(np.array([0.9, 0.1]), np.array([0, 1])) == 0.0
+    assert np.isnan(roc_auc(np.array([0.1, 0.2]), np.array([1, 1])))
+
+
+def test_threshold_metrics():
+    metrics = threshold_metrics(np.array([2.0, -1.0, 0.5, -3.0]), np.array([1, 1, 0, 0]))
+    assert metrics == {"accuracy": 0.5, "precision": 0.5, "recall": 0.5}
+
+
+def test_top1_precision_takes_best_scored_rectangle_of_each_scene():
+    scores = np.array([0.2, 0.9, 0.1, 5.0, 4.0, -1.0, -2.0])
+    labels = np.array([0, 1, 0, 0, 1, 0, 0])
+    groups = np.array([0, 0, 0, 1, 1, 2, 2])
+    result = top1_precision(scores, labels, groups)
+    assert result == {
+        "precision": pytest.approx(1 / 3),
+        "groups": 3,
+        "achievable": pytest.approx(2 / 3),
+    }
+
+
+def test_group_ids_distinguish_seed_and_index_pairs():
+    ids = group_ids(np.array([1, 1, 2, 2, 1]), np.array([0, 1, 0, 0, 0]))
+    assert ids[0] == ids[4] and ids[2] == ids[3]
+    assert len({ids[0], ids[1], ids[2]}) == 3
+
+
+def synthetic_data(n_scenes: int, per_scene: int, seed: int) -> dict[str, np.ndarray]:
+    """Scenes of two objects whose labels follow a rule the features encode."""
+    rng = np.random.default_rng(seed)
+    n = n_scenes * per_scene
+    latent = rng.normal(size=(n, 4))
+    mixing = rng.normal(size=(4, FEATURE_DIM))
+    features = latent @ mixing + 0.5 * rng.normal(size=(n, FEATURE_DIM))
+    scene = np.repeat(np.arange(n_scenes), per_scene)
+    return {
+        "features": features.astype(np.float32),
+        "labels": (latent[:, 0] > 0.3).astype(np.uint8),
+        "rectangles": rng.uniform(0, 400, size=(n, 5)).astype(np.float32),
+        "lift_height": rng.uniform(0, 0.1, size=n).astype(np.float32),
+        "scene_seed": 100 + scene,
+        "scene_index": scene,
+        "object": np.where(scene % 3 == 0, "mug", np.where(scene % 3 == 1, "box", "can")),
+    }
+
+
+def test_splits_hold_out_whole_scenes_and_whole_objects():
+    data = synthetic_data(10, 5, seed=0)
+    train, test = split_by_scene(data, 0.2, np.random.default_rng(0))
+    assert np.intersect1d(data["scene_index"][train], data["scene_index"][test]).size == 0
+    assert np.union1d(train, test).size == 50 and np.unique(data["scene_index"][test]).size == 2
+    train, test, held_out = split_by_object(data, 0.3, np.random.default_rng(0))
+    assert len(held_out) == 1
+    assert set(data["object"][test]) == set(held_out)
+    assert held_out[0] not in set(data["object"][train])
+    with pytest.raises(ValueError, match="single scene"):
+        split_by_scene({k: v[:5] for k, v in data.items()}, 0.2, np.random.default_rng(0))
+
+
+def test_cli_trains_end_to_end_and_writes_model_report_and_curves(tmp_path, capsys):
+    data = synthetic_data(12, 30, seed=1)
+    dataset = tmp_path / "data"
+    write_meta(dataset, {"generator": "test_train"})
+    for shard in range(3):
+        rows = slice(shard * 120, (shard + 1) * 120)
+        write_shard(dataset, shard, {k: v[rows] for k, v in data.items()})
+    out = tmp_path / "model" / "evaluator.pt"
+    argv = [
+        "--data",
+        str(dataset),
+        "--out",
+        str(out),
+        "--hidden",
+        "16",
+        "8",
+        "--epochs-pretrain",
+        "2",
+        "--epochs-finetune",
+        "15",
+        "--batch-size",
+        "32",
+        "--threads",
+        "1",
+        "--no-progress",
+        "--seed",
+        "3",
+    ]
+
+    assert main(argv) == 0
+
+    printed = capsys.readouterr().out
+    report_dir = tmp_path / "model" / "evaluator_report"
+    report = json.loads((report_dir / "report.json").read_text())
+    assert [s["split"] for s in report["splits"]] == ["held-out scenes", "held-out objects"]
+    scene = report["splits"][0]["held_out"]
+    assert scene["roc_auc"] > 0.9  # the rule is learnable from 288 training records
+    assert len(report["splits"][0]["histories"]["finetune"]["loss"]) == 15
+    assert (report_dir / "training_curves.png").stat().st_size > 10_000
+    assert (report_dir / "report.md").read_text() in printed
+    assert "Goals on held-out scenes" in printed and "roc_auc >= 0.9: MET" in printed
+
+    evaluator = GraspEvaluator.load(out)
+    assert evaluator.hidden == (16, 8)
+    assert evaluator.summary["held_out_scenes"]["roc_auc"] == pytest.approx(scene["roc_auc"])
+
+
+def test_cli_reports_bad_dataset_as_error(tmp_path, capsys):
+    status = main(
+        ["--data", str(tmp_path / "missing"), "--out", str(tmp_path / "m.pt"), "--no-progress"]
+    )
+    assert status == 2
+    assert "missing" in capsys.readouterr().err

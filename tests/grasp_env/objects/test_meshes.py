@@ -1,0 +1,107 @@
+"""Mesh helpers: hulls, mass properties, validation and the hull file format."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from grasp_env.objects.meshes import (
+    ObjectLoadError,
+    flatten_base,
+    hull_mesh,
+    hull_volume,
+    is_nearly_convex,
+    load_hulls,
+    mass_properties,
+    save_hulls,
+    validate_mesh,
+)
+
+
+def box_points(low, high) -> np.ndarray:
+    low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    corners = np.array(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij")).reshape(3, -1).T
+    return low + corners * (high - low)
+
+
+def test_hull_mesh_is_closed_and_faces_outward():
+    rng = np.random.default_rng(3)
+    points = rng.normal(size=(200, 3)) * [0.03, 0.02, 0.01]
+    mesh = hull_mesh(points)
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    assert mesh.volume > 0  # negative if the faces pointed inward
+    assert mesh.volume == pytest.approx(trimesh.convex.convex_hull(points).volume)
+    assert hull_volume(points) == pytest.approx(mesh.volume)
+
+
+def test_degenerate_points_have_no_hull_volume():
+    flat = np.column_stack([np.random.default_rng(0).random((20, 2)), np.zeros(20)])
+    assert hull_volume(flat) == 0.0
+
+
+def test_mass_properties_of_a_box_split_in_two_match_the_formula():
+    a, b, c, mass = 0.1, 0.2, 0.3, 0.6
+    halves = (box_points([0, 0, 0], [a / 2, b, c]), box_points([a / 2, 0, 0], [a, b, c]))
+    hull_masses, com, inertia = mass_properties(halves, mass)
+    np.testing.assert_allclose(hull_masses, [mass / 2, mass / 2])
+    np.testing.assert_allclose(com, [a / 2, b / 2, c / 2], atol=1e-12)
+    expected = mass / 12 * np.diag([b**2 + c**2, a**2 + c**2, a**2 + b**2])
+    np.testing.assert_allclose(inertia, expected, atol=1e-12)
+
+
+def test_hull_files_round_trip_in_order(tmp_path):
+    hulls = tuple(np.random.default_rng(i).random((5 + i, 3)) for i in range(12))
+    path = tmp_path / "sub" / "hulls.npz"
+    save_hulls(path, hulls)
+    loaded = load_hulls(path)
+    assert len(loaded) == 12
+    for a, b in zip(hulls, loaded, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert path.stat().st_mode & 0o044 == 0o044  # readable by others, unlike mkstemp's 0600
+    assert list(path.parent.iterdir()) == [path]  # no temporary file left behind
+
+
+def test_convexity_check_tells_a_box_from_an_l():
+    assert is_nearly_convex(trimesh.creation.box([0.05, 0.04, 0.03]))
+    notched = trimesh.Trimesh(*_extrude_l(), process=False)
+    assert notched.is_watertight
+    assert not is_nearly_convex(notched)  # fills about 0.6 of its hull
+
+
+def _extrude_l():
+    """Vertices and faces of an L-shaped prism (counter-clockwise outline, 2 cm tall)."""
+    outline = np.array([[0, 0], [0.08, 0], [0.08, 0.02], [0.02, 0.02], [0.02, 0.08], [0, 0.08]])
+    n = len(outline)
+    vertices = np.vstack(
+        [np.column_stack([outline, np.zeros(n)]), np.column_stack([outline, np.full(n, 0.02)])]
+    )
+    top = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 5], [3, 4, 5]])
+    sides = [[i, (i + 1) % n, (i + 1) % n + n] for i in range(n)]
+    sides += [[i, (i + 1) % n + n, i + n] for i in range(n)]
+    return vertices, np.vstack([top + n, top[:, ::-1], sides])
+
+
+@pytest.mark.parametrize(
+    ("vertices", "faces", "problem"),
+    [
+        (np.zeros((0, 3)), np.zeros((0, 3), dtype=int), "no faces"),
+        (np.array([[0, 0, 0], [np.nan, 0, 0], [0, 1, 0.0]]) * 0.05, [[0, 1, 2]], "non-finite"),
+        (box_points([0, 0, 0], [0.002, 0.002, 0.002]), [[0, 1, 2]], "< 0.005"),
+        (box_points([0, 0, 0], [0.05, 0.05, 0.0]), [[0, 1, 2]], "flat"),
+    ],
+)
+def test_validate_mesh_names_source_and_problem(vertices, faces, problem):
+    mesh = trimesh.Trimesh(np.asarray(vertices, dtype=float), np.asarray(faces), process=False)
+    with pytest.raises(ObjectLoadError, match=problem) as error:
+        validate_mesh(mesh, "thing.obj")
+    assert str(error.value).startswith("thing.obj:")
+
+
+def test_flatten_base_puts_a_bulged_bottom_on_the_plane():
+    bulged = box_points([0, 0, 0], [0.05, 0.05, 0.04])
+    bulged = np.vstack([bulged, [[0.025, 0.025, -0.001]]]) + [0, 0, 0.001]  # 1 mm bulge
+    bulged[:, 2] -= bulged[:, 2].min()
+    (flat,) = flatten_base((bulged,), 0.0015)
+    bottom = flat[flat[:, 2] < 0.0015]
+    assert len(bottom) == 4 and np.all(bottom[:, 2] == 0.0)  # the bulge tip is now inside
+    (thin,) = flatten_base((box_points([0, 0, 0], [0.05, 0.05, 0.002]),), 0.0015)
+    assert thin[:, 2].max() == pytest.approx(0.002)  # too thin to flatten: left alone
