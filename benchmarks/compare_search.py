@@ -26,24 +26,23 @@ seeded random agent draws its own numbers in every scene.
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import os
 import platform
 import statistics
 import sys
-import tempfile
 import time
 import zlib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # paper_figures, report
-
-import grasp_env  # noqa: E402  (sets MUJOCO_GL before mujoco loads)
+import grasp_env
+from grasp_env.cli import names, parse
+from grasp_env.files import write_atomically
 
 DEFAULT_OBJECTS = grasp_env.PAPER_OBJECTS
 DEFAULT_AGENTS = ("global", "cascade", "pyramid-2", "pyramid-3")
@@ -53,18 +52,59 @@ QUICK = {"objects": ("flashlight", "cosmetic"), "agents": ("global", "pyramid-3"
 
 @dataclass
 class Config:
-    """What a comparison run covers (recorded in results.json)."""
+    """Compare grasp-search methods on the simulator (``python benchmarks/compare_search.py``)."""
+
+    objects: Annotated[tuple[str, ...] | None, names("the paper's six; --quick: flashlight "
+                                                    "cosmetic")] = None
+    """Objects: paper names, ``ycb:*`` names or mesh paths."""
+    agents: Annotated[tuple[str, ...] | None, names(
+        "global cascade pyramid-2 pyramid-3; --quick: global pyramid-3", "SPEC [SPEC ...]")] = None
+    """Agents: names, ``name:key=value,...`` (e.g. pyramid:layers=2) or ``module:Class``."""
+    seeds: Annotated[int | None, names(f"{DEFAULT_SEEDS}; --quick: 1", "N")] = None
+    """Number of seeds; every agent sees the same scene for a given (object, seed)."""
+    out: Path = Path("results/compare_search")
+    """Output directory; a rerun with the same one resumes."""
+    workers: int = 1
+    """Local worker processes (timings are fairest with 1)."""
+    quick: bool = False
+    """A tiny run for smoke tests."""
+    execute: bool = True
+    """Execute each chosen rectangle in the env for lift success."""
+    video: bool = False
+    """Save a video of each execution."""
+    depth_noise: str = "kinect"
+    """The env's depth model (see grasp_env.sensors)."""
+
+    def __post_init__(self):
+        quick = QUICK if self.quick else {}
+        self.objects = tuple(self.objects or quick.get("objects", DEFAULT_OBJECTS))
+        self.agents = tuple(self.agents or quick.get("agents", DEFAULT_AGENTS))
+        if self.seeds is None:
+            self.seeds = quick.get("seeds", DEFAULT_SEEDS)
+
+    def check(self) -> None:
+        """Raise ValueError on options no run could use."""
+        from grasp_env.sensors import available_depth_models
+
+        if self.seeds < 1:
+            raise ValueError(f"--seeds must be >= 1, got {self.seeds}")
+        if self.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {self.workers}")
+        if self.depth_noise not in available_depth_models():
+            raise ValueError(f"--depth-noise must be one of {available_depth_models()}, "
+                             f"got {self.depth_noise!r}")
+
+
+@dataclass
+class Setup:
+    """What a comparison run covers, as ``results.json`` records it."""
 
     objects: list[str]
-    """Objects: paper names, ``ycb:*`` names or mesh paths."""
     agents: list[str]
-    """Agent specs: names, ``name:key=value,...`` or ``module:Class`` plug-ins."""
     seeds: list[int]
     """Scene seeds; every agent sees the same scene for a given (object, seed)."""
     execute: bool = True
-    """Execute each chosen rectangle in the env for lift success."""
     depth_noise: str = "kinect"
-    """The env's depth model."""
     versions: dict = field(default_factory=dict)
     """Library versions and the machine, recorded for honesty."""
     fingerprint: str = ""
@@ -157,7 +197,7 @@ def episode_seed(obj: str, seed: int) -> int:
 
 
 def run_scene(
-    env, agents: dict, obj: str, seed: int, config: Config, out: Path, video: bool
+    env, agents: dict, obj: str, seed: int, execute: bool, out: Path, video: bool
 ) -> tuple[list[dict], dict]:
     """All agents on one scene; returns the run records and the image with rectangles."""
     obs, _ = env.reset(seed=seed)
@@ -179,7 +219,7 @@ def run_scene(
             "rectangle": [float(v) for v in rect],
             "failure": None,
         }
-        if config.execute:
+        if execute:
             info = env.unwrapped.execute_rectangle(rect)
             record.update(
                 success=bool(info["success"]),
@@ -226,16 +266,7 @@ def summarize(runs: list[dict]) -> dict:
     return summary
 
 
-def write_json_atomically(path: Path, payload: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".results.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(payload, f, indent=1)
-    os.chmod(tmp, 0o644)  # mkstemp makes it private; results are for sharing
-    os.replace(tmp, path)
-
-
-def load_previous(path: Path, config: Config) -> list[dict]:
+def load_previous(path: Path, config: Setup) -> list[dict]:
     """Runs already recorded in ``path`` that this config would repeat."""
     if not path.exists():
         return []
@@ -259,7 +290,7 @@ def load_previous(path: Path, config: Config) -> list[dict]:
     return runs
 
 
-def _fill_missing_images(images: dict, runs: list[dict], config: Config) -> None:
+def _fill_missing_images(images: dict, runs: list[dict], config: Setup) -> None:
     """Re-render (no search) the first scene of objects that a resumed run skipped."""
     from grasp_env.env import PyramidGraspEnv
 
@@ -278,51 +309,11 @@ def _fill_missing_images(images: dict, runs: list[dict], config: Config) -> None
         images[obj] = {"rgb": obs["rgb"], "rectangles": rects}
 
 
-def parse_args(argv):
-    p = argparse.ArgumentParser(description="Compare grasp-search methods on the simulator.")
-    p.add_argument("--objects", nargs="+", help=f"objects (default: {' '.join(DEFAULT_OBJECTS)})")
-    p.add_argument(
-        "--agents",
-        nargs="+",
-        help=f"agents (default: {' '.join(DEFAULT_AGENTS)}); e.g. pyramid:layers=2 "
-        "or my_module:MyAgent",
-    )
-    p.add_argument("--seeds", type=int, help=f"number of seeds (default {DEFAULT_SEEDS})")
-    p.add_argument("--out", default="results/compare_search", help="output directory")
-    p.add_argument(
-        "--workers", type=int, default=1, help="local processes (timings are fairest with 1)"
-    )
-    p.add_argument("--quick", action="store_true", help="a tiny run for smoke tests")
-    p.add_argument("--no-execute", action="store_true", help="search only, no grasp execution")
-    p.add_argument("--video", action="store_true", help="save a video of each execution")
-    p.add_argument("--depth-noise", choices=["kinect", "none"], default="kinect")
-    args = p.parse_args(argv)
-    quick = QUICK if args.quick else {}
-    args.objects = args.objects or list(quick.get("objects", DEFAULT_OBJECTS))
-    args.agents = args.agents or list(quick.get("agents", DEFAULT_AGENTS))
-    args.seeds = args.seeds if args.seeds is not None else quick.get("seeds", DEFAULT_SEEDS)
-    if args.seeds < 1:
-        p.error(f"--seeds must be >= 1, got {args.seeds}")
-    if args.workers < 1:
-        p.error(f"--workers must be >= 1, got {args.workers}")
-    return args
-
-
 # Per process: one env per object, built once and reused for every scene (compiling a
 # scene is far costlier than a search). Agents are built afresh and reset for every scene,
 # so an agent with state (a random one) gives the same result whatever ran before it: a
 # resumed or multi-worker run equals a fresh one.
 _WORKER_STATE: dict = {}
-
-
-def _load_evaluators(agents: dict) -> None:
-    """Load the agents' default evaluators now, so no timed search pays for it."""
-    from agents.search import DefaultScorer
-
-    for agent in agents.values():
-        for value in vars(agent).values():
-            if isinstance(value, DefaultScorer):
-                value.load()
 
 
 def _scene_task(payload):
@@ -332,34 +323,34 @@ def _scene_task(payload):
 
     key = (config.depth_noise, video)
     if key not in _WORKER_STATE:
-        from agents.perception.patches import warm_up
-
         _WORKER_STATE.clear()
         _WORKER_STATE[key] = {}
-        warm_up()  # compile or load the feature kernels once per process
     envs = _WORKER_STATE[key]
     agents = build_agents(config.agents)
-    _load_evaluators(agents)
+    for agent in agents.values():
+        if callable(getattr(agent, "load", None)):  # plug-ins need only search()
+            agent.load()  # weights and compiled kernels, before any clock starts
     if obj not in envs:
         envs[obj] = PyramidGraspEnv(
             object=obj,
             depth_noise=config.depth_noise,
             render_mode="rgb_array_list" if video else None,
         )
-    return run_scene(envs[obj], agents, obj, seed, config, Path(out), video)
+    return run_scene(envs[obj], agents, obj, seed, config.execute, Path(out), video)
 
 
 def main(argv=None) -> int:
-    args = parse_args(argv)
-    import report
+    args = parse(Config, argv)
     from tqdm import tqdm
 
+    from benchmarks import report
+
     out = Path(args.out)
-    config = Config(
-        objects=args.objects,
-        agents=args.agents,
+    config = Setup(
+        objects=list(args.objects),
+        agents=list(args.agents),
         seeds=list(range(args.seeds)),
-        execute=not args.no_execute,
+        execute=args.execute,
         depth_noise=args.depth_noise,
         fingerprint=code_fingerprint(),
     )
@@ -383,7 +374,7 @@ def main(argv=None) -> int:
 
     def save():
         payload = {"config": asdict(config), "runs": runs, "summary": summarize(runs)}
-        write_json_atomically(out / "results.json", payload)
+        write_atomically(out / "results.json", json.dumps(payload, indent=1))
 
     t0 = time.perf_counter()
     bar = tqdm(total=len(todo), desc="scenes", unit="scene")

@@ -1,20 +1,34 @@
 """How fast is PyramidGrasp-v0? Medians over repeated runs, printed as a table.
 
-    python benchmarks/env_speed.py [--object flashlight] [--repeats 20]
+    python -m benchmarks.env_speed [--object flashlight] [--repeats 20]
 
 Figures: reset (scene reset + settle + RGB-D render + Kinect noise) ms, step (one full
 grasp execution) ms, Kinect render fps (RGB + depth) and simulation steps per second
 during grasp execution. Goals on 2 cores: reset <= 150 ms, step <= 250 ms.
 """
 
-import argparse
 import statistics
 import time
+from dataclasses import dataclass
 
-import grasp_env  # noqa: F401  (registers the env, sets MUJOCO_GL)
+from grasp_env.cli import parse
 from grasp_env.env import PyramidGraspEnv
 
 RESET_GOAL_MS, STEP_GOAL_MS = 150.0, 250.0
+
+
+@dataclass
+class Config:
+    """How fast is PyramidGrasp-v0 (``python -m benchmarks.env_speed``)?"""
+
+    object: str = "flashlight"
+    """Object name or mesh path."""
+    repeats: int = 20
+    """Timed episodes (the medians are over these)."""
+
+    def check(self) -> None:
+        if self.repeats < 1:
+            raise ValueError(f"--repeats must be >= 1, got {self.repeats}")
 
 
 def measure(object_name: str, repeats: int) -> dict:
@@ -43,12 +57,7 @@ def measure(object_name: str, repeats: int) -> dict:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--object", default="flashlight", help="object name or mesh path")
-    parser.add_argument("--repeats", type=int, default=20, help="timed episodes (median)")
-    args = parser.parse_args(argv)
-    if args.repeats < 1:
-        parser.error("--repeats must be >= 1")
+    args = parse(Config, argv)
     r = measure(args.object, args.repeats)
     print(f"PyramidGrasp-v0 speed, object={args.object}, median of {args.repeats}")
     print("| figure | value | goal |")

@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import paper_figures as paper
+
+from benchmarks import paper_figures as paper
 
 # The paper's colours (Figs. 6 and 8), RGB; other agents cycle through the rest.
 PAPER_COLOURS = {

@@ -1,6 +1,6 @@
 """How fast is each grasp search? Per object and agent, over several seeds, in one run.
 
-    python benchmarks/search_speed.py [--objects ...] [--agents ...] [--seeds 5] [--repeats 3]
+    python -m benchmarks.search_speed [--objects ...] [--agents ...] [--seeds 5] [--repeats 3]
 
 Prints, per object and agent, the median search seconds, evaluations and score, the
 ratios against global search (same scenes, same run) and where the time goes: the
@@ -18,20 +18,40 @@ global search (median over the paper's six objects), one pyramid-3 search takes 
 and the evaluator's share of search time is at least half.
 """
 
-import argparse
 import statistics
 import time
+from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
-import grasp_env
-from agents.evaluators.sae import load_default
+from agents.evaluators import load_default
 from agents.perception.patches import warm_up
 from agents.search import make
 from agents.search.scoring import EvaluatorScorer
+from benchmarks.compare_search import DEFAULT_AGENTS, DEFAULT_OBJECTS
+from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
 
-DEFAULT_AGENTS = ("global", "cascade", "pyramid-2", "pyramid-3")
+
+@dataclass
+class Config:
+    """How fast is each grasp search (``python -m benchmarks.search_speed``)?"""
+
+    objects: Annotated[tuple[str, ...], names("the paper's six")] = DEFAULT_OBJECTS
+    """Objects to search on."""
+    agents: Annotated[tuple[str, ...], names("global cascade pyramid-2 pyramid-3",
+                                             "SPEC [SPEC ...]")] = DEFAULT_AGENTS
+    """Agents to time."""
+    seeds: int = 5
+    """Scenes per object."""
+    repeats: int = 3
+    """Rounds over every scene; a search's time is its fastest round."""
+
+    def check(self) -> None:
+        for name in ("seeds", "repeats"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
 
 
 class Clock:
@@ -125,17 +145,7 @@ def _ratio(base, value) -> float:
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--objects", nargs="+", default=list(grasp_env.PAPER_OBJECTS))
-    p.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS))
-    p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--repeats", type=int, default=3,
-                   help="rounds over every scene; a search's time is its fastest round")
-    args = p.parse_args(argv)
-    if args.seeds < 1:
-        p.error("--seeds must be >= 1")
-    if args.repeats < 1:
-        p.error("--repeats must be >= 1")
+    args = parse(Config, argv)
     rows = run(args.objects, args.agents, args.seeds, args.repeats)
     print(f"median of {args.seeds} seeds per object, each the fastest of {args.repeats} "
           "interleaved runs; ratios against global search, same scenes")

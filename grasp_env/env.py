@@ -56,8 +56,9 @@ class PyramidGraspEnv(gym.Env, EzPickle):
     (640x480, fx = fy = 525 px, small seeded pose jitter). An agent looks at the RGB-D
     frame and answers with one oriented grasp rectangle in the image. The env maps the
     rectangle to a vertical parallel-jaw grasp
-    (:func:`grasp_env.geometry.grasp_pose.rectangle_to_pose`), executes it with a gantry gripper in MuJoCo (open, approach, descend, close, lift
-    15 cm, hold 1 s) and reports whether the object was lifted.
+    (:func:`grasp_env.geometry.grasp_pose.rectangle_to_pose`), executes it with a gantry
+    gripper in MuJoCo (open, approach, descend, close, lift 15 cm, hold 1 s) and reports
+    whether the object was lifted.
 
     ## Action Space
     ``Box(shape=(5,), float32)``: ``[cx, cy, angle, width, height]``. ``cx, cy``: the

@@ -1,35 +1,148 @@
-"""Inference wrapper around the trained stacked sparse auto-encoder, and its weight files.
+"""The stacked sparse auto-encoder evaluator (paper Sec. III-B/C, eqs. 3-6) and its weight file.
 
-:class:`GraspEvaluator` scores feature vectors (N, 4032) in chunks under
-``torch.inference_mode``; the input standardisation is folded into the first layer once,
-so scoring costs three matrix products and two sigmoids per chunk.
+The network is ``x -> standardise -> h1 = g(W1 z + b1) -> h2 = g(W2 h1 + b2) -> phi``,
+with ``g`` the logistic sigmoid and ``phi = w3 . h2 + b3`` a linear output unit whose
+sigmoid is ``P(graspable | x)`` (eq. 6). The score of a rectangle is ``phi`` itself,
+the pre-sigmoid value. :class:`StackedSparseAutoencoder` is the trainable network
+(trained by :mod:`agents.learning.sae_training`); :class:`GraspEvaluator` scores with it
+(:class:`~agents.evaluators.Evaluator`): the input standardisation is folded into the
+first layer once, so scoring costs three matrix products and two sigmoids per chunk of
+feature vectors, under ``torch.inference_mode``.
 
 Two model sizes are shipped (``assets/weights/evaluator_{stage}.pt``):
 
 * ``"main"``: the evaluator every search agent uses, sized so that batched scoring runs
-  at >= 100,000 candidates/s on two CPU cores (``python -m agents.evaluators.sae --benchmark``).
+  at >= 100,000 candidates/s on two CPU cores (``python -m benchmarks.evaluator_speed``).
 * ``"cascade"``: the much smaller first-stage model of the Lenz et al. two-stage cascade,
   which only has to prune candidates cheaply before the main model re-scores the best.
 
-Run ``python -m agents.learning.train --data DIR --out FILE --stage main|cascade`` to make them.
+Run ``python -m agents.train --data DIR --out FILE --stage main|cascade`` to make them.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
-import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from torch import nn
 
-from agents.learning.sae_training import StackedSparseAutoencoder
+from agents.perception.spec import FEATURE_DIM
+from grasp_env.files import write_atomically
+from grasp_env.paths import asset_path
+
+_STD_FLOOR = 1e-3  # features this flat are treated as constant instead of blown up
+
+
+def as_tensor(x) -> torch.Tensor:
+    """Wrap a numpy array or tensor without copying when possible."""
+    return x if isinstance(x, torch.Tensor) else torch.from_numpy(np.ascontiguousarray(x))
+
+
+def init_linear(layer: nn.Linear, generator: torch.Generator) -> None:
+    """PyTorch's default uniform(+-1/sqrt(fan_in)) initialisation, drawn from ``generator``."""
+    bound = 1.0 / np.sqrt(layer.in_features)
+    with torch.no_grad():
+        for param in (layer.weight, layer.bias):
+            param.copy_((torch.rand(param.shape, generator=generator) * 2 - 1) * bound)
+
+
+class StackedSparseAutoencoder(nn.Module):
+    """Two sigmoid hidden layers and a linear score unit, with built-in standardisation.
+
+    Args:
+        input_dim: Length of one feature vector (4,032 for 7 x 24 x 24 patches).
+        hidden: Sizes ``(h1, h2)`` of the two hidden layers.
+        generator: Source of the initial weights; ``None`` uses a fixed seed of 0.
+
+    The per-feature mean and standard deviation (buffers ``input_mean``, ``input_std``)
+    start as 0 and 1; set them from the training set with :meth:`fit_normalisation`.
+    """
+
+    def __init__(
+        self,
+        input_dim: int,
+        hidden: Sequence[int] = (64, 32),
+        generator: torch.Generator | None = None,
+    ):
+        super().__init__()
+        hidden = tuple(int(h) for h in hidden)
+        if int(input_dim) <= 0:
+            raise ValueError(f"input_dim must be positive, got {input_dim}")
+        if len(hidden) != 2 or min(hidden) <= 0:
+            raise ValueError(f"hidden must be two positive layer sizes, got {hidden}")
+        self.input_dim = int(input_dim)
+        self.hidden = hidden
+        generator = generator if generator is not None else torch.Generator().manual_seed(0)
+        sizes = (self.input_dim, *hidden)
+        self.encoders = nn.ModuleList(
+            nn.Linear(a, b) for a, b in zip(sizes, sizes[1:], strict=False)
+        )
+        self.output = nn.Linear(hidden[-1], 1)
+        for layer in (*self.encoders, self.output):
+            init_linear(layer, generator)
+        self.register_buffer("input_mean", torch.zeros(self.input_dim))
+        self.register_buffer("input_std", torch.ones(self.input_dim))
+
+    def set_normalisation(self, mean, std) -> None:
+        """Set the per-feature standardisation; stds below 1e-3 are raised to 1."""
+        mean = torch.as_tensor(mean, dtype=torch.float32)
+        std = torch.as_tensor(std, dtype=torch.float32)
+        if mean.shape != (self.input_dim,) or std.shape != (self.input_dim,):
+            raise ValueError(
+                f"normalisation mean/std must have shape ({self.input_dim},), "
+                f"got {tuple(mean.shape)} and {tuple(std.shape)}"
+            )
+        if not (torch.isfinite(mean).all() and torch.isfinite(std).all()):
+            raise ValueError("normalisation mean/std must be finite")
+        self.input_mean.copy_(mean)
+        self.input_std.copy_(torch.where(std < _STD_FLOOR, torch.ones_like(std), std))
+
+    def fit_normalisation(self, features, chunk_size: int = 2048) -> None:
+        """Set mean/std from ``features`` (N, input_dim), accumulated in float64 chunks."""
+        features = as_tensor(features)
+        self._check_features(features)
+        total = torch.zeros(self.input_dim, dtype=torch.float64)
+        total_sq = torch.zeros(self.input_dim, dtype=torch.float64)
+        for start in range(0, features.shape[0], chunk_size):
+            chunk = features[start : start + chunk_size].to(torch.float64)
+            total += chunk.sum(0)
+            total_sq += (chunk * chunk).sum(0)
+        n = features.shape[0]
+        mean = total / n
+        std = (total_sq / n - mean * mean).clamp_min(0).sqrt()
+        self.set_normalisation(mean, std)
+
+    def _check_features(self, features: torch.Tensor) -> None:
+        if features.ndim != 2 or features.shape[1] != self.input_dim:
+            raise ValueError(
+                f"features must have shape (N, {self.input_dim}), got {tuple(features.shape)}"
+            )
+        if features.shape[0] == 0:
+            raise ValueError("features must hold at least one row")
+
+    def standardise(self, x: torch.Tensor) -> torch.Tensor:
+        """Standardised float32 inputs ``(x - mean) / std``."""
+        return (x.to(torch.float32) - self.input_mean) / self.input_std
+
+    def encode(self, x: torch.Tensor, depth: int | None = None) -> torch.Tensor:
+        """Hidden codes of raw inputs ``x`` after the first ``depth`` layers (default all)."""
+        a = self.standardise(x)
+        for layer in self.encoders[:depth]:
+            a = torch.sigmoid(layer(a))
+        return a
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Score ``phi`` (pre-sigmoid output), shape ``(N,)``, of raw inputs ``x``."""
+        return self.output(self.encode(x)).squeeze(-1)
+
+
 
 FORMAT = "pyramid-grasp/sae-evaluator"
 FORMAT_VERSION = 1
-FEATURE_DIM = 4032  # 7 channels x 24 x 24, as agents/features.py makes them
 STAGE_HIDDEN: dict[str, tuple[int, int]] = {"main": (64, 32), "cascade": (16, 8)}
 _REQUIRED_KEYS = ("format", "format_version", "config", "state_dict", "normalisation", "summary")
 
@@ -88,10 +201,6 @@ class GraspEvaluator:
             ]
             return [(w.T.float().contiguous(), b.float().contiguous()) for w, b in layers]
 
-    def refresh(self) -> None:
-        """Recompute the folded weights after ``self.model`` was changed in place."""
-        self._folded = self._fold_layers()
-
     def score(self, features: np.ndarray) -> np.ndarray:
         """Scores ``phi`` (pre-sigmoid output; higher is more graspable), shape ``(N,)`` float32.
 
@@ -141,9 +250,8 @@ class GraspEvaluator:
             },
             "summary": self.summary,
         }
-        tmp = path.with_name(f".{path.name}.tmp")
-        torch.save(payload, tmp)
-        os.replace(tmp, path)  # never leave a half-written weight file behind
+        # Never leave a half-written weight file behind.
+        write_atomically(path, lambda file: torch.save(payload, file))
         return path
 
     @classmethod
@@ -209,9 +317,6 @@ def default_weights_path(stage: str = "main") -> Path:
     """Path of the shipped weights of ``stage`` ("main" or "cascade")."""
     if stage not in STAGE_HIDDEN:
         raise ValueError(f"stage must be one of {sorted(STAGE_HIDDEN)}, got {stage!r}")
-    # Imported here: grasp_env's package init pulls in MuJoCo, which scoring never needs.
-    from grasp_env.paths import asset_path
-
     return asset_path("weights", f"evaluator_{stage}.pt")
 
 
@@ -226,47 +331,6 @@ def load_default(stage: str = "main") -> GraspEvaluator:
     if not path.is_file():
         raise EvaluatorFileError(
             f"{path}: evaluator weight file not found; train it with "
-            f"`python -m agents.learning.train --data DIR --stage {stage} --out {path}`"
+            f"`python -m agents.train --data DIR --stage {stage} --out {path}`"
         )
     return GraspEvaluator.load(path)
-
-
-def measure_throughput(
-    evaluator: GraspEvaluator, n_candidates: int = 32768, repeats: int = 5, seed: int = 0
-) -> float:
-    """Best-of-``repeats`` scoring rate (candidates/s) on random float32 features."""
-    features = np.random.default_rng(seed).normal(size=(n_candidates, evaluator.input_dim))
-    features = features.astype(np.float32)
-    evaluator.score(features[: evaluator.chunk_size])  # warm-up: allocator, thread pool
-    best = np.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        evaluator.score(features)
-        best = min(best, time.perf_counter() - start)
-    return n_candidates / best
-
-
-def _benchmark(threads: int, n_candidates: int) -> None:
-    torch.set_num_threads(threads)
-    print(f"scoring throughput, torch threads={threads}, {n_candidates} candidates:")
-    for stage, hidden in STAGE_HIDDEN.items():
-        evaluator = GraspEvaluator(StackedSparseAutoencoder(FEATURE_DIM, hidden))
-        rate = measure_throughput(evaluator, n_candidates)
-        print(f"  {stage:8s} hidden={hidden}: {rate:,.0f} candidates/s")
-
-
-def main(argv: list[str] | None = None) -> None:
-    """``python -m agents.evaluators.sae --benchmark``: print scoring throughput of both sizes."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--benchmark", action="store_true", help="measure scoring throughput")
-    parser.add_argument("--threads", type=int, default=2, help="torch intra-op threads")
-    parser.add_argument("--candidates", type=int, default=32768, help="batch size to score")
-    args = parser.parse_args(argv)
-    if not args.benchmark:
-        parser.print_help()
-        return
-    _benchmark(args.threads, args.candidates)
-
-
-if __name__ == "__main__":
-    main()

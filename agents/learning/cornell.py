@@ -38,9 +38,7 @@ integer (below 2**24, hence exact in float32), and always read colour from
 the PNG. :func:`pack_rgb` / :func:`unpack_rgb` convert.
 """
 
-import os
 import re
-import tempfile
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -50,6 +48,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
+from grasp_env.files import write_atomically
 from grasp_env.geometry.camera import deproject
 from grasp_env.geometry.metrics import as_rectangles
 from grasp_env.geometry.rectangles import rectangle_corners, rectangle_from_corners
@@ -323,18 +322,6 @@ def iter_cornell(directory, depth_from: str = "z") -> Iterator[CornellScene]:
 # ----------------------------------------------------------------------------- writing
 
 
-def _write_atomically(path: Path, data: bytes) -> None:
-    """Write to a temporary file beside ``path``, then rename it over ``path``."""
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as file:
-            file.write(data)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-
-
 def point_cloud_text(rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray) -> str:
     """PCD v.7 ASCII text of the camera-frame cloud of every pixel with ``depth > 0``."""
     height, width = depth.shape
@@ -417,8 +404,8 @@ def write_cornell_scene(
     ok, png = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     if not ok:
         raise ValueError(f"could not encode the image of {name} as PNG")
-    _write_atomically(paths.image, png.tobytes())
-    _write_atomically(paths.point_cloud, point_cloud_text(rgb, depth, intrinsics).encode("ascii"))
-    _write_atomically(paths.positives, rectangles_text(positives).encode("ascii"))
-    _write_atomically(paths.negatives, rectangles_text(negatives).encode("ascii"))
+    write_atomically(paths.image, png.tobytes())
+    write_atomically(paths.point_cloud, point_cloud_text(rgb, depth, intrinsics).encode("ascii"))
+    write_atomically(paths.positives, rectangles_text(positives).encode("ascii"))
+    write_atomically(paths.negatives, rectangles_text(negatives).encode("ascii"))
     return paths

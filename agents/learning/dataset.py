@@ -1,6 +1,6 @@
 """Label grasp rectangles with our own simulator.
 
-    python -m agents.learning.dataset --scenes 120 --trials-per-scene 64 --out data/grasps
+    python -m agents.dataset --scenes 120 --trials-per-scene 64 --out data/grasps
 
 Each scene (object, seed) is reset and rendered once; then every candidate rectangle
 is executed on the *same* settled state, restored in the simulator, and labelled by
@@ -20,21 +20,26 @@ Output, in ``--out``:
 
 from __future__ import annotations
 
-import argparse
 import multiprocessing
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 from tqdm import tqdm
 
-import grasp_env  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 from agents.learning import shards
 from agents.learning.cornell import write_cornell_scene
-from agents.perception.patches import channel_map, patch_features
+from agents.perception.channels import channel_map
+from agents.perception.patches import patch_features
+from grasp_env.cli import names, parse
+from grasp_env.env import PyramidGraspEnv
+from grasp_env.geometry.rectangles import wrap_angle
+from grasp_env.objects import load_object
+from grasp_env.sensors import available_depth_models
 
 DEFAULT_OBJECTS = (
     "flashlight",
@@ -55,42 +60,59 @@ DEFAULT_OBJECTS = (
 )
 # Fractions of a scene's trials by kind of candidate (the rest: sampled over the object).
 REFERENCE_SHARE, PERTURBED_SHARE, TABLE_SHARE = 0.15, 0.45, 0.05
-JAW_HEIGHT_PX = 28.0  # 4 cm pads seen from 0.8 m (fx = 525)
-# Widths of rectangles sampled over the object: the span of the search agents' sizes
-# (agents.search.space.DEFAULT_SIZES), a little beyond on both sides.
+# Rectangles sampled over the object: about the 4 cm pads seen from 0.8 m (fx = 525) across,
+# and widths spanning the search agents' sizes (agents.search.space.DEFAULT_SIZES), a little
+# beyond on both sides. (learning does not import search, so these are the dataset's own.)
+JAW_HEIGHT_PX = 28.0
 SAMPLED_WIDTH_PX = (30.0, 72.0)
 OBJECT_ABOVE_TABLE = 0.008  # metres: depth this much nearer than the table is "object"
 
 
 @dataclass(frozen=True)
 class DatasetConfig:
-    """What a dataset run generates (recorded in ``meta.json``)."""
+    """Label grasp rectangles with the simulator (``python -m agents.dataset``).
+
+    Every field but ``out`` and ``workers`` defines the dataset and is recorded in
+    ``meta.json`` (:meth:`record`).
+    """
 
     scenes: int
     """Number of scenes (one object each, objects taken in turn)."""
     trials_per_scene: int
     """Rectangles executed per scene."""
-    objects: tuple[str, ...] = DEFAULT_OBJECTS
-    """Objects, by name, ``ycb:*`` or mesh path."""
+    out: Path = Path("data/grasps")
+    """Dataset directory; a rerun with the same options resumes."""
+    objects: Annotated[tuple[str, ...], names("the paper's six and nine YCB scans")] = (
+        DEFAULT_OBJECTS)
+    """Objects, by name, ``ycb:*`` or mesh path (taken in turn)."""
     seed: int = 0
     """Base seed: scene i uses seed + i for the env and the candidate sampler."""
     scenes_per_shard: int = 4
     """Scenes written together in one shard (the unit of resume)."""
+    workers: int = 1
+    """Local worker processes."""
     depth_noise: str = "kinect"
-    """The env's depth noise model."""
+    """The env's depth model (see grasp_env.sensors)."""
     cornell: bool = True
     """Also write each scene in the Cornell layout."""
 
+    def check(self) -> None:
+        """Raise ValueError on options no dataset could be made with."""
+        for name in ("scenes", "trials_per_scene", "scenes_per_shard", "workers"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, "
+                                 f"got {getattr(self, name)}")
+        if not self.objects:
+            raise ValueError("--objects must name at least one object")
+        if self.depth_noise not in available_depth_models():
+            raise ValueError(f"--depth-noise must be one of {available_depth_models()}, "
+                             f"got {self.depth_noise!r}")
 
-def _validate(config: DatasetConfig) -> None:
-    if config.scenes < 1:
-        raise ValueError(f"--scenes must be >= 1, got {config.scenes}")
-    if config.trials_per_scene < 1:
-        raise ValueError(f"--trials-per-scene must be >= 1, got {config.trials_per_scene}")
-    if config.scenes_per_shard < 1:
-        raise ValueError(f"--scenes-per-shard must be >= 1, got {config.scenes_per_shard}")
-    if not config.objects:
-        raise ValueError("--objects must name at least one object")
+    def record(self) -> dict:
+        """The fields that define the dataset's content, as ``meta.json`` records them."""
+        content = asdict(self)
+        del content["out"], content["workers"]
+        return content | {"objects": list(self.objects)}
 
 
 def candidate_rectangles(
@@ -132,7 +154,7 @@ def candidate_rectangles(
     rects = np.concatenate(parts)
     rects[:, 0] = np.clip(rects[:, 0], 0, w - 1)
     rects[:, 1] = np.clip(rects[:, 1], 0, h - 1)
-    rects[:, 2] = grasp_env.geometry.rectangles.wrap_angle(rects[:, 2])
+    rects[:, 2] = wrap_angle(rects[:, 2])
     rects[:, 3] = np.clip(rects[:, 3], 12.0, 90.0)
     return rects.astype(np.float32)
 
@@ -154,9 +176,7 @@ def _random_rects(cx, cy, rng: np.random.Generator) -> np.ndarray:
 _ENVS: dict = {}  # per worker process: one env per object, reused across shards
 
 
-def _env_for(name: str, depth_noise: str):
-    from grasp_env.env import PyramidGraspEnv
-
+def _env_for(name: str, depth_noise: str) -> PyramidGraspEnv:
     key = (name, depth_noise)
     if key not in _ENVS:
         _ENVS[key] = PyramidGraspEnv(object=name, depth_noise=depth_noise)
@@ -189,7 +209,7 @@ def label_scene(config: DatasetConfig, scene_index: int) -> tuple[dict[str, np.n
     return records, obs
 
 
-def generate_shard(config: DatasetConfig, out: str, shard_index: int) -> int:
+def generate_shard(config: DatasetConfig, shard_index: int) -> int:
     """Label and write one shard; returns the number of trials it holds."""
     first = shard_index * config.scenes_per_shard
     scene_ids = range(first, min(first + config.scenes_per_shard, config.scenes))
@@ -200,7 +220,7 @@ def generate_shard(config: DatasetConfig, out: str, shard_index: int) -> int:
         if config.cornell:
             good = records["labels"] == 1
             write_cornell_scene(
-                Path(out) / "cornell",
+                config.out / "cornell",
                 scene_index,
                 obs["rgb"],
                 obs["depth"],
@@ -209,12 +229,12 @@ def generate_shard(config: DatasetConfig, out: str, shard_index: int) -> int:
                 records["rectangles"][~good],
             )
     merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    shards.write_shard(out, shard_index, merged)
+    shards.write_shard(config.out, shard_index, merged)
     return len(merged["labels"])
 
 
-def _check_resumable(out: Path, config: DatasetConfig) -> None:
-    wanted = asdict(config) | {"objects": list(config.objects)}
+def _check_resumable(config: DatasetConfig) -> None:
+    out, wanted = config.out, config.record()
     if not (out / shards.META_FILENAME).exists():
         return
     meta = shards.read_meta(out)
@@ -226,26 +246,26 @@ def _check_resumable(out: Path, config: DatasetConfig) -> None:
         )
 
 
-def generate(config: DatasetConfig, out: str | Path, workers: int = 1) -> dict:
+def generate(config: DatasetConfig) -> dict:
     """Generate (or resume) a dataset; returns counts and the measured trial rate."""
-    _validate(config)
+    config.check()
     for name in config.objects:  # fail fast on a bad object name or file
-        grasp_env.load_object(name)
-    out = Path(out)
-    _check_resumable(out, config)
-    shards.write_meta(out, {"config": asdict(config) | {"objects": list(config.objects)}})
+        load_object(name)
+    out = config.out
+    _check_resumable(config)
+    shards.write_meta(out, {"config": config.record()})
     n_shards = -(-config.scenes // config.scenes_per_shard)
     todo = sorted(set(range(n_shards)) - shards.finished_shards(out))
     trials, t0 = 0, time.perf_counter()
     with tqdm(total=n_shards, initial=n_shards - len(todo), desc="shards", unit="shard") as bar:
-        if workers <= 1:
+        if config.workers <= 1:
             for i in todo:
-                trials += generate_shard(config, str(out), i)
+                trials += generate_shard(config, i)
                 bar.update()
         else:
             ctx = multiprocessing.get_context("spawn")  # GL contexts do not survive fork
-            with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-                futures = [pool.submit(generate_shard, config, str(out), i) for i in todo]
+            with ProcessPoolExecutor(config.workers, mp_context=ctx) as pool:
+                futures = [pool.submit(generate_shard, config, i) for i in todo]
                 for f in futures:
                     trials += f.result()
                     bar.update()
@@ -259,42 +279,18 @@ def generate(config: DatasetConfig, out: str | Path, workers: int = 1) -> dict:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description="Label grasp rectangles with the simulator.")
-    p.add_argument("--scenes", type=int, required=True, help="number of scenes")
-    p.add_argument("--trials-per-scene", type=int, required=True, help="rectangles per scene")
-    p.add_argument("--out", required=True, help="dataset directory")
-    p.add_argument(
-        "--objects",
-        nargs="+",
-        default=list(DEFAULT_OBJECTS),
-        help="object names, ycb:* names or mesh paths (taken in turn)",
-    )
-    p.add_argument("--seed", type=int, default=0, help="base seed")
-    p.add_argument("--scenes-per-shard", type=int, default=4, help="scenes per shard")
-    p.add_argument("--workers", type=int, default=1, help="local worker processes")
-    p.add_argument("--depth-noise", choices=["kinect", "none"], default="kinect")
-    p.add_argument("--no-cornell", action="store_true", help="skip the Cornell-layout export")
-    args = p.parse_args(argv)
-    config = DatasetConfig(
-        scenes=args.scenes,
-        trials_per_scene=args.trials_per_scene,
-        objects=tuple(args.objects),
-        seed=args.seed,
-        scenes_per_shard=args.scenes_per_shard,
-        depth_noise=args.depth_noise,
-        cornell=not args.no_cornell,
-    )
+    config = parse(DatasetConfig, argv)
     try:
-        stats = generate(config, args.out, workers=args.workers)
+        stats = generate(config)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    data = shards.load_dataset(args.out)
+    data = shards.load_dataset(config.out)
     rate = data["labels"].mean() if len(data["labels"]) else 0.0
     print(
-        f"{len(data['labels'])} labelled trials in {args.out} ({rate:.1%} positive); "
+        f"{len(data['labels'])} labelled trials in {config.out} ({rate:.1%} positive); "
         f"{stats['new_trials']} new in {stats['seconds']:.1f} s = "
-        f"{stats['trials_per_s']:.1f} trials/s with {args.workers} worker(s) (goal >= 20/s)"
+        f"{stats['trials_per_s']:.1f} trials/s with {config.workers} worker(s) (goal >= 20/s)"
     )
     return 0
 

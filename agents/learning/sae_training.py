@@ -1,9 +1,5 @@
-"""Stacked sparse auto-encoder grasp evaluator (paper Sec. III-B/C, eqs. 3-6).
-
-The network is ``x -> standardise -> h1 = g(W1 z + b1) -> h2 = g(W2 h1 + b2) -> phi``,
-with ``g`` the logistic sigmoid and ``phi = w3 . h2 + b3`` a linear output unit whose
-sigmoid is ``P(graspable | x)`` (eq. 6). The score of a rectangle is ``phi`` itself,
-the pre-sigmoid value.
+"""Training the stacked sparse auto-encoder
+(:class:`agents.evaluators.sae.StackedSparseAutoencoder`).
 
 Training follows the paper:
 
@@ -23,118 +19,13 @@ shuffling) and returns per-epoch histories.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-_STD_FLOOR = 1e-3  # features this flat are treated as constant instead of blown up
-
-
-def _as_tensor(x) -> torch.Tensor:
-    """Wrap a numpy array or tensor without copying when possible."""
-    return x if isinstance(x, torch.Tensor) else torch.from_numpy(np.ascontiguousarray(x))
-
-
-def _init_linear(layer: nn.Linear, generator: torch.Generator) -> None:
-    """PyTorch's default uniform(+-1/sqrt(fan_in)) initialisation, drawn from ``generator``."""
-    bound = 1.0 / np.sqrt(layer.in_features)
-    with torch.no_grad():
-        for param in (layer.weight, layer.bias):
-            param.copy_((torch.rand(param.shape, generator=generator) * 2 - 1) * bound)
-
-
-class StackedSparseAutoencoder(nn.Module):
-    """Two sigmoid hidden layers and a linear score unit, with built-in standardisation.
-
-    Args:
-        input_dim: Length of one feature vector (4,032 for 7 x 24 x 24 patches).
-        hidden: Sizes ``(h1, h2)`` of the two hidden layers.
-        generator: Source of the initial weights; ``None`` uses a fixed seed of 0.
-
-    The per-feature mean and standard deviation (buffers ``input_mean``, ``input_std``)
-    start as 0 and 1; set them from the training set with :meth:`fit_normalisation`.
-    """
-
-    def __init__(
-        self,
-        input_dim: int,
-        hidden: Sequence[int] = (64, 32),
-        generator: torch.Generator | None = None,
-    ):
-        super().__init__()
-        hidden = tuple(int(h) for h in hidden)
-        if int(input_dim) <= 0:
-            raise ValueError(f"input_dim must be positive, got {input_dim}")
-        if len(hidden) != 2 or min(hidden) <= 0:
-            raise ValueError(f"hidden must be two positive layer sizes, got {hidden}")
-        self.input_dim = int(input_dim)
-        self.hidden = hidden
-        generator = generator if generator is not None else torch.Generator().manual_seed(0)
-        sizes = (self.input_dim, *hidden)
-        self.encoders = nn.ModuleList(
-            nn.Linear(a, b) for a, b in zip(sizes, sizes[1:], strict=False)
-        )
-        self.output = nn.Linear(hidden[-1], 1)
-        for layer in (*self.encoders, self.output):
-            _init_linear(layer, generator)
-        self.register_buffer("input_mean", torch.zeros(self.input_dim))
-        self.register_buffer("input_std", torch.ones(self.input_dim))
-
-    def set_normalisation(self, mean, std) -> None:
-        """Set the per-feature standardisation; stds below 1e-3 are raised to 1."""
-        mean = torch.as_tensor(mean, dtype=torch.float32)
-        std = torch.as_tensor(std, dtype=torch.float32)
-        if mean.shape != (self.input_dim,) or std.shape != (self.input_dim,):
-            raise ValueError(
-                f"normalisation mean/std must have shape ({self.input_dim},), "
-                f"got {tuple(mean.shape)} and {tuple(std.shape)}"
-            )
-        if not (torch.isfinite(mean).all() and torch.isfinite(std).all()):
-            raise ValueError("normalisation mean/std must be finite")
-        self.input_mean.copy_(mean)
-        self.input_std.copy_(torch.where(std < _STD_FLOOR, torch.ones_like(std), std))
-
-    def fit_normalisation(self, features, chunk_size: int = 2048) -> None:
-        """Set mean/std from ``features`` (N, input_dim), accumulated in float64 chunks."""
-        features = _as_tensor(features)
-        self._check_features(features)
-        total = torch.zeros(self.input_dim, dtype=torch.float64)
-        total_sq = torch.zeros(self.input_dim, dtype=torch.float64)
-        for start in range(0, features.shape[0], chunk_size):
-            chunk = features[start : start + chunk_size].to(torch.float64)
-            total += chunk.sum(0)
-            total_sq += (chunk * chunk).sum(0)
-        n = features.shape[0]
-        mean = total / n
-        std = (total_sq / n - mean * mean).clamp_min(0).sqrt()
-        self.set_normalisation(mean, std)
-
-    def _check_features(self, features: torch.Tensor) -> None:
-        if features.ndim != 2 or features.shape[1] != self.input_dim:
-            raise ValueError(
-                f"features must have shape (N, {self.input_dim}), got {tuple(features.shape)}"
-            )
-        if features.shape[0] == 0:
-            raise ValueError("features must hold at least one row")
-
-    def standardise(self, x: torch.Tensor) -> torch.Tensor:
-        """Standardised float32 inputs ``(x - mean) / std``."""
-        return (x.to(torch.float32) - self.input_mean) / self.input_std
-
-    def encode(self, x: torch.Tensor, depth: int | None = None) -> torch.Tensor:
-        """Hidden codes of raw inputs ``x`` after the first ``depth`` layers (default all)."""
-        a = self.standardise(x)
-        for layer in self.encoders[:depth]:
-            a = torch.sigmoid(layer(a))
-        return a
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """Score ``phi`` (pre-sigmoid output), shape ``(N,)``, of raw inputs ``x``."""
-        return self.output(self.encode(x)).squeeze(-1)
+from agents.evaluators.sae import StackedSparseAutoencoder, as_tensor, init_linear
 
 
 @dataclass(frozen=True)
@@ -225,7 +116,7 @@ def pretrain_layer(
         )
     transform = transform or (lambda batch: batch.to(torch.float32))
     decoder = nn.Linear(encoder.out_features, encoder.in_features)
-    _init_linear(decoder, generator)
+    init_linear(decoder, generator)
     optimiser = torch.optim.Adam(
         [*encoder.parameters(), *decoder.parameters()], lr=config.learning_rate
     )
@@ -275,7 +166,7 @@ def pretrain(
     Returns:
         One history per layer, as returned by :func:`pretrain_layer`.
     """
-    inputs = _as_tensor(features)
+    inputs = as_tensor(features)
     model._check_features(inputs)
     if config.max_samples is not None:
         if config.max_samples <= 0:
@@ -314,7 +205,7 @@ def class_weights(labels: torch.Tensor) -> torch.Tensor:
 @torch.inference_mode()
 def mean_bce(model: StackedSparseAutoencoder, features, labels, chunk_size: int = 8192) -> float:
     """Unweighted mean binary cross-entropy of ``model`` on ``(features, labels)``."""
-    features, labels = _as_tensor(features), _as_tensor(labels).float()
+    features, labels = as_tensor(features), as_tensor(labels).float()
     total = 0.0
     for start in range(0, features.shape[0], chunk_size):
         phi = model(features[start : start + chunk_size])
@@ -349,7 +240,7 @@ def finetune(
         and ``validation_loss`` when ``validation`` is given.
     """
     _check_positive(config)
-    features, labels = _as_tensor(features), _as_tensor(labels)
+    features, labels = as_tensor(features), as_tensor(labels)
     model._check_features(features)
     if labels.shape != (features.shape[0],):
         raise ValueError(

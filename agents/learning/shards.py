@@ -17,7 +17,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import tempfile
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -26,8 +25,10 @@ from typing import Any
 
 import numpy as np
 
+from agents.perception.spec import FEATURE_DIM
+from grasp_env.files import write_atomically
+
 FORMAT_VERSION = 1
-FEATURE_DIM = 4032  # 7 channels x 24 x 24, see agents/features.py
 META_FILENAME = "meta.json"
 _SHARD_PATTERN = re.compile(r"^shard_(\d{5})\.npz$")
 
@@ -105,20 +106,6 @@ def _validate_records(
     return out
 
 
-def _atomic_write(path: Path, write) -> None:
-    """Call ``write(file)`` on a temporary file next to ``path``, then rename it into place."""
-    handle, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as file:
-            write(file)
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(tmp_name, path)
-    except BaseException:
-        Path(tmp_name).unlink(missing_ok=True)
-        raise
-
-
 def write_shard(
     directory: str | os.PathLike,
     shard_index: int,
@@ -144,7 +131,7 @@ def write_shard(
     path = shard_path(directory, shard_index)
     arrays = _validate_records(records, feature_dim, str(path))
     path.parent.mkdir(parents=True, exist_ok=True)
-    _atomic_write(path, lambda file: np.savez(file, **arrays))
+    write_atomically(path, lambda file: np.savez(file, **arrays))
     return path
 
 
@@ -180,7 +167,7 @@ def write_meta(directory: str | os.PathLike, meta: Mapping[str, Any] | None = No
     text = json.dumps(meta, indent=2, sort_keys=True)  # raises TypeError if not serialisable
     path = Path(directory) / META_FILENAME
     path.parent.mkdir(parents=True, exist_ok=True)
-    _atomic_write(path, lambda file: file.write(text.encode()))
+    write_atomically(path, lambda file: file.write(text.encode()))
     return path
 
 

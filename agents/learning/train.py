@@ -1,7 +1,7 @@
 """Train the grasp evaluator on a labelled-grasp dataset and report how well it generalises.
 
-    python -m agents.learning.train --data data/grasps --out assets/weights/evaluator_main.pt
-    python -m agents.learning.train --data data/grasps --stage cascade \\
+    python -m agents.train --data data/grasps --out assets/weights/evaluator_main.pt
+    python -m agents.train --data data/grasps --stage cascade \\
         --out assets/weights/evaluator_cascade.pt
 
 Steps:
@@ -10,7 +10,8 @@ Steps:
    ``(scene_seed, scene_index)`` pair: one render, many grasp trials), so no trial of a
    test scene is seen in training.
 2. Standardise features, pre-train both hidden layers as sparse auto-encoders, fine-tune
-   the stack (:mod:`agents.learning.sae_training`); save the scene-split model as the evaluator file.
+   the stack (:mod:`agents.learning.sae_training`); save the scene-split model as the
+   evaluator file.
 3. With two or more objects, train a second model with some objects left out entirely
    and report it too (how the evaluator does on objects it never saw); not saved.
 4. Write ``report.json``, ``report.md`` and ``training_curves.png`` to ``--report`` and
@@ -20,11 +21,10 @@ Steps:
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,9 +32,11 @@ import numpy as np
 import torch
 from scipy.stats import rankdata
 
-from agents.evaluators.sae import FEATURE_DIM, STAGE_HIDDEN, GraspEvaluator
-from agents.learning.sae_training import FinetuneConfig, PretrainConfig, StackedSparseAutoencoder, finetune, pretrain
+from agents.evaluators.sae import STAGE_HIDDEN, GraspEvaluator, StackedSparseAutoencoder
+from agents.learning.sae_training import FinetuneConfig, PretrainConfig, finetune, pretrain
 from agents.learning.shards import load_dataset
+from agents.perception.spec import FEATURE_DIM
+from grasp_env.cli import parse
 
 GOAL_AUC = 0.90
 GOAL_ACCURACY = 0.85
@@ -175,7 +177,7 @@ def run_split(
     data: dict[str, np.ndarray],
     train_rows: np.ndarray,
     test_rows: np.ndarray,
-    args: argparse.Namespace,
+    config: TrainConfig,
     extra: dict[str, Any] | None = None,
 ) -> tuple[GraspEvaluator, dict[str, Any]]:
     """Train on ``train_rows``, evaluate on ``test_rows``; returns evaluator and result."""
@@ -184,12 +186,12 @@ def run_split(
     model, histories = train_model(
         features[train_rows],
         labels[train_rows],
-        tuple(args.hidden),
-        pretrain_config(args),
-        finetune_config(args),
-        args.seed,
+        tuple(config.hidden),
+        pretrain_config(config),
+        finetune_config(config),
+        config.seed,
         validation=(features[test_rows], labels[test_rows]),
-        progress=not args.no_progress,
+        progress=config.progress,
     )
     evaluator = GraspEvaluator(model)
     result = {
@@ -204,24 +206,24 @@ def run_split(
     return evaluator, result
 
 
-def pretrain_config(args: argparse.Namespace) -> PretrainConfig:
+def pretrain_config(config: TrainConfig) -> PretrainConfig:
     """Pre-training settings from the command line."""
     return PretrainConfig(
-        epochs=args.epochs_pretrain,
-        batch_size=args.batch_size,
-        learning_rate=args.lr,
-        lambda_sparse=args.lambda_sparse,
-        max_samples=args.pretrain_samples,
+        epochs=config.epochs_pretrain,
+        batch_size=config.batch_size,
+        learning_rate=config.lr,
+        lambda_sparse=config.lambda_sparse,
+        max_samples=config.pretrain_samples,
     )
 
 
-def finetune_config(args: argparse.Namespace) -> FinetuneConfig:
+def finetune_config(config: TrainConfig) -> FinetuneConfig:
     """Fine-tuning settings from the command line."""
     return FinetuneConfig(
-        epochs=args.epochs_finetune,
-        batch_size=args.batch_size,
-        learning_rate=args.lr,
-        weight_decay=args.weight_decay,
+        epochs=config.epochs_finetune,
+        batch_size=config.batch_size,
+        learning_rate=config.lr,
+        weight_decay=config.weight_decay,
     )
 
 
@@ -319,136 +321,124 @@ def _json_ready(value):
 # --- command line ----------------------------------------------------------------------
 
 
-def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    """The command-line options (see ``--help``)."""
-    parser = argparse.ArgumentParser(description="Train the SAE grasp evaluator.")
-    parser.add_argument("--data", required=True, type=Path, help="dataset directory (shards)")
-    parser.add_argument("--out", required=True, type=Path, help="evaluator file to write (.pt)")
-    parser.add_argument(
-        "--stage",
-        choices=sorted(STAGE_HIDDEN),
-        default="main",
-        help="model size: the main evaluator or the cascade's first stage",
-    )
-    parser.add_argument(
-        "--hidden",
-        type=int,
-        nargs=2,
-        metavar=("H1", "H2"),
-        help="hidden layer sizes (default: by --stage)",
-    )
-    parser.add_argument(
-        "--lambda-sparse",
-        type=float,
-        default=PretrainConfig.lambda_sparse,
-        help="L1 code penalty of the auto-encoders (eq. 5)",
-    )
-    parser.add_argument(
-        "--epochs-pretrain",
-        type=int,
-        default=PretrainConfig.epochs,
-        help="pre-training epochs per layer",
-    )
-    parser.add_argument(
-        "--pretrain-samples",
-        type=int,
-        default=PretrainConfig.max_samples,
-        help="pre-train on a random subset of at most this many records",
-    )
-    parser.add_argument(
-        "--epochs-finetune", type=int, default=FinetuneConfig.epochs, help="fine-tuning epochs"
-    )
-    parser.add_argument("--batch-size", type=int, default=256)
-    parser.add_argument("--lr", type=float, default=1e-3, help="Adam(W) learning rate")
-    parser.add_argument("--weight-decay", type=float, default=FinetuneConfig.weight_decay)
-    parser.add_argument(
-        "--test-fraction", type=float, default=0.2, help="share of scenes (and of objects) held out"
-    )
-    parser.add_argument("--seed", type=int, default=0, help="seed of splits, init and batches")
-    # One thread: batch-256 products are too small to split well; measured 53 s vs 96 s
-    # (2 threads) for 30k records on the shared 2-core machine.
-    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
-    parser.add_argument(
-        "--report", type=Path, help="report directory (default: <out without .pt>_report)"
-    )
-    parser.add_argument(
-        "--no-object-split", action="store_true", help="skip the leave-objects-out model"
-    )
-    parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
-    args = parser.parse_args(argv)
-    args.hidden = tuple(args.hidden) if args.hidden else STAGE_HIDDEN[args.stage]
-    if not 0 < args.test_fraction < 1:
-        parser.error("--test-fraction must be in (0, 1)")
-    if args.report is None:
-        args.report = args.out.with_name(f"{args.out.stem}_report")
-    return args
+@dataclass
+class TrainConfig:
+    """Train the SAE grasp evaluator (``python -m agents.train``)."""
+
+    data: Path
+    """Dataset directory (shards)."""
+    out: Path
+    """Evaluator file to write (.pt)."""
+    stage: str = "main"
+    """Model size: ``main`` (the main evaluator) or ``cascade`` (the cascade's first stage)."""
+    hidden: tuple[int, int] | None = None
+    """Hidden layer sizes H1 H2 (default: by --stage)."""
+    lambda_sparse: float = PretrainConfig.lambda_sparse
+    """L1 code penalty of the auto-encoders (eq. 5)."""
+    epochs_pretrain: int = PretrainConfig.epochs
+    """Pre-training epochs per layer."""
+    pretrain_samples: int = PretrainConfig.max_samples
+    """Pre-train on a random subset of at most this many records."""
+    epochs_finetune: int = FinetuneConfig.epochs
+    """Fine-tuning epochs."""
+    batch_size: int = 256
+    lr: float = 1e-3
+    """Adam(W) learning rate."""
+    weight_decay: float = FinetuneConfig.weight_decay
+    test_fraction: float = 0.2
+    """Share of scenes (and of objects) held out."""
+    seed: int = 0
+    """Seed of splits, initialisation and batches."""
+    threads: int = 1
+    """Torch intra-op threads. One: batch-256 products are too small to split well;
+    measured 53 s vs 96 s (2 threads) for 30k records on the shared 2-core machine."""
+    report: Path | None = None
+    """Report directory (default: <out without .pt>_report)."""
+    object_split: bool = True
+    """Also train and report the leave-objects-out model."""
+    progress: bool = True
+    """Show progress bars."""
+
+    def __post_init__(self):
+        if self.hidden is None and self.stage in STAGE_HIDDEN:
+            self.hidden = STAGE_HIDDEN[self.stage]
+        self.hidden = tuple(self.hidden) if self.hidden is not None else None
+        if self.report is None:
+            self.report = self.out.with_name(f"{self.out.stem}_report")
+
+    def check(self) -> None:
+        """Raise ValueError on options no training could use."""
+        if self.stage not in STAGE_HIDDEN:
+            raise ValueError(f"--stage must be one of {sorted(STAGE_HIDDEN)}, got {self.stage!r}")
+        if not 0 < self.test_fraction < 1:
+            raise ValueError("--test-fraction must be in (0, 1)")
 
 
-def train(args: argparse.Namespace) -> dict[str, Any]:
+def train(config: TrainConfig) -> dict[str, Any]:
     """Run the whole training and reporting; returns the report dict."""
-    torch.set_num_threads(args.threads)
-    data = load_dataset(args.data)
+    torch.set_num_threads(config.threads)
+    data = load_dataset(config.data)
     if data["features"].shape[1] != FEATURE_DIM:
         raise ValueError(
-            f"{args.data}: features have {data['features'].shape[1]} values, "
+            f"{config.data}: features have {data['features'].shape[1]} values, "
             f"the evaluator expects {FEATURE_DIM}"
         )
-    rng = np.random.default_rng(args.seed)
-    train_rows, test_rows = split_by_scene(data, args.test_fraction, rng)
-    evaluator, scene_result = run_split("held-out scenes", data, train_rows, test_rows, args)
+    rng = np.random.default_rng(config.seed)
+    train_rows, test_rows = split_by_scene(data, config.test_fraction, rng)
+    evaluator, scene_result = run_split("held-out scenes", data, train_rows, test_rows, config)
     results = [scene_result]
     objects = np.unique(data["object"]).tolist()
-    if len(objects) >= 2 and not args.no_object_split:
-        train_rows, test_rows, held_out = split_by_object(data, args.test_fraction, rng)
+    if len(objects) >= 2 and config.object_split:
+        train_rows, test_rows, held_out = split_by_object(data, config.test_fraction, rng)
         _, object_result = run_split(
             "held-out objects",
             data,
             train_rows,
             test_rows,
-            args,
+            config,
             extra={"held_out_objects": held_out},
         )
         results.append(object_result)
 
-    args.report.mkdir(parents=True, exist_ok=True)
-    curves = args.report / "training_curves.png"
+    config.report.mkdir(parents=True, exist_ok=True)
+    curves = config.report / "training_curves.png"
     plot_curves(results, curves)
     report = {
-        "stage": args.stage,
-        "hidden": list(args.hidden),
-        "data": str(args.data),
+        "stage": config.stage,
+        "hidden": list(config.hidden),
+        "data": str(config.data),
         "records": int(data["labels"].size),
         "positive_rate": float(data["labels"].mean()),
         "scenes": int(group_ids(data["scene_seed"], data["scene_index"]).max() + 1),
         "objects": objects,
         "settings": {
-            "pretrain": asdict(pretrain_config(args)),
-            "finetune": asdict(finetune_config(args)),
-            "seed": args.seed,
-            "test_fraction": args.test_fraction,
+            "pretrain": asdict(pretrain_config(config)),
+            "finetune": asdict(finetune_config(config)),
+            "seed": config.seed,
+            "test_fraction": config.test_fraction,
         },
         "splits": results,
         "goals": goals(scene_result),
-        "model": str(args.out),
+        "model": str(config.out),
         "curves": str(curves),
     }
     evaluator.summary = _json_ready(
         {k: v for k, v in report.items() if k not in ("splits", "model", "curves")}
         | {"held_out_scenes": scene_result["held_out"]}
     )
-    evaluator.save(args.out)
-    (args.report / "report.json").write_text(json.dumps(_json_ready(report), indent=2))
+    evaluator.save(config.out)
+    (config.report / "report.json").write_text(json.dumps(_json_ready(report), indent=2))
     text = markdown(report)
-    (args.report / "report.md").write_text(text)
+    (config.report / "report.md").write_text(text)
     print(text)
     return report
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``python -m agents.learning.train``; returns the exit status."""
-    args = parse_args(argv)
+    """Entry point of ``python -m agents.train``; returns the exit status."""
+    config = parse(TrainConfig, argv)
     try:
-        train(args)
+        train(config)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

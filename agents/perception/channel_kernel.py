@@ -1,8 +1,9 @@
-"""Compiled loops of :func:`agents.perception.patches.channel_map` (numba): one pass per step.
+"""Compiled loops of :func:`agents.perception.channels.channel_map` (numba): one pass per step.
 
-:mod:`agents.perception.patches` owns the maths; here it is written as per-pixel loops, because on the
-small crops a pyramid search maps (a refinement window is about 100 x 100 pixels) the two
-dozen whole-image numpy operations it takes otherwise cost more in calls than in arithmetic.
+:mod:`agents.perception.channels` owns the maths; here it is written as per-pixel loops,
+because on the small crops a pyramid search maps (a refinement window is about 100 x 100
+pixels) the two dozen whole-image numpy operations it takes otherwise cost more in calls
+than in arithmetic.
 The loops are float32 without fast-math; a normal may differ from a numpy version of the
 same formula in its last bit (the order of the length's sums).
 """
@@ -12,9 +13,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-# Output channels: Y U V depth nx ny nz.
-DEPTH = 3
-NORMAL = 4
+from agents.perception.spec import DEPTH_CHANNEL, NORMAL_CHANNEL
+
+# Output channels: Y U V depth nx ny nz (numba freezes these globals at compile time).
+DEPTH = DEPTH_CHANNEL
+NORMAL = NORMAL_CHANNEL
 
 
 @numba.njit(cache=True)

@@ -1,5 +1,5 @@
-"""The fast path of :func:`agents.perception.patches.patch_features` (``fast=True``): whole batches in a
-few compiled calls.
+"""The fast path of :func:`agents.perception.patches.patch_features` (``fast=True``): whole
+batches in a few compiled calls.
 
 The patches are those of the reference path (same grid anchoring, same rounded centres, see
 :mod:`agents.perception.patches`), computed differently. Per anti-aliasing blur, one crop of the map
@@ -15,7 +15,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from agents.perception import patches as spec
+from agents.perception import spec
 from agents.perception.patch_kernel import (
     WINDOW_COST_SAMPLES,
     copy_windows,
@@ -23,6 +23,7 @@ from agents.perception.patch_kernel import (
     sample_grids,
     sample_patches,
 )
+from agents.perception.sampling import antialias_sigma, blur_crop_bounds
 from grasp_env.geometry.rectangles import closing_direction
 
 PATCH = spec.PATCH_SIZE
@@ -40,11 +41,11 @@ def _source(channels: np.ndarray) -> np.ndarray:
 def _blurred_crop(source: np.ndarray, sigma: float, low, high):
     """``source`` blurred with ``sigma`` over ``[low, high)`` (x, y), and the crop's corner.
 
-    The crop is :func:`agents.perception.patches.blur_crop_bounds`, so inside ``[low, high)`` it equals
-    the blurred whole map. A region that misses the map gives a 2x2 map of zeros far away.
+    The crop is :func:`agents.perception.sampling.blur_crop_bounds`, so inside ``[low, high)``
+    it equals the blurred whole map. A region that misses the map gives a 2x2 map of zeros far away.
     """
     rows, cols = source.shape[:2]
-    bounds = spec.blur_crop_bounds(sigma, low[0], low[1], high[0], high[1], cols, rows)
+    bounds = blur_crop_bounds(sigma, low[0], low[1], high[0], high[1], cols, rows)
     if bounds is None:
         return np.zeros((2, 2, source.shape[2]), np.float32), (-(10**9), -(10**9))
     x0, y0, x1, y1 = bounds
@@ -86,7 +87,7 @@ class _BatchGeometry:
         self.sizes = np.diff(self.bounds)
         self.group_of_sorted = np.repeat(np.arange(len(self.sizes)), self.sizes)
         self.first_of_group = starts
-        self.sigma = spec.antialias_sigma(r[starts, 3], r[starts, 4])
+        self.sigma = antialias_sigma(r[starts, 3], r[starts, 4])
 
     def point(self, grid_xy: np.ndarray, members: np.ndarray) -> np.ndarray:
         """Map point of grid node ``grid_xy`` in the frame of sorted rectangle ``members``."""
@@ -120,7 +121,7 @@ def fast_patches(channels: np.ndarray, rectangles: np.ndarray, order: np.ndarray
     """Patches of validated, angle-wrapped ``rectangles`` into ``out`` (see module doc).
 
     ``order[bounds[g]:bounds[g + 1]]`` are the rectangles of group ``g`` (those sharing
-    angle, width and height), see :func:`agents.perception.patches.group_order`. ``origin`` is the
+    angle, width and height), see :func:`agents.perception.sampling.group_order`. ``origin`` is the
     map's pixel (0, 0) in the image the grids are anchored to.
     """
     if len(rectangles) == 0:

@@ -20,11 +20,15 @@ import types
 import numba
 import numpy as np
 
-PATCH = 24
+from agents.perception.spec import DEPTH_CHANNEL, FEATURE_CHANNELS, PATCH_SIZE
+
+# numba freezes these module globals into the compiled code (and its disk cache, which is
+# keyed on this file: clear __pycache__ after changing the spec).
+PATCH = PATCH_SIZE
 PIXELS = PATCH * PATCH
-CHANNELS = 7  # Y U V depth nx ny nz
-SOURCE_CHANNELS = 8  # ... and the depth validity, which is resampled with them
-DEPTH = 3
+CHANNELS = len(FEATURE_CHANNELS)  # Y U V depth nx ny nz
+SOURCE_CHANNELS = CHANNELS + 1  # ... and the depth validity, which is resampled with them
+DEPTH = DEPTH_CHANNEL
 
 # Copying a window out of a grid and normalising it costs about as much as this many point
 # samples (measured on the 2-core development machine; only speed depends on it).

@@ -1,16 +1,18 @@
 """The evaluator's 7-channel features of grasp rectangles (paper Sec. IV, after Lenz et al. 2015).
 
-Pipeline: :func:`channel_map` turns one RGB-D frame into an ``(H, W, 7)`` map (Y U V, depth,
-surface normal), :func:`extract_patches` resamples every candidate rectangle of that map to a
-24x24 patch in the rectangle's own frame, and :func:`normalize_patches` turns the patches into the
-4,032-long input vectors of the network. :func:`patch_features` does both, chunk-wise.
+Pipeline: :func:`~agents.perception.channels.channel_map` turns one RGB-D frame into an
+``(H, W, 7)`` map (Y U V, depth, surface normal), :func:`extract_patches` resamples every
+candidate rectangle of that map to a 24x24 patch in the rectangle's own frame, and
+:func:`normalize_patches` turns the patches into the 4,032-long input vectors of the
+network. :func:`patch_features` does both, chunk-wise.
 
 Patch geometry. Patch column ``i`` and row ``j`` (0..23) sample the image point
 ``c + (i - 11.5) * width / 24 * d + (j - 11.5) * height / 24 * n`` where ``c`` is the centre,
 ``d = closing_direction(angle)`` and ``n = (-d_y, d_x)`` (the across direction of
-:func:`grasp_env.geometry.rectangles.rectangle_corners`), so patch corner (0, 0) is the rectangle's corner
-``p0``, patch x runs ``p0 -> p1`` (closing direction) and patch y runs ``p1 -> p2``. Angles are
-wrapped first: a rectangle and the same one turned by pi are one rectangle and give one patch.
+:func:`grasp_env.geometry.rectangles.rectangle_corners`), so patch corner (0, 0) is the
+rectangle's corner ``p0``, patch x runs ``p0 -> p1`` (closing direction) and patch y runs
+``p1 -> p2``. Angles are wrapped first: a rectangle and the same one turned by pi are one
+rectangle and give one patch.
 
 Sampling. All rectangles sharing (angle, width, height) form a group, and every patch is cut
 from the group's grid: the (pre-blurred) map resampled in the rectangles' frame at patch-pixel
@@ -28,8 +30,8 @@ everything reads 0.
 Two implementations give these patches. The reference one (the default, which the stored
 training features were made with) warps each group's grid with ``cv2.warpAffine`` and copies
 the windows out. The fast one (``patch_features(..., fast=True)``, what the search agents
-use; :mod:`agents.perception.fast_patches`) resamples all grids of a batch in a few compiled parallel
-calls and samples sparse groups point by point; it agrees with the reference to float32
+use; :mod:`agents.perception.fast_patches`) resamples all grids of a batch in a few compiled
+parallel calls and samples sparse groups point by point; it agrees with the reference to float32
 rounding of the sampling coordinates.
 
 Missing depth. Depth 0 means missing, both in the map and in the patches. Depth and normal
@@ -39,55 +41,29 @@ do not drag values towards 0; a patch pixel whose support is less than half vali
 
 from __future__ import annotations
 
-import argparse
-import time
+import functools
 
 import cv2
-import numba
 import numpy as np
 
-from agents.perception import channel_kernel
+from agents.perception.channels import channel_map
+from agents.perception.fast_patches import fast_patches
 from agents.perception.patch_kernel import copy_windows, finish_grid
+from agents.perception.sampling import antialias_sigma, blur_crop_bounds, check_origin, group_order
+from agents.perception.spec import (
+    CHROMA_GAIN,
+    CHROMA_NEUTRAL,
+    DEPTH_CHANNEL,
+    DEPTH_SCALE_M,
+    FEATURE_CHANNELS,
+    FEATURE_DIM,
+    MIN_VALID_FRACTION,
+    PATCH_SIZE,
+    Y_STD_FLOOR,
+)
 from grasp_env.geometry.rectangles import closing_direction, wrap_angle
 
-FEATURE_CHANNELS = ("Y", "U", "V", "depth", "normal_x", "normal_y", "normal_z")
-PATCH_SIZE = 24
-FEATURE_DIM = len(FEATURE_CHANNELS) * PATCH_SIZE * PATCH_SIZE  # 4032
-
-DEPTH_CHANNEL = FEATURE_CHANNELS.index("depth")
-
-# Surface normals: masked Gaussian smoothing of points, then differences across +-radius.
-NORMAL_SMOOTHING_SIGMA_PX = 1.5
-NORMAL_DIFF_RADIUS_PX = 2
-# A resampled depth/normal value needs at least this fraction of valid depth in its support.
-MIN_VALID_FRACTION = 0.5
-
-# Normalisation (see normalize_patches).
-Y_STD_FLOOR = 0.05
-CHROMA_NEUTRAL = 128.0 / 255.0
-CHROMA_GAIN = 4.0
-DEPTH_SCALE_M = 0.02
-
-
 # ----------------------------------------------------------------------------- validation
-
-
-def _check_image_pair(rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray):
-    rgb = np.asarray(rgb)
-    depth = np.asarray(depth)
-    intrinsics = np.asarray(intrinsics)
-    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
-        raise ValueError(f"rgb must be a (H, W, 3) uint8 array, got {rgb.shape} {rgb.dtype}")
-    if not np.issubdtype(depth.dtype, np.floating) or depth.shape != rgb.shape[:2]:
-        raise ValueError(
-            f"depth must be a floating (H, W) array in metres matching rgb {rgb.shape[:2]}, "
-            f"got {depth.shape} {depth.dtype}"
-        )
-    if intrinsics.shape != (3, 3) or not np.all(np.isfinite(intrinsics)):
-        raise ValueError(f"intrinsics must be a finite 3x3 matrix, got shape {intrinsics.shape}")
-    if intrinsics[0, 0] <= 0 or intrinsics[1, 1] <= 0:
-        raise ValueError("intrinsics must have positive focal lengths fx, fy")
-    return rgb, depth, intrinsics.astype(np.float64)
 
 
 def _check_channels(channels: np.ndarray) -> np.ndarray:
@@ -116,81 +92,7 @@ def _check_rectangles(rectangles: np.ndarray) -> np.ndarray:
     return rectangles
 
 
-# ----------------------------------------------------------------------------- channel map
-
-
-def channel_map(rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
-    """Per-pixel evaluator channels of one RGB-D frame.
-
-    Surface normals: the deprojected points are smoothed by normalised convolution with the
-    validity mask (a weighted centroid of real points, so holes neither pull depth towards 0
-    nor bend a plane), then the normal is the cross product of the point differences across
-    ``+-NORMAL_DIFF_RADIUS_PX`` pixels in v and u (loops in :mod:`agents.perception.channel_kernel`).
-
-    Parameters
-    ----------
-    rgb : (H, W, 3) uint8
-        Colour image, RGB order.
-    depth : (H, W) floating
-        Planar depth in metres; ``0``, negative or non-finite values mean missing.
-    intrinsics : (3, 3)
-        Pinhole matrix of this image (scale it for pyramid layers).
-
-    Returns
-    -------
-    (H, W, 7) float32
-        ``FEATURE_CHANNELS``: Y, U, V (OpenCV BT.601 ``RGB2YUV`` divided by 255, so in [0, 1]
-        with neutral chroma at 128/255), depth (metres, 0 where missing) and the camera-frame
-        unit surface normal pointing towards the camera (0 where it cannot be estimated).
-    """
-    rgb, depth, intrinsics = _check_image_pair(rgb, depth, intrinsics)
-    if depth.shape[0] <= 2 * NORMAL_DIFF_RADIUS_PX or depth.shape[1] <= 2 * NORMAL_DIFF_RADIUS_PX:
-        raise ValueError(f"depth must be larger than {2 * NORMAL_DIFF_RADIUS_PX} pixels per side, "
-                         f"got {depth.shape}")
-    depth = np.ascontiguousarray(depth, dtype=np.float32)
-    fx, fy, cx, cy = (np.float32(intrinsics[i, j]) for i, j in ((0, 0), (1, 1), (0, 2), (1, 2)))
-    weighted = np.empty((*depth.shape, 4), np.float32)
-    clean_depth = channel_kernel.weighted_points(depth, fx, fy, cx, cy, weighted)
-    blurred = cv2.GaussianBlur(weighted, (0, 0), NORMAL_SMOOTHING_SIGMA_PX,
-                               borderType=cv2.BORDER_REPLICATE)
-    yuv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2YUV)
-    out = np.empty((*depth.shape, len(FEATURE_CHANNELS)), np.float32)
-    channel_kernel.assemble(yuv, clean_depth, blurred, NORMAL_DIFF_RADIUS_PX,
-                            np.float32(MIN_VALID_FRACTION), out)
-    return out
-
-
 # ----------------------------------------------------------------------------- patch extraction
-
-
-def antialias_sigma(width, height):
-    """Std (pixels) of the isotropic Gaussian pre-blur for a ``width x height`` rectangle.
-
-    The stronger shrink ``k = max(width, height) / 24`` sets it: the Gaussian gets the variance
-    ``(k**2 - 1) / 12`` of a k-pixel box (area) filter beyond one pixel; 0 when not shrinking.
-    Scalars give a float, arrays an array.
-    """
-    k = np.maximum(width, height) / PATCH_SIZE
-    sigma = np.sqrt(np.maximum(k * k - 1.0, 0.0) / 12.0)
-    return float(sigma) if np.ndim(sigma) == 0 else sigma
-
-
-def _blur_radius(sigma: float) -> int:
-    # OpenCV's kernel size for float images: round(8 sigma + 1) | 1.
-    return 0 if sigma <= 0 else (int(round(sigma * 8 + 1)) | 1) // 2
-
-
-def blur_crop_bounds(sigma: float, x0: int, y0: int, x1: int, y1: int, width: int,
-                     height: int) -> tuple[int, int, int, int] | None:
-    """``[x0, x1) x [y0, y1)`` grown by the blur kernel's radius, clipped to the map.
-
-    Blurring that crop gives, inside the region, the values of the blurred whole map (at the
-    map's edges both replicate the border). None when the region misses the map.
-    """
-    margin = _blur_radius(sigma)
-    cx0, cy0 = max(0, int(x0) - margin), max(0, int(y0) - margin)
-    cx1, cy1 = min(width, int(x1) + margin), min(height, int(y1) + margin)
-    return None if cx1 <= cx0 or cy1 <= cy0 else (cx0, cy0, cx1, cy1)
 
 
 class _SourceMaps:
@@ -326,33 +228,12 @@ def _write_outside(out: np.ndarray, rows: np.ndarray, normalise: bool) -> None:
         out[rows, uv] = (np.float32(0.0) - np.float32(CHROMA_NEUTRAL)) * np.float32(CHROMA_GAIN)
 
 
-def group_order(rectangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(order, bounds)``: ``order[bounds[g]:bounds[g + 1]]`` are the indices (increasing) of
-    the rectangles of the ``g``-th distinct (wrapped angle, width, height)."""
-    order = np.lexsort(rectangles[:, [4, 3, 2]].T)  # by angle, then width, then height; stable
-    keys = rectangles[order, 2:5]
-    change = np.flatnonzero(np.any(keys[1:] != keys[:-1], axis=1)) + 1
-    return order, np.concatenate([[0], change, [len(rectangles)]]).astype(np.int64)
-
-
 def _groups(rectangles: np.ndarray):
     """Indices (increasing) of the rectangles of each distinct (wrapped angle, width, height)."""
     if len(rectangles) == 0:
         return []
     order, bounds = group_order(rectangles)
     return np.split(order, bounds[1:-1])
-
-
-def _check_origin(origin) -> np.ndarray:
-    if origin is None:
-        return np.zeros(2)
-    try:
-        values = np.asarray(origin, dtype=np.float64)
-    except (TypeError, ValueError):
-        values = np.full(2, np.nan)
-    if values.shape != (2,) or not np.all(np.isfinite(values)):
-        raise ValueError(f"origin must be a finite (x, y) pair, got {origin!r}")
-    return values
 
 
 def _prepare(channels, rectangles):
@@ -385,7 +266,7 @@ def extract_patches(channels: np.ndarray, rectangles: np.ndarray, origin=None) -
     channels, rectangles = _prepare(channels, rectangles)
     out = np.empty((len(rectangles), FEATURE_DIM), dtype=np.float32)
     _sample_groups(channels, rectangles, out, normalise=False, fast=False,
-                   origin=_check_origin(origin))
+                   origin=check_origin(origin))
     return out.reshape(len(rectangles), len(FEATURE_CHANNELS), PATCH_SIZE, PATCH_SIZE)
 
 
@@ -394,8 +275,6 @@ def _sample_groups(channels: np.ndarray, rectangles: np.ndarray, out: np.ndarray
     """Raw (or, with ``normalise``, normalised) flattened patches of all rectangles into out;
     ``origin`` as :func:`_check_origin` returns it."""
     if fast:
-        from agents.perception.fast_patches import fast_patches  # imports this module's constants
-
         fast_patches(channels, rectangles, *group_order(rectangles), out, normalise, origin)
         return
     groups = _groups(rectangles)
@@ -502,7 +381,8 @@ def patch_features(channels: np.ndarray, rectangles: np.ndarray,
         16 kB per candidate, a large share of the cost.
     fast : bool
         False (default): the reference implementation, which the stored training features
-        were made with. True: the compiled batch implementation (:mod:`agents.perception.fast_patches`),
+        were made with. True: the compiled batch implementation
+        (:mod:`agents.perception.fast_patches`),
         several times faster on search batches; raw values differ from the reference by
         float32 rounding of the sampling coordinates (<= ~1e-5), i.e. up to ~5e-4 after the
         x20 (Y) and x50 (depth) gains.
@@ -513,7 +393,7 @@ def patch_features(channels: np.ndarray, rectangles: np.ndarray,
         ``out`` when given.
     """
     channels, rectangles = _prepare(channels, rectangles)
-    origin = _check_origin(origin)
+    origin = check_origin(origin)
     shape = (len(rectangles), FEATURE_DIM)
     if out is None:
         out = np.empty(shape, dtype=np.float32)
@@ -523,11 +403,12 @@ def patch_features(channels: np.ndarray, rectangles: np.ndarray,
     return out
 
 
+@functools.cache
 def warm_up() -> None:
     """Compile (or load from numba's cache) the feature kernels, so a timed call does not.
 
     The first call in a process otherwise pays ~1 s to load them, ~15 s to compile them
-    when no cache exists.
+    when no cache exists. Later calls return at once.
     """
     rng = np.random.default_rng(0)
     depth = rng.uniform(0.7, 0.8, (40, 60)).astype(np.float32)
@@ -550,96 +431,3 @@ def warm_up() -> None:
         for fast in (False, True):
             patch_features(channels, rectangles, fast=fast)
         extract_patches(channels, rectangles)
-
-
-# ----------------------------------------------------------------------------- benchmark
-
-
-def _benchmark_inputs(rng: np.random.Generator, n_angles: int, sizes, step: int):
-    height, width = 480, 640
-    yy, xx = np.mgrid[0:height, 0:width]
-    rgb = rng.integers(0, 256, (height, width, 3), dtype=np.uint8)
-    rgb = cv2.GaussianBlur(rgb, (0, 0), 3)
-    depth = (1.0 + 0.05 * np.sin(xx / 40.0) * np.cos(yy / 30.0)).astype(np.float32)
-    depth[rng.random(depth.shape) < 0.02] = 0.0
-    intrinsics = np.array([[525.0, 0, 319.5], [0, 525.0, 239.5], [0, 0, 1]])
-    cy, cx = np.mgrid[0:height:step, 0:width:step]
-    centres = np.stack([cx.ravel(), cy.ravel()], axis=1).astype(np.float64)
-    angles = wrap_angle(np.arange(n_angles) * np.pi / n_angles)
-    rects = [np.column_stack([centres, np.full(len(centres), a), np.full(len(centres), w),
-                              np.full(len(centres), h)])
-             for a in angles for (w, h) in sizes]
-    return rgb, depth, intrinsics, np.concatenate(rects)
-
-
-def _small_benchmark_inputs(rng: np.random.Generator, channels: np.ndarray, n_angles: int,
-                            per_group: int):
-    """A 160x120 pyramid layer of ``channels`` and ``per_group`` random rectangles for each of
-    ``n_angles`` x 3 sizes (the benchmark sizes at the layer's 1/4 scale)."""
-    layer = cv2.resize(channels, (160, 120), interpolation=cv2.INTER_AREA)
-    angles = wrap_angle(np.arange(n_angles) * np.pi / n_angles)
-    rects = [np.column_stack([rng.uniform(0, 160, per_group), rng.uniform(0, 120, per_group),
-                              np.full(per_group, a), np.full(per_group, w),
-                              np.full(per_group, h)])
-             for a in angles for (w, h) in [(10.0, 5.0), (15.0, 5.0), (20.0, 7.5)]]
-    return layer, np.concatenate(rects)
-
-
-def main(argv=None) -> None:
-    """Benchmark: ``python -m agents.perception.patches [--step 12] [--repeats 3] [--small]``."""
-    parser = argparse.ArgumentParser(description="Benchmark the 7-channel patch features.")
-    parser.add_argument("--step", type=int, default=12, help="centre grid step (pixels)")
-    parser.add_argument("--angles", type=int, default=12)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--threads", type=int, default=2, help="OpenCV and numba threads")
-    parser.add_argument("--small", action="store_true",
-                        help="pyramid-layer case: angles x 3 sizes groups of --per-group "
-                             "random rectangles on a 160x120 map")
-    parser.add_argument("--per-group", type=int, default=20)
-    args = parser.parse_args(argv)
-    cv2.setNumThreads(args.threads)
-    numba.set_num_threads(args.threads)
-    rng = np.random.default_rng(0)
-    sizes = [(40.0, 20.0), (60.0, 20.0), (80.0, 30.0)]
-    rgb, depth, intrinsics, rects = _benchmark_inputs(rng, args.angles, sizes, args.step)
-
-    def best_of(fn, calls=1):
-        """Fastest of the repeats, as (wall seconds, process CPU seconds) per call."""
-        runs = []
-        for _ in range(args.repeats):
-            wall, cpu = time.perf_counter(), time.process_time()
-            for _ in range(calls):
-                fn()
-            runs.append(((time.perf_counter() - wall) / calls,
-                         (time.process_time() - cpu) / calls))
-        return min(runs)
-
-    channels = channel_map(rgb, depth, intrinsics)
-    if args.small:
-        layer, rects = _small_benchmark_inputs(rng, channels, args.angles, args.per_group)
-        groups = len(rects) // args.per_group
-        buffer = np.zeros((len(rects), FEATURE_DIM), dtype=np.float32)
-        for fast in (False, True):
-            wall, cpu = best_of(lambda f=fast: patch_features(layer, rects, out=buffer, fast=f),
-                                calls=10)
-            print(f"patch_features 160x120, {groups} groups x {args.per_group} rectangles, "
-                  f"fast={fast}: {wall * 1e3:.1f} ms wall = "
-                  f"{wall * 1e3 / groups:.3f} ms per group; {cpu * 1e3:.1f} ms CPU")
-        return
-    map_wall, map_cpu = best_of(lambda: channel_map(rgb, depth, intrinsics))
-    feat_wall, feat_cpu = best_of(lambda: patch_features(channels, rects))
-    buffer = np.zeros((len(rects), FEATURE_DIM), dtype=np.float32)
-    reuse_wall, reuse_cpu = best_of(lambda: patch_features(channels, rects, out=buffer))
-    fast_wall, fast_cpu = best_of(lambda: patch_features(channels, rects, out=buffer, fast=True))
-    print(f"channel_map 640x480: {map_wall * 1e3:.1f} ms wall, {map_cpu * 1e3:.1f} ms CPU")
-    print(f"patch_features: {len(rects)} candidates ({args.angles} angles x {len(sizes)} sizes): "
-          f"{feat_wall * 1e3:.0f} ms wall = {len(rects) / feat_wall:,.0f} candidates/s; "
-          f"{feat_cpu * 1e3:.0f} ms CPU = {len(rects) / feat_cpu:,.0f} candidates/CPU-s")
-    print(f"  into a reused out= buffer: {len(rects) / reuse_wall:,.0f} candidates/s wall, "
-          f"{len(rects) / reuse_cpu:,.0f} candidates/CPU-s")
-    print(f"  fast=True, reused buffer: {len(rects) / fast_wall:,.0f} candidates/s wall, "
-          f"{len(rects) / fast_cpu:,.0f} candidates/CPU-s")
-
-
-if __name__ == "__main__":
-    main()

@@ -31,10 +31,9 @@ class AreaConfig:
         score_points: Hypotheses are ranked on an evenly spaced subset of at most this many
             of those points (the winner is then refined on all of them): the ranking only
             needs the inlier fraction, which a thousand points estimate to a few percent.
-        opening: Side of an elliptic opening kernel applied first (pixels; 1 = none). Off by
-            default: it erases thin parts (scissor blades, a comb's teeth) while the blob
-            size test below already removes the 1-5 px specks of sensor noise.
-        min_pixels: Connected blobs (8-connected) smaller than this are noise, not objects.
+        min_pixels: Connected blobs (8-connected) smaller than this are noise, not objects
+            (the 1-5 px specks of sensor noise). No morphological opening comes first: it
+            would erase thin parts (scissor blades, a comb's teeth).
         margin: Pixels added around the objects' bounding box.
         seed: Seed of the RANSAC sampler (the same depth gives the same area).
     """
@@ -45,7 +44,6 @@ class AreaConfig:
     iterations: int = 64
     stride: int = 8
     score_points: int = 1200
-    opening: int = 1
     min_pixels: int = 20
     margin: int = 8
     seed: int = 0
@@ -58,7 +56,7 @@ class AreaConfig:
             )
         if self.inlier_distance <= 0:
             raise ValueError(f"AreaConfig.inlier_distance must be > 0, got {self.inlier_distance}")
-        for name in ("iterations", "stride", "score_points", "opening", "min_pixels"):
+        for name in ("iterations", "stride", "score_points", "min_pixels"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"AreaConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.margin < 0:
@@ -257,10 +255,6 @@ def _object_pixels(depth, intrinsics, config: AreaConfig):
     opened, any_row, any_col = _raised_pixels(
         depth, *_plane_terms(intrinsics, plane, rows, cols), np.float32(plane[3]),
         np.float32(config.min_height), np.float32(config.max_height))
-    if config.opening > 1:
-        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (config.opening, config.opening))
-        opened = cv2.morphologyEx(opened, cv2.MORPH_OPEN, kernel)
-        any_row, any_col = opened.any(axis=1), opened.any(axis=0)
     rows_on, cols_on = np.flatnonzero(any_row), np.flatnonzero(any_col)
     if len(rows_on) == 0:
         return mask, plane, None

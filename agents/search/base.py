@@ -63,6 +63,14 @@ class SearchAgent(abc.ABC):
         """Gymnasium-style action: the rectangle of :meth:`search`."""
         return self.search(obs).rectangle
 
+    def load(self) -> None:
+        """Load what searching needs (evaluator weights, compiled kernels) now.
+
+        Benchmarks call it before the clock starts, so that no timed search pays for
+        loading; a search without it loads lazily. The default loads nothing.
+        """
+        return None
+
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode (call it beside ``env.reset``); deterministic agents ignore it.
 

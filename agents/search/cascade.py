@@ -32,6 +32,9 @@ class CascadeSearch(GridSearchAgent):
         self.scorer = resolve_scorer(scorer, evaluator, "main")
         self.coarse_scorer = resolve_scorer(coarse_scorer, coarse_evaluator, "cascade")
 
+    def scorers(self) -> tuple:
+        return (self.coarse_scorer, self.scorer)
+
     def search(self, obs: dict) -> SearchResult:
         start = time.perf_counter()
         grid, layer = self.prepare(obs)

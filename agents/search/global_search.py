@@ -16,7 +16,7 @@ class GlobalSearch(GridSearchAgent):
         scorer: ``scorer(layer, rectangles) -> scores``; default: the main evaluator.
         evaluator: Alternatively an object with ``score(features)``.
         **grid: :class:`~agents.search.grid_agent.GridSearchAgent` options
-            (``step``, ``alpha``, ``sizes``, ``object_radius``, ``area``, ``area_config``).
+            (``step``, ``alpha``, ``sizes``, ``area``, ``area_config``).
     """
 
     name = "global"

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from agents.perception.patches import warm_up
 from agents.search.area import AreaConfig, SearchArea, find_search_area
 from agents.search.base import LayerTrace, SearchAgent, validate_observation
 from agents.search.pyramid_image import ImageLayer, crop_layer
+from agents.search.scoring import DefaultScorer
 from agents.search.space import DEFAULT_SIZES, Grid, SearchSpace
 
 # Extra pixels around the farthest patch corner, so feature filters (normals:
@@ -46,24 +48,32 @@ class GridSearchAgent(SearchAgent):
         step: Centre step ``k`` in pixels (of the finest layer).
         alpha: Angle step in degrees.
         sizes: Rectangle ``(width, height)`` pairs, full-resolution pixels.
-        object_radius: Only centres within this distance (px) of the object mask, or None.
         area: Fixed search area ``(x0, y0, x1, y1)``; None = find it on each depth image.
         area_config: Thresholds of the area finder.
     """
 
     name = "grid"
 
-    def __init__(self, *, step: int = 4, alpha: float = 15.0, sizes=DEFAULT_SIZES,
-                 object_radius: float | None = None, area=None,
+    def __init__(self, *, step: int = 4, alpha: float = 15.0, sizes=DEFAULT_SIZES, area=None,
                  area_config: AreaConfig | None = None):
-        self.space = SearchSpace(step, alpha, tuple(map(tuple, np.asarray(sizes).tolist())),
-                                 object_radius)
+        self.space = SearchSpace(step, alpha, tuple(map(tuple, np.asarray(sizes).tolist())))
         if area_config is not None and not isinstance(area_config, AreaConfig):
             raise ValueError(f"area_config must be an AreaConfig, got {area_config!r}")
         self.area_config = area_config or AreaConfig()
         self.fixed_area = as_area(area)
         if self.fixed_area is not None:
             Grid(self.space, self.fixed_area, self.coarsest_stride)  # raises if k is too big
+
+    def scorers(self) -> tuple:
+        """The scorers this agent searches with (subclasses with more override it)."""
+        return (self.scorer,)
+
+    def load(self) -> None:
+        """Compile the feature kernels and load the default evaluators (see SearchAgent)."""
+        warm_up()
+        for scorer in self.scorers():
+            if isinstance(scorer, DefaultScorer):
+                scorer.load()
 
     @property
     def coarsest_stride(self) -> int:
@@ -75,7 +85,7 @@ class GridSearchAgent(SearchAgent):
         rgb, depth, intrinsics = validate_observation(obs)
         area = resolve_area(self.fixed_area, self.area_config, depth, intrinsics,
                             self.space.step * self.coarsest_stride)
-        grid = Grid(self.space, area, self.coarsest_stride, depth.shape)
+        grid = Grid(self.space, area, self.coarsest_stride)
         bounds = area.padded_bounds(self.space.reach + PATCH_PAD, depth.shape)
         return grid, crop_layer(rgb, depth, intrinsics, bounds)
 

@@ -20,6 +20,8 @@ from functools import cached_property
 import cv2
 import numpy as np
 
+from agents.perception.channels import channel_map
+
 # A layer-j depth pixel whose filter support is less than this valid is a hole.
 MIN_VALID_WEIGHT = 0.25
 
@@ -58,8 +60,6 @@ class ImageLayer:
     @cached_property
     def channels(self) -> np.ndarray:
         """``(h, w, 7)`` float32 feature channels, computed on first use and then kept."""
-        from agents.perception.patches import channel_map  # lazy: the feature module is optional here
-
         return channel_map(self.rgb, self.depth, self.intrinsics.astype(np.float32))
 
     def crop(self, x0: int, y0: int, x1: int, y1: int) -> ImageLayer:

@@ -13,6 +13,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from agents.perception.patches import patch_features
+from agents.perception.sampling import group_order
+from agents.perception.spec import FEATURE_DIM
 from agents.search.pyramid_image import ImageLayer
 
 
@@ -59,8 +62,6 @@ class EvaluatorScorer:
         self.chunk_size = int(chunk_size)
 
     def __call__(self, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray:
-        from agents.perception.patches import FEATURE_DIM, group_order, patch_features  # lazy import
-
         rectangles = np.asarray(rectangles, dtype=np.float32).reshape(-1, 5)
         scores = np.empty(len(rectangles), dtype=np.float32)
         channels = layer.channels

@@ -12,16 +12,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from agents.search.area import SearchArea
 from grasp_env.geometry.rectangles import wrap_angle
 
-# Width (opening) x height (jaw size) in full-resolution pixels. At 0.8 m and
-# f = 525 px, 50 / 70 / 90 px span 7.6 / 10.7 / 13.7 cm: enough clearance around
-# anything from a 2 cm marker to a 7 cm bottle (the environment clips the opening
-# to the gripper's 10 cm); 30 px = 4.6 cm, about the 4 cm pads.
 # (width, height) in full-resolution pixels. From 0.8 m (fx = 525) 64 px is 9.8 cm, just
 # inside the gripper's 10 cm opening at table level; 28 px is the 4 cm pad length.
 DEFAULT_SIZES = ((36.0, 28.0), (50.0, 28.0), (64.0, 28.0))
@@ -35,14 +30,11 @@ class SearchSpace:
         step: Centre spacing ``k`` in pixels of the finest searched layer (>= 1).
         alpha: Angle step in degrees (> 0); angles are ``0, alpha, ... < 180``.
         sizes: ``(width, height)`` pairs in full-resolution pixels.
-        object_radius: If set, only centres within this many full-resolution pixels
-            of the object mask are candidates (when an object was found).
     """
 
     step: int = 4
     alpha: float = 15.0
     sizes: tuple = DEFAULT_SIZES
-    object_radius: float | None = None
     _size_array: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -55,8 +47,6 @@ class SearchSpace:
             raise ValueError(f"sizes must be a non-empty list of (width, height), got {self.sizes}")
         if not np.all(np.isfinite(sizes)) or np.any(sizes <= 0):
             raise ValueError(f"sizes must be positive, got {self.sizes}")
-        if self.object_radius is not None and not self.object_radius >= 0:
-            raise ValueError(f"object_radius must be >= 0 or None, got {self.object_radius}")
         object.__setattr__(self, "step", int(self.step))
         object.__setattr__(self, "_size_array", sizes)
 
@@ -84,14 +74,12 @@ class Grid:
         area: Search area, full-image pixels.
         coarsest_stride: Stride of the coarsest grid that will be used (``2^(L-1)`` for
             an ``L``-layer pyramid); its spacing must fit inside the area.
-        image_shape: Observation ``(H, W)``, for the object-distance map.
 
     Raises:
         ValueError: the coarsest centre step is larger than the search area.
     """
 
-    def __init__(self, space: SearchSpace, area: SearchArea, coarsest_stride: int = 1,
-                 image_shape=None):
+    def __init__(self, space: SearchSpace, area: SearchArea, coarsest_stride: int = 1):
         spacing = space.step * coarsest_stride
         if spacing > area.width or spacing > area.height:
             raise ValueError(
@@ -104,10 +92,6 @@ class Grid:
         self.ny = (area.height - 1) // space.step + 1
         self.n_angles = len(space.angles)
         self.n_sizes = len(space.size_array)
-        self._distance = None
-        if space.object_radius is not None and area.found and area.mask is not None:
-            outside = (~area.mask).astype(np.uint8)
-            self._distance = cv2.distanceTransform(outside, cv2.DIST_L2, 5)
 
     def full(self, stride: int = 1) -> np.ndarray:
         """Every candidate of the grid with centre stride ``stride``, ``(N, 4)`` int indices.
@@ -117,8 +101,7 @@ class Grid:
         """
         xs = _covering(self.nx, stride)
         ys = _covering(self.ny, stride)
-        idx = _product(xs, ys, np.arange(self.n_angles), np.arange(self.n_sizes))
-        return self._near_object(idx)
+        return _product(xs, ys, np.arange(self.n_angles), np.arange(self.n_sizes))
 
     def window(self, seeds: np.ndarray, stride: int, radius: int,
                angle_window: int | None, size_window: int | None) -> np.ndarray:
@@ -162,14 +145,6 @@ class Grid:
         out[:, 2] = self.space.angles[idx[:, 2]]
         out[:, 3:5] = self.space.size_array[idx[:, 3]]
         return out
-
-    def _near_object(self, idx: np.ndarray) -> np.ndarray:
-        if self._distance is None:
-            return idx
-        x = self.area.x0 + idx[:, 0] * self.space.step
-        y = self.area.y0 + idx[:, 1] * self.space.step
-        near = self._distance[y, x] <= self.space.object_radius
-        return idx[near] if near.any() else idx  # never leave the search empty
 
 
 def _covering(count: int, stride: int) -> np.ndarray:

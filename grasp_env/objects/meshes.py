@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull, QhullError
+
+from grasp_env.files import write_atomically
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply")
 MIN_EXTENT = 0.005  # m: anything smaller cannot be grasped or seen
@@ -185,17 +186,8 @@ def convex_pieces(
 
 def save_hulls(path: Path, hulls: tuple[np.ndarray, ...]) -> None:
     """Write hull vertex arrays to ``path`` (``.npz``) atomically."""
-    path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {f"hull_{i:03d}": np.asarray(h, dtype=np.float64) for i, h in enumerate(hulls)}
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            np.savez_compressed(handle, **arrays)
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600 files; shipped assets must be readable
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_atomically(path, lambda handle: np.savez_compressed(handle, **arrays))
 
 
 def load_hulls(path: Path) -> tuple[np.ndarray, ...]:

@@ -18,6 +18,7 @@ import trimesh
 
 from grasp_env.objects.meshes import hull_mesh, mass_properties
 
+
 def _ring(x: float, radius: float, sections: int) -> np.ndarray:
     """Points of a polygon of ``sections`` sides around the x axis at ``x``, one flat face down."""
     # Two vertices symmetric about straight down: the face between them rests flat.

@@ -1,12 +1,12 @@
-"""agents.learning.dataset end to end: simulator labels, shards, Cornell export, resume, training."""
+"""agents.learning.dataset end to end: labels, shards, Cornell export, resume, training."""
 
 import numpy as np
 import pytest
 
+from agents.evaluators.sae import GraspEvaluator
 from agents.learning import shards
 from agents.learning.cornell import read_cornell_scene
 from agents.learning.dataset import DatasetConfig, candidate_rectangles, generate
-from agents.evaluators.sae import GraspEvaluator
 from agents.learning.train import main as train_main
 
 OBJECTS = ("flashlight", "cosmetic")

@@ -3,8 +3,8 @@
 import numpy as np
 
 from agents import patch_kernel
-from agents.perception.patches import FEATURE_DIM, normalize_patches, patch_features
 from agents.perception.patch_kernel import PATCH, PIXELS, copy_windows, sample_patches
+from agents.perception.patches import FEATURE_DIM, normalize_patches, patch_features
 
 HEIGHT, WIDTH = 50, 70
 

@@ -1,4 +1,3 @@
-import importlib.util
 
 import numpy as np
 import pytest
@@ -79,8 +78,6 @@ def test_too_many_levels_raise():
         build_pyramid(base, 0)
 
 
-@pytest.mark.skipif(importlib.util.find_spec("agents.perception.patches") is None,
-                    reason="agents.perception.patches not written yet")
 def test_channels_are_computed_once_per_layer():
     obs = observation()
     layer = crop_layer(obs["rgb"], obs["depth"], obs["intrinsics"], (100, 80, 420, 330))

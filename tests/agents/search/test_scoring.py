@@ -1,4 +1,4 @@
-import importlib.util
+"""Scorers: the evaluator scorer, the default scorer and the checks on their answers."""
 
 import numpy as np
 import pytest
@@ -52,8 +52,6 @@ def test_default_scorer_loads_once_on_demand():
     assert scorer.load() is inner
 
 
-@pytest.mark.skipif(importlib.util.find_spec("agents.perception.patches") is None,
-                    reason="agents.perception.patches not written yet")
 def test_evaluator_scorer_chunks_give_the_same_scores():
     layer = _layer()
     rng = np.random.default_rng(0)

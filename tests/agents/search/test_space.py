@@ -51,20 +51,10 @@ def test_window_wraps_angles_and_clips_to_area():
     assert len(every) == 12 * 3
 
 
-def test_object_radius_keeps_centres_near_the_mask():
-    mask = np.zeros((100, 100), bool)
-    mask[40:50, 40:50] = True
-    area = SearchArea(20, 20, 79, 79, mask=mask, found=True)
-    grid = Grid(SearchSpace(step=2, object_radius=3.0), area)
-    rects = grid.rectangles(grid.full())
-    assert rects[:, 0].min() >= 37 and rects[:, 0].max() <= 52
-    assert rects[:, 1].min() >= 37 and rects[:, 1].max() <= 52
-
-
 @pytest.mark.parametrize(
     "kwargs",
     [{"step": 0}, {"step": 2.5}, {"alpha": 0.0}, {"alpha": -15.0}, {"alpha": float("nan")},
-     {"sizes": ()}, {"sizes": ((50, -1),)}, {"object_radius": -1.0}],
+     {"sizes": ()}, {"sizes": ((50, -1),)}],
 )
 def test_bad_space_raises(kwargs):
     with pytest.raises(ValueError):

@@ -11,13 +11,13 @@ import trimesh
 from scipy.spatial import ConvexHull
 
 from grasp_env import objects, scene
-from grasp_env.objects import catalogue
 from grasp_env.gripper import GRASP_DEPTH, gripper_geometry
 from grasp_env.objects import (
     DEFAULT_DENSITY,
     PAPER_OBJECTS,
     YCB_OBJECTS,
     ObjectLoadError,
+    catalogue,
     footprint,
     list_objects,
     load_object,
