@@ -1,13 +1,10 @@
-"""benchmarks/compare_search.py end to end (--quick), resume, plug-ins and bad arguments."""
+"""benchmarks.compare_search end to end (--quick), resume, plug-ins and bad arguments."""
 
 import json
-import sys
-from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-import compare_search  # noqa: E402
+from benchmarks import compare_search
 
 RUN_KEYS = {"object", "agent", "seed", "seconds", "evaluations", "score", "success",
             "lift_height", "rectangle", "failure"}
@@ -178,12 +175,10 @@ def test_agents_are_reset_with_each_scenes_own_seed(tmp_path):
         def search(self, obs):
             return SearchResult(np.array([320, 240, 0, 50, 28], np.float32), 0.0, 0, 0.0)
 
-    config = compare_search.Config(objects=["cosmetic"], agents=["recorder"], seeds=[0, 1],
-                                   execute=False)
     env = PyramidGraspEnv(object="cosmetic")
     agent = Recorder()
     for seed in (0, 1, 0):
-        compare_search.run_scene(env, {"recorder": agent}, "cosmetic", seed, config, tmp_path,
+        compare_search.run_scene(env, {"recorder": agent}, "cosmetic", seed, False, tmp_path,
                                  False)
     env.close()
     expected = [compare_search.episode_seed("cosmetic", s) for s in (0, 1, 0)]

@@ -1,12 +1,9 @@
-"""benchmarks/search_speed.py: one small real run, and the goal verdicts it prints."""
+"""benchmarks.search_speed: one small real run, and the goal verdicts it prints."""
 
-import sys
-from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-import search_speed  # noqa: E402
+from benchmarks import search_speed
 
 
 def test_small_run_prints_rows_ratios_and_goals(capsys):

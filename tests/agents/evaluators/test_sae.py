@@ -1,18 +1,18 @@
-"""Tests for agents/evaluator.py: scoring, weight files and their error handling."""
+"""agents.evaluators.sae: the network, scoring, weight files and their error handling."""
 
 import numpy as np
 import pytest
 import torch
 
 from agents.evaluators.sae import (
-    FEATURE_DIM,
     STAGE_HIDDEN,
     EvaluatorFileError,
     GraspEvaluator,
+    StackedSparseAutoencoder,
     default_weights_path,
-    measure_throughput,
 )
-from agents.learning.sae_training import StackedSparseAutoencoder
+from agents.perception.spec import FEATURE_DIM
+from benchmarks.evaluator_speed import measure_throughput
 
 torch.set_num_threads(1)
 

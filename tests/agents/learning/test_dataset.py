@@ -1,5 +1,7 @@
 """agents.learning.dataset end to end: labels, shards, Cornell export, resume, training."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -15,8 +17,9 @@ OBJECTS = ("flashlight", "cosmetic")
 @pytest.fixture(scope="module")
 def tiny_dataset(tmp_path_factory):
     out = tmp_path_factory.mktemp("grasps")
-    config = DatasetConfig(scenes=2, trials_per_scene=8, objects=OBJECTS, scenes_per_shard=1)
-    stats = generate(config, out)
+    config = DatasetConfig(scenes=2, trials_per_scene=8, out=out, objects=OBJECTS,
+                           scenes_per_shard=1)
+    stats = generate(config)
     return out, config, stats
 
 
@@ -49,10 +52,11 @@ def test_cornell_export_matches_the_labels(tiny_dataset):
 def test_resume_completes_a_partial_run_without_duplicates(tiny_dataset, tmp_path):
     out, config, _ = tiny_dataset
     partial = tmp_path / "partial"
-    generate(DatasetConfig(**{**config.__dict__}), partial)
+    other = replace(config, out=partial)
+    generate(other)
     first = shards.shard_path(partial, 0).read_bytes()
     shards.shard_path(partial, 1).unlink()  # as if interrupted before the second shard
-    stats = generate(config, partial)
+    stats = generate(replace(other, workers=2))  # the worker count is not part of the data
     assert stats["new_trials"] == 8  # only the missing shard was redone
     assert shards.shard_path(partial, 0).read_bytes() == first
     a, b = shards.load_dataset(out), shards.load_dataset(partial)
@@ -64,7 +68,7 @@ def test_resume_completes_a_partial_run_without_duplicates(tiny_dataset, tmp_pat
 def test_rerun_with_other_arguments_is_refused(tiny_dataset):
     out, config, _ = tiny_dataset
     with pytest.raises(ValueError, match="other arguments"):
-        generate(DatasetConfig(**{**config.__dict__, "trials_per_scene": 9}), out)
+        generate(replace(config, trials_per_scene=9))
 
 
 @pytest.mark.parametrize(
@@ -72,16 +76,17 @@ def test_rerun_with_other_arguments_is_refused(tiny_dataset):
     [({"scenes": 0}, "scenes"), ({"trials_per_scene": 0}, "trials"), ({"objects": ()}, "objects")],
 )
 def test_bad_arguments_raise(tmp_path, change, message):
-    config = DatasetConfig(**{"scenes": 1, "trials_per_scene": 1, "objects": OBJECTS, **change})
+    config = DatasetConfig(**{"scenes": 1, "trials_per_scene": 1, "objects": OBJECTS,
+                              "out": tmp_path / "x", **change})
     with pytest.raises(ValueError, match=message):
-        generate(config, tmp_path / "x")
+        generate(config)
     assert not (tmp_path / "x").exists()
 
 
 def test_unknown_object_is_refused_before_anything_is_written(tmp_path):
     with pytest.raises(ValueError, match="no_such_thing"):
-        generate(DatasetConfig(scenes=1, trials_per_scene=1, objects=("no_such_thing",)),
-                 tmp_path / "y")
+        generate(DatasetConfig(scenes=1, trials_per_scene=1, objects=("no_such_thing",),
+                               out=tmp_path / "y"))
     assert not (tmp_path / "y").exists()
 
 

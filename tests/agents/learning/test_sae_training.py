@@ -1,13 +1,13 @@
-"""Tests for agents/sae.py: real pre-training and fine-tuning on small synthetic data."""
+"""agents.learning.sae_training: real pre-training and fine-tuning on small synthetic data."""
 
 import numpy as np
 import pytest
 import torch
 
+from agents.evaluators.sae import StackedSparseAutoencoder
 from agents.learning.sae_training import (
     FinetuneConfig,
     PretrainConfig,
-    StackedSparseAutoencoder,
     class_weights,
     finetune,
     pretrain,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from agents.evaluators.sae import FEATURE_DIM, GraspEvaluator
+from agents.evaluators.sae import GraspEvaluator
 from agents.learning.shards import write_meta, write_shard
 from agents.learning.train import (
     group_ids,
@@ -17,6 +17,7 @@ from agents.learning.train import (
     threshold_metrics,
     top1_precision,
 )
+from agents.perception.spec import FEATURE_DIM
 
 torch.set_num_threads(1)
 
