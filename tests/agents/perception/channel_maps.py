@@ -3,7 +3,7 @@
 import cv2
 import numpy as np
 
-from agents.perception.patches import DEPTH_CHANNEL
+from agents.perception.spec import DEPTH_CHANNEL
 
 
 def smooth_channels(rng, height=160, width=200, sigma=3.0):

@@ -1,4 +1,4 @@
-"""Tests of agents/channel_kernel.py: the compiled loops of the channel map."""
+"""agents.perception.channel_kernel: the compiled loops of the channel map."""
 
 import numpy as np
 

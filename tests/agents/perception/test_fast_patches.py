@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 import agents.perception.fast_patches as patch_grids
-from agents.perception.patches import DEPTH_CHANNEL, FEATURE_DIM, patch_features
+from agents.perception.patches import patch_features
+from agents.perception.spec import DEPTH_CHANNEL, FEATURE_DIM
 from tests.agents.perception.channel_maps import smooth_channels
 
 

@@ -1,10 +1,11 @@
-"""Tests of agents/patch_kernel.py: the compiled sampling, copying and normalisation loops."""
+"""agents.perception.patch_kernel: the compiled sampling, copying and normalisation loops."""
 
 import numpy as np
 
-from agents import patch_kernel
+from agents.perception import patch_kernel
 from agents.perception.patch_kernel import PATCH, PIXELS, copy_windows, sample_patches
-from agents.perception.patches import FEATURE_DIM, normalize_patches, patch_features
+from agents.perception.patches import normalize_patches, patch_features
+from agents.perception.spec import FEATURE_DIM
 
 HEIGHT, WIDTH = 50, 70
 

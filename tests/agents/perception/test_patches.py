@@ -1,4 +1,4 @@
-"""Tests of agents/features.py: channel map, patch geometry, normalisation, input checks."""
+"""agents.perception: channel map, patch geometry, normalisation, input checks."""
 
 from pathlib import Path
 
@@ -6,18 +6,10 @@ import cv2
 import numpy as np
 import pytest
 
-from agents.perception.patches import (
-    DEPTH_CHANNEL,
-    FEATURE_CHANNELS,
-    FEATURE_DIM,
-    PATCH_SIZE,
-    antialias_sigma,
-    channel_map,
-    extract_patches,
-    normalize_patches,
-    patch_features,
-    warm_up,
-)
+from agents.perception.channels import channel_map
+from agents.perception.patches import extract_patches, normalize_patches, patch_features, warm_up
+from agents.perception.sampling import antialias_sigma
+from agents.perception.spec import DEPTH_CHANNEL, FEATURE_CHANNELS, FEATURE_DIM, PATCH_SIZE
 from grasp_env.geometry.rectangles import closing_direction
 from tests.agents.perception.channel_maps import smooth_channels
 
