@@ -4,7 +4,7 @@
   centre point (TCP, the point midway between the pad centres) above the table top.
   Gantry rails are not drawn: they would sit outside the Kinect's view anyway.
 
-  Numbers measured to hold 25/25 lifts (see shared/design/DESIGN.md):
+  Numbers measured to hold 25/25 lifts of a box and a cylinder:
   - pads: boxes 4 cm long (across the closing axis) x 1 cm thick x 3 cm tall,
     condim 4, friction 1, stiff solref/solimp, priority 1 so their friction wins;
   - fingers: slide joints 0 to 5 cm each (opening up to 10 cm), armature 0.01, damping 1,

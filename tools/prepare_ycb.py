@@ -1,4 +1,4 @@
-"""Regenerate ``assets/objects/ycb`` from the YCB scans in ``/work/shared/data/ycb``.
+"""Regenerate ``assets/objects/ycb`` from a folder of YCB scans (``--source``).
 
 For every object folder (``<name>/google_16k.obj``) this writes
 ``assets/objects/ycb/<name>/``:
@@ -12,26 +12,28 @@ For every object folder (``<name>/google_16k.obj``) this writes
 CoACD is slow (up to minutes per object), so objects run one after another
 and finished ones are skipped unless ``--force`` is given::
 
-    python tools/prepare_ycb.py [--source DIR] [--force] [--only NAME ...]
+    python tools/prepare_ycb.py --source DIR [--force] [--only NAME ...]
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import shutil
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 import trimesh
 from tqdm import tqdm
 
+from grasp_env.cli import names, parse
+from grasp_env.files import write_atomically
 from grasp_env.objects.meshes import convex_pieces, save_hulls, validate_mesh
 from grasp_env.paths import asset_path
 
-DEFAULT_SOURCE = Path("/work/shared/data/ycb")
 THRESHOLD = 0.06
 MAX_HULLS = 24
 # Scans filling this much of their hull (sugar box 0.965, foam brick 0.937) get one hull:
@@ -108,16 +110,28 @@ def prepare_object(name: str, source: Path, target: Path, mass: float) -> float:
         "source": f"{name}/google_16k.obj (YCB google_16k scan, see ../README.md)",
     }
     # meta.json is written last: its presence marks the object as done
-    (target / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+    write_atomically(target / "meta.json", json.dumps(meta, indent=2) + "\n")
     return seconds
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--source", type=Path, default=DEFAULT_SOURCE)
-    parser.add_argument("--force", action="store_true", help="redo finished objects")
-    parser.add_argument("--only", nargs="*", help="object names to prepare")
-    args = parser.parse_args()
+@dataclass
+class Config:
+    """Regenerate assets/objects/ycb (``python tools/prepare_ycb.py --source DIR``)."""
+
+    source: Path
+    """The YCB folder: ``<name>/google_16k.obj`` per object and a README with the masses."""
+    force: bool = False
+    """Redo finished objects."""
+    only: Annotated[tuple[str, ...], names("every object in the README's mass table")] = ()
+    """Object names to prepare."""
+
+    def check(self) -> None:
+        if not (self.source / "README.md").is_file():
+            raise ValueError(f"--source {self.source}: no README.md with the mass table there")
+
+
+def main(argv=None) -> None:
+    args = parse(Config, argv)
 
     output = asset_path("objects", "ycb")
     output.mkdir(parents=True, exist_ok=True)

@@ -18,11 +18,6 @@ def intrinsics_matrix(fx: float, fy: float, cx: float, cy: float) -> np.ndarray:
     return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
 
 
-def fovy_from_focal(fy: float, height: int) -> float:
-    """Vertical field of view (degrees) that gives focal length ``fy`` (pixels)."""
-    return float(np.degrees(2.0 * np.arctan(0.5 * height / fy)))
-
-
 def pose_from_mujoco(position: np.ndarray, xmat: np.ndarray) -> np.ndarray:
     """Camera-to-world transform (OpenCV axes) from MuJoCo's ``cam_xpos``/``cam_xmat``."""
     pose = np.eye(4)

@@ -29,8 +29,8 @@ import cv2
 import numpy as np
 from scipy import special
 
-# The Kinect v1's registered RGB-D camera (DESIGN.md): 640 x 480 pixels, fx = fy = 525 px,
-# principal point at the image centre.
+# The Kinect v1's registered RGB-D camera: 640 x 480 pixels, fx = fy = 525 px (its
+# registered intrinsics), principal point at the image centre.
 IMAGE_WIDTH, IMAGE_HEIGHT = 640, 480
 FOCAL_PX = 525.0
 
