@@ -4,7 +4,6 @@ import subprocess
 import sys
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -210,22 +209,3 @@ def test_reference_grasps_lift_paper_objects(name, noise):
         successes += reward
     env.close()
     assert successes >= 18, f"{name} ({noise}): {successes}/20 reference grasps lifted"
-
-
-@pytest.mark.parametrize("name", grasp_env.list_objects())
-def test_every_scene_compiles_and_steps_without_warnings(name):
-    from grasp_env.objects import load_object
-    from grasp_env.scene import build_scene
-
-    scene = build_scene([load_object(name)])
-    model = scene.model
-    data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, scene.home_key)
-    data.qpos[scene.objects[0].qpos][:3] = [0.0, 0.0, scene.table_z + 0.003]
-    rng = np.random.default_rng(0)
-    low, high = model.actuator_ctrlrange.T
-    for _ in range(50):  # 1 s: a new random control every 20 ms
-        data.ctrl[:] = rng.uniform(low, high)
-        mujoco.mj_step(model, data, nstep=10)
-        assert not np.any(data.warning.number), f"{name}: MuJoCo warnings"
-    assert np.all(np.isfinite(data.qpos))

@@ -10,7 +10,7 @@ import shapely
 import trimesh
 from scipy.spatial import ConvexHull
 
-from grasp_env import objects, scene
+from grasp_env import objects
 from grasp_env.gripper import GRASP_DEPTH, gripper_geometry
 from grasp_env.objects import (
     DEFAULT_DENSITY,
@@ -154,27 +154,6 @@ def test_hand_designed_hints_hold_the_narrow_parts():
     bottle = load_object("plastic_bottle").grasps[0]
     assert bottle.opening == pytest.approx(0.031, abs=0.001)
     assert bottle.position[2] == pytest.approx(0.215 - GRASP_DEPTH, abs=1e-3)
-
-
-def test_add_object_builds_named_visual_and_collision_geoms():
-    model = load_object("scissors")
-    spec = mujoco.MjSpec()
-    add_object(spec, model, body_name="left")
-    add_object(spec, model, body_name="right")
-    compiled = spec.compile()
-    assert compiled.nmesh == 2 * (len(model.visual) + len(model.hulls))
-    for body_name in ("left", "right"):
-        body = mujoco.mj_name2id(compiled, mujoco.mjtObj.mjOBJ_BODY, body_name)
-        assert compiled.body_mass[body] == pytest.approx(model.mass)
-        geoms = np.flatnonzero(compiled.geom_bodyid == body)
-        visual = geoms[compiled.geom_group[geoms] == scene.VISUAL_GROUP]
-        collision = geoms[compiled.geom_group[geoms] == scene.COLLISION_GROUP]
-        assert len(visual) == len(model.visual) and len(collision) == len(model.hulls)
-        assert np.all(compiled.geom_contype[visual] == 0)
-        assert np.all(compiled.geom_conaffinity[visual] == 0)
-        assert np.all(compiled.geom_condim[collision] == 4)
-        np.testing.assert_allclose(compiled.geom_friction[collision, 0], 0.8)
-    assert compiled.njnt == 2 and np.all(compiled.jnt_type == mujoco.mjtJoint.mjJNT_FREE)
 
 
 def test_repeated_loads_come_from_the_cache():

@@ -1,0 +1,43 @@
+"""grasp_env.cli: a command's options from its config dataclass."""
+
+from dataclasses import dataclass
+from typing import Annotated
+
+import pytest
+
+from grasp_env.cli import names, parse
+
+
+@dataclass
+class Options:
+    """A test command."""
+
+    count: int = 1
+    """How many."""
+    items: Annotated[tuple[str, ...], names("a b")] = ("a", "b")
+    """Which."""
+    loud: bool = True
+    """Say it."""
+
+    def check(self):
+        if self.count < 1:
+            raise ValueError(f"--count must be >= 1, got {self.count}")
+
+
+def test_fields_become_options():
+    assert parse(Options, []) == Options()
+    assert parse(Options, ["--count", "3", "--items", "x", "--no-loud"]) == Options(
+        3, ("x",), False)
+
+
+def test_a_failed_check_is_one_line_and_exit_status_2(capsys):
+    with pytest.raises(SystemExit) as stop:
+        parse(Options, ["--count", "0"])
+    assert stop.value.code == 2
+    assert capsys.readouterr().err == "error: --count must be >= 1, got 0\n"
+
+
+def test_a_malformed_option_exits_2():
+    with pytest.raises(SystemExit) as stop:
+        parse(Options, ["--count", "many"])
+    assert stop.value.code == 2

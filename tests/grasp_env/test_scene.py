@@ -1,0 +1,73 @@
+"""grasp_env.scene: composing the table, the gripper, the cameras and N objects."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from grasp_env import scene
+from grasp_env.objects import list_objects, load_object
+from grasp_env.scene import add_object, build_scene
+
+
+def test_add_object_builds_named_visual_and_collision_geoms():
+    model = load_object("scissors")
+    spec = mujoco.MjSpec()
+    add_object(spec, model, body_name="left")
+    add_object(spec, model, body_name="right")
+    compiled = spec.compile()
+    assert compiled.nmesh == 2 * (len(model.visual) + len(model.hulls))
+    for body_name in ("left", "right"):
+        body = mujoco.mj_name2id(compiled, mujoco.mjtObj.mjOBJ_BODY, body_name)
+        assert compiled.body_mass[body] == pytest.approx(model.mass)
+        geoms = np.flatnonzero(compiled.geom_bodyid == body)
+        visual = geoms[compiled.geom_group[geoms] == scene.VISUAL_GROUP]
+        collision = geoms[compiled.geom_group[geoms] == scene.COLLISION_GROUP]
+        assert len(visual) == len(model.visual) and len(collision) == len(model.hulls)
+        assert np.all(compiled.geom_contype[visual] == 0)
+        assert np.all(compiled.geom_conaffinity[visual] == 0)
+        assert np.all(compiled.geom_condim[collision] == 4)
+        np.testing.assert_allclose(compiled.geom_friction[collision, 0], 0.8)
+    assert compiled.njnt == 2 and np.all(compiled.jnt_type == mujoco.mjtJoint.mjJNT_FREE)
+
+
+def test_a_scene_holds_several_objects_each_with_its_own_body_and_geoms():
+    models = [load_object("comb"), load_object("cosmetic"), load_object("comb")]
+    built = build_scene(models)
+    assert [o.name for o in built.objects] == ["comb", "cosmetic", "comb"]
+    assert len({o.body for o in built.objects}) == 3
+    starts = sorted(o.qpos.start for o in built.objects)
+    assert all(b - a >= 7 for a, b in zip(starts, starts[1:], strict=False))
+    geoms = [o.geoms for o in built.objects]
+    assert all(g for g in geoms) and not (geoms[0] & geoms[1]) and not (geoms[0] & geoms[2])
+    assert len(geoms[0]) == len(geoms[2]) == len(models[0].hulls)
+    # Place them apart on the table: all settle, and the pads touch none of them.
+    data = mujoco.MjData(built.model)
+    mujoco.mj_resetDataKeyframe(built.model, data, built.home_key)
+    for i, obj in enumerate(built.objects):
+        data.qpos[obj.qpos] = [0.15 * (i - 1), 0.0, built.table_z + 0.003, 1, 0, 0, 0]
+    mujoco.mj_step(built.model, data, nstep=250)
+    assert not np.any(data.warning.number)
+    for i in range(3):
+        assert built.object_position(data, i)[2] == pytest.approx(built.table_z, abs=0.03)
+        assert built.pads_touching(data, i) == (False, False)
+
+
+def test_a_scene_without_objects_is_refused():
+    with pytest.raises(ValueError, match="at least one object"):
+        build_scene([])
+
+
+@pytest.mark.parametrize("name", list_objects())
+def test_every_scene_compiles_and_steps_without_warnings(name):
+    scene = build_scene([load_object(name)])
+    model = scene.model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, scene.home_key)
+    data.qpos[scene.objects[0].qpos][:3] = [0.0, 0.0, scene.table_z + 0.003]
+    rng = np.random.default_rng(0)
+    low, high = model.actuator_ctrlrange.T
+    for _ in range(50):  # 1 s: a new random control every 20 ms
+        data.ctrl[:] = rng.uniform(low, high)
+        mujoco.mj_step(model, data, nstep=10)
+        assert not np.any(data.warning.number), f"{name}: MuJoCo warnings"
+    assert np.all(np.isfinite(data.qpos))

@@ -1,0 +1,61 @@
+"""grasp_env.task: the single-object task's spawning, success rule, reward and references."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from grasp_env.execution import ExecutionResult
+from grasp_env.objects import load_object
+from grasp_env.scene import build_scene
+from grasp_env.task import SUCCESS_LIFT, SingleObjectTask
+
+
+@pytest.mark.parametrize("result, success, failure", [
+    (ExecutionResult(blocked=True), False, "collision"),
+    (ExecutionResult(), False, "missed"),
+    (ExecutionResult(grasped_object=0, lift_height=SUCCESS_LIFT, held=True), True, None),
+    (ExecutionResult(grasped_object=0, lift_height=SUCCESS_LIFT - 1e-3, held=True), False,
+     "slipped"),
+    (ExecutionResult(grasped_object=0, lift_height=0.15, held=False), False, "slipped"),
+])
+def test_success_rule(result, success, failure):
+    task = SingleObjectTask(["comb"])
+    outcome = task.outcome(result)
+    assert (outcome.success, outcome.failure) == (success, failure)
+    assert task.reward(outcome.success) == (1.0 if success else 0.0)
+    assert task.terminated(outcome.success)
+
+
+def test_spawn_places_the_object_in_its_box_and_is_seeded():
+    task = SingleObjectTask(["comb", "cosmetic"], spawn_half_extent=(0.05, 0.02))
+    scene = build_scene([load_object("comb")])
+    data = mujoco.MjData(scene.model)
+    placed = []
+    for _ in range(2):
+        rng = np.random.default_rng(3)
+        names = task.episode_objects(rng)
+        task.spawn(scene, data, rng)
+        placed.append((names, data.qpos[scene.objects[0].qpos].copy()))
+    assert placed[0][0] == placed[1][0] and placed[0][0][0] in ("comb", "cosmetic")
+    np.testing.assert_array_equal(placed[0][1], placed[1][1])
+    x, y, z = placed[0][1][:3]
+    assert abs(x) <= 0.05 and abs(y) <= 0.02 and z == pytest.approx(scene.table_z + 0.003)
+    assert np.linalg.norm(placed[0][1][3:]) == pytest.approx(1.0)
+
+
+def test_a_task_needs_objects():
+    with pytest.raises(ValueError, match="at least one object"):
+        SingleObjectTask([])
+
+
+def test_reference_rectangles_name_their_object():
+    models = [load_object("comb"), load_object("flashlight")]
+    poses = [(np.array([-0.1, 0.0, 0.75]), np.eye(3)), (np.array([0.1, 0.0, 0.75]), np.eye(3))]
+    k = np.array([[525.0, 0, 319.5], [0, 525.0, 239.5], [0, 0, 1]])
+    camera = np.eye(4)
+    camera[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking straight down
+    camera[:3, 3] = [0.0, 0.0, 1.55]
+    rects, owners = SingleObjectTask.reference_rectangles(models, poses, k, camera, (640, 480))
+    assert rects.shape == (len(owners), 5) and rects.dtype == np.float32
+    assert list(owners) == [0] * len(models[0].grasps) + [1] * len(models[1].grasps)
+    assert np.all(rects[owners == 0, 0] < 319.5) and np.all(rects[owners == 1, 0] > 319.5)
