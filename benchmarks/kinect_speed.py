@@ -12,8 +12,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import tyro
 
+from grasp_env.cli import parse
 from grasp_env.geometry.camera import intrinsics_matrix
 from grasp_env.sensors.kinect import FOCAL_PX, IMAGE_HEIGHT, IMAGE_WIDTH, KinectNoise
 
@@ -24,6 +24,10 @@ class Config:
 
     repeats: int = 50
     """Frames timed (after one untimed frame that builds the cached tables)."""
+
+    def check(self) -> None:
+        if self.repeats < 1:
+            raise ValueError(f"--repeats must be >= 1, got {self.repeats}")
 
 
 def demo_scene() -> tuple[np.ndarray, np.ndarray]:
@@ -48,13 +52,12 @@ def time_one_frame(repeats: int) -> tuple[float, float]:
     return float(np.min(seconds)), float(np.median(seconds))
 
 
-def main(config: Config) -> None:
-    if config.repeats < 1:
-        raise SystemExit(f"error: --repeats must be >= 1, got {config.repeats}")
+def main(argv=None) -> None:
+    config = parse(Config, argv)
     best, median = time_one_frame(config.repeats)
     print(f"KinectNoise.apply, {IMAGE_WIDTH}x{IMAGE_HEIGHT}: best {best * 1e3:.1f} ms, "
           f"median {median * 1e3:.1f} ms")
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Config))
+    main()
