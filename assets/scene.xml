@@ -11,8 +11,8 @@
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
 
   <visual>
-    <!-- The offscreen buffer must hold a 640x480 Kinect frame. -->
-    <global offwidth="640" offheight="480"/>
+    <!-- The offscreen buffer (offwidth, offheight) is sized to the Kinect frame by the
+         scene builder (grasp_env/scene.py), from the one description of that camera. -->
     <!-- Shadows are the main cost of software rendering (8 ms vs 48 ms a frame): off.
          No multisampling either: a Kinect does not antialias, and MSAA would blend depth
          across object edges (and it costs ~40% of a frame). -->
@@ -57,12 +57,13 @@
     </body>
 
     <!--
-      Kinect v1, registered RGB-D at 640x480 with fx = fy = 525 px:
-      fovy = 2 atan(240 / 525) = 49.134 degrees. 0.8 m above the table, looking down
-      (MuJoCo cameras look along their -z axis); image up is world +y.
-      The env jitters this pose slightly at every reset.
+      Kinect v1, 0.8 m above the table, looking down (MuJoCo cameras look along their -z
+      axis); image up is world +y. Its field of view is set by the scene builder from the
+      camera's intrinsics (grasp_env.sensors.kinect.KINECT_V1: 640x480, fx = fy = 525 px,
+      so fovy = 2 atan(240 / 525) = 49.1343 degrees). The env jitters this pose slightly at
+      every reset.
     -->
-    <camera name="kinect" pos="0 0 1.55" quat="1 0 0 0" fovy="49.134"/>
+    <camera name="kinect" pos="0 0 1.55" quat="1 0 0 0"/>
 
     <!-- Overview camera for rgb_array renders and execution videos. -->
     <camera name="overview" pos="0.85 -0.85 1.45" xyaxes="0.707 0.707 0 -0.38 0.38 0.843"

@@ -14,8 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from grasp_env.cli import parse
-from grasp_env.geometry.camera import intrinsics_matrix
-from grasp_env.sensors.kinect import FOCAL_PX, IMAGE_HEIGHT, IMAGE_WIDTH, KinectNoise
+from grasp_env.sensors.kinect import KINECT_V1, KinectNoise
 
 
 @dataclass
@@ -32,8 +31,8 @@ class Config:
 
 def demo_scene() -> tuple[np.ndarray, np.ndarray]:
     """A table plane 0.8 m away with a 10 cm box on it; returns (depth, K)."""
-    k = intrinsics_matrix(FOCAL_PX, FOCAL_PX, (IMAGE_WIDTH - 1) / 2, (IMAGE_HEIGHT - 1) / 2)
-    depth = np.full((IMAGE_HEIGHT, IMAGE_WIDTH), 0.8, dtype=np.float32)
+    k = KINECT_V1.intrinsics()
+    depth = np.full((KINECT_V1.height, KINECT_V1.width), 0.8, dtype=np.float32)
     depth[180:300, 260:380] = 0.7
     return depth, k
 
@@ -55,7 +54,7 @@ def time_one_frame(repeats: int) -> tuple[float, float]:
 def main(argv=None) -> None:
     config = parse(Config, argv)
     best, median = time_one_frame(config.repeats)
-    print(f"KinectNoise.apply, {IMAGE_WIDTH}x{IMAGE_HEIGHT}: best {best * 1e3:.1f} ms, "
+    print(f"KinectNoise.apply, {KINECT_V1.width}x{KINECT_V1.height}: best {best * 1e3:.1f} ms, "
           f"median {median * 1e3:.1f} ms")
 
 

@@ -10,14 +10,14 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
 from grasp_env.execution import GraspExecutor, SimulationUnstable, warning_summary
-from grasp_env.geometry import camera
+from grasp_env.geometry.camera import pose_from_mujoco
 from grasp_env.geometry.grasp_pose import NoDepthError, rectangle_to_pose
 from grasp_env.geometry.rectangles import wrap_angle
 from grasp_env.gripper import gripper_geometry
 from grasp_env.objects import PAPER_OBJECTS, load_object
 from grasp_env.scene import Scene, build_scene
 from grasp_env.sensors import make_depth_model
-from grasp_env.sensors.kinect import FOCAL_PX, IMAGE_HEIGHT, IMAGE_WIDTH
+from grasp_env.sensors.kinect import KINECT_V1
 from grasp_env.task import SingleObjectTask
 from grasp_env.timing import Timing
 
@@ -149,23 +149,20 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         if object != "random":
             self._object_model(object)
 
-        k = camera.intrinsics_matrix(
-            FOCAL_PX, FOCAL_PX, (IMAGE_WIDTH - 1) / 2, (IMAGE_HEIGHT - 1) / 2
-        )
-        self.intrinsics = k.astype(np.float32)
+        self.camera = KINECT_V1
+        self.intrinsics = self.camera.intrinsics().astype(np.float32)
+        width, height = self.camera.width, self.camera.height
         self.observation_space = spaces.Dict(
             {
-                "rgb": spaces.Box(0, 255, (IMAGE_HEIGHT, IMAGE_WIDTH, 3), np.uint8),
-                "depth": spaces.Box(
-                    0.0, self.depth_model.max_range_m, (IMAGE_HEIGHT, IMAGE_WIDTH), np.float32
-                ),
+                "rgb": spaces.Box(0, 255, (height, width, 3), np.uint8),
+                "depth": spaces.Box(0.0, self.depth_model.max_range_m, (height, width), np.float32),
                 "intrinsics": spaces.Box(-np.inf, np.inf, (3, 3), np.float32),
             }
         )
         self.action_space = spaces.Box(
             low=np.array([0, 0, -np.pi / 2, 1, 1], np.float32),
             high=np.array(
-                [IMAGE_WIDTH - 1, IMAGE_HEIGHT - 1, np.pi / 2, IMAGE_WIDTH, IMAGE_HEIGHT],
+                [width - 1, height - 1, np.pi / 2, width, height],
                 np.float32,
             ),
         )
@@ -182,14 +179,14 @@ class PyramidGraspEnv(gym.Env, EzPickle):
 
     def _scene_slot(self, names: tuple[str, ...]) -> _SceneSlot:
         if names not in self._slots:
-            scene = build_scene([self._object_model(name) for name in names])
+            scene = build_scene([self._object_model(name) for name in names], self.camera)
             data = mujoco.MjData(scene.model)
             cam = scene.kinect_camera
             self._slots[names] = _SceneSlot(
                 scene=scene,
                 data=data,
                 executor=GraspExecutor(scene, frame_callback=self._record_frame),
-                kinect=mujoco.Renderer(scene.model, IMAGE_HEIGHT, IMAGE_WIDTH),
+                kinect=mujoco.Renderer(scene.model, self.camera.height, self.camera.width),
                 base_cam_pos=scene.model.cam_pos[cam].copy(),
                 base_cam_quat=scene.model.cam_quat[cam].copy(),
             )
@@ -215,7 +212,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         settle_s = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        camera_pose = camera.pose_from_mujoco(
+        camera_pose = pose_from_mujoco(
             data.cam_xpos[scene.kinect_camera], data.cam_xmat[scene.kinect_camera]
         )
         rgb, depth = self._render_kinect(slot, rng)
@@ -350,7 +347,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
             ep["object_poses"],
             self.intrinsics,
             ep["camera_pose"],
-            (IMAGE_WIDTH, IMAGE_HEIGHT),
+            (self.camera.width, self.camera.height),
         )
         return rects
 
@@ -369,10 +366,10 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {a.tolist()}")
         cx, cy, angle, width, height = a
-        if not (0 <= cx <= IMAGE_WIDTH - 1 and 0 <= cy <= IMAGE_HEIGHT - 1):
+        columns, rows = self.camera.width, self.camera.height
+        if not (0 <= cx <= columns - 1 and 0 <= cy <= rows - 1):
             raise ValueError(
-                f"rectangle centre ({cx:.1f}, {cy:.1f}) is outside the "
-                f"{IMAGE_WIDTH}x{IMAGE_HEIGHT} image"
+                f"rectangle centre ({cx:.1f}, {cy:.1f}) is outside the {columns}x{rows} image"
             )
         if width <= 0 or height <= 0:
             raise ValueError(f"rectangle width and height must be positive, got {width}, {height}")
@@ -410,7 +407,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
     def _overview_frame(self, data: mujoco.MjData) -> np.ndarray:
         slot = self._slot
         if slot.overview is None:
-            slot.overview = mujoco.Renderer(slot.scene.model, IMAGE_HEIGHT, IMAGE_WIDTH)
+            slot.overview = mujoco.Renderer(slot.scene.model, self.camera.height, self.camera.width)
         slot.overview.update_scene(data, camera=slot.scene.overview_camera)
         return slot.overview.render().copy()
 

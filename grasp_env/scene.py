@@ -15,9 +15,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from grasp_env.geometry.camera import PinholeCamera
 from grasp_env.objects import ObjectModel
 from grasp_env.objects.meshes import hull_mesh, mass_properties
 from grasp_env.paths import asset_path
+from grasp_env.sensors.kinect import KINECT_V1
 
 ARM_ACTUATORS = ("x", "y", "z", "yaw", "grip")
 COLLISION_FRICTION = (0.8, 0.01, 0.0001)
@@ -81,14 +83,19 @@ class Scene:
         return tuple(self.contacts_between(data, (pad,), geoms) for pad in self.pad_geoms)
 
 
-def build_scene(objects: Sequence[ObjectModel]) -> Scene:
+def build_scene(objects: Sequence[ObjectModel], camera: PinholeCamera = KINECT_V1) -> Scene:
     """Compile ``scene.xml`` with each of ``objects`` added as a free body.
 
-    The bodies are named ``object_0``, ``object_1``, ... in the order given.
+    The ``kinect`` camera renders ``camera`` (its field of view and the offscreen buffer
+    are set from it, so the rendered image is the one its intrinsics describe). The bodies
+    are named ``object_0``, ``object_1``, ... in the order given.
     """
     if not objects:
         raise ValueError("a scene needs at least one object")
     spec = mujoco.MjSpec.from_file(str(asset_path("scene.xml")))
+    spec.camera("kinect").fovy = camera.fovy_degrees
+    spec.visual.global_.offwidth = camera.width
+    spec.visual.global_.offheight = camera.height
     for i, obj in enumerate(objects):
         add_object(spec, obj, body_name=f"object_{i}")
     model = spec.compile()

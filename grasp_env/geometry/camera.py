@@ -7,6 +7,9 @@ Pixel centres are integers, so the principal point of a W x H image is
 ``((W - 1) / 2, (H - 1) / 2)``.
 """
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
 # Rotation from OpenCV's camera axes to MuJoCo's: flip y and z.
@@ -16,6 +19,30 @@ CV_TO_MUJOCO = np.diag([1.0, -1.0, -1.0])
 def intrinsics_matrix(fx: float, fy: float, cx: float, cy: float) -> np.ndarray:
     """Return the 3x3 pinhole matrix ``K``."""
     return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class PinholeCamera:
+    """An image size and a focal length, principal point at the image centre.
+
+    The one description of a camera: the env's observation intrinsics and the rendering
+    camera's field of view (:mod:`grasp_env.scene`) both come from it.
+    """
+
+    width: int
+    height: int
+    focal_px: float
+    """``fx = fy`` in pixels."""
+
+    def intrinsics(self) -> np.ndarray:
+        """The 3x3 matrix ``K`` (float64)."""
+        return intrinsics_matrix(self.focal_px, self.focal_px, (self.width - 1) / 2,
+                                 (self.height - 1) / 2)
+
+    @property
+    def fovy_degrees(self) -> float:
+        """Vertical field of view: what MuJoCo's ``fovy`` must be to render this camera."""
+        return math.degrees(2.0 * math.atan(0.5 * self.height / self.focal_px))
 
 
 def pose_from_mujoco(position: np.ndarray, xmat: np.ndarray) -> np.ndarray:

@@ -29,10 +29,11 @@ import cv2
 import numpy as np
 from scipy import special
 
+from grasp_env.geometry.camera import PinholeCamera
+
 # The Kinect v1's registered RGB-D camera: 640 x 480 pixels, fx = fy = 525 px (its
 # registered intrinsics), principal point at the image centre.
-IMAGE_WIDTH, IMAGE_HEIGHT = 640, 480
-FOCAL_PX = 525.0
+KINECT_V1 = PinholeCamera(width=640, height=480, focal_px=525.0)
 
 
 def axial_sigma(

@@ -10,6 +10,7 @@ from gymnasium.utils.env_checker import check_env
 
 import grasp_env
 from grasp_env.env import FAILURE_REASONS, PyramidGraspEnv
+from grasp_env.sensors.kinect import KINECT_V1
 
 FAILURES = {None, *FAILURE_REASONS}
 
@@ -33,6 +34,7 @@ def test_observation_layout(flashlight):
     assert obs["depth"].shape == (480, 640) and obs["depth"].dtype == np.float32
     assert obs["intrinsics"].shape == (3, 3)
     assert obs["intrinsics"][0, 0] == pytest.approx(525.0)
+    np.testing.assert_array_equal(obs["intrinsics"], KINECT_V1.intrinsics().astype(np.float32))
     valid = obs["depth"] > 0
     assert 0.5 < valid.mean() <= 1.0
     # The table is ~0.8 m below the camera, the object nearer.

@@ -71,3 +71,15 @@ def test_every_scene_compiles_and_steps_without_warnings(name):
         mujoco.mj_step(model, data, nstep=10)
         assert not np.any(data.warning.number), f"{name}: MuJoCo warnings"
     assert np.all(np.isfinite(data.qpos))
+
+
+def test_the_kinect_renders_the_camera_its_intrinsics_describe():
+    from grasp_env.geometry.camera import PinholeCamera
+    from grasp_env.sensors.kinect import KINECT_V1
+
+    for camera in (KINECT_V1, PinholeCamera(width=320, height=200, focal_px=300.0)):
+        built = build_scene([load_object("comb")], camera)
+        fy = 0.5 * camera.height / np.tan(np.radians(built.model.cam_fovy[built.kinect_camera]) / 2)
+        assert fy == pytest.approx(camera.focal_px, rel=1e-12)
+        assert built.model.vis.global_.offwidth == camera.width
+        assert built.model.vis.global_.offheight == camera.height
