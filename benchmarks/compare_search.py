@@ -51,8 +51,7 @@ QUICK = {"objects": ("flashlight", "cosmetic"), "agents": ("global", "pyramid-3"
 
 
 @dataclass
-class Config:
-    """Compare grasp-search methods on the simulator (``python benchmarks/compare_search.py``)."""
+(python benchmarks/compare_search.py)."""
 
     objects: Annotated[tuple[str, ...] | None, names("the paper's six; --quick: flashlight "
                                                     "cosmetic")] = None

@@ -18,8 +18,7 @@ RESET_GOAL_MS, STEP_GOAL_MS = 150.0, 250.0
 
 
 @dataclass
-class Config:
-    """How fast is PyramidGrasp-v0 (``python -m benchmarks.env_speed``)?"""
+(python -m benchmarks.env_speed)?"""
 
     object: str = "flashlight"
     """Object name or mesh path."""

@@ -19,8 +19,7 @@ from grasp_env.cli import parse
 
 
 @dataclass
-class Config:
-    """Scoring throughput of the evaluators (``python -m benchmarks.evaluator_speed``)."""
+(python -m benchmarks.evaluator_speed)."""
 
     threads: int = 2
     """Torch intra-op threads."""

@@ -25,8 +25,7 @@ from grasp_env.geometry.rectangles import wrap_angle
 
 
 @dataclass
-class Config:
-    """Benchmark the 7-channel patch features (``python -m benchmarks.feature_speed``)."""
+(python -m benchmarks.feature_speed)."""
 
     step: int = 12
     """Centre grid step (pixels)."""

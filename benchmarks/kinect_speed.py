@@ -19,7 +19,7 @@ from grasp_env.sensors.kinect import KINECT_V1, KinectNoise
 
 @dataclass
 class Config:
-    """Options of ``python -m benchmarks.kinect_speed``."""
+    """Time the Kinect noise model on one frame (python -m benchmarks.kinect_speed)."""
 
     repeats: int = 50
     """Frames timed (after one untimed frame that builds the cached tables)."""

@@ -35,8 +35,7 @@ from grasp_env.env import PyramidGraspEnv
 
 
 @dataclass
-class Config:
-    """How fast is each grasp search (``python -m benchmarks.search_speed``)?"""
+(python -m benchmarks.search_speed)?"""
 
     objects: Annotated[tuple[str, ...], names("the paper's six")] = DEFAULT_OBJECTS
     """Objects to search on."""

@@ -70,10 +70,10 @@ OBJECT_ABOVE_TABLE = 0.008  # metres: depth this much nearer than the table is "
 
 @dataclass(frozen=True)
 class DatasetConfig:
-    """Label grasp rectangles with the simulator (``python -m agents.dataset``).
+    """Label grasp rectangles with the simulator (python -m agents.dataset).
 
-    Every field but ``out`` and ``workers`` defines the dataset and is recorded in
-    ``meta.json`` (:meth:`record`).
+    Every option but --out and --workers defines the dataset and is recorded in meta.json;
+    a rerun with the same ones resumes.
     """
 
     scenes: int

@@ -322,8 +322,7 @@ def _json_ready(value):
 
 
 @dataclass
-class TrainConfig:
-    """Train the SAE grasp evaluator (``python -m agents.train``)."""
+(python -m agents.train)."""
 
     data: Path
     """Dataset directory (shards)."""

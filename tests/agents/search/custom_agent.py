@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from agents.search import SearchAgent, SearchResult
+from agents import SearchAgent, SearchResult
 
 
 class CentreAgent(SearchAgent):
