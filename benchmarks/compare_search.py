@@ -51,7 +51,8 @@ QUICK = {"objects": ("flashlight", "cosmetic"), "agents": ("global", "pyramid-3"
 
 
 @dataclass
-(python benchmarks/compare_search.py)."""
+class Config:
+    """Compare grasp-search methods on the simulator (python benchmarks/compare_search.py)."""
 
     objects: Annotated[tuple[str, ...] | None, names("the paper's six; --quick: flashlight "
                                                     "cosmetic")] = None

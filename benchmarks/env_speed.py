@@ -18,7 +18,8 @@ RESET_GOAL_MS, STEP_GOAL_MS = 150.0, 250.0
 
 
 @dataclass
-(python -m benchmarks.env_speed)?"""
+class Config:
+    """How fast is PyramidGrasp-v0 (python -m benchmarks.env_speed)?"""
 
     object: str = "flashlight"
     """Object name or mesh path."""

@@ -19,7 +19,8 @@ from grasp_env.cli import parse
 
 
 @dataclass
-(python -m benchmarks.evaluator_speed)."""
+class Config:
+    """Scoring throughput of the evaluators (python -m benchmarks.evaluator_speed)."""
 
     threads: int = 2
     """Torch intra-op threads."""

@@ -25,7 +25,8 @@ from grasp_env.geometry.rectangles import wrap_angle
 
 
 @dataclass
-(python -m benchmarks.feature_speed)."""
+class Config:
+    """Benchmark the 7-channel patch features (python -m benchmarks.feature_speed)."""
 
     step: int = 12
     """Centre grid step (pixels)."""

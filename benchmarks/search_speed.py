@@ -35,7 +35,8 @@ from grasp_env.env import PyramidGraspEnv
 
 
 @dataclass
-(python -m benchmarks.search_speed)?"""
+class Config:
+    """How fast is each grasp search (python -m benchmarks.search_speed)?"""
 
     objects: Annotated[tuple[str, ...], names("the paper's six")] = DEFAULT_OBJECTS
     """Objects to search on."""

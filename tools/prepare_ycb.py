@@ -115,7 +115,8 @@ def prepare_object(name: str, source: Path, target: Path, mass: float) -> float:
 
 
 @dataclass
-(python tools/prepare_ycb.py --source DIR)."""
+class Config:
+    """Regenerate assets/objects/ycb (python tools/prepare_ycb.py --source DIR)."""
 
     source: Path
     """The YCB folder: ``<name>/google_16k.obj`` per object and a README with the masses."""

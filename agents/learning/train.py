@@ -322,7 +322,8 @@ def _json_ready(value):
 
 
 @dataclass
-(python -m agents.train)."""
+class TrainConfig:
+    """Train the SAE grasp evaluator (python -m agents.train)."""
 
     data: Path
     """Dataset directory (shards)."""
