@@ -9,25 +9,11 @@ Packages, in the direction they depend on each other: :mod:`agents.search` (the 
 (the features of an RGB-D frame); :mod:`agents.learning` makes evaluators from the env.
 """
 
-import os
-import sys
-import warnings
-
-# A search runs three thread pools on the same cores: torch (the evaluator), numba (the patch
-# features) and OpenCV. OpenMP's default is to spin for a while after every parallel region,
-# which on a small machine starves the other pools and makes millisecond calls take tens of
-# milliseconds. Passive waiting must be chosen before torch loads its OpenMP runtime, so it
-# is set here (unless the user set it); it has no effect if torch was imported first.
-if "OMP_WAIT_POLICY" not in os.environ:
-    os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
-    if "torch" in sys.modules:
-        warnings.warn(
-            "agents was imported after torch, so OpenMP keeps its spinning threads and searches "
-            "may run several times slower; import agents first or set OMP_WAIT_POLICY=PASSIVE",
-            RuntimeWarning, stacklevel=2)
+# First, before anything loads an OpenMP runtime: the thread policy (see agents/threads.py).
+from agents import threads  # noqa: F401, I001
 
 # The public face: build agents by name, and the interface a plug-in implements.
-from agents.search.base import SearchAgent, SearchResult  # noqa: E402
-from agents.search.registry import available, make  # noqa: E402
+from agents.search.base import SearchAgent, SearchResult
+from agents.search.registry import available, make
 
 __all__ = ["SearchAgent", "SearchResult", "available", "make"]

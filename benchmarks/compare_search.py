@@ -41,6 +41,7 @@ from typing import Annotated
 import numpy as np
 
 import grasp_env
+from agents.threads import single_threaded_torch, thread_settings
 from grasp_env.cli import names, parse
 from grasp_env.files import write_atomically
 
@@ -164,7 +165,7 @@ def _versions() -> dict:
         "opencv": cv2.__version__,
         "numba": numba.__version__,
         "machine": f"{platform.machine()}, {os.cpu_count()} cpus, {platform.platform()}",
-        "torch_threads": torch.get_num_threads(),
+        "threads": thread_settings(),
     }
 
 
@@ -203,9 +204,9 @@ def run_scene(
     obs, _ = env.reset(seed=seed)
     runs, drawn = [], {}
     for spec, agent in agents.items():
-        if callable(getattr(agent, "reset", None)):  # plug-ins need only search()
-            agent.reset(seed=episode_seed(obj, seed))
-        result = agent.search(obs)
+        agent.reset(seed=episode_seed(obj, seed))
+        with single_threaded_torch():  # plug-ins' torch too: see agents.threads
+            result = agent.search(obs)
         rect = np.asarray(result.rectangle, dtype=np.float32)
         record = {
             "object": obj,
@@ -328,8 +329,7 @@ def _scene_task(payload):
     envs = _WORKER_STATE[key]
     agents = build_agents(config.agents)
     for agent in agents.values():
-        if callable(getattr(agent, "load", None)):  # plug-ins need only search()
-            agent.load()  # weights and compiled kernels, before any clock starts
+        agent.load()  # weights and compiled kernels, before any clock starts
     if obj not in envs:
         envs[obj] = PyramidGraspEnv(
             object=obj,

@@ -31,14 +31,14 @@ import json
 from benchmarks import search_speed
 from agents.threads import thread_settings
 rows = search_speed.run({objects!r}, {agents!r}, {seeds}, {repeats})
-print("RESULT " + json.dumps({{"settings": thread_settings(),
-                              "seconds": {{f"{{o}}|{{a}}": r["seconds"] for (o, a), r in rows.items()}}}}))
+seconds = {{f"{{o}}|{{a}}": r["seconds"] for (o, a), r in rows.items()}}
+print("RESULT " + json.dumps({{"settings": thread_settings(), "seconds": seconds}}))
 """
 
 
 @dataclass
 class Config:
-    """Search times with torch imported before or after agents (python -m benchmarks.import_order)."""
+    """Search times, torch imported before or after agents (python -m benchmarks.import_order)."""
 
     objects: Annotated[tuple[str, ...], names("comb scissors")] = ("comb", "scissors")
     """Objects to search on."""

@@ -27,8 +27,10 @@ import numpy as np
 
 from agents.evaluators import load_default
 from agents.perception.patches import warm_up
-from agents.search import make
+from agents.search import CascadeSearch, make
+from agents.search.grid_agent import GridSearchAgent
 from agents.search.scoring import EvaluatorScorer
+from agents.threads import single_threaded_torch, thread_settings
 from benchmarks.compare_search import DEFAULT_AGENTS, DEFAULT_OBJECTS
 from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
@@ -92,16 +94,18 @@ class TimedScorer:
 
 
 def build(spec: str, network: Clock, scoring: Clock):
-    """Agent ``spec`` scoring with the shipped evaluators, timed on the two clocks."""
-    if spec == "random":
-        return make(spec)
+    """Agent ``spec``; the grid agents score with the shipped evaluators, timed on the two
+    clocks (other agents, plug-ins included, run as they are: their shares read 0)."""
+    agent = make(spec)
+    if not isinstance(agent, GridSearchAgent):
+        return agent
 
     def scorer(stage: str):
         evaluator = TimedEvaluator(load_default(stage), network)
         return TimedScorer(EvaluatorScorer(evaluator), scoring)
 
     kwargs = {"scorer": scorer("main")}
-    if spec == "cascade":
+    if isinstance(agent, CascadeSearch):
         kwargs["coarse_scorer"] = scorer("cascade")
     return make(spec, **kwargs)
 
@@ -111,20 +115,24 @@ def run(objects, agents, seeds: int, repeats: int = 3) -> dict:
     warm_up()
     network, scoring = Clock(), Clock()
     built = {a: build(a, network, scoring) for a in agents}
+    for agent in built.values():
+        agent.load()
     rows = {}
     for obj in objects:
         env = PyramidGraspEnv(object=obj)
         observations = [env.reset(seed=s)[0] for s in range(seeds)]
         env.close()
         for agent in built.values():
-            agent.search(observations[0])  # warm-up (lazy loads, allocations): not timed
+            with single_threaded_torch():  # warm-up (lazy loads, allocations): not timed
+                agent.search(observations[0])
         runs = {(a, s): [] for a in agents for s in range(seeds)}
         for round_ in range(repeats):
-            names = list(agents[round_ % len(agents):]) + list(agents[:round_ % len(agents)])
+            turn = list(agents[round_ % len(agents):]) + list(agents[:round_ % len(agents)])
             for s, obs in enumerate(observations):
-                for a in names:
+                for a in turn:
                     network.seconds = scoring.seconds = 0.0
-                    result = built[a].search(obs)
+                    with single_threaded_torch():  # as compare_search times them
+                        result = built[a].search(obs)
                     runs[a, s].append((result, network.seconds, scoring.seconds))
         for a in agents:
             best = [min(runs[a, s], key=lambda r: r[0].seconds) for s in range(seeds)]
@@ -149,6 +157,7 @@ def main(argv=None):
     rows = run(args.objects, args.agents, args.seeds, args.repeats)
     print(f"median of {args.seeds} seeds per object, each the fastest of {args.repeats} "
           "interleaved runs; ratios against global search, same scenes")
+    print(f"thread settings: {thread_settings()}")
     print("| object | agent | seconds | seconds (all runs) | evaluations | score | "
           "evaluator share | scoring share | x faster | x fewer evals |")
     print("|---|---|---|---|---|---|---|---|---|---|")

@@ -17,6 +17,7 @@ from agents.perception.patches import patch_features
 from agents.perception.sampling import group_order
 from agents.perception.spec import FEATURE_DIM
 from agents.search.pyramid_image import ImageLayer
+from agents.threads import single_threaded_torch
 
 
 @runtime_checkable
@@ -73,7 +74,8 @@ class EvaluatorScorer:
             part = order[start : start + self.chunk_size]
             out = buffer[: len(part)]
             patch_features(channels, rectangles[part], out=out, fast=True, origin=layer.anchor)
-            scores[part] = self.evaluator.score(out)
+            with single_threaded_torch():  # the same speed whoever imported torch first
+                scores[part] = self.evaluator.score(out)
         return scores
 
 

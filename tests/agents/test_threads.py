@@ -1,0 +1,88 @@
+"""agents.threads: the same thread settings, and no warning, whoever imported torch first."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+SEARCH = """
+import json
+{imports}
+import numpy as np
+from agents import make
+from agents.evaluators import load_default
+from agents.threads import thread_settings
+from tests.agents.search.synthetic import observation
+
+
+class Probe:
+    # Records torch's thread count inside every evaluator call.
+    def __init__(self):
+        self.inner, self.seen = load_default("main"), set()
+        self.input_dim = self.inner.input_dim
+
+    def score(self, features):
+        self.seen.add(torch.get_num_threads())
+        return self.inner.score(features)
+
+
+probe = Probe()
+result = make("pyramid-3", evaluator=probe).search(observation())
+assert result.evaluations > 0 and np.isfinite(result.score)
+settings = thread_settings()
+settings["torch_threads_seen_while_scoring"] = sorted(probe.seen)
+print("SETTINGS " + json.dumps(settings))
+"""
+
+ORDERS = {"torch first": "import torch\nimport agents",
+          "agents first": "import agents\nimport torch"}
+
+
+def settings_after_a_search(imports: str) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "OMP_NUM_THREADS")}
+    done = subprocess.run([sys.executable, "-W", "error::RuntimeWarning", "-c",
+                           SEARCH.format(imports=imports)],
+                          capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    line = next(x for x in done.stdout.splitlines() if x.startswith("SETTINGS "))
+    return json.loads(line[len("SETTINGS "):])
+
+
+@pytest.fixture(scope="module")
+def settings():
+    return {order: settings_after_a_search(code) for order, code in ORDERS.items()}
+
+
+def test_both_orders_search_with_the_same_thread_settings(settings):
+    torch_first, agents_first = settings["torch first"], settings["agents first"]
+    assert torch_first.pop("torch_loaded_before_agents") is True
+    assert agents_first.pop("torch_loaded_before_agents") is False
+    assert torch_first == agents_first
+    assert torch_first["torch_threads_seen_while_scoring"] == [1]
+    assert torch_first["OMP_WAIT_POLICY"] == "PASSIVE"
+
+
+def test_a_policy_the_user_chose_is_kept():
+    code = "import os, agents; print(os.environ['OMP_WAIT_POLICY'])"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=ROOT, env=os.environ | {"OMP_WAIT_POLICY": "ACTIVE"}, timeout=120)
+    assert done.stdout.strip() == "ACTIVE"
+
+
+def test_scoring_restores_the_users_torch_threads():
+    import torch
+
+    from agents.threads import single_threaded_torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        with single_threaded_torch():
+            assert torch.get_num_threads() == 1
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
