@@ -4,18 +4,20 @@ A search uses three pools on the same cores: torch's (the evaluator network), nu
 patch features and the channel map) and OpenCV's. torch's pool is an OpenMP runtime whose
 wait policy is read once, when torch loads: imported before ``agents`` (as
 stable-baselines3, Lightning or a user's own model import it), its workers spin for
-milliseconds after every parallel region, on the cores the next numba kernel needs; imported
-after, they sleep. Measured here (``python -m benchmarks.import_order``), that made the same
-searches 0.8x to 3x as fast depending on the order and on what else ran on the machine.
+milliseconds after every parallel region, on the cores the next numba kernel needs;
+imported after, they sleep. The same searches ran 0.8x to 3x as fast in one order as in the
+other, depending on what else ran on the machine (``python -m benchmarks.import_order``).
 
-So searches never enter torch's pool: the scorers run the network on the calling thread
-(:func:`single_threaded_torch`), and the benchmarks time whole searches inside it, which
-holds plug-in agents with torch networks to the same rule. The network's batches are
-matrix products of a few thousand rows; on the calling thread they cost about what two
-threads did (interleaved A/B in ``benchmarks.import_order``), and the parallel work of a
-search is the numba kernels'. numba's and OpenCV's pools are unaffected by torch's import;
-``OMP_WAIT_POLICY=PASSIVE`` is still the default here (unless the user chose one), for the
-OpenMP runtime numba loads later.
+So searches never enter torch's pool. :func:`score_rows` splits a batch's rows over a few
+Python worker threads that sleep on a queue between batches, each running torch on its own
+thread (:func:`single_threaded_torch`); small batches run on the calling thread. The rows of
+a matrix product do not depend on each other, so the scores equal one single-threaded call
+bit for bit. Of the candidates measured (torch on one thread, on two threads, this split;
+both orders), the split was the fastest or tied in both orders and the only one that did
+not depend on the order beyond this machine's noise. The benchmarks also time whole
+searches inside :func:`single_threaded_torch`, which holds plug-in agents with their own
+torch networks to the same rule. ``OMP_WAIT_POLICY=PASSIVE`` is still the default here
+(unless the user chose one), for the OpenMP runtime numba loads later.
 """
 
 from __future__ import annotations
@@ -32,6 +34,16 @@ if "OMP_WAIT_POLICY" not in os.environ:
 
 SCORING_TORCH_THREADS = 1
 """torch intra-op threads while a search scores (see the module docstring)."""
+SCORING_WORKERS = max(1, min(os.cpu_count() or 1, 4))
+"""Threads a large batch of feature rows is split over (each scores on one torch thread)."""
+PARALLEL_MIN_ROWS = 256
+"""Batches smaller than twice this are scored on the calling thread alone."""
+ROW_ALIGNMENT = 64
+"""Split points are multiples of this, so every part but the last fills whole register
+blocks of the matrix product and the last one ends with the batch's own remainder rows:
+the only way the split's scores equal one call's bit for bit (measured: 750-row halves of
+1500 rows differed in their last rows by 2e-7)."""
+_POOL = None
 
 
 @contextlib.contextmanager
@@ -54,6 +66,37 @@ def single_threaded_torch():
             torch.set_num_threads(before)
 
 
+def score_rows(evaluator, features):
+    """``evaluator.score(features)`` with the rows split over :data:`SCORING_WORKERS` threads.
+
+    The workers wait on a queue (they sleep, they never spin) and run torch on their own
+    thread; the rows of a matrix product do not depend on each other, so the scores are
+    those of one call (checked bit for bit in the tests).
+    """
+    global _POOL
+    rows = len(features)
+    parts = min(SCORING_WORKERS, rows // PARALLEL_MIN_ROWS)
+    if parts < 2:
+        with single_threaded_torch():
+            return evaluator.score(features)
+    if _POOL is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        import torch
+
+        _POOL = ThreadPoolExecutor(SCORING_WORKERS, thread_name_prefix="scoring",
+                                   initializer=torch.set_num_threads,
+                                   initargs=(SCORING_TORCH_THREADS,))
+    step = -(-rows // parts // ROW_ALIGNMENT) * ROW_ALIGNMENT
+    bounds = [min(i * step, rows) for i in range(parts)] + [rows]
+    chunks = [features[a:b] for a, b in zip(bounds, bounds[1:], strict=False)]
+    with single_threaded_torch():
+        scored = list(_POOL.map(evaluator.score, chunks))
+    import numpy as np
+
+    return np.concatenate([np.asarray(s, dtype=np.float32).reshape(-1) for s in scored])
+
+
 def thread_settings() -> dict:
     """The thread settings in effect, for results files and speed reports."""
     import cv2
@@ -64,6 +107,7 @@ def thread_settings() -> dict:
         "OMP_WAIT_POLICY": os.environ.get("OMP_WAIT_POLICY"),
         "torch_loaded_before_agents": TORCH_LOADED_FIRST,
         "torch_threads_while_scoring": SCORING_TORCH_THREADS,
+        "scoring_workers": SCORING_WORKERS,
         "numba_threads": numba.get_num_threads(),
         "numba_threading_layer": _numba_layer(numba),
         "opencv_threads": cv2.getNumThreads(),

@@ -1,7 +1,7 @@
 <!--
   The PyramidGrasp table scene: a floor, a table whose top is at z = 0.75 m, a Kinect v1
   looking straight down from 0.8 m above the table, an overview camera for videos and the
-  gantry gripper. The object is added at run time (grasp_env.objects.add_object).
+  gantry gripper. The objects are added at run time (grasp_env.scene.build_scene).
 -->
 <mujoco model="pyramid_grasp_scene">
   <compiler angle="radian" autolimits="true"/>

@@ -34,7 +34,7 @@ import statistics
 import sys
 import time
 import zlib
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
@@ -57,10 +57,10 @@ class Config:
 
     objects: Annotated[tuple[str, ...] | None, names("the paper's six; --quick: flashlight "
                                                     "cosmetic")] = None
-    """Objects: paper names, ``ycb:*`` names or mesh paths."""
+    """Objects: paper names, ycb:* names or mesh paths."""
     agents: Annotated[tuple[str, ...] | None, names(
         "global cascade pyramid-2 pyramid-3; --quick: global pyramid-3", "SPEC [SPEC ...]")] = None
-    """Agents: names, ``name:key=value,...`` (e.g. pyramid:layers=2) or ``module:Class``."""
+    """Agents: names, name:key=value,... (e.g. pyramid:layers=2) or module:Class."""
     seeds: Annotated[int | None, names(f"{DEFAULT_SEEDS}; --quick: 1", "N")] = None
     """Number of seeds; every agent sees the same scene for a given (object, seed)."""
     out: Path = Path("results/compare_search")
@@ -83,6 +83,12 @@ class Config:
         if self.seeds is None:
             self.seeds = quick.get("seeds", DEFAULT_SEEDS)
 
+    def record(self) -> dict:
+        """What a run covers, as ``results.json`` records it (beside versions, fingerprint)."""
+        return {"objects": list(self.objects), "agents": list(self.agents),
+                "seeds": list(range(self.seeds)), "execute": self.execute,
+                "depth_noise": self.depth_noise}
+
     def check(self) -> None:
         """Raise ValueError on options no run could use."""
         from grasp_env.sensors import available_depth_models
@@ -94,22 +100,6 @@ class Config:
         if self.depth_noise not in available_depth_models():
             raise ValueError(f"--depth-noise must be one of {available_depth_models()}, "
                              f"got {self.depth_noise!r}")
-
-
-@dataclass
-class Setup:
-    """What a comparison run covers, as ``results.json`` records it."""
-
-    objects: list[str]
-    agents: list[str]
-    seeds: list[int]
-    """Scene seeds; every agent sees the same scene for a given (object, seed)."""
-    execute: bool = True
-    depth_noise: str = "kinect"
-    versions: dict = field(default_factory=dict)
-    """Library versions and the machine, recorded for honesty."""
-    fingerprint: str = ""
-    """:func:`code_fingerprint` of the code and assets that recorded the runs."""
 
 
 def parse_agent_spec(spec: str) -> tuple[str, dict]:
@@ -267,8 +257,9 @@ def summarize(runs: list[dict]) -> dict:
     return summary
 
 
-def load_previous(path: Path, config: Setup) -> list[dict]:
-    """Runs already recorded in ``path`` that this config would repeat."""
+def load_previous(path: Path, config: dict) -> list[dict]:
+    """Runs already recorded in ``path`` that ``config`` (as results.json records it) would
+    repeat."""
     if not path.exists():
         return []
     try:
@@ -279,26 +270,27 @@ def load_previous(path: Path, config: Setup) -> list[dict]:
             f"{path} exists but is not a results file ({error}); use another --out"
         ) from None
     recorded = old.get("config") or {}
-    if recorded.get("execute") != config.execute:
-        raise ValueError(f"{path} was made with execute={not config.execute}; use another --out")
-    if recorded.get("depth_noise") != config.depth_noise:
+    if recorded.get("execute") != config["execute"]:
+        raise ValueError(f"{path} was made with execute={not config['execute']}; "
+                         "use another --out")
+    if recorded.get("depth_noise") != config["depth_noise"]:
         raise ValueError(f"{path} was made with depth_noise={recorded.get('depth_noise')!r}, "
-                         f"not {config.depth_noise!r}; use another --out")
-    if recorded.get("fingerprint") != config.fingerprint:
+                         f"not {config['depth_noise']!r}; use another --out")
+    if recorded.get("fingerprint") != config["fingerprint"]:
         raise ValueError(f"{path} was recorded by other code or assets (fingerprint "
                          f"{(recorded.get('fingerprint') or 'none')[:12]}, now "
-                         f"{config.fingerprint[:12]}); use another --out")
+                         f"{config['fingerprint'][:12]}); use another --out")
     return runs
 
 
-def _fill_missing_images(images: dict, runs: list[dict], config: Setup) -> None:
+def _fill_missing_images(images: dict, runs: list[dict], config: Config) -> None:
     """Re-render (no search) the first scene of objects that a resumed run skipped."""
     from grasp_env.env import PyramidGraspEnv
 
     for obj in config.objects:
         if obj in images:
             continue
-        seed = min(config.seeds)
+        seed = 0  # the first seed of every run
         rects = {
             r["agent"]: np.array(r["rectangle"])
             for r in runs
@@ -345,35 +337,28 @@ def main(argv=None) -> int:
 
     from benchmarks import report
 
-    out = Path(args.out)
-    config = Setup(
-        objects=list(args.objects),
-        agents=list(args.agents),
-        seeds=list(range(args.seeds)),
-        execute=args.execute,
-        depth_noise=args.depth_noise,
-        fingerprint=code_fingerprint(),
-    )
+    config, out = args, Path(args.out)
+    recorded = config.record() | {"fingerprint": code_fingerprint()}
     try:
         for obj in config.objects:  # fail fast, before anything is written
             grasp_env.load_object(obj)
         build_agents(config.agents)
-        runs = load_previous(out / "results.json", config)
+        runs = load_previous(out / "results.json", recorded)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    config.versions = _versions()
+    recorded["versions"] = _versions()
     done = {(r["object"], r["agent"], r["seed"]) for r in runs}
     todo = [
         (o, s)
         for o in config.objects
-        for s in config.seeds
+        for s in range(config.seeds)
         if any((o, a, s) not in done for a in config.agents)
     ]
     images: dict = {}
 
     def save():
-        payload = {"config": asdict(config), "runs": runs, "summary": summarize(runs)}
+        payload = {"config": recorded, "runs": runs, "summary": summarize(runs)}
         write_atomically(out / "results.json", json.dumps(payload, indent=1))
 
     t0 = time.perf_counter()
@@ -410,7 +395,7 @@ def main(argv=None) -> int:
     save()
     _fill_missing_images(images, runs, config)
     summary = summarize(runs)
-    report.write_report(out, config, summary, images)
+    report.write_report(out, recorded, summary, images)
     print(report.console_table(summary, config.agents))
     print(
         f"\n{len(runs)} runs in {time.perf_counter() - t0:.0f} s; "

@@ -22,6 +22,7 @@ from agents.perception.patches import patch_features
 from agents.perception.spec import FEATURE_DIM
 from grasp_env.cli import parse
 from grasp_env.geometry.rectangles import wrap_angle
+from grasp_env.sensors.kinect import KINECT_V1
 
 
 @dataclass
@@ -49,13 +50,13 @@ class Config:
 
 
 def _benchmark_inputs(rng: np.random.Generator, n_angles: int, sizes, step: int):
-    height, width = 480, 640
+    height, width = KINECT_V1.height, KINECT_V1.width
     yy, xx = np.mgrid[0:height, 0:width]
     rgb = rng.integers(0, 256, (height, width, 3), dtype=np.uint8)
     rgb = cv2.GaussianBlur(rgb, (0, 0), 3)
     depth = (1.0 + 0.05 * np.sin(xx / 40.0) * np.cos(yy / 30.0)).astype(np.float32)
     depth[rng.random(depth.shape) < 0.02] = 0.0
-    intrinsics = np.array([[525.0, 0, 319.5], [0, 525.0, 239.5], [0, 0, 1]])
+    intrinsics = KINECT_V1.intrinsics()
     cy, cx = np.mgrid[0:height:step, 0:width:step]
     centres = np.stack([cx.ravel(), cy.ravel()], axis=1).astype(np.float64)
     angles = wrap_angle(np.arange(n_angles) * np.pi / n_angles)

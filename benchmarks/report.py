@@ -132,18 +132,21 @@ def _layers_table(summary, objects, agents) -> str:
     )
 
 
-def write_report(out: Path, config, summary: dict, images: dict) -> None:
-    """Write report.md and the PNG figures into ``out``."""
-    objects, agents = config.objects, config.agents
-    n = len(config.seeds)
-    v = config.versions
+def write_report(out: Path, config: dict, summary: dict, images: dict) -> None:
+    """Write report.md and the PNG figures into ``out``; ``config`` as results.json has it."""
+    objects, agents = config["objects"], config["agents"]
+    n = len(config["seeds"])
+    v = config["versions"]
+    threads = v.get("threads", {})
     text = [
         "# Grasp search comparison on PyramidGrasp-v0",
         "",
         f"{len(objects)} objects x {len(agents)} agents x {n} seeds; every agent sees the same "
-        f"scene per (object, seed). Depth noise: {config.depth_noise}. Machine: "
+        f"scene per (object, seed). Depth noise: {config['depth_noise']}. Machine: "
         f"{v.get('machine', '?')}; MuJoCo {v.get('mujoco', '?')}, torch {v.get('torch', '?')} "
-        f"({v.get('torch_threads', '?')} threads). All figures are from this run; columns "
+        f"(scoring on {threads.get('scoring_workers', '?')} worker threads of "
+        f"{threads.get('torch_threads_while_scoring', '?')} torch thread each), numba "
+        f"{threads.get('numba_threads', '?')} threads. All figures are from this run; columns "
         "headed *paper* are the paper's own (MATLAB, AMD A8 1.6 GHz, Cornell images), shown "
         "for comparison only: absolute times are not comparable, ratios are.",
         "",

@@ -99,7 +99,7 @@ class GraspExecutor:
 
     def grasp_height(self, surface_z: float) -> float:
         """Height of the pad centres for a grasp whose rectangle sees ``surface_z``."""
-        return self._gripper.grasp_height(surface_z, self.scene.table_z)
+        return float(self._gripper.grasp_height(surface_z, self.scene.table_z))
 
     # -- execution ----------------------------------------------------------------------
     def run(
@@ -108,7 +108,7 @@ class GraspExecutor:
         position: np.ndarray,
         yaw: float,
         opening: float,
-        settled_object_z,
+        settled_object_z: np.ndarray,
     ) -> ExecutionResult:
         """Execute the grasp and measure what it did; raises :class:`SimulationUnstable`.
 

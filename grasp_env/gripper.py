@@ -13,6 +13,7 @@ import functools
 from dataclasses import dataclass
 
 import mujoco
+import numpy as np
 
 from grasp_env.paths import asset_path
 
@@ -47,9 +48,10 @@ class GripperGeometry:
         """Lowest height of the pad centres above the table."""
         return self.pad_height / 2 + PAD_FLOOR_CLEARANCE
 
-    def grasp_height(self, surface_z: float, table_z: float = 0.0) -> float:
-        """Height of the pad centres for a grasp whose jaws close around ``surface_z``."""
-        return max(surface_z - GRASP_DEPTH, table_z + self.pad_floor)
+    def grasp_height(self, surface_z, table_z: float = 0.0):
+        """Height of the pad centres for a grasp whose jaws close around ``surface_z``
+        (a number or an array of them)."""
+        return np.maximum(np.asarray(surface_z) - GRASP_DEPTH, table_z + self.pad_floor)
 
 
 @functools.cache

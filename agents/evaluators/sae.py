@@ -325,7 +325,7 @@ def load_default(stage: str = "main") -> GraspEvaluator:
 
     Raises:
         EvaluatorFileError: The weights are missing (train them with ``python -m
-            agents.learning.train --stage STAGE --out <that path>``) or invalid.
+            agents.train --stage STAGE --out <that path>``) or invalid.
     """
     path = default_weights_path(stage)
     if not path.is_file():

@@ -38,26 +38,12 @@ from agents.perception.patches import patch_features
 from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.geometry.rectangles import wrap_angle
-from grasp_env.objects import load_object
+from grasp_env.objects import PAPER_OBJECTS, YCB_OBJECTS, YCB_PREFIX, load_object
 from grasp_env.sensors import available_depth_models
 
-DEFAULT_OBJECTS = (
-    "flashlight",
-    "comb",
-    "plastic_bottle",
-    "shovel",
-    "scissors",
-    "cosmetic",
-    "ycb:004_sugar_box",
-    "ycb:005_tomato_soup_can",
-    "ycb:006_mustard_bottle",
-    "ycb:021_bleach_cleanser",
-    "ycb:033_spatula",
-    "ycb:037_scissors",
-    "ycb:040_large_marker",
-    "ycb:042_adjustable_wrench",
-    "ycb:061_foam_brick",
-)
+# The paper's six and the YCB scans the jaws can close on (the pitcher is 14.5 cm wide).
+DEFAULT_OBJECTS = PAPER_OBJECTS + tuple(
+    YCB_PREFIX + name for name in YCB_OBJECTS if name != "019_pitcher_base")
 # Fractions of a scene's trials by kind of candidate (the rest: sampled over the object).
 REFERENCE_SHARE, PERTURBED_SHARE, TABLE_SHARE = 0.15, 0.45, 0.05
 # Rectangles sampled over the object: about the 4 cm pads seen from 0.8 m (fx = 525) across,
@@ -84,7 +70,7 @@ class DatasetConfig:
     """Dataset directory; a rerun with the same options resumes."""
     objects: Annotated[tuple[str, ...], names("the paper's six and nine YCB scans")] = (
         DEFAULT_OBJECTS)
-    """Objects, by name, ``ycb:*`` or mesh path (taken in turn)."""
+    """Objects, by name, ycb:* or mesh path (taken in turn)."""
     seed: int = 0
     """Base seed: scene i uses seed + i for the env and the candidate sampler."""
     scenes_per_shard: int = 4

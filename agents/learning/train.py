@@ -26,7 +26,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import torch
@@ -36,7 +36,7 @@ from agents.evaluators.sae import STAGE_HIDDEN, GraspEvaluator, StackedSparseAut
 from agents.learning.sae_training import FinetuneConfig, PretrainConfig, finetune, pretrain
 from agents.learning.shards import load_dataset
 from agents.perception.spec import FEATURE_DIM
-from grasp_env.cli import parse
+from grasp_env.cli import names, parse
 
 GOAL_AUC = 0.90
 GOAL_ACCURACY = 0.85
@@ -330,9 +330,10 @@ class TrainConfig:
     out: Path
     """Evaluator file to write (.pt)."""
     stage: str = "main"
-    """Model size: ``main`` (the main evaluator) or ``cascade`` (the cascade's first stage)."""
-    hidden: tuple[int, int] | None = None
-    """Hidden layer sizes H1 H2 (default: by --stage)."""
+    """Model size: main (the main evaluator) or cascade (the cascade's first stage)."""
+    hidden: Annotated[tuple[int, int] | None, names("by --stage: " + ", ".join(
+        f"{stage} {h1} {h2}" for stage, (h1, h2) in STAGE_HIDDEN.items()), "H1 H2")] = None
+    """Hidden layer sizes."""
     lambda_sparse: float = PretrainConfig.lambda_sparse
     """L1 code penalty of the auto-encoders (eq. 5)."""
     epochs_pretrain: int = PretrainConfig.epochs

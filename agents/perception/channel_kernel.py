@@ -15,7 +15,8 @@ import numpy as np
 
 from agents.perception.spec import DEPTH_CHANNEL, NORMAL_CHANNEL
 
-# Output channels: Y U V depth nx ny nz (numba freezes these globals at compile time).
+# Output channels: Y U V depth nx ny nz (numba freezes these globals at compile time;
+# patches.warm_up() checks the cached kernels against the spec).
 DEPTH = DEPTH_CHANNEL
 NORMAL = NORMAL_CHANNEL
 

@@ -22,8 +22,8 @@ import numpy as np
 
 from agents.perception.spec import DEPTH_CHANNEL, FEATURE_CHANNELS, PATCH_SIZE
 
-# numba freezes these module globals into the compiled code (and its disk cache, which is
-# keyed on this file: clear __pycache__ after changing the spec).
+# numba freezes these module globals into the compiled code and its disk cache, which only
+# notices changes to this file; warm_up() checks the cached kernels against the spec.
 PATCH = PATCH_SIZE
 PIXELS = PATCH * PATCH
 CHANNELS = len(FEATURE_CHANNELS)  # Y U V depth nx ny nz

@@ -58,6 +58,7 @@ from agents.perception.spec import (
     FEATURE_CHANNELS,
     FEATURE_DIM,
     MIN_VALID_FRACTION,
+    NORMAL_CHANNEL,
     PATCH_SIZE,
     Y_STD_FLOOR,
 )
@@ -431,3 +432,39 @@ def warm_up() -> None:
         for fast in (False, True):
             patch_features(channels, rectangles, fast=fast)
         extract_patches(channels, rectangles)
+    _check_compiled_constants()
+
+
+def _check_compiled_constants() -> None:
+    """Fail loudly if numba's disk cache holds kernels compiled with other spec constants.
+
+    The kernels read the patch size and channel positions from :mod:`agents.perception.spec`
+    as compile-time constants, and numba's cache notices changes to a kernel's own file
+    only. A flat, evenly coloured map has known features, which kernels with stale
+    constants do not reproduce.
+    """
+    rows, cols = 64, 64
+    rgb = np.full((rows, cols, 3), (90, 140, 200), np.uint8)
+    depth = np.full((rows, cols), 0.8, np.float32)
+    k = np.array([[100.0, 0.0, (cols - 1) / 2], [0.0, 100.0, (rows - 1) / 2], [0.0, 0.0, 1.0]])
+    channels = channel_map(rgb, depth, k)
+    centre = channels[rows // 2, cols // 2]
+    normal = slice(NORMAL_CHANNEL, NORMAL_CHANNEL + 3)
+    expected_normal = np.array([0.0, 0.0, -1.0], np.float32)  # facing the camera
+    problems = []
+    if not (np.isclose(centre[DEPTH_CHANNEL], 0.8) and np.allclose(centre[normal],
+                                                                     expected_normal, atol=1e-4)):
+        problems.append("channel map")
+    features = np.empty((len(FEATURE_CHANNELS), PATCH_SIZE * PATCH_SIZE), np.float32)
+    features[:] = np.asarray(centre, np.float32)[:, None]
+    expected = normalize_patches(features.reshape(1, len(FEATURE_CHANNELS), PATCH_SIZE,
+                                                  PATCH_SIZE))
+    rectangle = np.array([[cols / 2, rows / 2, 0.0, PATCH_SIZE, PATCH_SIZE]])
+    for fast in (False, True):
+        if not np.allclose(patch_features(channels, rectangle, fast=fast), expected, atol=1e-4):
+            problems.append(f"patch features (fast={fast})")
+    if problems:
+        raise RuntimeError(
+            f"numba's cached kernels disagree with agents.perception.spec ({', '.join(problems)}):"
+            " they were compiled with other constants; delete the __pycache__ folder of "
+            "agents/perception and run again")

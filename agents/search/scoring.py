@@ -17,7 +17,7 @@ from agents.perception.patches import patch_features
 from agents.perception.sampling import group_order
 from agents.perception.spec import FEATURE_DIM
 from agents.search.pyramid_image import ImageLayer
-from agents.threads import single_threaded_torch
+from agents.threads import score_rows
 
 
 @runtime_checkable
@@ -49,7 +49,9 @@ class EvaluatorScorer:
     """Scores with a grasp evaluator on the 7-channel patch features of the layer's image.
 
     Args:
-        evaluator: Object with ``score(features (N, 4032)) -> (N,) phi``.
+        evaluator: An :class:`~agents.evaluators.Evaluator`: ``input_dim`` (it must be the
+            features' length, :data:`~agents.perception.spec.FEATURE_DIM`) and
+            ``score(features (N, input_dim)) -> (N,) phi``.
         chunk_size: Rectangles per feature batch, to bound memory (4,096 x 4,032 float32
             is 66 MB).
     """
@@ -57,6 +59,11 @@ class EvaluatorScorer:
     def __init__(self, evaluator, chunk_size: int = 4096):
         if not callable(getattr(evaluator, "score", None)):
             raise ValueError(f"evaluator {evaluator!r} has no score(features) method")
+        if getattr(evaluator, "input_dim", None) != FEATURE_DIM:
+            raise ValueError(
+                f"evaluator {evaluator!r} takes input_dim="
+                f"{getattr(evaluator, 'input_dim', 'missing')}; the patch features have "
+                f"{FEATURE_DIM} values (agents.perception.spec.FEATURE_DIM)")
         if int(chunk_size) < 1:
             raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
         self.evaluator = evaluator
@@ -74,8 +81,8 @@ class EvaluatorScorer:
             part = order[start : start + self.chunk_size]
             out = buffer[: len(part)]
             patch_features(channels, rectangles[part], out=out, fast=True, origin=layer.anchor)
-            with single_threaded_torch():  # the same speed whoever imported torch first
-                scores[part] = self.evaluator.score(out)
+            # On threads that never spin: the same speed whoever imported torch first.
+            scores[part] = score_rows(self.evaluator, out)
         return scores
 
 

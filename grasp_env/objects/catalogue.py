@@ -29,7 +29,6 @@ import numpy as np
 import shapely
 import trimesh
 
-from grasp_env.objects import paper
 from grasp_env.objects.grasp_hints import GraspHint, derive_grasps, footprint_of, grasps_at
 from grasp_env.objects.meshes import (
     ObjectLoadError,
@@ -40,7 +39,7 @@ from grasp_env.objects.meshes import (
     load_mesh_file,
     total_volume,
 )
-from grasp_env.objects.paper import PAPER_CATALOGUE
+from grasp_env.objects.paper import PAPER_CATALOGUE, build_paper_object
 from grasp_env.paths import asset_path
 
 PAPER_OBJECTS = tuple(PAPER_CATALOGUE)
@@ -130,7 +129,7 @@ def footprint(model: ObjectModel) -> shapely.Geometry:
 @functools.lru_cache(maxsize=64)
 def _load_catalogue(name: str, mass: float | None, density: float | None) -> ObjectModel:
     if name in PAPER_CATALOGUE:
-        hulls, rgba, default_mass, hint_spots = paper.build(name)
+        hulls, rgba, default_mass, hint_spots = build_paper_object(name)
         visual = (_merged_visual(hulls),)
         grasps = grasps_at(hulls, hint_spots)
         source = "builtin"

@@ -17,7 +17,7 @@ import numpy as np
 import shapely
 
 from grasp_env.geometry.rectangles import wrap_angle
-from grasp_env.gripper import GRASP_DEPTH, OPENING_MARGIN, gripper_geometry
+from grasp_env.gripper import OPENING_MARGIN, gripper_geometry
 from grasp_env.objects.meshes import hull_mesh
 
 MIN_CONTACT_HEIGHT = 0.004  # object material the pads must cover vertically
@@ -100,7 +100,7 @@ def evaluate_grasps(points: np.ndarray, centre_xy, yaws) -> list[GraspHint | Non
     in_band = np.abs(side) <= pad_half_length
     between = in_band & (np.abs(along) <= jaw_clearance)
     top = np.where(between, z, -np.inf).max(axis=0)  # (k,)
-    pad_z = np.maximum(top - GRASP_DEPTH, gripper.pad_floor)
+    pad_z = gripper.grasp_height(top)  # heights above the table at z = 0
     pad_bottom = pad_z - gripper.pad_height / 2
     # Everything the descending open pads could touch or must enclose.
     swept = in_band & (z >= pad_bottom) & (np.abs(along) <= jaw_clearance + gripper.pad_thickness)

@@ -2,7 +2,7 @@
 
 :data:`PAPER_CATALOGUE` is the table of them: per name, a builder of its convex pieces and
 hand-picked grasp spots in the object's design frame, its colour and its mass. The
-builders only describe shapes; :func:`build` turns the object onto its stable face and
+builders only describe shapes; :func:`build_paper_object` turns the object onto its stable face and
 centres it (the frame every :class:`~grasp_env.objects.ObjectModel` uses). To add an
 object of this kind, write a builder from the primitives below and add a row.
 """
@@ -219,7 +219,7 @@ PAPER_CATALOGUE: dict[str, PaperObject] = {
 }
 
 
-def build(name: str) -> tuple[tuple[np.ndarray, ...], tuple, float, list]:
+def build_paper_object(name: str) -> tuple[tuple[np.ndarray, ...], tuple, float, list]:
     """Pieces (resting and centred), colour, mass and grasp spots of paper object ``name``."""
     row = PAPER_CATALOGUE[name]
     hulls, spots = _rest_and_centre(*row.shape())

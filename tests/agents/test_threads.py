@@ -86,3 +86,22 @@ def test_scoring_restores_the_users_torch_threads():
         assert torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(before)
+
+
+def test_split_scoring_gives_the_scores_of_one_call():
+    import numpy as np
+
+    from agents import threads
+    from agents.evaluators import load_default
+
+    evaluator = load_default("main")
+    features = np.random.default_rng(0).normal(size=(1501, evaluator.input_dim)).astype(
+        np.float32)
+    with threads.single_threaded_torch():
+        whole = evaluator.score(features)
+    split = threads.score_rows(evaluator, features)
+    assert min(threads.SCORING_WORKERS, len(features) // threads.PARALLEL_MIN_ROWS) >= 2 or \
+        threads.SCORING_WORKERS == 1
+    np.testing.assert_array_equal(split, whole)
+    small = threads.score_rows(evaluator, features[:10])
+    np.testing.assert_array_equal(small, whole[:10])

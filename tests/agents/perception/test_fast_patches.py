@@ -1,9 +1,9 @@
-"""Tests of agents/patch_grids.py: the fast batch path against the reference path."""
+"""agents.perception.fast_patches: the fast batch path against the reference path."""
 
 import numpy as np
 import pytest
 
-import agents.perception.fast_patches as patch_grids
+import agents.perception.fast_patches as fast_patches
 from agents.perception.patches import patch_features
 from agents.perception.spec import DEPTH_CHANNEL, FEATURE_DIM
 from tests.agents.perception.channel_maps import smooth_channels
@@ -51,7 +51,7 @@ def corners_batch(rng, per_group, spread):
 @pytest.mark.parametrize("make_batch, path", [(batch, "dense"), (corners_batch, "sparse")])
 def test_dense_groups_use_grids_and_sparse_ones_point_sampling(monkeypatch, make_batch, path):
     calls = {"dense": 0, "sparse": 0}
-    dense, sparse = patch_grids._dense, patch_grids.sample_patches
+    dense, sparse = fast_patches._dense, fast_patches.sample_patches
 
     def count_dense(batch_geometry, groups, *rest):
         calls["dense"] += len(groups)
@@ -61,8 +61,8 @@ def test_dense_groups_use_grids_and_sparse_ones_point_sampling(monkeypatch, make
         calls["sparse"] += len(geometry)
         return sparse(source, geometry, *rest)
 
-    monkeypatch.setattr(patch_grids, "_dense", count_dense)
-    monkeypatch.setattr(patch_grids, "sample_patches", count_sparse)
+    monkeypatch.setattr(fast_patches, "_dense", count_dense)
+    monkeypatch.setattr(fast_patches, "sample_patches", count_sparse)
     rng = np.random.default_rng(15)
     layer = smooth_channels(rng, 120, 160)
     rects = make_batch(rng, 200, 30.0)

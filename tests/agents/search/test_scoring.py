@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from agents.perception.spec import FEATURE_DIM
 from agents.search.pyramid_image import crop_layer
 from agents.search.scoring import DefaultScorer, EvaluatorScorer, resolve_scorer, score_batch
 
@@ -11,6 +12,8 @@ from .synthetic import BumpScorer, observation
 
 class SumEvaluator:
     """Scores a feature vector by its sum: any change in the features shows."""
+
+    input_dim = FEATURE_DIM
 
     def score(self, features):
         return features.sum(axis=1)
@@ -41,6 +44,12 @@ def test_resolve_scorer_choices():
         resolve_scorer(scorer=3)
     with pytest.raises(ValueError, match="score"):
         EvaluatorScorer(object())
+
+    class Wide(SumEvaluator):
+        input_dim = FEATURE_DIM + 1
+
+    with pytest.raises(ValueError, match="input_dim=4033"):
+        EvaluatorScorer(Wide())
     with pytest.raises(ValueError, match="stage"):
         DefaultScorer("huge")
 
