@@ -103,5 +103,6 @@ def test_split_scoring_gives_the_scores_of_one_call():
     assert min(threads.SCORING_WORKERS, len(features) // threads.PARALLEL_MIN_ROWS) >= 2 or \
         threads.SCORING_WORKERS == 1
     np.testing.assert_array_equal(split, whole)
-    small = threads.score_rows(evaluator, features[:10])
-    np.testing.assert_array_equal(small, whole[:10])
+    with threads.single_threaded_torch():
+        few = evaluator.score(features[:10])
+    np.testing.assert_array_equal(threads.score_rows(evaluator, features[:10]), few)
