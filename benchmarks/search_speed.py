@@ -19,6 +19,7 @@ and the evaluator's share of search time is at least half.
 """
 
 import statistics
+import threading
 import time
 from dataclasses import dataclass
 from typing import Annotated
@@ -57,17 +58,30 @@ class Config:
 
 
 class Clock:
-    """Wall seconds added up by the timed wrappers that share it."""
+    """Wall seconds during which at least one of the timed calls that share it ran.
+
+    The scorers run the network on several threads at once (agents.threads.score_rows), so
+    overlapping calls count once: the clock runs while any of them is busy.
+    """
 
     def __init__(self):
         self.seconds = 0.0
+        self._busy = 0
+        self._since = 0.0
+        self._lock = threading.Lock()
 
     def timed(self, call, *args):
-        start = time.perf_counter()
+        with self._lock:
+            if self._busy == 0:
+                self._since = time.perf_counter()
+            self._busy += 1
         try:
             return call(*args)
         finally:
-            self.seconds += time.perf_counter() - start
+            with self._lock:
+                self._busy -= 1
+                if self._busy == 0:
+                    self.seconds += time.perf_counter() - self._since
 
 
 class TimedEvaluator:
