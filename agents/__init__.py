@@ -9,7 +9,7 @@ Packages, in the direction they depend on each other: :mod:`agents.search` (the 
 (the features of an RGB-D frame); :mod:`agents.learning` makes evaluators from the env.
 """
 
-# First, before anything loads an OpenMP runtime: the thread policy (see agents/threads.py).
+# First: it records whether torch was imported before agents (see agents/threads.py).
 from agents import threads  # noqa: F401, I001
 
 # The public face: build agents by name, and the interface a plug-in implements.

@@ -1,23 +1,23 @@
 """The thread pools a search runs on: one policy, whoever imported torch first.
 
 A search uses three pools on the same cores: torch's (the evaluator network), numba's (the
-patch features and the channel map) and OpenCV's. torch's pool is an OpenMP runtime whose
-wait policy is read once, when torch loads: imported before ``agents`` (as
-stable-baselines3, Lightning or a user's own model import it), its workers spin for
-milliseconds after every parallel region, on the cores the next numba kernel needs;
-imported after, they sleep. The same searches ran 0.8x to 3x as fast in one order as in the
-other, depending on what else ran on the machine (``python -m benchmarks.import_order``).
+patch features and the channel map) and OpenCV's. torch's and numba's are OpenMP runtimes
+(numba's kernels even run on torch's copy once torch is loaded, whose symbols torch makes
+global), and an OpenMP runtime reads its wait policy once, when it loads. An earlier version
+set ``OMP_WAIT_POLICY=PASSIVE`` when ``agents`` was imported: imported after torch (as
+stable-baselines3, Lightning or a user's own model import it), that came too late, and the
+same searches ran 0.8x to 3x as fast as with agents first, depending on what else ran.
 
-So searches never enter torch's pool. :func:`score_rows` splits a batch's rows over a few
-Python worker threads that sleep on a queue between batches, each running torch on its own
-thread (:func:`single_threaded_torch`); small batches run on the calling thread. The rows of
-a matrix product do not depend on each other, so the scores equal one single-threaded call
-bit for bit. Of the candidates measured (torch on one thread, on two threads, this split;
-both orders), the split was the fastest or tied in both orders and the only one that did
-not depend on the order beyond this machine's noise. The benchmarks also time whole
-searches inside :func:`single_threaded_torch`, which holds plug-in agents with their own
-torch networks to the same rule. ``OMP_WAIT_POLICY=PASSIVE`` is still the default here
-(unless the user chose one), for the OpenMP runtime numba loads later.
+So nothing here chooses a wait policy: every runtime sees the environment the process
+started with (``OMP_WAIT_POLICY`` if the user set one), in either order. And searches never
+enter torch's pool: :func:`score_rows` splits a batch's rows over a few Python worker
+threads that sleep on a queue between batches, each running torch on its own thread
+(:func:`single_threaded_torch`); small batches run on the calling thread. The rows of a
+matrix product do not depend on each other, so the scores equal one single-threaded call
+bit for bit. The benchmarks also time whole searches inside :func:`single_threaded_torch`,
+which holds plug-in agents with their own torch networks to the same rule. Measured with
+``python -m benchmarks.import_order`` (both orders, alternating child processes): the
+per-agent times agree within this machine's noise, torch first or agents first.
 """
 
 from __future__ import annotations
@@ -27,10 +27,7 @@ import os
 import sys
 
 TORCH_LOADED_FIRST = "torch" in sys.modules
-"""Whether torch was imported before agents (recorded; it no longer changes search times)."""
-
-if "OMP_WAIT_POLICY" not in os.environ:
-    os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+"""Whether torch was imported before agents (recorded; it does not change search times)."""
 
 SCORING_TORCH_THREADS = 1
 """torch intra-op threads while a search scores (see the module docstring)."""

@@ -63,11 +63,11 @@ def test_both_orders_search_with_the_same_thread_settings(settings):
     assert agents_first.pop("torch_loaded_before_agents") is False
     assert torch_first == agents_first
     assert torch_first["torch_threads_seen_while_scoring"] == [1]
-    assert torch_first["OMP_WAIT_POLICY"] == "PASSIVE"
+    assert torch_first["OMP_WAIT_POLICY"] is None  # agents chooses no wait policy
 
 
 def test_a_policy_the_user_chose_is_kept():
-    code = "import os, agents; print(os.environ['OMP_WAIT_POLICY'])"
+    code = "import os, torch, agents; print(os.environ['OMP_WAIT_POLICY'])"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           cwd=ROOT, env=os.environ | {"OMP_WAIT_POLICY": "ACTIVE"}, timeout=120)
     assert done.stdout.strip() == "ACTIVE"
