@@ -33,11 +33,14 @@ class SearchResult:
 
     Attributes:
         rectangle: Chosen grasp ``[cx, cy, angle, width, height]``, ``(5,)`` float32,
-            full-image pixels (see :mod:`grasp_env.geometry.rectangles`).
-        score: Score of the chosen rectangle (``nan`` when nothing was scored).
+            full-image pixels (see :mod:`grasp_env.geometry.rectangles`); all NaN when
+            nothing was found (the env refuses it as an action).
+        score: Score of the chosen rectangle (``nan`` when nothing was scored or found).
         evaluations: Number of rectangle evaluations over all layers and stages.
         seconds: Wall time of the whole search, from observation to answer.
         trace: One entry per layer or stage, in the order they ran.
+        found: False when the observation shows nothing to grasp (no object above the
+            table): the search answers quickly and the rectangle means nothing.
     """
 
     rectangle: np.ndarray
@@ -45,6 +48,13 @@ class SearchResult:
     evaluations: int
     seconds: float
     trace: list[LayerTrace] = field(default_factory=list)
+    found: bool = True
+
+    @classmethod
+    def nothing_found(cls, seconds: float, evaluations: int = 0) -> SearchResult:
+        """The answer of a search that saw nothing to grasp."""
+        return cls(np.full(5, np.nan, np.float32), float("nan"), evaluations, seconds, [],
+                   found=False)
 
 
 class SearchAgent(abc.ABC):
