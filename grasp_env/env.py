@@ -1,5 +1,7 @@
 """The PyramidGrasp-v0 environment: the Gymnasium face of scene, sensor, gripper and task."""
 
+import numbers
+import os
 import time
 from dataclasses import dataclass
 
@@ -9,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
+from grasp_env._gl import renderer_allowed
 from grasp_env.execution import GraspExecutor, SimulationUnstable, warning_summary
 from grasp_env.geometry.camera import pose_from_mujoco
 from grasp_env.geometry.grasp_pose import NoDepthError, rectangle_to_pose
@@ -134,15 +137,20 @@ class PyramidGraspEnv(gym.Env, EzPickle):
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
                 f"got {render_mode!r}"
             )
-        if not settle_seconds >= 0:
-            raise ValueError(f"settle_seconds must be >= 0, got {settle_seconds!r}")
-        if not isinstance(object, str):
+        if isinstance(object, os.PathLike):
+            object = os.fspath(object)  # noqa: A001
+        if not isinstance(object, str) or not object.strip():
             raise ValueError(f"object must be a name or a mesh path, got {object!r}")
+        if not isinstance(camera_jitter, bool | np.bool_):
+            raise ValueError(f"camera_jitter must be True or False, got {camera_jitter!r}")
+        settle_seconds = _number("settle_seconds", settle_seconds, minimum=0.0)
+        if object_mass is not None:
+            object_mass = _number("object_mass", object_mass, minimum=0.0, inclusive=False)
         self.depth_model = make_depth_model(depth_noise)
         self.task = SingleObjectTask(PAPER_OBJECTS if object == "random" else (object,))
         self.object_mass = object_mass
         self.render_mode = render_mode
-        self.camera_jitter = camera_jitter
+        self.camera_jitter = bool(camera_jitter)
         self.settle_seconds = settle_seconds
         # Load (and so validate) the requested object now: a bad name or file fails at make.
         self._objects = {}
@@ -169,6 +177,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         self._slots: dict[tuple[str, ...], _SceneSlot] = {}
         self._slot: _SceneSlot | None = None
         self._episode = None
+        self._closed = False
         self._frames: list[np.ndarray] = []
 
     # -- objects and scenes ----------------------------------------------------------------
@@ -179,6 +188,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
 
     def _scene_slot(self, names: tuple[str, ...]) -> _SceneSlot:
         if names not in self._slots:
+            renderer_allowed()
             scene = build_scene([self._object_model(name) for name in names], self.camera)
             data = mujoco.MjData(scene.model)
             cam = scene.kinect_camera
@@ -233,8 +243,10 @@ class PyramidGraspEnv(gym.Env, EzPickle):
                 (scene.object_position(data, i), scene.object_rotation(data, i)) for i in indices
             ],
             "render_s": render_s,
+            "over": False,
         }
         self._frames = []
+        self._closed = False
         info = {
             "object": names[0],
             "camera_pose": camera_pose.copy(),
@@ -243,12 +255,14 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         return self._copy_obs(obs), info
 
     def step(self, action):
-        if self._episode is None:
-            raise RuntimeError("call reset() before step()")
+        self._check_episode("step()")
+        if self._episode["over"]:
+            raise RuntimeError("the episode is over (one grasp per episode); call reset()")
         rectangle = self._validate_action(action)
         info = self.execute_rectangle(rectangle)
         reward = self.task.reward(info["success"])
         terminated = self.task.terminated(info["success"])
+        self._episode["over"] = terminated
         return self._copy_obs(self._episode["obs"]), reward, terminated, False, info
 
     def render(self):
@@ -266,6 +280,8 @@ class PyramidGraspEnv(gym.Env, EzPickle):
                 slot.overview.close()
         self._slots.clear()
         self._slot = None
+        self._episode = None
+        self._closed = True
 
     # -- grasping -------------------------------------------------------------------------------
     def execute_rectangle(self, rectangle) -> dict:
@@ -275,8 +291,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         dataset generator can try many rectangles on one rendered frame. Returns the
         ``info`` dict that :meth:`step` returns.
         """
-        if self._episode is None:
-            raise RuntimeError("call reset() before execute_rectangle()")
+        self._check_episode("execute_rectangle()")
         rectangle = self._validate_action(rectangle)
         ep = self._episode
         t0 = time.perf_counter()
@@ -339,8 +354,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         tests' and the dataset's known-good grasps, never something an agent sees.
         Returns an ``(N, 5)`` float32 array (N may be 0 for objects no grasp fits).
         """
-        if self._episode is None:
-            raise RuntimeError("call reset() before reference_rectangles()")
+        self._check_episode("reference_rectangles()")
         ep = self._episode
         rects, _ = self.task.reference_rectangles(
             [self._object_model(name) for name in ep["objects"]],
@@ -352,13 +366,20 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         return rects
 
     # -- helpers ---------------------------------------------------------------------------
+    def _check_episode(self, call: str) -> None:
+        if self._closed:
+            raise RuntimeError(f"{call} on a closed env; make a new one (or reset() this one)")
+        if self._episode is None:
+            raise RuntimeError(f"call reset() before {call}")
+
     def _validate_action(self, action) -> np.ndarray:
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as err:
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "iuf":  # not booleans, complex numbers, strings or objects
             raise ValueError(
-                f"action must be 5 numbers [cx, cy, angle, width, height]: {err}"
-            ) from None
+                f"action must be 5 real numbers [cx, cy, angle, width, height], got "
+                f"{raw.dtype} values {action!r}"
+            )
+        a = raw.astype(np.float64)
         if a.shape != (5,):
             raise ValueError(
                 f"action must have shape (5,) [cx, cy, angle, width, height], got {a.shape}"
@@ -371,8 +392,12 @@ class PyramidGraspEnv(gym.Env, EzPickle):
             raise ValueError(
                 f"rectangle centre ({cx:.1f}, {cy:.1f}) is outside the {columns}x{rows} image"
             )
-        if width <= 0 or height <= 0:
-            raise ValueError(f"rectangle width and height must be positive, got {width}, {height}")
+        low, high = self.action_space.low, self.action_space.high
+        if not (low[3] <= width <= high[3] and low[4] <= height <= high[4]):
+            raise ValueError(
+                f"rectangle width and height must be in [{low[3]:g}, {high[3]:g}] and "
+                f"[{low[4]:g}, {high[4]:g}] pixels, got {width:g}, {height:g}"
+            )
         a[2] = wrap_angle(angle)
         return a
 
@@ -407,6 +432,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
     def _overview_frame(self, data: mujoco.MjData) -> np.ndarray:
         slot = self._slot
         if slot.overview is None:
+            renderer_allowed()
             slot.overview = mujoco.Renderer(slot.scene.model, self.camera.height, self.camera.width)
         slot.overview.update_scene(data, camera=slot.scene.overview_camera)
         return slot.overview.render().copy()
@@ -418,3 +444,14 @@ class PyramidGraspEnv(gym.Env, EzPickle):
     @staticmethod
     def _copy_obs(obs: dict) -> dict:
         return {k: v.copy() for k, v in obs.items()}
+
+
+def _number(name: str, value, minimum: float, inclusive: bool = True) -> float:
+    """``value`` as a finite float above ``minimum``, or a ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value) or value < minimum or (value == minimum and not inclusive):
+        bound = ">=" if inclusive else ">"
+        raise ValueError(f"{name} must be a finite number {bound} {minimum:g}, got {value!r}")
+    return value

@@ -271,8 +271,12 @@ class GraspEvaluator:
                 recorded configuration. The message names the file.
         """
         path = Path(path)
+        if path.is_dir():
+            raise EvaluatorFileError(f"{path}: is a directory, not an evaluator weight file")
         if not path.is_file():
             raise EvaluatorFileError(f"{path}: evaluator weight file not found")
+        if path.stat().st_size == 0:
+            raise EvaluatorFileError(f"{path}: the evaluator weight file is empty")
         try:
             payload = torch.load(path, map_location="cpu", weights_only=True)
         except Exception as error:  # torch raises many types for corrupt/truncated files
@@ -310,6 +314,10 @@ class GraspEvaluator:
             raise EvaluatorFileError(
                 f"{path}: weights do not fit input_dim={file_dim}, hidden={hidden}: {error}"
             ) from None
+        broken = [name for name, value in payload["state_dict"].items()
+                  if not torch.isfinite(value).all()]
+        if broken:
+            raise EvaluatorFileError(f"{path}: non-finite (NaN or infinite) values in {broken}")
         return cls(model, summary=payload["summary"], chunk_size=chunk_size)
 
 

@@ -91,11 +91,23 @@ class SearchAgent(abc.ABC):
         del seed  # nothing to restart here
 
 
+# Depth beyond this many metres is no reading a grasping camera gives: it is in other units.
+MAX_DEPTH_M = 10.0
+# Unit checks look at every this-many-th pixel in each direction (cheap: a few thousand).
+_SAMPLE_STRIDE = 8
+
+
 def validate_observation(obs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Check an observation and return ``(rgb uint8, depth float32, intrinsics float64)``.
 
+    Depth is planar metres (0, or non-finite, where the sensor has no reading), RGB is
+    uint8. Integer depth, or depth whose typical value is beyond :data:`MAX_DEPTH_M`, is
+    taken for millimetres and refused with the conversion to make; so are float RGB (its
+    conversion is named too) and depth that is mostly negative.
+
     Raises:
-        ValueError: a key is missing or the arrays do not fit together.
+        ValueError: a key is missing, the arrays do not fit together, or their units are
+            not the ones above.
     """
     if not isinstance(obs, dict):
         raise ValueError(f"observation must be a dict, got {type(obs).__name__}")
@@ -103,14 +115,37 @@ def validate_observation(obs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if missing:
         raise ValueError(f"observation lacks key(s) {missing}")
     rgb = np.asarray(obs["rgb"])
-    depth = np.asarray(obs["depth"], dtype=np.float32)
+    raw_depth = np.asarray(obs["depth"])
     intrinsics = np.asarray(obs["intrinsics"], dtype=np.float64)
     if rgb.ndim != 3 or rgb.shape[2] != 3:
         raise ValueError(f"observation 'rgb' must be (H, W, 3), got {rgb.shape}")
-    if depth.shape != rgb.shape[:2]:
-        raise ValueError(f"observation 'depth' shape {depth.shape} != rgb shape {rgb.shape[:2]}")
-    if intrinsics.shape != (3, 3):
-        raise ValueError(f"observation 'intrinsics' must be (3, 3), got {intrinsics.shape}")
+    if raw_depth.shape != rgb.shape[:2]:
+        raise ValueError(
+            f"observation 'depth' shape {raw_depth.shape} != rgb shape {rgb.shape[:2]}")
+    if intrinsics.shape != (3, 3) or not np.all(np.isfinite(intrinsics)):
+        raise ValueError(f"observation 'intrinsics' must be a finite (3, 3) matrix, got "
+                         f"shape {intrinsics.shape}")
+    if intrinsics[0, 0] <= 0 or intrinsics[1, 1] <= 0:
+        raise ValueError("observation 'intrinsics' must have positive focal lengths fx, fy")
     if rgb.dtype != np.uint8:
-        rgb = np.clip(rgb, 0, 255).astype(np.uint8)
+        hint = ""
+        if rgb.dtype.kind == "f" and rgb.size and np.nanmax(rgb[::_SAMPLE_STRIDE]) <= 1.0:
+            hint = "; it looks like floats in [0, 1]: pass (rgb * 255).round().astype(np.uint8)"
+        raise ValueError(f"observation 'rgb' must be uint8 (0-255), got {rgb.dtype}{hint}")
+    if raw_depth.dtype.kind != "f":
+        raise ValueError(
+            f"observation 'depth' must be floating metres, got {raw_depth.dtype}; integer "
+            "depth is usually millimetres (as most sensors and datasets store it): pass "
+            "depth / 1000.0")
+    depth = raw_depth.astype(np.float32, copy=False)
+    sample = depth[::_SAMPLE_STRIDE, ::_SAMPLE_STRIDE]
+    with np.errstate(invalid="ignore"):
+        if np.mean(sample < 0) > 0.5:
+            raise ValueError("observation 'depth' is mostly negative: it must be metres along "
+                             "the optical axis (positive), 0 where there is no reading")
+        readings = sample[np.isfinite(sample) & (sample > 0)]
+    if readings.size and np.median(readings) > MAX_DEPTH_M:
+        raise ValueError(
+            f"observation 'depth' reads {np.median(readings):.4g} typically, beyond "
+            f"{MAX_DEPTH_M:g} m: it looks like millimetres; pass depth / 1000.0")
     return rgb, depth, intrinsics

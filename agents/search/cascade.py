@@ -37,7 +37,10 @@ class CascadeSearch(GridSearchAgent):
 
     def search(self, obs: dict) -> SearchResult:
         start = time.perf_counter()
-        grid, layer = self.prepare(obs)
+        prepared = self.prepare(obs)
+        if prepared is None:
+            return SearchResult.nothing_found(time.perf_counter() - start)
+        grid, layer = prepared
         idx = grid.full()
         rectangles = layer.from_image(grid.rectangles(idx))
         coarse = score_batch(self.coarse_scorer, layer, rectangles)

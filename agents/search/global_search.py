@@ -27,7 +27,10 @@ class GlobalSearch(GridSearchAgent):
 
     def search(self, obs: dict) -> SearchResult:
         start = time.perf_counter()
-        grid, layer = self.prepare(obs)
+        prepared = self.prepare(obs)
+        if prepared is None:
+            return SearchResult.nothing_found(time.perf_counter() - start)
+        grid, layer = prepared
         idx = grid.full()
         scores = score_batch(self.scorer, layer, layer.from_image(grid.rectangles(idx)))
         best = int(scores.argmax())

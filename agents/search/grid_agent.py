@@ -31,14 +31,16 @@ def as_area(area) -> SearchArea | None:
 
 
 def resolve_area(fixed: SearchArea | None, config: AreaConfig, depth, intrinsics,
-                 min_size: int = 1) -> SearchArea:
-    """The fixed area (checked against the image) or one found on the depth image."""
+                 min_size: int = 1) -> SearchArea | None:
+    """The fixed area (checked against the image), or the one found on the depth image; None
+    when nothing stands above the table (nothing to grasp)."""
     rows, cols = depth.shape
     if fixed is not None:
         if fixed.x1 >= cols or fixed.y1 >= rows:
             raise ValueError(f"search area {fixed.bounds} exceeds the {cols} x {rows} image")
         return fixed
-    return find_search_area(depth, intrinsics, config).grown_to(min_size, depth.shape)
+    area = find_search_area(depth, intrinsics, config)
+    return area.grown_to(min_size, depth.shape) if area.found else None
 
 
 class GridSearchAgent(SearchAgent):
@@ -80,11 +82,14 @@ class GridSearchAgent(SearchAgent):
         """Index stride of the coarsest grid this agent searches."""
         return 1
 
-    def prepare(self, obs) -> tuple[Grid, ImageLayer]:
-        """Search grid and the full-resolution patch image (area + patch reach) of ``obs``."""
+    def prepare(self, obs) -> tuple[Grid, ImageLayer] | None:
+        """Search grid and the full-resolution patch image (area + patch reach) of ``obs``,
+        or None when the observation shows nothing above the table."""
         rgb, depth, intrinsics = validate_observation(obs)
         area = resolve_area(self.fixed_area, self.area_config, depth, intrinsics,
                             self.space.step * self.coarsest_stride)
+        if area is None:
+            return None
         grid = Grid(self.space, area, self.coarsest_stride)
         bounds = area.padded_bounds(self.space.reach + PATCH_PAD, depth.shape)
         return grid, crop_layer(rgb, depth, intrinsics, bounds)

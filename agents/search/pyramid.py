@@ -11,6 +11,10 @@ from agents.search.grid_agent import PATCH_PAD, GridSearchAgent, layer_trace, to
 from agents.search.pyramid_image import ImageLayer, build_pyramid
 from agents.search.scoring import resolve_scorer, score_batch
 
+# The top layer must keep every rectangle at least this many of its pixels across: a
+# smaller one is a blur of one or two pixels that no evaluator can rank.
+MIN_TOP_LAYER_PX = 2.0
+
 
 def gamma(rectangles) -> np.ndarray:
     """The paper's inter-layer map: a layer-``j`` rectangle in layer ``j-1`` pixels.
@@ -80,6 +84,14 @@ class PyramidSearch(GridSearchAgent):
         self.top_m = int(top_m)
         self.name = f"pyramid-{self.layers}"
         super().__init__(**grid)
+        smallest = float(self.space.size_array.min())
+        top = smallest / 2 ** (self.layers - 1)
+        if top < MIN_TOP_LAYER_PX:
+            most = int(np.floor(np.log2(smallest / MIN_TOP_LAYER_PX))) + 1
+            raise ValueError(
+                f"pyramid layers={self.layers}: its top layer would shrink the smallest "
+                f"rectangle side ({smallest:g} px) to {top:.2g} px, below {MIN_TOP_LAYER_PX} "
+                f"px; these sizes allow at most {most} layers")
         self.scorer = resolve_scorer(scorer, evaluator, "main")
 
     @property
@@ -88,7 +100,10 @@ class PyramidSearch(GridSearchAgent):
 
     def search(self, obs: dict) -> SearchResult:
         start = time.perf_counter()
-        grid, base = self.prepare(obs)
+        prepared = self.prepare(obs)
+        if prepared is None:
+            return SearchResult.nothing_found(time.perf_counter() - start)
+        grid, base = prepared
         pyramid = build_pyramid(base, self.layers)
         trace, evaluations, seeds = [], 0, None
         for level in reversed(range(self.layers)):

@@ -50,6 +50,8 @@ class RandomAgent(SearchAgent):
         start = time.perf_counter()
         _, depth, intrinsics = validate_observation(obs)
         area = resolve_area(self.fixed_area, self.area_config, depth, intrinsics)
+        if area is None:
+            return SearchResult.nothing_found(time.perf_counter() - start)
         centre = self.rng.uniform([area.x0, area.y0], [area.x1, area.y1])
         angle = self.rng.uniform(-np.pi / 2, np.pi / 2)
         size = self.sizes[self.rng.integers(len(self.sizes))]

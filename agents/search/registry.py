@@ -95,5 +95,12 @@ def make(name: str, **kwargs) -> SearchAgent:
     if match:
         if "layers" in kwargs:
             raise ValueError(f"agent {name!r} already fixes layers; drop layers={kwargs['layers']}")
-        return PyramidSearch(layers=int(match.group(1)), **kwargs)
-    return resolve(name)(**kwargs)
+        cls, kwargs = PyramidSearch, {"layers": int(match.group(1)), **kwargs}
+    else:
+        cls = resolve(name)
+    try:
+        return cls(**kwargs)
+    except TypeError as error:
+        if "argument" not in str(error):  # a bug inside the constructor, not a bad argument
+            raise
+        raise ValueError(f"agent {name!r} does not take these arguments: {error}") from None

@@ -108,9 +108,14 @@ def test_no_depth_under_rectangle(flashlight):
         ([np.inf, 1, 0, 10, 10], "finite"),
         ([700.0, 100, 0, 10, 10], "outside"),
         ([100.0, -3, 0, 10, 10], "outside"),
-        ([100.0, 100, 0, 0, 10], "positive"),
-        ([100.0, 100, 0, 10, -1], "positive"),
+        ([100.0, 100, 0, 0, 10], "width and height"),
+        ([100.0, 100, 0, 10, -1], "width and height"),
+        ([100.0, 100, 0, 0.5, 10], "width and height"),  # below the space's 1 px
+        ([100.0, 100, 0, 10, 900], "width and height"),  # above its 480 px
         ("abcde", "action"),
+        (["100", "100", "0", "10", "10"], "real numbers"),
+        ([True, True, False, True, True], "real numbers"),
+        (np.array([100, 100, 0, 10, 10], complex), "real numbers"),
     ],
 )
 def test_malformed_action_raises_and_env_stays_usable(flashlight, action, message):
@@ -133,6 +138,62 @@ def test_unstable_simulation_is_reported_and_reset_recovers(flashlight):
     flashlight.reset(seed=5)
     info = flashlight.execute_rectangle(flashlight.reference_rectangles()[0])
     assert info["failure"] != "sim_unstable"
+
+
+def test_angles_outside_the_range_are_wrapped_not_refused(flashlight):
+    flashlight.reset(seed=4)
+    rect = flashlight.reference_rectangles()[0].astype(np.float64)
+    turned = rect.copy()
+    turned[2] += np.pi  # the same jaw axis
+    assert flashlight.execute_rectangle(turned)["grasp_pose"] == flashlight.execute_rectangle(
+        rect)["grasp_pose"]
+
+
+def test_step_after_the_episode_or_after_close_raises(tmp_path):
+    env = PyramidGraspEnv(object="cosmetic")
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step([320, 240, 0, 50, 28])
+    env.reset(seed=0)
+    rect = env.reference_rectangles()[0]
+    env.step(rect)
+    with pytest.raises(RuntimeError, match="episode is over"):
+        env.step(rect)
+    env.reset(seed=0)
+    env.step(rect)  # a new episode takes a step again
+    env.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        env.step(rect)
+    with pytest.raises(RuntimeError, match="closed"):
+        env.execute_rectangle(rect)
+    env.reset(seed=0)  # reset after close builds the scene again
+    env.close()
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"object": ""}, "object"),
+    ({"object": 3}, "object"),
+    ({"object": "comb", "object_mass": "heavy"}, "object_mass"),
+    ({"object": "comb", "object_mass": -1.0}, "object_mass"),
+    ({"object": "comb", "settle_seconds": "long"}, "settle_seconds"),
+    ({"object": "comb", "settle_seconds": float("nan")}, "settle_seconds"),
+    ({"object": "comb", "camera_jitter": "yes"}, "camera_jitter"),
+])
+def test_construction_arguments_are_checked(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        PyramidGraspEnv(**kwargs)
+
+
+def test_object_may_be_a_path(tmp_path):
+    import trimesh
+
+    path = tmp_path / "brick.stl"
+    trimesh.creation.box((0.05, 0.03, 0.04)).export(path)
+    env = PyramidGraspEnv(object=path)  # a pathlib.Path, not only a string
+    obs, info = env.reset(seed=0)
+    env.close()
+    assert info["object"] == str(path) and obs["depth"].shape == (480, 640)
+    with pytest.raises(ValueError, match=str(tmp_path)):
+        PyramidGraspEnv(object=tmp_path)  # a directory is no mesh
 
 
 def test_bad_arguments_raise():
@@ -186,6 +247,33 @@ assert terminated.all() and rewards.shape == (2,)
 envs.close()
 print("ok")
 """
+
+
+FORKED_AFTER_RENDER = """
+import gymnasium as gym, grasp_env
+if __name__ == "__main__":
+    env = gym.make("PyramidGrasp-v0", object="comb")
+    env.reset(seed=0)  # this process now holds an EGL context
+    try:
+        gym.make_vec("PyramidGrasp-v0", num_envs=2, vectorization_mode="async",
+                     object="comb").reset(seed=0)
+    except RuntimeError as error:
+        print("refused:", "spawn" in str(error))
+    vec = gym.make_vec("PyramidGrasp-v0", num_envs=2, vectorization_mode="async",
+                       vector_kwargs={"context": "spawn"}, object="comb")
+    obs, _ = vec.reset(seed=0)
+    vec.close()
+    print("spawn:", obs["depth"].shape)
+"""
+
+
+def test_async_vector_env_after_an_env_rendered_fails_fast_or_works_with_spawn(tmp_path):
+    script = tmp_path / "vec.py"  # spawned children import the main module: a real file
+    script.write_text(FORKED_AFTER_RENDER)
+    done = subprocess.run([sys.executable, "-W", "ignore", str(script)], capture_output=True,
+                          text=True, timeout=240)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "refused: True" in done.stdout and "spawn: (2, 480, 640)" in done.stdout
 
 
 def test_async_vector_env():

@@ -125,3 +125,20 @@ def test_default_weights_paths_and_stages():
 
 def test_throughput_measurement_is_positive(evaluator):
     assert measure_throughput(evaluator, n_candidates=256, repeats=1) > 0
+
+
+def test_non_finite_empty_and_directory_weight_files_are_refused(evaluator, tmp_path):
+    path = evaluator.save(tmp_path / "ok.pt")
+    payload = torch.load(path, weights_only=True)
+    name = next(iter(payload["state_dict"]))
+    payload["state_dict"][name] = payload["state_dict"][name].clone()
+    payload["state_dict"][name].view(-1)[3] = float("nan")
+    torch.save(payload, tmp_path / "nan.pt")
+    with pytest.raises(EvaluatorFileError, match=f"nan.pt: non-finite.*{name}"):
+        GraspEvaluator.load(tmp_path / "nan.pt")
+    (tmp_path / "empty.pt").write_bytes(b"")
+    with pytest.raises(EvaluatorFileError, match="empty.pt: the evaluator weight file is empty"):
+        GraspEvaluator.load(tmp_path / "empty.pt")
+    (tmp_path / "folder.pt").mkdir()
+    with pytest.raises(EvaluatorFileError, match="folder.pt: is a directory"):
+        GraspEvaluator.load(tmp_path / "folder.pt")

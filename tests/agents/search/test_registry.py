@@ -102,3 +102,14 @@ def test_bad_configuration_through_make():
         make("pyramid-2", layers=3, scorer=scorer)
     with pytest.raises(ValueError, match="agent name"):
         make(None)
+
+
+def test_impossible_pyramids_and_unknown_arguments_fail_when_made():
+    with pytest.raises(ValueError, match="at most 4 layers"):
+        make("pyramid-20")
+    with pytest.raises(ValueError, match="at most"):
+        make("pyramid", layers=6)
+    with pytest.raises(ValueError, match="'global' does not take.*colour"):
+        make("global", colour="red")
+    with pytest.raises(ValueError, match="does not take.*windw"):
+        make("pyramid-3", windw=2)
