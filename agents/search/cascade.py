@@ -35,12 +35,7 @@ class CascadeSearch(GridSearchAgent):
     def scorers(self) -> tuple:
         return (self.coarse_scorer, self.scorer)
 
-    def search(self, obs: dict) -> SearchResult:
-        start = time.perf_counter()
-        prepared = self.prepare(obs)
-        if prepared is None:
-            return SearchResult.nothing_found(time.perf_counter() - start)
-        grid, layer = prepared
+    def search_grid(self, grid, layer, start: float) -> SearchResult:
         idx = grid.full()
         rectangles = layer.from_image(grid.rectangles(idx))
         coarse = score_batch(self.coarse_scorer, layer, rectangles)

@@ -25,12 +25,7 @@ class GlobalSearch(GridSearchAgent):
         super().__init__(**grid)
         self.scorer = resolve_scorer(scorer, evaluator, "main")
 
-    def search(self, obs: dict) -> SearchResult:
-        start = time.perf_counter()
-        prepared = self.prepare(obs)
-        if prepared is None:
-            return SearchResult.nothing_found(time.perf_counter() - start)
-        grid, layer = prepared
+    def search_grid(self, grid, layer, start: float) -> SearchResult:
         idx = grid.full()
         scores = score_batch(self.scorer, layer, layer.from_image(grid.rectangles(idx)))
         best = int(scores.argmax())

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import abc
+import time
+
 import numpy as np
 
 from agents.perception.patches import warm_up
 from agents.search.area import AreaConfig, SearchArea, find_search_area
-from agents.search.base import LayerTrace, SearchAgent, validate_observation
+from agents.search.base import LayerTrace, SearchAgent, SearchResult, validate_observation
 from agents.search.pyramid_image import ImageLayer, crop_layer
 from agents.search.scoring import DefaultScorer
 from agents.search.space import DEFAULT_SIZES, Grid, SearchSpace
@@ -76,6 +79,17 @@ class GridSearchAgent(SearchAgent):
         for scorer in self.scorers():
             if isinstance(scorer, DefaultScorer):
                 scorer.load()
+
+    def search(self, obs: dict) -> SearchResult:
+        start = time.perf_counter()
+        prepared = self.prepare(obs)
+        if prepared is None:
+            return SearchResult.nothing_found(time.perf_counter() - start)
+        return self.search_grid(*prepared, start)
+
+    @abc.abstractmethod
+    def search_grid(self, grid: Grid, layer: ImageLayer, start: float) -> SearchResult:
+        """The search proper, on ``prepare``'s grid and image; ``start`` is its clock."""
 
     @property
     def coarsest_stride(self) -> int:

@@ -98,12 +98,7 @@ class PyramidSearch(GridSearchAgent):
     def coarsest_stride(self) -> int:
         return 2 ** (self.layers - 1)
 
-    def search(self, obs: dict) -> SearchResult:
-        start = time.perf_counter()
-        prepared = self.prepare(obs)
-        if prepared is None:
-            return SearchResult.nothing_found(time.perf_counter() - start)
-        grid, base = prepared
+    def search_grid(self, grid, base, start: float) -> SearchResult:
         pyramid = build_pyramid(base, self.layers)
         trace, evaluations, seeds = [], 0, None
         for level in reversed(range(self.layers)):
