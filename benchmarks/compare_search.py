@@ -13,12 +13,18 @@ state is restored between agents) for lift success. Writes to ``--out``:
   the paper's own figures in side columns;
 * ``search_time.png``, ``score.png`` (the paper's Figs. 7 and 9) and
   ``rectangles_<object>.png`` (Figs. 6 and 8: each method's rectangle on the image);
-* with ``--video``: ``videos/<object>__<agent>__<seed>.mp4`` of each execution.
+* with ``--video``: ``videos/<object>__<agent>__<seed>.mp4`` of each execution (characters
+  other than letters, digits, ``.-_`` made ``_``, so a mesh path's video stays in ``--out``).
 
 A rerun with the same ``--out`` resumes, skipping recorded runs, if the package code and
 assets are those that recorded them (a fingerprint in ``results.json``; plug-in agents'
 own code is not covered); Ctrl-C leaves a valid ``results.json`` (it is rewritten
-atomically after every scene). Agents are built afresh for every scene (evaluators
+atomically after every scene). A rerun with other objects, agents or seeds adds its runs to
+``results.json``, which keeps every run recorded there, while the summary and report cover
+only what the command asks for, over the scenes every one of its agents has run. One run at
+a time per ``--out``: a second one exits at once (``out/.lock``). A search that finds nothing
+(``SearchResult.found`` false) is recorded as a failed lift, ``failure: "nothing_found"``,
+without executing its rectangle. Agents are built afresh for every scene (evaluators
 loaded and kernels compiled before the clock starts) and reset with the scene's
 :func:`episode_seed`, so a resumed or multi-worker run records what a fresh one does, and a
 seeded random agent draws its own numbers in every scene.
@@ -30,10 +36,12 @@ import hashlib
 import json
 import os
 import platform
+import re
 import statistics
 import sys
 import time
 import zlib
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
@@ -43,7 +51,7 @@ import numpy as np
 import grasp_env
 from agents.threads import single_threaded_torch, thread_settings
 from grasp_env.cli import names, parse
-from grasp_env.files import write_atomically
+from grasp_env.files import check_output_dir, exclusive_lock, write_atomically
 
 DEFAULT_OBJECTS = grasp_env.PAPER_OBJECTS
 DEFAULT_AGENTS = ("global", "cascade", "pyramid-2", "pyramid-3")
@@ -97,6 +105,16 @@ class Config:
             raise ValueError(f"--seeds must be >= 1, got {self.seeds}")
         if self.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {self.workers}")
+        # The same agent twice would be one column twice (runs are keyed by spec); refused
+        # rather than deduplicated, so the report's columns are always those asked for.
+        specs = [(name, sorted(kwargs.items()))
+                 for name, kwargs in map(parse_agent_spec, self.agents)]
+        for option, items in (("--agents", specs), ("--objects", list(self.objects))):
+            repeated = [value for i, value in enumerate(items) if value in items[:i]]
+            if repeated:
+                which = self.agents if option == "--agents" else self.objects
+                raise ValueError(f"{option} names {which[items.index(repeated[0])]!r} twice")
+        check_output_dir(self.out)
         if self.depth_noise not in available_depth_models():
             raise ValueError(f"--depth-noise must be one of {available_depth_models()}, "
                              f"got {self.depth_noise!r}")
@@ -187,6 +205,12 @@ def episode_seed(obj: str, seed: int) -> int:
     return zlib.crc32(f"{obj}/{seed}".encode())
 
 
+def video_path(out: Path, obj: str, spec: str, seed: int) -> Path:
+    """Where ``--video`` writes a run: always inside ``out/videos``, even for an object given
+    as a mesh path or an agent argument holding one (``/`` and the like become ``_``)."""
+    return Path(out) / "videos" / re.sub(r"[^A-Za-z0-9._-]", "_", f"{obj}__{spec}__{seed}.mp4")
+
+
 def run_scene(
     env, agents: dict, obj: str, seed: int, execute: bool, out: Path, video: bool
 ) -> tuple[list[dict], dict]:
@@ -198,6 +222,7 @@ def run_scene(
         with single_threaded_torch():  # plug-ins' torch too: see agents.threads
             result = agent.search(obs)
         rect = np.asarray(result.rectangle, dtype=np.float32)
+        found = bool(getattr(result, "found", True))  # a plug-in's own result may lack it
         record = {
             "object": obj,
             "agent": spec,
@@ -210,7 +235,10 @@ def run_scene(
             "rectangle": [float(v) for v in rect],
             "failure": None,
         }
-        if execute:
+        if not found:
+            # Its rectangle (NaN) means nothing: not executed, a failed lift if lifts count.
+            record.update(success=False if execute else None, failure="nothing_found")
+        elif execute:
             info = env.unwrapped.execute_rectangle(rect)
             record.update(
                 success=bool(info["success"]),
@@ -218,11 +246,10 @@ def run_scene(
                 failure=info["failure"],
             )
             if video:
-                _save_video(
-                    env.render(), out / "videos" / f"{obj}__{spec}__{seed}.mp4".replace(":", "_")
-                )
+                _save_video(env.render(), video_path(out, obj, spec, seed))
         runs.append(record)
-        drawn[spec] = rect
+        if found:
+            drawn[spec] = rect
     return runs, {"rgb": obs["rgb"], "rectangles": drawn}
 
 
@@ -237,6 +264,24 @@ def _save_video(frames, path: Path) -> None:
     for frame in frames:
         writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
     writer.release()
+
+
+def select_runs(runs: list[dict], objects, agents, seeds) -> tuple[list[dict], int]:
+    """The runs a command reports: its objects, agents and seeds only, on the scenes
+    ``(object, seed)`` that every one of its agents has run (so that no agent's figures
+    cover scenes another's lack); returns them and the number of such scenes.
+
+    ``results.json`` may hold more (a resumed ``--out`` keeps earlier runs of other agents
+    or seeds); they stay there but are not summarised.
+    """
+    objects, agents, seeds = set(objects), list(agents), set(seeds)
+    wanted = [r for r in runs
+              if r["object"] in objects and r["agent"] in agents and r["seed"] in seeds]
+    by_scene: dict = {}
+    for r in wanted:
+        by_scene.setdefault((r["object"], r["seed"]), set()).add(r["agent"])
+    complete = {scene for scene, have in by_scene.items() if have >= set(agents)}
+    return [r for r in wanted if (r["object"], r["seed"]) in complete], len(complete)
 
 
 def summarize(runs: list[dict]) -> dict:
@@ -294,7 +339,8 @@ def _fill_missing_images(images: dict, runs: list[dict], config: Config) -> None
         rects = {
             r["agent"]: np.array(r["rectangle"])
             for r in runs
-            if r["object"] == obj and r["seed"] == seed
+            if r["object"] == obj and r["seed"] == seed and r["agent"] in config.agents
+            and r["failure"] != "nothing_found"
         }
         env = PyramidGraspEnv(object=obj, depth_noise=config.depth_noise)
         obs, _ = env.reset(seed=seed)
@@ -332,21 +378,31 @@ def _scene_task(payload):
 
 
 def main(argv=None) -> int:
-    args = parse(Config, argv)
+    config = parse(Config, argv)
+    out = Path(config.out)
+    recorded = config.record() | {"fingerprint": code_fingerprint()}
+    with ExitStack() as held:
+        try:
+            for obj in config.objects:  # fail fast, before anything is written
+                grasp_env.load_object(obj)
+            build_agents(config.agents)
+            load_previous(out / "results.json", recorded)  # refuse stale results, writing nothing
+            # One run per --out: a second one would rewrite results.json without the first's
+            # runs. Held until the report is written; the kernel releases it if we are killed.
+            held.enter_context(exclusive_lock(out / ".lock", "another compare_search run"))
+            runs = load_previous(out / "results.json", recorded)  # now nobody else writes it
+        except ValueError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        return _run(config, out, recorded, runs)
+
+
+def _run(config: Config, out: Path, recorded: dict, runs: list[dict]) -> int:
+    """Run the scenes ``runs`` lacks, then write results.json and the report."""
     from tqdm import tqdm
 
     from benchmarks import report
 
-    config, out = args, Path(args.out)
-    recorded = config.record() | {"fingerprint": code_fingerprint()}
-    try:
-        for obj in config.objects:  # fail fast, before anything is written
-            grasp_env.load_object(obj)
-        build_agents(config.agents)
-        runs = load_previous(out / "results.json", recorded)
-    except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
     recorded["versions"] = _versions()
     done = {(r["object"], r["agent"], r["seed"]) for r in runs}
     todo = [
@@ -357,23 +413,26 @@ def main(argv=None) -> int:
     ]
     images: dict = {}
 
+    def reported() -> tuple[list[dict], int]:
+        return select_runs(runs, config.objects, config.agents, range(config.seeds))
+
     def save():
-        payload = {"config": recorded, "runs": runs, "summary": summarize(runs)}
+        payload = {"config": recorded, "runs": runs, "summary": summarize(reported()[0])}
         write_atomically(out / "results.json", json.dumps(payload, indent=1))
 
     t0 = time.perf_counter()
     bar = tqdm(total=len(todo), desc="scenes", unit="scene")
     pool = None
     try:
-        tasks = [(config, scene, out, args.video) for scene in todo]
-        if args.workers == 1:
+        tasks = [(config, scene, out, config.video) for scene in todo]
+        if config.workers == 1:
             outcomes = map(_scene_task, tasks)
         else:
             import multiprocessing
             from concurrent.futures import ProcessPoolExecutor
 
             pool = ProcessPoolExecutor(
-                args.workers, mp_context=multiprocessing.get_context("spawn")
+                config.workers, mp_context=multiprocessing.get_context("spawn")
             )
             outcomes = pool.map(_scene_task, tasks)
         for scene_runs, image in outcomes:
@@ -394,12 +453,16 @@ def main(argv=None) -> int:
             pool.shutdown(cancel_futures=True)
     save()
     _fill_missing_images(images, runs, config)
-    summary = summarize(runs)
-    report.write_report(out, recorded, summary, images)
+    shown, scenes = reported()
+    summary = summarize(shown)
+    report.write_report(out, recorded, summary, images, scenes=scenes)
     print(report.console_table(summary, config.agents))
+    others = len(runs) - len(shown)
     print(
-        f"\n{len(runs)} runs in {time.perf_counter() - t0:.0f} s; "
-        f"wrote {out / 'results.json'}, {out / 'report.md'} and figures"
+        f"\n{len(shown)} runs on {scenes} scenes in {time.perf_counter() - t0:.0f} s"
+        + (f" ({others} more in results.json, of other objects, agents or seeds)" if others
+           else "")
+        + f"; wrote {out / 'results.json'}, {out / 'report.md'} and figures"
     )
     return 0
 

@@ -66,7 +66,7 @@ def _speedup_table(summary, objects, agents) -> str:
     others = [a for a in agents if a != base]
     rows, ratios = [], {a: [] for a in others}
     for obj in objects:
-        ref = summary[base].get(obj, {})
+        ref = summary.get(base, {}).get(obj, {})
         row = [obj]
         for a in others:
             s = summary.get(a, {}).get(obj, {})
@@ -101,7 +101,7 @@ def _layers_table(summary, objects, agents) -> str:
         return "_(needs both pyramid-2 and pyramid-3 in the run)_"
     rows = []
     for obj in objects:
-        s2, s3 = summary[two].get(obj, {}), summary[three].get(obj, {})
+        s2, s3 = summary.get(two, {}).get(obj, {}), summary.get(three, {}).get(obj, {})
         p = paper.LAYERS.get(obj)
         rows.append(
             [
@@ -132,17 +132,25 @@ def _layers_table(summary, objects, agents) -> str:
     )
 
 
-def write_report(out: Path, config: dict, summary: dict, images: dict) -> None:
-    """Write report.md and the PNG figures into ``out``; ``config`` as results.json has it."""
+def write_report(out: Path, config: dict, summary: dict, images: dict,
+                 scenes: int | None = None) -> None:
+    """Write report.md and the PNG figures into ``out``; ``config`` as results.json has it.
+
+    ``summary`` covers the runs of ``config``'s objects, agents and seeds on ``scenes``
+    scenes (object, seed) that every agent has run (default: all of them).
+    """
     objects, agents = config["objects"], config["agents"]
     n = len(config["seeds"])
+    total = len(objects) * n
+    scenes = total if scenes is None else scenes
     v = config["versions"]
     threads = v.get("threads", {})
     text = [
         "# Grasp search comparison on PyramidGrasp-v0",
         "",
         f"{len(objects)} objects x {len(agents)} agents x {n} seeds; every agent sees the same "
-        f"scene per (object, seed). Depth noise: {config['depth_noise']}. Machine: "
+        f"scene per (object, seed); the figures cover the {scenes} of these {total} scenes "
+        f"that every agent has run. Depth noise: {config['depth_noise']}. Machine: "
         f"{v.get('machine', '?')}; MuJoCo {v.get('mujoco', '?')}, torch {v.get('torch', '?')} "
         f"(scoring on {threads.get('scoring_workers', '?')} worker threads of "
         f"{threads.get('torch_threads_while_scoring', '?')} torch thread each), numba "
@@ -172,6 +180,9 @@ def write_report(out: Path, config: dict, summary: dict, images: dict) -> None:
         "## Lift success rate (executed in the simulator)",
         "",
         _metric_table(summary, objects, agents, "success_rate", "{:.0%}"),
+        "",
+        "A search that found nothing to grasp counts as a failed lift (`failure: "
+        "\"nothing_found\"` in results.json; its rectangle is not executed).",
         "",
         "## 2-layer vs 3-layer pyramid (cf. Table V)",
         "",
@@ -240,7 +251,7 @@ def _rectangles_figure(path, obj, image, agents):
     bgr = cv2.cvtColor(image["rgb"], cv2.COLOR_RGB2BGR)
     for a in agents:
         rect = image["rectangles"].get(a)
-        if rect is None:
+        if rect is None or not np.isfinite(rect).all():  # nothing found: nothing to draw
             continue
         pts = np.round(rectangle_corners(rect)).astype(np.int32)
         r, g, b = colour(a, agents)

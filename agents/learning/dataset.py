@@ -15,7 +15,10 @@ Output, in ``--out``:
 * ``cornell/pcdNNNNr.png``, ``pcdNNNN.txt``, ``pcdNNNNcpos.txt``, ``pcdNNNNcneg.txt``:
   every scene in the Cornell grasping dataset layout (:mod:`agents.learning.cornell`);
 * ``meta.json``: the arguments; a rerun with the same arguments resumes, skipping
-  finished shards, and a rerun with different ones is refused.
+  finished shards (each read back first: a truncated or corrupt one is made again, with a
+  warning), and a rerun with different ones is refused;
+* ``.lock``: held while a run writes, so that a second run on the same ``--out`` exits at
+  once instead of writing the same shards beside it.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from __future__ import annotations
 import multiprocessing
 import sys
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -35,8 +39,10 @@ from agents.learning import shards
 from agents.learning.cornell import write_cornell_scene
 from agents.perception.channels import channel_map
 from agents.perception.patches import patch_features
+from agents.perception.spec import FEATURE_DIM
 from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
+from grasp_env.files import check_output_dir, exclusive_lock
 from grasp_env.geometry.rectangles import wrap_angle
 from grasp_env.objects import PAPER_OBJECTS, YCB_OBJECTS, YCB_PREFIX, load_object
 from grasp_env.sensors import available_depth_models
@@ -93,6 +99,12 @@ class DatasetConfig:
         if self.depth_noise not in available_depth_models():
             raise ValueError(f"--depth-noise must be one of {available_depth_models()}, "
                              f"got {self.depth_noise!r}")
+        check_output_dir(self.out)
+
+    def shard_scenes(self, shard_index: int) -> range:
+        """The scene indices shard ``shard_index`` holds."""
+        first = shard_index * self.scenes_per_shard
+        return range(first, min(first + self.scenes_per_shard, self.scenes))
 
     def record(self) -> dict:
         """The fields that define the dataset's content, as ``meta.json`` records them."""
@@ -197,10 +209,8 @@ def label_scene(config: DatasetConfig, scene_index: int) -> tuple[dict[str, np.n
 
 def generate_shard(config: DatasetConfig, shard_index: int) -> int:
     """Label and write one shard; returns the number of trials it holds."""
-    first = shard_index * config.scenes_per_shard
-    scene_ids = range(first, min(first + config.scenes_per_shard, config.scenes))
     parts = []
-    for scene_index in scene_ids:
+    for scene_index in config.shard_scenes(shard_index):
         records, obs = label_scene(config, scene_index)
         parts.append(records)
         if config.cornell:
@@ -237,11 +247,21 @@ def generate(config: DatasetConfig) -> dict:
     config.check()
     for name in config.objects:  # fail fast on a bad object name or file
         load_object(name)
+    with exclusive_lock(config.out / ".lock", "another dataset run"):
+        return _generate(config)
+
+
+def _generate(config: DatasetConfig) -> dict:
     out = config.out
     _check_resumable(config)
     shards.write_meta(out, {"config": config.record()})
     n_shards = -(-config.scenes // config.scenes_per_shard)
-    todo = sorted(set(range(n_shards)) - shards.finished_shards(out))
+
+    def rows(shard_index: int) -> int:  # what a complete shard of this dataset holds
+        return len(config.shard_scenes(shard_index)) * config.trials_per_scene
+
+    done = shards.finished_shards(out, expected_rows=rows, feature_dim=FEATURE_DIM)
+    todo = sorted(set(range(n_shards)) - done)
     trials, t0 = 0, time.perf_counter()
     with tqdm(total=n_shards, initial=n_shards - len(todo), desc="shards", unit="shard") as bar:
         if config.workers <= 1:
@@ -264,10 +284,16 @@ def generate(config: DatasetConfig) -> dict:
     }
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"warning: {message}", file=sys.stderr)  # like the errors: no source location
+
+
 def main(argv=None) -> int:
     config = parse(DatasetConfig, argv)
     try:
-        stats = generate(config)
+        with warnings.catch_warnings():  # restores showwarning on the way out
+            warnings.showwarning = _one_line_warning
+            stats = generate(config)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -8,8 +8,9 @@ Layout::
 
 Every shard holds the arrays named in :data:`SHARD_FIELDS` with one row per grasp trial.
 Shards are written atomically (a temporary file in the same directory, then
-``os.replace``), so a crash while generating leaves either a whole shard or none, and
-:func:`finished_shards` is a safe resume point.
+``os.replace``), so a crash while generating leaves either a whole shard or none; a file
+damaged otherwise (a full disk, a copy cut short) is not trusted either: :func:`finished_shards`
+reads every shard back and leaves out, with a warning, one that does not load.
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ from __future__ import annotations
 import json
 import os
 import re
+import warnings
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -135,16 +137,39 @@ def write_shard(
     return path
 
 
-def finished_shards(directory: str | os.PathLike) -> set[int]:
-    """Indices of the shards present in ``directory`` (empty set if it does not exist).
-
-    Writes are atomic, so every listed shard was written completely.
-    """
-    directory = Path(directory)
+def _shard_files(directory: Path) -> set[int]:
+    """Indices of the files named like shards in ``directory``, whatever they hold."""
     if not directory.is_dir():
         return set()
     found = (_SHARD_PATTERN.match(p.name) for p in directory.iterdir())
     return {int(m.group(1)) for m in found if m}
+
+
+def finished_shards(
+    directory: str | os.PathLike,
+    expected_rows: Callable[[int], int] | None = None,
+    feature_dim: int | None = None,
+) -> set[int]:
+    """Indices of the complete shards in ``directory`` (empty set if it does not exist).
+
+    Every ``shard_NNNNN.npz`` is read back and validated (as :func:`read_shard` does): one
+    that is truncated or corrupt, has other arrays or ``feature_dim``, or holds another number
+    of records than ``expected_rows(index)`` says is left out with a warning naming it, so a
+    resume regenerates it rather than counting it done and failing on it later.
+    """
+    directory = Path(directory)
+    good = set()
+    for index in sorted(_shard_files(directory)):
+        path = shard_path(directory, index)
+        try:
+            rows = len(read_shard(path, feature_dim)["labels"])
+            if expected_rows is not None and rows != expected_rows(index):
+                raise ValueError(f"{path}: {rows} records, expected {expected_rows(index)}")
+        except ValueError as error:
+            warnings.warn(f"{error}; treating shard {index} as missing", stacklevel=2)
+            continue
+        good.add(index)
+    return good
 
 
 def write_meta(directory: str | os.PathLike, meta: Mapping[str, Any] | None = None) -> Path:
@@ -234,7 +259,7 @@ def load_dataset(directory: str | os.PathLike) -> dict[str, np.ndarray]:
     directory = Path(directory)
     if not directory.is_dir():
         raise ValueError(f"{directory}: dataset directory not found")
-    indices = sorted(finished_shards(directory))
+    indices = sorted(_shard_files(directory))  # a bad one raises below, naming it
     if not indices:
         raise ValueError(f"{directory}: no shard_NNNNN.npz files in the dataset directory")
     feature_dim = None

@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from benchmarks import compare_search
@@ -160,8 +161,6 @@ def test_a_resumed_run_equals_a_fresh_one_even_for_a_stateful_agent(tmp_path):
 
 
 def test_agents_are_reset_with_each_scenes_own_seed(tmp_path):
-    import numpy as np
-
     from agents.search import SearchAgent, SearchResult
     from grasp_env.env import PyramidGraspEnv
 
@@ -184,3 +183,153 @@ def test_agents_are_reset_with_each_scenes_own_seed(tmp_path):
     expected = [compare_search.episode_seed("cosmetic", s) for s in (0, 1, 0)]
     assert agent.seeds == expected and expected[0] != expected[1]
     assert compare_search.episode_seed("comb", 0) != expected[0]
+
+
+# -- Hardening: runs are neither mixed nor lost, bad options fail before the work -------------
+
+NOTHING = "tests.benchmarks.nothing_agent:NothingAgent"
+CHEAP = ["--no-execute", "--objects", "cosmetic"]
+
+
+def _results(out):
+    return json.loads((out / "results.json").read_text())
+
+
+def _one_line_error(capsys, *fragments):
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1, err
+    for fragment in fragments:
+        assert fragment in err, err
+
+
+def test_a_resume_with_other_agents_or_seeds_reports_only_those(tmp_path):
+    out = tmp_path / "out"
+    assert compare_search.main([*CHEAP, "--agents", "global", "--seeds", "2",
+                                "--out", str(out)]) == 0
+    # Global over two seeds is on file; this command asks for one seed of global and random.
+    assert compare_search.main([*CHEAP, "--agents", "global", "random:seed=1", "--seeds", "1",
+                                "--out", str(out)]) == 0
+    results = _results(out)
+    assert len(results["runs"]) == 3  # the file keeps every run
+    summary = results["summary"]
+    assert set(summary) == {"global", "random:seed=1"}
+    assert summary["global"]["cosmetic"]["n"] == summary["random:seed=1"]["cosmetic"]["n"] == 1
+    report = (out / "report.md").read_text()
+    assert "random:seed=1 vs global" in report and "the 1 of these 1 scenes" in report
+    # A later command without global: global leaves the summary and the report.
+    assert compare_search.main([*CHEAP, "--agents", "random:seed=1", "--seeds", "1",
+                                "--out", str(out)]) == 0
+    results = _results(out)
+    assert len(results["runs"]) == 3 and set(results["summary"]) == {"random:seed=1"}
+    assert results["config"]["agents"] == ["random:seed=1"]
+    report = (out / "report.md").read_text()
+    assert "no `global` agent" in report and "| global" not in report
+
+
+def test_only_scenes_every_agent_has_run_are_reported():
+    def run(agent, seed, obj="cosmetic"):
+        return {"object": obj, "agent": agent, "seed": seed}
+
+    runs = [run("a", 0), run("b", 0), run("a", 1), run("a", 2), run("b", 2), run("c", 1),
+            run("a", 0, "comb"), run("b", 0, "comb")]
+    shown, scenes = compare_search.select_runs(runs, ["cosmetic"], ["a", "b"], range(2))
+    assert scenes == 1 and shown == [run("a", 0), run("b", 0)]
+    shown, scenes = compare_search.select_runs(runs, ["cosmetic", "comb"], ["a"], range(3))
+    assert scenes == 4 and all(r["agent"] == "a" for r in shown)
+
+
+def test_a_second_run_on_the_same_out_fails_at_once_and_loses_nothing(tmp_path, capsys):
+    from grasp_env.files import exclusive_lock
+
+    out = tmp_path / "out"
+    argv = [*CHEAP, "--agents", "random:seed=1", "--out", str(out)]
+    assert compare_search.main([*argv, "--seeds", "1"]) == 0
+    before = (out / "results.json").read_bytes()
+    capsys.readouterr()
+    with exclusive_lock(out / ".lock"):  # as a first run holds it while it works
+        assert compare_search.main([*argv, "--seeds", "2"]) == 2
+        _one_line_error(capsys, str(out), "in use")
+        assert (out / "results.json").read_bytes() == before
+    # The lock file stays, as a killed run leaves it, and blocks nothing once released.
+    assert (out / ".lock").exists()
+    assert compare_search.main([*argv, "--seeds", "2"]) == 0
+    assert len(_results(out)["runs"]) == 2
+
+
+@pytest.mark.parametrize("where", ["file", "under_file"])
+def test_a_bad_out_is_one_line_before_any_work(tmp_path, capsys, where):
+    blocker = tmp_path / "results.txt"
+    blocker.write_text("not a folder")
+    out = blocker if where == "file" else blocker / "sub" / "dir"
+    with pytest.raises(SystemExit) as exit_info:
+        compare_search.main([*CHEAP, "--agents", "random", "--out", str(out)])
+    assert exit_info.value.code == 2
+    _one_line_error(capsys, "--out", str(blocker))
+    assert blocker.read_text() == "not a folder"
+
+
+@pytest.mark.parametrize("agents", [["global", "global"],
+                                    ["pyramid:layers=2,window=3", "pyramid:window=3,layers=2"]])
+def test_the_same_agent_twice_is_refused(tmp_path, capsys, agents):
+    with pytest.raises(SystemExit) as exit_info:
+        compare_search.main([*CHEAP, "--agents", *agents, "--out", str(tmp_path / "o")])
+    assert exit_info.value.code == 2
+    _one_line_error(capsys, "twice", agents[0])
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--agents", "pyramid-99"], "layers"),
+    (["--agents", "pyramid:no_such_option=1"], "no_such_option"),
+])
+def test_agents_that_cannot_be_built_are_one_line_before_any_scene(tmp_path, capsys, argv,
+                                                                     message):
+    out = tmp_path / "out"
+    assert compare_search.main([*CHEAP, "--out", str(out), *argv]) == 2
+    _one_line_error(capsys, message)
+    assert not out.exists()
+
+
+def test_a_search_that_finds_nothing_is_a_failed_lift_not_executed(tmp_path, monkeypatch):
+    from grasp_env.env import PyramidGraspEnv
+
+    executed = []
+    execute = PyramidGraspEnv.execute_rectangle
+
+    def recording(self, rectangle):
+        executed.append(np.asarray(rectangle))
+        return execute(self, rectangle)
+
+    monkeypatch.setattr(PyramidGraspEnv, "execute_rectangle", recording)
+    out = tmp_path / "out"
+    assert compare_search.main(["--objects", "cosmetic", "--seeds", "1", "--agents", NOTHING,
+                                PLUGIN, "--out", str(out)]) == 0
+    runs = {r["agent"]: r for r in _results(out)["runs"]}
+    nothing = runs[NOTHING]
+    assert nothing["failure"] == "nothing_found" and nothing["success"] is False
+    assert nothing["lift_height"] is None and nothing["evaluations"] == 3
+    assert all(np.isnan(nothing["rectangle"]))
+    assert len(executed) == 1 and np.isfinite(executed[0]).all()  # the other agent's only
+    assert runs[PLUGIN]["success"] is not None
+    assert _results(out)["summary"][NOTHING]["cosmetic"]["success_rate"] == 0.0
+    lifts = (out / "report.md").read_text().split("## Lift success")[1]
+    assert "| cosmetic | 0% |" in lifts
+
+
+def test_videos_of_a_mesh_path_object_stay_under_out(tmp_path):
+    import trimesh
+
+    meshes = tmp_path / "x"
+    meshes.mkdir()
+    mesh = meshes / "cup.obj"
+    trimesh.creation.box((0.05, 0.07, 0.04)).export(mesh)
+    out = tmp_path / "out"
+    assert compare_search.main(["--objects", str(mesh), "--seeds", "1", "--agents", PLUGIN,
+                                "--depth-noise", "none", "--video", "--out", str(out)]) == 0
+    assert [p.name for p in meshes.iterdir()] == ["cup.obj"]
+    videos = list((out / "videos").iterdir())
+    assert len(videos) == 1 and videos[0].stat().st_size > 0
+    path = compare_search.video_path(out, "/tmp/x/cup.obj", "pyramid:evaluator=/a/b.pt", 3)
+    assert path.parent == out / "videos" and "/" not in path.name
+    assert compare_search.video_path(out, "ycb:003_cracker_box", "global", 0).name == (
+        "ycb_003_cracker_box__global__0.mp4")

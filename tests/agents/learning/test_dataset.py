@@ -1,5 +1,6 @@
 """agents.learning.dataset end to end: labels, shards, Cornell export, resume, training."""
 
+import shutil
 from dataclasses import replace
 
 import numpy as np
@@ -9,7 +10,9 @@ from agents.evaluators.sae import GraspEvaluator
 from agents.learning import shards
 from agents.learning.cornell import read_cornell_scene
 from agents.learning.dataset import DatasetConfig, candidate_rectangles, generate
+from agents.learning.dataset import main as dataset_main
 from agents.learning.train import main as train_main
+from grasp_env.files import DirectoryInUse, exclusive_lock
 
 OBJECTS = ("flashlight", "cosmetic")
 
@@ -73,7 +76,8 @@ def test_rerun_with_other_arguments_is_refused(tiny_dataset):
 
 @pytest.mark.parametrize(
     "change, message",
-    [({"scenes": 0}, "scenes"), ({"trials_per_scene": 0}, "trials"), ({"objects": ()}, "objects")],
+    [({"scenes": 0}, "scenes"), ({"trials_per_scene": 0}, "trials"), ({"objects": ()}, "objects"),
+     ({"workers": 0}, "workers")],
 )
 def test_bad_arguments_raise(tmp_path, change, message):
     config = DatasetConfig(**{"scenes": 1, "trials_per_scene": 1, "objects": OBJECTS,
@@ -125,3 +129,40 @@ def test_train_on_an_empty_directory_fails_clearly(tmp_path, capsys):
     assert "empty" in capsys.readouterr().err
     assert not (tmp_path / "m.pt").exists()
 
+
+
+def test_a_truncated_shard_is_made_again_on_resume(tiny_dataset, tmp_path):
+    out, config, _ = tiny_dataset
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    damaged = shards.shard_path(copy, 1)
+    damaged.write_bytes(damaged.read_bytes()[: damaged.stat().st_size // 2])
+    with pytest.warns(UserWarning, match="shard_00001.npz"):
+        stats = generate(replace(config, out=copy))
+    assert stats["new_trials"] == 8  # that shard only, not counted as done
+    a, b = shards.load_dataset(out), shards.load_dataset(copy)
+    np.testing.assert_array_equal(a["labels"], b["labels"])
+    np.testing.assert_array_equal(a["rectangles"], b["rectangles"])
+
+
+def test_a_second_run_on_the_same_out_is_refused(tiny_dataset):
+    out, config, _ = tiny_dataset
+    before = {p.name: p.read_bytes() for p in out.glob("shard_*.npz")}
+    with exclusive_lock(out / ".lock"), pytest.raises(DirectoryInUse, match="in use"):
+        generate(config)
+    assert {p.name: p.read_bytes() for p in out.glob("shard_*.npz")} == before
+
+
+@pytest.mark.parametrize("where", ["file", "under_file"])
+def test_a_bad_out_is_one_line_before_any_work(tmp_path, capsys, where):
+    blocker = tmp_path / "grasps.txt"
+    blocker.write_text("not a folder")
+    out = blocker if where == "file" else blocker / "grasps"
+    with pytest.raises(SystemExit) as exit_info:
+        dataset_main(["--scenes", "1", "--trials-per-scene", "1", "--out", str(out)])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --out") and err.count("\n") == 1 and str(blocker) in err
+    with pytest.raises(ValueError, match="--out"):
+        generate(DatasetConfig(scenes=1, trials_per_scene=1, objects=OBJECTS, out=out))
+    assert blocker.read_text() == "not a folder"

@@ -134,3 +134,22 @@ def test_read_meta_rejects_missing_corrupt_and_other_versions(tmp_path):
     (tmp_path / "meta.json").write_text('{"format_version": 99, "feature_dim": 4032}')
     with pytest.raises(ValueError, match="format_version 99"):
         read_meta(tmp_path)
+
+
+def test_finished_shards_leaves_out_bad_files_with_a_warning_naming_them(tmp_path):
+    for index in range(4):
+        write_shard(tmp_path, index, make_records(4, seed=index))
+    truncated = shard_path(tmp_path, 1)
+    truncated.write_bytes(truncated.read_bytes()[:-100])
+    shard_path(tmp_path, 2).write_bytes(b"not a zip at all")
+    write_shard(tmp_path, 3, make_records(3, seed=3))  # complete, but one record short
+    with pytest.warns(UserWarning) as caught:
+        done = finished_shards(tmp_path, expected_rows=lambda index: 4)
+    assert done == {0}
+    messages = " ".join(str(w.message) for w in caught)
+    for name in ("shard_00001.npz", "shard_00002.npz", "shard_00003.npz"):
+        assert name in messages
+    assert "3 records, expected 4" in messages
+    write_shard(tmp_path / "dim", 0, make_records(2, seed=0))
+    with pytest.warns(UserWarning, match="shard_00000.npz.*features"):
+        assert finished_shards(tmp_path / "dim", feature_dim=8) == set()
