@@ -31,6 +31,7 @@ import trimesh
 
 from grasp_env.objects.grasp_hints import GraspHint, derive_grasps, footprint_of, grasps_at
 from grasp_env.objects.meshes import (
+    DECOMPOSE_BUDGET,
     ObjectLoadError,
     convex_pieces,
     flatten_base,
@@ -91,7 +92,11 @@ def load_object(
         Catalogue objects default to their realistic mass, user meshes to
         :data:`DEFAULT_DENSITY`.
 
-    Results are cached in-process (a changed file is reloaded); arrays are read-only.
+    A user mesh of more than :data:`~grasp_env.objects.meshes.MAX_FACES` faces is
+    simplified; its decomposition gets :data:`~grasp_env.objects.meshes.DECOMPOSE_BUDGET`
+    seconds before coarser fallbacks (:func:`~grasp_env.objects.meshes.decompose`), each
+    announced by a warning. Results are cached in-process (a changed file is reloaded) and
+    decompositions on disk; arrays are read-only.
 
     Raises
     ------
@@ -150,7 +155,9 @@ def _load_user_mesh(
     mesh = load_mesh_file(path)
     low, high = mesh.bounds
     mesh.apply_translation([-(low[0] + high[0]) / 2, -(low[1] + high[1]) / 2, -low[2]])
-    hulls = flatten_base(convex_pieces(mesh), FLAT_BASE_TOLERANCE)
+    # Bounded: a mesh CoACD cannot split in time gets a coarser decomposition (with a warning).
+    pieces = convex_pieces(mesh, budget=DECOMPOSE_BUDGET, source=path)
+    hulls = flatten_base(pieces, FLAT_BASE_TOLERANCE)
     if mass is None:
         volume = abs(float(mesh.volume)) if mesh.is_watertight else total_volume(hulls)
         mass = (density or DEFAULT_DENSITY) * volume

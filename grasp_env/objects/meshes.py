@@ -3,16 +3,29 @@
 Everything here works in metres and in the object's own frame. Convex pieces
 are plain ``(n, 3)`` vertex arrays; MuJoCo rebuilds each piece's hull itself.
 
+Meshes over :data:`MAX_FACES` faces are simplified (quadric decimation, with a
+warning) as they are loaded, before anything that grows faster than linearly
+with their size (convex hulls, CoACD) sees them.
+
 Decompositions of non-convex meshes (CoACD) are slow, so they are cached on
 disk under ``$PYRAMID_GRASP_CACHE`` (default ``~/.cache/pyramid_grasp``),
 keyed by a hash of the mesh geometry and the decomposition settings, and
 written atomically so concurrent processes never read a half-written file.
+CoACD runs in a child process that is killed when its time budget runs out
+(CoACD itself has no timeout), with a progress bar after a few seconds; see
+:func:`decompose` for the coarser fallbacks.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import os
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +41,23 @@ CONVEX_VOLUME_RATIO = 0.97  # volume / hull volume above this counts as convex
 MIN_HULL_VOLUME = 1e-9  # m^3 (1 mm^3): smaller CoACD fragments are dropped
 DEFAULT_THRESHOLD = 0.06  # CoACD concavity threshold
 DEFAULT_MAX_HULLS = 24
+MAX_FACES = 50_000  # loaded meshes above this are simplified (visual quality is still ample)
+DECOMPOSE_BUDGET = 25.0  # s for the full CoACD run of a user mesh (decompose's default: none)
+COARSE_BUDGET = 10.0  # s for the coarse retry after the full run ran out of time
+COARSE_FACES = 2_000  # the coarse retry decomposes the mesh simplified to this many faces
+# CoACD options of the coarse retry: a looser threshold, fewer hulls, a coarser voxel remesh
+# and a shallower search. About 3 s on a 10-face open box or a 16k-face cup (2 cores),
+# where the defaults take 90 s and 10 s.
+COARSE_COACD = {
+    "threshold": 0.2,
+    "max_convex_hull": 8,
+    "preprocess_resolution": 20,
+    "resolution": 500,
+    "mcts_iterations": 30,
+    "mcts_nodes": 10,
+    "mcts_max_depth": 2,
+}
+PROGRESS_DELAY = 3.0  # s before a running decomposition shows a progress bar
 
 
 class ObjectLoadError(ValueError):
@@ -40,8 +70,11 @@ def cache_dir() -> Path:
     return Path(root) if root else Path.home() / ".cache" / "pyramid_grasp"
 
 
-def load_mesh_file(path: str | os.PathLike) -> trimesh.Trimesh:
+def load_mesh_file(path: str | os.PathLike, max_faces: int = MAX_FACES) -> trimesh.Trimesh:
     """Load and validate a ``.obj/.stl/.ply`` mesh in metres.
+
+    A mesh of more than ``max_faces`` faces is simplified to ``max_faces``
+    (:func:`simplify`, which warns).
 
     Raises
     ------
@@ -65,10 +98,36 @@ def load_mesh_file(path: str | os.PathLike) -> trimesh.Trimesh:
     if not loaded.is_watertight and len(loaded.faces):
         # STL stores every triangle's corners separately: merged, a closed surface shows.
         merged = trimesh.Trimesh(loaded.vertices, loaded.faces, process=True)
-        if merged.is_watertight:
+        if merged.is_watertight or len(merged.faces) > max_faces:  # decimation needs it too
             loaded = merged
+    if len(loaded.faces) > max_faces and np.all(np.isfinite(loaded.vertices)):
+        loaded = simplify(loaded, max_faces, str(path))  # before validate_mesh's hull
     validate_mesh(loaded, str(path))
     return loaded
+
+
+def simplify(
+    mesh: trimesh.Trimesh, max_faces: int, source: str, *, warn: bool = True
+) -> trimesh.Trimesh:
+    """``mesh`` reduced to at most ``max_faces`` faces by quadric decimation.
+
+    Closed meshes stay closed in practice (a 1.3M-face sphere at 50,000 faces is still
+    closed, its volume 0.01 % smaller).
+    Warns (naming ``source`` and both face counts) unless ``warn`` is False.
+    """
+    if len(mesh.faces) <= max_faces:
+        return mesh
+    try:
+        simpler = mesh.simplify_quadric_decimation(face_count=max_faces)
+    except Exception as error:  # fast_simplification fails on some broken topologies
+        raise ObjectLoadError(f"{source}: cannot simplify the mesh ({error})") from error
+    if warn:
+        warnings.warn(
+            f"{source}: simplified from {len(mesh.faces)} to {len(simpler.faces)} faces "
+            f"(more than {max_faces} make hulls and decomposition too slow)",
+            stacklevel=2,
+        )
+    return simpler
 
 
 def validate_mesh(mesh: trimesh.Trimesh, source: str) -> None:
@@ -137,27 +196,122 @@ def decompose(
     threshold: float = DEFAULT_THRESHOLD,
     max_hulls: int = DEFAULT_MAX_HULLS,
     seed: int = 0,
-) -> tuple[np.ndarray, ...]:
+    budget: float | None = None,
+    source: str = "mesh",
+) -> tuple[tuple[np.ndarray, ...], str]:
     """Split ``mesh`` into convex pieces with CoACD (no caching; can take minutes).
 
-    Fragments under :data:`MIN_HULL_VOLUME` are dropped; if CoACD yields
-    nothing usable the mesh's own hull is returned.
-    """
-    import coacd  # imported lazily: its import prints and it is only needed here
+    With a ``budget`` (seconds) the work is bounded, each step warning (naming
+    ``source``) when it gives up on the one before:
 
-    coacd.set_log_level("error")
-    parts = coacd.run_coacd(
-        coacd.Mesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)),
-        threshold=threshold,
-        max_convex_hull=max_hulls,
-        seed=seed,
-    )
-    hulls = tuple(
-        np.asarray(verts, dtype=np.float64)
-        for verts, _faces in parts
-        if hull_volume(verts) > MIN_HULL_VOLUME
-    )
-    return hulls or (np.asarray(hull_mesh(mesh.vertices).vertices),)
+    1. ``"coacd"``: CoACD with ``threshold`` and ``max_hulls``, for ``budget`` seconds;
+    2. ``"coarse"``: CoACD with :data:`COARSE_COACD` (``threshold`` and ``max_hulls``
+       if those are coarser) on the mesh simplified to :data:`COARSE_FACES` faces,
+       for :data:`COARSE_BUDGET` seconds;
+    3. ``"hull"``: the mesh's convex hull (its concavities filled).
+
+    Without a budget CoACD runs to the end. A CoACD crash also moves on to the
+    next step. Fragments under :data:`MIN_HULL_VOLUME` are dropped; if CoACD
+    yields nothing usable the mesh's own hull is returned.
+
+    Returns
+    -------
+    hulls : the pieces' vertex arrays.
+    method : ``"coacd"``, ``"coarse"`` or ``"hull"``, the step that gave them.
+    """
+    full = {"threshold": threshold, "max_convex_hull": max_hulls, "seed": seed}
+    parts, failure = _run_coacd(mesh, full, budget, f"{source}: CoACD")
+    method = "coacd"
+    if parts is None:
+        coarse = coarse_settings(threshold, max_hulls, seed)
+        warnings.warn(
+            f"{source}: CoACD {failure}; falling back to a coarse decomposition "
+            f"(threshold {coarse['threshold']:g}, at most {coarse['max_convex_hull']} hulls, "
+            f"mesh simplified to {COARSE_FACES} faces, {COARSE_BUDGET:g} s)",
+            stacklevel=2,
+        )
+        coarse_mesh = simplify(mesh, COARSE_FACES, source, warn=False)
+        parts, failure = _run_coacd(coarse_mesh, coarse, COARSE_BUDGET, f"{source}: coarse CoACD")
+        method = "coarse"
+    if parts is None:
+        warnings.warn(
+            f"{source}: the coarse decomposition {failure} too; using the single convex hull "
+            "(concavities are filled)",
+            stacklevel=2,
+        )
+        parts, method = [], "hull"
+    hulls = tuple(h for h in parts if hull_volume(h) > MIN_HULL_VOLUME)
+    return hulls or (np.asarray(hull_mesh(mesh.vertices).vertices),), method
+
+
+def coarse_settings(threshold: float, max_hulls: int, seed: int = 0) -> dict[str, object]:
+    """CoACD options of the coarse fallback: :data:`COARSE_COACD`, never finer than asked."""
+    return {
+        **COARSE_COACD,
+        "threshold": max(threshold, COARSE_COACD["threshold"]),
+        "max_convex_hull": min(max_hulls, COARSE_COACD["max_convex_hull"]),
+        "seed": seed,
+    }
+
+
+# Runs in a fresh interpreter (not a fork: the parent may hold a GL context) that imports
+# only numpy and coacd, so it starts in a fraction of a second and can be killed at any time.
+_COACD_WORKER = """
+import json, sys
+import numpy as np
+import coacd
+coacd.set_log_level("error")
+with np.load(sys.argv[1]) as data:
+    mesh = coacd.Mesh(data["vertices"], data["faces"])
+parts = coacd.run_coacd(mesh, **json.loads(sys.argv[3]))
+np.savez(sys.argv[2], **{f"hull_{i:04d}": np.asarray(v, float) for i, (v, _) in enumerate(parts)})
+"""
+
+
+def _run_coacd(
+    mesh: trimesh.Trimesh, settings: dict, budget: float | None, label: str
+) -> tuple[list[np.ndarray] | None, str]:
+    """CoACD's pieces of ``mesh`` (vertex arrays), or None and why not (timeout, crash)."""
+    from tqdm import tqdm  # only decompositions need it
+
+    with tempfile.TemporaryDirectory(prefix="pyramid-grasp-coacd-") as folder:
+        mesh_file, hulls_file = Path(folder, "mesh.npz"), Path(folder, "hulls.npz")
+        np.savez(
+            mesh_file,
+            vertices=np.asarray(mesh.vertices, dtype=np.float64),
+            faces=np.asarray(mesh.faces, dtype=np.int64),
+        )
+        with open(Path(folder, "stderr.txt"), "w+b") as stderr:
+            command = [sys.executable, "-c", _COACD_WORKER, str(mesh_file), str(hulls_file)]
+            worker = subprocess.Popen(
+                [*command, json.dumps(settings)],
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=stderr,
+            )
+            start = time.monotonic()
+            total = None if budget is None else round(budget)
+            shape = "{desc}: {n} s" + ("" if total is None else " of {total} s |{bar}|")
+            bar = tqdm(total=total, desc=label, bar_format=shape, delay=PROGRESS_DELAY, leave=False)
+            try:
+                while worker.poll() is None:
+                    elapsed = time.monotonic() - start
+                    if budget is not None and elapsed > budget:
+                        return None, f"did not finish in {budget:g} s"
+                    bar.update(round(elapsed) - bar.n)
+                    time.sleep(0.05)
+            finally:
+                bar.close()
+                if worker.poll() is None:  # out of time, or interrupted (Ctrl-C)
+                    worker.kill()
+                    worker.wait()
+            if worker.returncode != 0:
+                stderr.seek(0)
+                last = stderr.read().decode(errors="replace").strip().splitlines()[-1:]
+                detail = "".join(f": {line}" for line in last)
+                return None, f"failed (exit code {worker.returncode}{detail})"
+        with np.load(hulls_file) as data:
+            return [data[key] for key in sorted(data.files)], ""
 
 
 def convex_pieces(
@@ -167,33 +321,53 @@ def convex_pieces(
     max_hulls: int = DEFAULT_MAX_HULLS,
     convex_ratio: float = CONVEX_VOLUME_RATIO,
     use_cache: bool = True,
+    budget: float | None = None,
+    source: str = "mesh",
 ) -> tuple[np.ndarray, ...]:
-    """Convex collision pieces of ``mesh``: its hull if nearly convex, else CoACD.
+    """Convex collision pieces of ``mesh``: its hull if nearly convex, else :func:`decompose`.
 
-    CoACD results are cached on disk (see :func:`cache_dir`) unless ``use_cache`` is False.
+    ``budget`` bounds CoACD's time (None: unbounded, as ``tools/prepare_ycb.py`` needs);
+    ``source`` names the mesh in warnings and the progress bar. Results are cached on disk
+    (see :func:`cache_dir`) unless ``use_cache`` is False, fallbacks too: loading one warns
+    again and says which file to delete to retry.
     """
     if is_nearly_convex(mesh, convex_ratio):
         return (np.asarray(hull_mesh(mesh.vertices).vertices),)
-    key = geometry_hash(mesh, "coacd", threshold, max_hulls)
+    # Every setting that changes the result is in the key (the mesh is hashed as given, so
+    # after any simplification): a cached decomposition is never from other settings.
+    fallback = (COARSE_FACES, COARSE_BUDGET, sorted(COARSE_COACD.items()))
+    key = geometry_hash(mesh, "coacd", threshold, max_hulls, budget, fallback)
     cache_file = cache_dir() / f"hulls-{key}.npz"
     if use_cache and cache_file.is_file():
+        with np.load(cache_file) as data:
+            method = str(data["method"]) if "method" in data.files else "coacd"
+        if method != "coacd":
+            warnings.warn(
+                f"{source}: using the cached {method!r} fallback decomposition (the full CoACD "
+                f"run did not finish when it was made); delete {cache_file} to retry",
+                stacklevel=2,
+            )
         return load_hulls(cache_file)
-    hulls = decompose(mesh, threshold=threshold, max_hulls=max_hulls)
+    hulls, method = decompose(
+        mesh, threshold=threshold, max_hulls=max_hulls, budget=budget, source=source
+    )
     if use_cache:
-        save_hulls(cache_file, hulls)
+        save_hulls(cache_file, hulls, method=method)
     return hulls
 
 
-def save_hulls(path: Path, hulls: tuple[np.ndarray, ...]) -> None:
-    """Write hull vertex arrays to ``path`` (``.npz``) atomically."""
+def save_hulls(path: Path, hulls: tuple[np.ndarray, ...], method: str | None = None) -> None:
+    """Write hull vertex arrays (and the :func:`decompose` ``method``) to ``path`` atomically."""
     arrays = {f"hull_{i:03d}": np.asarray(h, dtype=np.float64) for i, h in enumerate(hulls)}
+    if method is not None:
+        arrays["method"] = np.array(method)
     write_atomically(path, lambda handle: np.savez_compressed(handle, **arrays))
 
 
 def load_hulls(path: Path) -> tuple[np.ndarray, ...]:
     """Read hull vertex arrays written by :func:`save_hulls`, in order."""
     with np.load(path) as data:
-        return tuple(data[key] for key in sorted(data.files))
+        return tuple(data[key] for key in sorted(data.files) if key.startswith("hull_"))
 
 
 def mass_properties(

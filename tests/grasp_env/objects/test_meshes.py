@@ -11,8 +11,10 @@ from grasp_env.objects.meshes import (
     hull_volume,
     is_nearly_convex,
     load_hulls,
+    load_mesh_file,
     mass_properties,
     save_hulls,
+    simplify,
     validate_mesh,
 )
 
@@ -105,3 +107,35 @@ def test_flatten_base_puts_a_bulged_bottom_on_the_plane():
     assert len(bottom) == 4 and np.all(bottom[:, 2] == 0.0)  # the bulge tip is now inside
     (thin,) = flatten_base((box_points([0, 0, 0], [0.05, 0.05, 0.002]),), 0.0015)
     assert thin[:, 2].max() == pytest.approx(0.002)  # too thin to flatten: left alone
+
+
+def test_simplify_warns_with_both_face_counts_and_keeps_a_sphere_closed():
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=0.05)  # 20480 faces
+    with pytest.warns(UserWarning, match="ball.obj: simplified from 20480 to 2000 faces"):
+        simpler = simplify(sphere, 2000, "ball.obj")
+    assert len(simpler.faces) == 2000 and simpler.is_watertight
+    assert simpler.volume == pytest.approx(sphere.volume, rel=0.01)
+    assert simplify(sphere, 20480, "ball.obj") is sphere  # small enough: untouched
+
+
+@pytest.mark.parametrize("closed", [True, False])
+def test_big_mesh_files_are_simplified_before_validation(tmp_path, closed):
+    path = tmp_path / "ball.stl"  # STL: corners stored per triangle, merged on load
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=0.05)
+    if not closed:  # cap cut off: a triangle soup decimates to shreds unless merged first
+        cap = sphere.triangles_center[:, 2] > 0.045
+        sphere = trimesh.Trimesh(sphere.vertices, sphere.faces[~cap], process=False)
+    sphere.export(path)
+    with pytest.warns(UserWarning, match=rf"simplified from {len(sphere.faces)} to \d+ faces"):
+        mesh = load_mesh_file(path, max_faces=5000)
+    assert len(mesh.faces) <= 5000 and mesh.is_watertight == closed
+    assert mesh.area == pytest.approx(sphere.area, rel=0.02)
+
+
+def test_hull_files_keep_the_decomposition_method_apart_from_the_hulls(tmp_path):
+    hulls = (box_points([0, 0, 0], [0.05, 0.04, 0.03]),)
+    save_hulls(tmp_path / "hulls.npz", hulls, method="coarse")
+    (loaded,) = load_hulls(tmp_path / "hulls.npz")
+    np.testing.assert_array_equal(loaded, hulls[0])
+    with np.load(tmp_path / "hulls.npz") as data:
+        assert str(data["method"]) == "coarse"
