@@ -109,6 +109,8 @@ def load_object(
         if value is not None and not (np.isfinite(value) and value > 0):
             raise ObjectLoadError(f"{label} must be a positive number, got {value!r}")
     name = os.fspath(name_or_path)
+    if not name.strip():
+        raise ObjectLoadError("object must name an object or a mesh file, got an empty string")
     if name in PAPER_CATALOGUE or name.startswith(YCB_PREFIX):
         return _load_catalogue(name, mass, density)
     path = Path(name).expanduser()
@@ -116,6 +118,8 @@ def load_object(
         raise ObjectLoadError(
             f"unknown object {name!r}; known objects: {', '.join(list_objects())}"
         )
+    if path.is_dir():
+        raise ObjectLoadError(f"{path}: is a directory, not a mesh file")
     try:
         stat = path.resolve().stat()
     except OSError:

@@ -192,8 +192,8 @@ def test_object_may_be_a_path(tmp_path):
     obs, info = env.reset(seed=0)
     env.close()
     assert info["object"] == str(path) and obs["depth"].shape == (480, 640)
-    with pytest.raises(ValueError, match=str(tmp_path)):
-        PyramidGraspEnv(object=tmp_path)  # a directory is no mesh
+    with pytest.raises(ValueError, match="is a directory, not a mesh file"):
+        PyramidGraspEnv(object=tmp_path)
 
 
 def test_bad_arguments_raise():
