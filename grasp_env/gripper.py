@@ -31,12 +31,18 @@ class GripperGeometry:
         pad_thickness: Pad extent along the closing direction.
         pad_length: Pad extent across the closing direction (the rectangle's ``height``).
         pad_height: Pad extent along the vertical.
+        palm_height: Height of the palm's centre above the TCP (the palm collides, so a
+            grasp that lowers it onto the object is blocked).
+        palm_half_size: The palm box's half sizes: along the closing direction, across it,
+            vertical.
     """
 
     max_opening: float
     pad_thickness: float
     pad_length: float
     pad_height: float
+    palm_height: float
+    palm_half_size: tuple[float, float, float]
 
     @property
     def jaw_clearance(self) -> float:
@@ -58,15 +64,18 @@ class GripperGeometry:
 def gripper_geometry() -> GripperGeometry:
     """The gripper's sizes, compiled once per process from ``gripper.xml``."""
     model = mujoco.MjSpec.from_file(str(asset_path("gripper.xml"))).compile()
-    pad = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "left_pad")
+    pad, palm = (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+                 for name in ("left_pad", "palm"))
     fingers = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
                for name in ("left_finger", "right_finger")]
-    if pad < 0 or min(fingers) < 0:
-        raise RuntimeError("gripper.xml lacks the 'left_pad' geom or the finger joints")
+    if min(pad, palm, *fingers) < 0:
+        raise RuntimeError("gripper.xml lacks the 'left_pad' or 'palm' geom or the finger joints")
     half = model.geom_size[pad]
     return GripperGeometry(
         max_opening=float(sum(model.jnt_range[j][1] for j in fingers)),
         pad_thickness=float(2 * half[0]),
         pad_length=float(2 * half[1]),
         pad_height=float(2 * half[2]),
+        palm_height=float(model.geom_pos[palm][2]),  # the hand's frame is the TCP's
+        palm_half_size=tuple(float(v) for v in model.geom_size[palm]),
     )

@@ -10,6 +10,7 @@ they are.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -20,12 +21,10 @@ from grasp_env.execution import ExecutionResult
 from grasp_env.geometry.grasp_pose import pose_to_rectangle
 from grasp_env.gripper import gripper_geometry
 from grasp_env.objects import ObjectModel
+from grasp_env.objects.grasp_hints import reference_opening, seen_surface_height
 from grasp_env.scene import Scene
 
 SUCCESS_LIFT = 0.05  # success: lifted at least this far above its settled height, and held
-REFERENCE_CLEARANCE = 0.02  # reference rectangles open this much wider than the object
-# ... but stay this much inside the jaws' full opening.
-REFERENCE_OPENING_MARGIN = 0.005
 
 
 @dataclass(frozen=True)
@@ -106,6 +105,12 @@ class SingleObjectTask:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Image rectangles of the objects' known-good grasps from their settled poses.
 
+        The grasps are each object's :attr:`~grasp_env.objects.ObjectModel.grasps`: checked
+        against collision on the way down and best first (see
+        :func:`~grasp_env.objects.grasp_hints.rank_grasps`), so an object's first
+        rectangle is its best. Each is projected at the height of the surface the grasp
+        script will read under it, so the script measures the width the check assumed.
+
         Args:
             models: The scene's objects.
             poses: Each object's settled ``(position, rotation matrix)``.
@@ -116,20 +121,26 @@ class SingleObjectTask:
             ``(N, 5)`` float32 rectangles and the ``(N,)`` index of the object of each.
         """
         gripper = gripper_geometry()
-        widest = gripper.max_opening - REFERENCE_OPENING_MARGIN
         width, height = image_size
         rects, owners = [], []
         for index, (model, (pos, rot)) in enumerate(zip(models, poses, strict=True)):
-            for hint in model.grasps:
-                centre = pos + rot @ np.asarray(hint.position)
+            for hint, surface in zip(model.grasps, _surface_heights(model), strict=True):
+                centre = pos + rot @ np.array([*hint.position[:2], surface])
                 axis = rot @ np.array([np.cos(hint.yaw), np.sin(hint.yaw), 0.0])
                 yaw = float(np.arctan2(axis[1], axis[0]))
-                opening = min(hint.opening + REFERENCE_CLEARANCE, widest)
                 rect = pose_to_rectangle(
-                    centre, yaw, opening, gripper.pad_length, intrinsics, camera_pose
+                    centre, yaw, float(reference_opening(hint.opening)), gripper.pad_length,
+                    intrinsics, camera_pose,
                 )
                 if 0 <= rect[0] < width and 0 <= rect[1] < height:
                     rects.append(rect)
                     owners.append(index)
         return (np.array(rects, dtype=np.float32).reshape(-1, 5),
                 np.array(owners, dtype=np.int64))
+
+
+@functools.lru_cache(maxsize=64)
+def _surface_heights(model: ObjectModel) -> tuple[float, ...]:
+    """Where the script's depth rule finds the surface under each of ``model``'s grasps
+    (object frame); computed once per model (models are cached and immutable)."""
+    return tuple(seen_surface_height(model.hulls, hint) for hint in model.grasps)

@@ -3,9 +3,12 @@
 import mujoco
 import numpy as np
 import pytest
+import trimesh
 
+from grasp_env.env import PyramidGraspEnv
 from grasp_env.execution import ExecutionResult
 from grasp_env.objects import load_object
+from grasp_env.objects.grasp_hints import reference_opening
 from grasp_env.scene import build_scene
 from grasp_env.task import SUCCESS_LIFT, SingleObjectTask
 
@@ -59,3 +62,31 @@ def test_reference_rectangles_name_their_object():
     assert rects.shape == (len(owners), 5) and rects.dtype == np.float32
     assert list(owners) == [0] * len(models[0].grasps) + [1] * len(models[1].grasps)
     assert np.all(rects[owners == 0, 0] < 319.5) and np.all(rects[owners == 1, 0] > 319.5)
+
+
+def open_cup_mesh() -> trimesh.Trimesh:
+    """A cup too wide for the jaws (9 cm), 9 cm tall, 4 mm walls, with a bottom."""
+    profile = [[0, 0], [0.045, 0], [0.045, 0.09], [0.041, 0.09], [0.041, 0.004], [0, 0.004]]
+    return trimesh.creation.revolve(np.array(profile), sections=32)
+
+
+@pytest.mark.slow
+def test_open_cup_first_reference_grasp_lifts_it(tmp_path, tmp_path_factory, monkeypatch):
+    # The decomposition cache of test_grasp_hints' cup (the same mesh): CoACD runs once.
+    monkeypatch.setenv("PYRAMID_GRASP_CACHE", str(tmp_path_factory.getbasetemp() / "hulls"))
+    path = tmp_path / "cup.obj"
+    open_cup_mesh().export(path)
+    first = load_object(str(path)).grasps[0]
+    env = PyramidGraspEnv(object=str(path))
+    lifts = 0
+    for seed in range(3):
+        env.reset(seed=seed)
+        rects = env.unwrapped.reference_rectangles()
+        assert len(rects) >= 1
+        _, reward, _, _, info = env.step(rects[0])
+        lifts += reward
+        # Projected where the script reads the surface (the rim): it opens as planned.
+        assert info["grasp_pose"]["opening"] == pytest.approx(
+            reference_opening(first.opening), abs=0.002)
+    env.close()
+    assert lifts >= 2
