@@ -25,6 +25,10 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
 
 TORCH_LOADED_FIRST = "torch" in sys.modules
 """Whether torch was imported before agents (recorded; it does not change search times)."""
@@ -41,6 +45,7 @@ blocks of the matrix product and the last one ends with the batch's own remainde
 the only way the split's scores equal one call's bit for bit (measured: 750-row halves of
 1500 rows differed in their last rows by 2e-7)."""
 _POOL = None
+_POOL_LOCK = threading.Lock()
 
 
 @contextlib.contextmanager
@@ -63,35 +68,54 @@ def single_threaded_torch():
             torch.set_num_threads(before)
 
 
-def score_rows(evaluator, features):
-    """``evaluator.score(features)`` with the rows split over :data:`SCORING_WORKERS` threads.
+def score_rows(evaluator, features) -> np.ndarray:
+    """``evaluator.score(features)`` with the rows split over :data:`SCORING_WORKERS` threads,
+    as a flat float32 array.
 
     The workers wait on a queue (they sleep, they never spin) and run torch on their own
     thread; the rows of a matrix product do not depend on each other, so the scores are
-    those of one call (checked bit for bit in the tests).
+    those of one call (checked bit for bit in the tests). The evaluator is therefore called
+    from several threads at once, on disjoint rows (torch modules in inference mode are
+    safe so). Searches run one at a time: torch's thread count is a process setting.
     """
-    global _POOL
     rows = len(features)
     parts = min(SCORING_WORKERS, rows // PARALLEL_MIN_ROWS)
-    if parts < 2:
-        with single_threaded_torch():
-            return evaluator.score(features)
-    if _POOL is None:
-        from concurrent.futures import ThreadPoolExecutor
-
-        import torch
-
-        _POOL = ThreadPoolExecutor(SCORING_WORKERS, thread_name_prefix="scoring",
-                                   initializer=torch.set_num_threads,
-                                   initargs=(SCORING_TORCH_THREADS,))
-    step = -(-rows // parts // ROW_ALIGNMENT) * ROW_ALIGNMENT
-    bounds = [min(i * step, rows) for i in range(parts)] + [rows]
-    chunks = [features[a:b] for a, b in zip(bounds, bounds[1:], strict=False)]
     with single_threaded_torch():
-        scored = list(_POOL.map(evaluator.score, chunks))
-    import numpy as np
-
+        if parts < 2:
+            return np.asarray(evaluator.score(features), dtype=np.float32).reshape(-1)
+        step = -(-rows // parts // ROW_ALIGNMENT) * ROW_ALIGNMENT
+        bounds = [min(i * step, rows) for i in range(parts)] + [rows]
+        chunks = [features[a:b] for a, b in zip(bounds, bounds[1:], strict=False)]
+        scored = list(_pool().map(evaluator.score, chunks))
     return np.concatenate([np.asarray(s, dtype=np.float32).reshape(-1) for s in scored])
+
+
+def _pool():
+    """The scoring workers, all started at once (so each sets its own torch thread count
+    while the caller holds :func:`single_threaded_torch`, never after it restored the
+    process's count); made again in a forked child, where the parent's threads are gone."""
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            import torch
+
+            pool = ThreadPoolExecutor(SCORING_WORKERS, thread_name_prefix="scoring",
+                                      initializer=torch.set_num_threads,
+                                      initargs=(SCORING_TORCH_THREADS,))
+            started = threading.Barrier(SCORING_WORKERS + 1)
+            for _ in range(SCORING_WORKERS):
+                pool.submit(started.wait)
+            started.wait()
+            _POOL = pool
+        return _POOL
+
+
+def _forget_pool_in_child() -> None:
+    global _POOL, _POOL_LOCK
+    _POOL, _POOL_LOCK = None, threading.Lock()
+
+
+os.register_at_fork(after_in_child=_forget_pool_in_child)
 
 
 def thread_settings() -> dict:

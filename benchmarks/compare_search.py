@@ -229,10 +229,10 @@ def run_scene(
             "seed": seed,
             "seconds": float(result.seconds),
             "evaluations": int(result.evaluations),
-            "score": float(result.score),
+            "score": _finite_or_none(result.score),
             "success": None,
             "lift_height": None,
-            "rectangle": [float(v) for v in rect],
+            "rectangle": [float(v) for v in rect] if found else None,
             "failure": None,
         }
         if not found:
@@ -284,6 +284,12 @@ def select_runs(runs: list[dict], objects, agents, seeds) -> tuple[list[dict], i
     return [r for r in wanted if (r["object"], r["seed"]) in complete], len(complete)
 
 
+def _finite_or_none(value) -> float | None:
+    """A score for results.json: JSON has no NaN, so an absent score is null."""
+    value = float(value)
+    return value if np.isfinite(value) else None
+
+
 def summarize(runs: list[dict]) -> dict:
     """``{agent: {object: {seconds_median, evaluations_median, score_mean, success_rate, n}}}``."""
     summary: dict = {}
@@ -292,10 +298,13 @@ def summarize(runs: list[dict]) -> dict:
     for per_object in summary.values():
         for obj, rs in per_object.items():
             executed = [x["success"] for x in rs if x["success"] is not None]
+            scores = [x["score"] for x in rs if x["score"] is not None]
             per_object[obj] = {
                 "seconds_median": statistics.median(x["seconds"] for x in rs),
                 "evaluations_median": statistics.median(x["evaluations"] for x in rs),
-                "score_mean": statistics.fmean(x["score"] for x in rs),
+                # Over the searches that scored their answer (nothing-found and unscored
+                # plug-ins' answers have no score).
+                "score_mean": statistics.fmean(scores) if scores else None,
                 "success_rate": statistics.fmean(executed) if executed else None,
                 "n": len(rs),
             }

@@ -276,14 +276,14 @@ def console_table(summary: dict, agents: list[str]) -> str:
             continue
         secs = np.median([s["seconds_median"] for s in per.values()])
         evals = np.median([s["evaluations_median"] for s in per.values()])
-        score = np.mean([s["score_mean"] for s in per.values()])
+        scores = [s["score_mean"] for s in per.values() if s["score_mean"] is not None]
         lifts = [s["success_rate"] for s in per.values() if s["success_rate"] is not None]
         rows.append(
             [
                 a,
                 f"{secs:.4f}",
                 f"{evals:.0f}",
-                f"{score:.2f}",
+                f"{np.mean(scores):.2f}" if scores else "n/a",
                 f"{np.mean(lifts):.0%}" if lifts else "n/a",
             ]
         )

@@ -205,6 +205,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
     # -- Gymnasium API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        renderer_allowed()  # a forked child must not reach a renderer its parent made
         rng = self.np_random
         names = self.task.episode_objects(rng)
         slot = self._scene_slot(names)

@@ -4,7 +4,10 @@ An evaluator is any object with ``input_dim`` (the feature length it takes,
 :data:`agents.perception.spec.FEATURE_DIM` for the built-in features) and
 ``score(features (N, input_dim)) -> (N,) float32 phi``: :class:`Evaluator`. The search
 agents call nothing else, so a new kind of evaluator (a CNN on the same 7 x 24 x 24
-patches, say) is one file with one class, passed as ``make(name, evaluator=...)``.
+patches, say) is one file with one class, passed as ``make(name, evaluator=...)``. The
+scorers call ``score`` from a few threads at once on disjoint rows of one batch
+(:func:`agents.threads.score_rows`), each running torch on one thread; a torch module in
+inference mode is safe so.
 
 * :mod:`~agents.evaluators.sae`: the paper's stacked sparse auto-encoder, its weight file
   format and the shipped weights (:func:`load_default`).

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 import time
 
 import numpy as np
@@ -73,10 +74,9 @@ class PyramidSearch(GridSearchAgent):
     def __init__(self, *, layers: int = 3, window: int = 1, angle_window: int | None = 1,
                  size_window: int | None = 0, top_m: int = 1, scorer=None, evaluator=None,
                  **grid):
-        if isinstance(layers, bool) or int(layers) != layers or layers < 1:
-            raise ValueError(f"pyramid layers must be an integer >= 1, got {layers!r}")
-        if isinstance(top_m, bool) or int(top_m) != top_m or top_m < 1:
-            raise ValueError(f"pyramid top_m must be an integer >= 1, got {top_m!r}")
+        for name, value in (("layers", layers), ("top_m", top_m)):
+            if not isinstance(value, numbers.Integral) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"pyramid {name} must be an integer >= 1, got {value!r}")
         self.layers = int(layers)
         self.window = _check_window("window", window, allow_none=False)
         self.angle_window = _check_window("angle_window", angle_window, allow_none=True)

@@ -101,6 +101,6 @@ def make(name: str, **kwargs) -> SearchAgent:
     try:
         return cls(**kwargs)
     except TypeError as error:
-        if "argument" not in str(error):  # a bug inside the constructor, not a bad argument
+        if "unexpected keyword argument" not in str(error):  # a bug, not a bad argument name
             raise
         raise ValueError(f"agent {name!r} does not take these arguments: {error}") from None

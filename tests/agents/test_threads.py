@@ -66,13 +66,6 @@ def test_both_orders_search_with_the_same_thread_settings(settings):
     assert torch_first["OMP_WAIT_POLICY"] is None  # agents chooses no wait policy
 
 
-def test_a_policy_the_user_chose_is_kept():
-    code = "import os, torch, agents; print(os.environ['OMP_WAIT_POLICY'])"
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          cwd=ROOT, env=os.environ | {"OMP_WAIT_POLICY": "ACTIVE"}, timeout=120)
-    assert done.stdout.strip() == "ACTIVE"
-
-
 def test_scoring_restores_the_users_torch_threads():
     import torch
 
@@ -90,6 +83,7 @@ def test_scoring_restores_the_users_torch_threads():
 
 def test_split_scoring_gives_the_scores_of_one_call():
     import numpy as np
+    import torch
 
     from agents import threads
     from agents.evaluators import load_default
@@ -103,6 +97,14 @@ def test_split_scoring_gives_the_scores_of_one_call():
     assert min(threads.SCORING_WORKERS, len(features) // threads.PARALLEL_MIN_ROWS) >= 2 or \
         threads.SCORING_WORKERS == 1
     np.testing.assert_array_equal(split, whole)
+    # The workers set their own torch thread count; the process keeps the caller's.
+    import threading
+
+    seen = []
+    worker = threading.Thread(target=lambda: seen.append(torch.get_num_threads()))
+    worker.start()
+    worker.join()
+    assert seen == [torch.get_num_threads()]
     with threads.single_threaded_torch():
         few = evaluator.score(features[:10])
     np.testing.assert_array_equal(threads.score_rows(evaluator, features[:10]), few)

@@ -308,7 +308,7 @@ def test_a_search_that_finds_nothing_is_a_failed_lift_not_executed(tmp_path, mon
     nothing = runs[NOTHING]
     assert nothing["failure"] == "nothing_found" and nothing["success"] is False
     assert nothing["lift_height"] is None and nothing["evaluations"] == 3
-    assert all(np.isnan(nothing["rectangle"]))
+    assert nothing["rectangle"] is None and nothing["score"] is None
     assert len(executed) == 1 and np.isfinite(executed[0]).all()  # the other agent's only
     assert runs[PLUGIN]["success"] is not None
     assert _results(out)["summary"][NOTHING]["cosmetic"]["success_rate"] == 0.0
