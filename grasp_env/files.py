@@ -41,7 +41,6 @@ def write_atomically(path: str | os.PathLike, content: bytes | str | Callable[[B
     return path
 
 
-
 class DirectoryInUse(ValueError):
     """Another process holds the lock of an output directory (see :func:`exclusive_lock`)."""
 

@@ -164,8 +164,6 @@ def _spec_geometry(model: ObjectModel):
     return visuals, pieces, hull_masses, com, inertia
 
 
-
-
 def _id(model, kind, name: str) -> int:
     i = mujoco.mj_name2id(model, kind, name)
     if i < 0:

@@ -47,9 +47,14 @@ from grasp_env.geometry.rectangles import wrap_angle
 from grasp_env.objects import PAPER_OBJECTS, YCB_OBJECTS, YCB_PREFIX, load_object
 from grasp_env.sensors import available_depth_models
 
-# The paper's six and the YCB scans the jaws can close on (the pitcher is 14.5 cm wide).
+# The paper's six and the YCB scans (without the pitcher, which the dataset has always left
+# out: its 14.5 cm body fits the jaws only at its handle).
 DEFAULT_OBJECTS = PAPER_OBJECTS + tuple(
     YCB_PREFIX + name for name in YCB_OBJECTS if name != "019_pitcher_base")
+# Bumped whenever the same options would label other candidates or outcomes. 2: reference
+# grasps checked against collision, ordered best first and projected at the surface the
+# grasp script reads (shards made before are refused on resume).
+LABELS_VERSION = 2
 # Fractions of a scene's trials by kind of candidate (the rest: sampled over the object).
 REFERENCE_SHARE, PERTURBED_SHARE, TABLE_SHARE = 0.15, 0.45, 0.05
 # Rectangles sampled over the object: about the 4 cm pads seen from 0.8 m (fx = 525) across,
@@ -107,10 +112,11 @@ class DatasetConfig:
         return range(first, min(first + self.scenes_per_shard, self.scenes))
 
     def record(self) -> dict:
-        """The fields that define the dataset's content, as ``meta.json`` records them."""
+        """The fields that define the dataset's content, as ``meta.json`` records them, with
+        :data:`LABELS_VERSION` (so a resume never mixes shards of two labelling rules)."""
         content = asdict(self)
         del content["out"], content["workers"]
-        return content | {"objects": list(self.objects)}
+        return content | {"objects": list(self.objects), "labels_version": LABELS_VERSION}
 
 
 def candidate_rectangles(
@@ -237,7 +243,7 @@ def _check_resumable(config: DatasetConfig) -> None:
     recorded = meta.get("config")
     if recorded != wanted:
         raise ValueError(
-            f"{out} holds a dataset made with other arguments ({recorded}); "
+            f"{out} holds a dataset made with other arguments or labelling rules ({recorded}); "
             "use another --out or the same arguments to resume"
         )
 

@@ -390,7 +390,7 @@ def derive_grasps(hulls, *, stations: int = 5, yaw_step_deg: float = 10.0) -> tu
             gap = _clearance(solid, hint)
             if gap >= COLLISION_MARGIN:
                 scored.append((hint, gap))
-                middle_fits |= offset == 0
+                middle_fits |= offset == offsets[0]  # the station nearest the centre
                 break
     if not middle_fits or all(gap < SAFE_CLEARANCE for _, gap in scored):
         scored += part_grasps(solid, with_clearance=True)

@@ -257,9 +257,15 @@ def coarse_settings(threshold: float, max_hulls: int, seed: int = 0) -> dict[str
 # Runs in a fresh interpreter (not a fork: the parent may hold a GL context) that imports
 # only numpy and coacd, so it starts in a fraction of a second and can be killed at any time.
 _COACD_WORKER = """
-import json, sys
+import json, os, sys, threading, time
 import numpy as np
 import coacd
+parent = os.getppid()
+def orphaned():  # the parent died (even by SIGKILL): nobody waits for this result
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(1)
+threading.Thread(target=orphaned, daemon=True).start()
 coacd.set_log_level("error")
 with np.load(sys.argv[1]) as data:
     mesh = coacd.Mesh(data["vertices"], data["faces"])

@@ -130,7 +130,6 @@ def test_train_on_an_empty_directory_fails_clearly(tmp_path, capsys):
     assert not (tmp_path / "m.pt").exists()
 
 
-
 def test_a_truncated_shard_is_made_again_on_resume(tiny_dataset, tmp_path):
     out, config, _ = tiny_dataset
     copy = tmp_path / "copy"
