@@ -47,15 +47,17 @@ class GraspPose:
         }
 
 
-def _sample_grid(rectangle: np.ndarray, fractions, samples) -> np.ndarray:
-    """Pixel positions of a ``samples`` grid spanning ``fractions`` of the rectangle."""
-    cx, cy, angle, width, height = rectangle
-    along = closing_direction(angle)
+def strip_points(centre, along, width: float, height: float, fractions=CENTRAL_STRIP,
+                 samples=SAMPLES) -> np.ndarray:
+    """``(n, 2)`` points of a ``samples`` grid spanning ``fractions`` of a rectangle of
+    ``width`` along the unit vector ``along`` and ``height`` across it, about ``centre``:
+    the points whose depth :func:`surface_height` reads (in pixels here; the grasp hints
+    use the same strip in metres on the object)."""
     across = np.array([-along[1], along[0]])
     s = np.linspace(-0.5, 0.5, samples[0]) * width * fractions[0]
     t = np.linspace(-0.5, 0.5, samples[1]) * height * fractions[1]
     grid = s[:, None, None] * along + t[None, :, None] * across
-    return grid.reshape(-1, 2) + np.array([cx, cy])
+    return grid.reshape(-1, 2) + np.asarray(centre, dtype=np.float64)
 
 
 def surface_height(
@@ -66,7 +68,8 @@ def surface_height(
     Raises:
         NoDepthError: if no pixel of the strip has a reading.
     """
-    pts = np.rint(_sample_grid(rectangle, CENTRAL_STRIP, SAMPLES)).astype(int)
+    cx, cy, angle, width, height = rectangle
+    pts = np.rint(strip_points((cx, cy), closing_direction(angle), width, height)).astype(int)
     h, w = depth.shape
     inside = (pts[:, 0] >= 0) & (pts[:, 0] < w) & (pts[:, 1] >= 0) & (pts[:, 1] < h)
     pts = pts[inside]

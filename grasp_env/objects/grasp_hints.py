@@ -25,7 +25,7 @@ import numpy as np
 import shapely
 from scipy.spatial import ConvexHull
 
-from grasp_env.geometry.grasp_pose import CENTRAL_STRIP, SAMPLES, SURFACE_PERCENTILE
+from grasp_env.geometry.grasp_pose import CENTRAL_STRIP, SURFACE_PERCENTILE, strip_points
 from grasp_env.geometry.rectangles import wrap_angle
 from grasp_env.gripper import OPENING_MARGIN, gripper_geometry
 from grasp_env.objects.meshes import hull_mesh, mass_properties
@@ -220,11 +220,10 @@ def _seen_surface(solid: _Solid, xy, yaw: float, opening: float) -> float:
     """The surface height the grasp script reads under the grasp's reference rectangle:
     the same percentile of the same central strip (see :mod:`grasp_env.geometry.grasp_pose`),
     the camera looking straight down."""
-    closing, across = _axes(yaw)
-    s = np.linspace(-0.5, 0.5, SAMPLES[0]) * reference_opening(opening) * CENTRAL_STRIP[0]
-    t = np.linspace(-0.5, 0.5, SAMPLES[1]) * gripper_geometry().pad_length * CENTRAL_STRIP[1]
-    grid = np.asarray(xy)[:2] + s[:, None, None] * closing + t[None, :, None] * across
-    return float(np.percentile(solid.top_heights(grid.reshape(-1, 2)), SURFACE_PERCENTILE))
+    closing, _ = _axes(yaw)
+    points = strip_points(np.asarray(xy)[:2], closing, float(reference_opening(opening)),
+                          gripper_geometry().pad_length)
+    return float(np.percentile(solid.top_heights(points), SURFACE_PERCENTILE))
 
 
 def seen_surface_height(hulls, hint: GraspHint) -> float:
