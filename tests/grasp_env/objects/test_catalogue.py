@@ -169,16 +169,6 @@ def test_repeated_loads_come_from_the_cache():
 # -- user meshes -----------------------------------------------------------------------------
 
 
-@pytest.fixture()
-def cache_dir(tmp_path, monkeypatch):
-    """An empty decomposition cache and empty in-process caches."""
-    directory = tmp_path / "cache"
-    monkeypatch.setenv("PYRAMID_GRASP_CACHE", str(directory))
-    catalogue._load_user_mesh.cache_clear()
-    yield directory
-    catalogue._load_user_mesh.cache_clear()
-
-
 def l_shape() -> trimesh.Trimesh:
     """A closed concave L (8 x 3 cm bar plus a 3 x 5 cm bar), 2.5 cm tall, on z = 0."""
     outline = np.array(

@@ -20,16 +20,6 @@ LOAD_LIMIT = 60.0  # s: the promise for any mesh up to 1M faces (this one takes 
 
 
 @pytest.fixture()
-def cache_dir(tmp_path, monkeypatch):
-    """An empty decomposition cache and empty in-process caches."""
-    directory = tmp_path / "cache"
-    monkeypatch.setenv("PYRAMID_GRASP_CACHE", str(directory))
-    catalogue._load_user_mesh.cache_clear()
-    yield directory
-    catalogue._load_user_mesh.cache_clear()
-
-
-@pytest.fixture()
 def decompositions(monkeypatch):
     """The list of meshes :func:`meshes.decompose` was run on (it still runs)."""
     calls = []
