@@ -222,7 +222,7 @@ def run_scene(
         with single_threaded_torch():  # plug-ins' torch too: see agents.threads
             result = agent.search(obs)
         rect = np.asarray(result.rectangle, dtype=np.float32)
-        found = bool(getattr(result, "found", True))  # a plug-in's own result may lack it
+        found = bool(result.found)
         record = {
             "object": obj,
             "agent": spec,
@@ -349,7 +349,7 @@ def _fill_missing_images(images: dict, runs: list[dict], config: Config) -> None
             r["agent"]: np.array(r["rectangle"])
             for r in runs
             if r["object"] == obj and r["seed"] == seed and r["agent"] in config.agents
-            and r["failure"] != "nothing_found"
+            and r["rectangle"] is not None  # a search that found nothing drew nothing
         }
         env = PyramidGraspEnv(object=obj, depth_noise=config.depth_noise)
         obs, _ = env.reset(seed=seed)

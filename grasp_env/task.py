@@ -21,7 +21,7 @@ from grasp_env.execution import ExecutionResult
 from grasp_env.geometry.grasp_pose import pose_to_rectangle
 from grasp_env.gripper import gripper_geometry
 from grasp_env.objects import ObjectModel
-from grasp_env.objects.grasp_hints import reference_opening, seen_surface_height
+from grasp_env.objects.grasp_hints import reference_opening, seen_surface_heights
 from grasp_env.scene import Scene
 
 SUCCESS_LIFT = 0.05  # success: lifted at least this far above its settled height, and held
@@ -143,4 +143,4 @@ class SingleObjectTask:
 def _surface_heights(model: ObjectModel) -> tuple[float, ...]:
     """Where the script's depth rule finds the surface under each of ``model``'s grasps
     (object frame); computed once per model (models are cached and immutable)."""
-    return tuple(seen_surface_height(model.hulls, hint) for hint in model.grasps)
+    return seen_surface_heights(model.hulls, model.grasps)

@@ -231,8 +231,13 @@ def seen_surface_height(hulls, hint: GraspHint) -> float:
     reference rectangle, with the camera straight above: the top the pads are placed
     :data:`~grasp_env.gripper.GRASP_DEPTH` below. A cup's rim grasp sees the rim, a grasp
     across the whole cup sees its inside bottom, not the rim between the jaws."""
+    return seen_surface_heights(hulls, [hint])[0]
+
+
+def seen_surface_heights(hulls, hints) -> tuple[float, ...]:
+    """:func:`seen_surface_height` of every hint, the hulls' geometry built once."""
     solid = hulls if isinstance(hulls, _Solid) else _Solid(hulls)
-    return _seen_surface(solid, hint.position[:2], hint.yaw, hint.opening)
+    return tuple(_seen_surface(solid, h.position[:2], h.yaw, h.opening) for h in hints)
 
 
 def _column_clearance(solid: _Solid, xy, yaw: float, half_open: float, pad_z: float) -> float:
