@@ -12,7 +12,6 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from grasp_env.paths import asset_path
@@ -62,7 +61,13 @@ class GripperGeometry:
 
 @functools.cache
 def gripper_geometry() -> GripperGeometry:
-    """The gripper's sizes, compiled once per process from ``gripper.xml``."""
+    """The gripper's sizes, compiled once per process from ``gripper.xml``.
+
+    MuJoCo is imported here, not at the top: the search agents' finger-clearance check
+    reads these sizes, and importing the agents loads no simulator.
+    """
+    import mujoco
+
     model = mujoco.MjSpec.from_file(str(asset_path("gripper.xml"))).compile()
     pad, palm = (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
                  for name in ("left_pad", "palm"))

@@ -195,7 +195,7 @@ def _distance(plane, points, i):
                + plane[3])
 
 
-def _plane_terms(intrinsics: np.ndarray, plane: np.ndarray, rows: int, cols: int):
+def plane_terms(intrinsics: np.ndarray, plane: np.ndarray, rows: int, cols: int):
     """Per-column and per-row float32 terms of the height of pixel (v, u) above the plane.
 
     height = (along_u[u] + along_v[v]) z + d: the signed distance (metres, camera side
@@ -210,7 +210,7 @@ def _plane_terms(intrinsics: np.ndarray, plane: np.ndarray, rows: int, cols: int
 
 @numba.njit(cache=True)
 def _raised_pixels(depth, along_u, along_v, offset, low, high):
-    """uint8 mask of valid pixels whose height (see :func:`_plane_terms`) is in ``(low, high)``.
+    """uint8 mask of valid pixels whose height (see :func:`plane_terms`) is in ``(low, high)``.
 
     One float32 pass over the image (a depth is valid when finite and > 0), plus whether
     each row and each column has such a pixel.
@@ -253,7 +253,7 @@ def _object_pixels(depth, intrinsics, config: AreaConfig):
     if plane is None:
         return mask, None, None
     opened, any_row, any_col = _raised_pixels(
-        depth, *_plane_terms(intrinsics, plane, rows, cols), np.float32(plane[3]),
+        depth, *plane_terms(intrinsics, plane, rows, cols), np.float32(plane[3]),
         np.float32(config.min_height), np.float32(config.max_height))
     rows_on, cols_on = np.flatnonzero(any_row), np.flatnonzero(any_col)
     if len(rows_on) == 0:

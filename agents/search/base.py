@@ -40,7 +40,8 @@ class SearchResult:
         seconds: Wall time of the whole search, from observation to answer.
         trace: One entry per layer or stage, in the order they ran.
         found: False when the observation shows nothing to grasp (no object above the
-            table): the search answers quickly and the rectangle means nothing.
+            table, or no candidate the gripper can come down to): the search answers
+            quickly and the rectangle means nothing.
     """
 
     rectangle: np.ndarray

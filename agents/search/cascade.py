@@ -42,6 +42,8 @@ class CascadeSearch(GridSearchAgent):
 
     def search_grid(self, grid, layer, start: float) -> SearchResult:
         idx = grid.full()
+        if len(idx) == 0:  # no candidate the gripper can reach
+            return SearchResult.nothing_found(time.perf_counter() - start)
         rectangles = layer.from_image(grid.rectangles(idx))
         coarse = score_batch(self.coarse_scorer, layer, rectangles)
         first = layer_trace("cascade-coarse", grid, idx, coarse, int(coarse.argmax()),

@@ -28,6 +28,8 @@ class GlobalSearch(GridSearchAgent):
 
     def search_grid(self, grid, layer, start: float) -> SearchResult:
         idx = grid.full()
+        if len(idx) == 0:  # no candidate the gripper can reach
+            return SearchResult.nothing_found(time.perf_counter() - start)
         scores = score_batch(self.scorer, layer, layer.from_image(grid.rectangles(idx)))
         best = int(scores.argmax())
         trace = layer_trace("global", grid, idx, scores, best, time.perf_counter() - start)

@@ -10,6 +10,7 @@ import numpy as np
 from agents.perception.patches import warm_up
 from agents.search.area import AreaConfig, SearchArea, find_search_area
 from agents.search.base import LayerTrace, SearchAgent, SearchResult, validate_observation
+from agents.search.clearance import FingerClearance
 from agents.search.pyramid_image import ImageLayer, crop_layer
 from agents.search.scoring import DefaultScorer
 from agents.search.space import DEFAULT_SIZES, Grid, SearchSpace
@@ -46,6 +47,14 @@ def resolve_area(fixed: SearchArea | None, config: AreaConfig, depth, intrinsics
     return area.grown_to(min_size, depth.shape) if area.found else None
 
 
+def _warm_clearance(clearance: FingerClearance) -> None:
+    """Compile the clearance kernel on a tiny image, so no timed search pays for it."""
+    depth = np.full((8, 8), 0.8, np.float32)
+    view = clearance.view(depth, np.array([[525.0, 0, 4], [0, 525.0, 4], [0, 0, 1]]),
+                          np.array([0.0, 0.0, -1.0, 0.8]))
+    view(np.array([[4.0, 4.0, 0.0, 6.0, 4.0]]))
+
+
 class GridSearchAgent(SearchAgent):
     """Base of agents that score a grid of rectangles.
 
@@ -55,16 +64,29 @@ class GridSearchAgent(SearchAgent):
         sizes: Rectangle ``(width, height)`` pairs, full-resolution pixels.
         area: Fixed search area ``(x0, y0, x1, y1)``; None = find it on each depth image.
         area_config: Thresholds of the area finder.
+        clearance: Skip the candidates whose open pads or palm would come down on
+            something (:class:`~agents.search.clearance.FingerClearance`): True (the
+            default) checks with the simulated gripper's sizes, a ``FingerClearance``
+            with its own, False scores every candidate (the paper's search).
     """
 
     name = "grid"
 
     def __init__(self, *, step: int = 4, alpha: float = 15.0, sizes=DEFAULT_SIZES, area=None,
-                 area_config: AreaConfig | None = None):
+                 area_config: AreaConfig | None = None,
+                 clearance: FingerClearance | bool = True):
         self.space = SearchSpace(step, alpha, tuple(map(tuple, np.asarray(sizes).tolist())))
         if area_config is not None and not isinstance(area_config, AreaConfig):
             raise ValueError(f"area_config must be an AreaConfig, got {area_config!r}")
         self.area_config = area_config or AreaConfig()
+        if clearance is True:
+            clearance = FingerClearance()
+        elif clearance is False or clearance is None:
+            clearance = None
+        elif not isinstance(clearance, FingerClearance):
+            raise ValueError(f"clearance must be True, False or a FingerClearance, got "
+                             f"{clearance!r}")
+        self.clearance = clearance
         self.fixed_area = as_area(area)
         if self.fixed_area is not None:
             Grid(self.space, self.fixed_area, self.coarsest_stride)  # raises if k is too big
@@ -76,6 +98,9 @@ class GridSearchAgent(SearchAgent):
     def load(self) -> None:
         """Compile the feature kernels and load the default evaluators (see SearchAgent)."""
         warm_up()
+        if self.clearance is not None:
+            self.clearance.geometry()
+            _warm_clearance(self.clearance)
         for scorer in self.scorers():
             if isinstance(scorer, DefaultScorer):
                 scorer.load()
@@ -104,9 +129,19 @@ class GridSearchAgent(SearchAgent):
                             self.space.step * self.coarsest_stride)
         if area is None:
             return None
-        grid = Grid(self.space, area, self.coarsest_stride)
+        grid = Grid(self.space, area, self.coarsest_stride, self.reachable(area, depth, intrinsics))
         bounds = area.padded_bounds(self.space.reach + PATCH_PAD, depth.shape)
         return grid, crop_layer(rgb, depth, intrinsics, bounds)
+
+
+    def reachable(self, area: SearchArea, depth, intrinsics):
+        """The clearance check on this depth image (None when off or no table is found)."""
+        if self.clearance is None:
+            return None
+        plane = area.plane
+        if plane is None:  # a fixed area: the table was never looked for
+            plane = find_search_area(depth, intrinsics, self.area_config).plane
+        return self.clearance.view(depth, intrinsics, plane)
 
 
 def layer_trace(name, grid: Grid, idx, scores, best: int, seconds: float) -> LayerTrace:

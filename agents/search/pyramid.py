@@ -106,6 +106,8 @@ class PyramidSearch(GridSearchAgent):
             layer_start = time.perf_counter()
             if seeds is None:
                 idx = grid.full(stride=2**level)
+                if len(idx) == 0:  # no candidate the gripper can reach
+                    return SearchResult.nothing_found(time.perf_counter() - start)
             else:
                 idx = grid.window(seeds, 2**level, self.window, self.angle_window,
                                   self.size_window)

@@ -10,6 +10,7 @@ the full-resolution grid (the global search's).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,12 +75,17 @@ class Grid:
         area: Search area, full-image pixels.
         coarsest_stride: Stride of the coarsest grid that will be used (``2^(L-1)`` for
             an ``L``-layer pyramid); its spacing must fit inside the area.
+        reachable: Optional ``reachable(rectangles (N, 5) full-image pixels) -> (N,) bool``
+            (e.g. :class:`~agents.search.clearance.ClearanceView`): :meth:`full` and
+            :meth:`window` then give only the candidates it passes, so every agent
+            searching this grid skips the grasps the gripper cannot reach.
 
     Raises:
         ValueError: the coarsest centre step is larger than the search area.
     """
 
-    def __init__(self, space: SearchSpace, area: SearchArea, coarsest_stride: int = 1):
+    def __init__(self, space: SearchSpace, area: SearchArea, coarsest_stride: int = 1,
+                 reachable: Callable[[np.ndarray], np.ndarray] | None = None):
         spacing = space.step * coarsest_stride
         if spacing > area.width or spacing > area.height:
             raise ValueError(
@@ -92,20 +98,30 @@ class Grid:
         self.ny = (area.height - 1) // space.step + 1
         self.n_angles = len(space.angles)
         self.n_sizes = len(space.size_array)
+        self.reachable = reachable
+
+    def _reachable(self, idx: np.ndarray) -> np.ndarray:
+        """The rows of ``idx`` that :attr:`reachable` passes (all without one)."""
+        if self.reachable is None or len(idx) == 0:
+            return idx
+        return idx[np.asarray(self.reachable(self.rectangles(idx)), dtype=bool)]
 
     def full(self, stride: int = 1) -> np.ndarray:
-        """Every candidate of the grid with centre stride ``stride``, ``(N, 4)`` int indices.
+        """Every (reachable) candidate of the grid with centre stride ``stride``, ``(N, 4)``
+        int indices.
 
         With ``stride > 1`` the fewest centres are used whose cells (``+- stride / 2``)
         cover every full-resolution grid centre, centred in the area.
         """
         xs = _covering(self.nx, stride)
         ys = _covering(self.ny, stride)
-        return _product(xs, ys, np.arange(self.n_angles), np.arange(self.n_sizes))
+        return self._reachable(
+            _product(xs, ys, np.arange(self.n_angles), np.arange(self.n_sizes)))
 
     def window(self, seeds: np.ndarray, stride: int, radius: int,
                angle_window: int | None, size_window: int | None) -> np.ndarray:
-        """Candidates around ``seeds`` (``(M, 4)``): centres ``seed +- radius * stride``.
+        """(Reachable) candidates around ``seeds`` (``(M, 4)``): centres
+        ``seed +- radius * stride``.
 
         ``angle_window`` / ``size_window`` = how many neighbouring angles (cyclic) /
         sizes on each side; None = all of them. Duplicates are removed.
@@ -134,7 +150,7 @@ class Grid:
         key, size = np.divmod(key, self.n_sizes)
         key, angle = np.divmod(key, self.n_angles)
         x, y = np.divmod(key, self.ny)
-        return np.stack([x, y, angle, size], axis=1)
+        return self._reachable(np.stack([x, y, angle, size], axis=1))
 
     def rectangles(self, idx: np.ndarray) -> np.ndarray:
         """``(N, 5)`` float64 rectangles, full-image pixels, of candidate indices."""

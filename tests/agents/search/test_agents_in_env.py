@@ -103,8 +103,8 @@ def test_a_rectangle_scores_alike_in_the_pyramid_window_and_in_global_search(env
     for seed in (0, 1):
         obs, _ = env.reset(seed=seed)
         full, window = RecordingScorer(evaluator), RecordingScorer(evaluator)
-        make("global", scorer=full).search(obs)
-        make("pyramid-3", scorer=window).search(obs)
+        make("global", scorer=full, clearance=False).search(obs)
+        make("pyramid-3", scorer=window, clearance=False).search(obs)
         assert len(window.scores) == 27
         for rectangle, score in window.scores.items():
             assert score == pytest.approx(full.scores[rectangle], abs=1e-3), rectangle

@@ -87,7 +87,7 @@ def test_bad_depth_shape_raises():
 
 def test_raised_pixels_match_the_height_map():
     """The compiled pass marks exactly the valid pixels the height map puts in the band."""
-    from agents.search.area import _plane_terms, _raised_pixels
+    from agents.search.area import _raised_pixels, plane_terms
 
     rng = np.random.default_rng(3)
     depth = rng.uniform(0.6, 0.9, (60, 80)).astype(np.float32)
@@ -98,7 +98,7 @@ def test_raised_pixels_match_the_height_map():
     intrinsics = np.array([[525.0, 0, 40], [0, 525.0, 30], [0, 0, 1]])
     plane = np.array([0.05, -0.6, -0.8, 0.64])
     plane[:3] /= np.linalg.norm(plane[:3])
-    terms = _plane_terms(intrinsics, plane, *depth.shape)
+    terms = plane_terms(intrinsics, plane, *depth.shape)
     with np.errstate(invalid="ignore"):
         height = (terms[0][None, :] + terms[1][:, None]) * depth + np.float32(plane[3])
     low, high = (np.float32(np.nanquantile(height[valid], q)) for q in (0.3, 0.7))

@@ -7,6 +7,9 @@ from .synthetic import BumpScorer, observation
 
 # The landscapes below were laid out for these sizes; pinned, so defaults may change.
 SIZES = ((50, 30), (70, 30), (90, 30))
+# The analytic scorers below test the search itself: the finger-clearance check (tested in
+# test_clearance.py) is off, so that every grid candidate is scored.
+GRID = {"sizes": SIZES, "clearance": False}
 
 AREA = (200, 150, 360, 270)  # 161 x 121 px: 41 x 31 centres at k = 4
 
@@ -19,9 +22,9 @@ def test_finds_the_global_maximum_on_a_smooth_landscape(layers, ix, iy, degrees,
     target = [200 + 4 * ix, 150 + 4 * iy, np.deg2rad(degrees), width, 30]
     obs = observation()
     pyramid = PyramidSearch(
-        sizes=SIZES, layers=layers, scorer=BumpScorer(target), area=AREA
+        **GRID, layers=layers, scorer=BumpScorer(target), area=AREA
     ).search(obs)
-    exhaustive = GlobalSearch(sizes=SIZES, scorer=BumpScorer(target), area=AREA).search(obs)
+    exhaustive = GlobalSearch(**GRID, scorer=BumpScorer(target), area=AREA).search(obs)
     np.testing.assert_allclose(exhaustive.rectangle, pyramid.rectangle, atol=1e-5)
     assert pyramid.score == pytest.approx(exhaustive.score)
 
@@ -29,7 +32,7 @@ def test_finds_the_global_maximum_on_a_smooth_landscape(layers, ix, iy, degrees,
 def test_evaluations_equal_what_the_grids_imply():
     target = [200 + 4 * 17, 150 + 4 * 9, np.deg2rad(45), 70, 30]
     scorer = BumpScorer(target)
-    result = PyramidSearch(sizes=SIZES, layers=3, scorer=scorer, area=AREA).search(observation())
+    result = PyramidSearch(**GRID, layers=3, scorer=scorer, area=AREA).search(observation())
     # Top layer: centre step 4 px of layer 2 = 16 px over 161 x 121 px (41 x 31
     # fine centres); each coarse centre covers +-2 fine ones, so 40 / 4 = 10 columns
     # and ceil(30 / 4) = 8 rows cover them; 12 angles, 3 sizes.
@@ -44,7 +47,7 @@ def test_evaluations_equal_what_the_grids_imply():
 def test_rectangles_arrive_in_each_layers_pixels():
     target = [268, 186, 0.0, 70, 30]
     scorer = BumpScorer(target)
-    PyramidSearch(sizes=SIZES, layers=3, scorer=scorer, area=AREA).search(observation())
+    PyramidSearch(**GRID, layers=3, scorer=scorer, area=AREA).search(observation())
     for level, rects in scorer.calls:
         widths = np.unique(rects[:, 3])
         assert set(widths) <= {w / 2**level for w in (50, 70, 90)}
@@ -54,7 +57,7 @@ def test_options_change_the_refinement_windows():
     target = [268, 186, 0.0, 70, 30]
     scorer = BumpScorer(target)
     result = PyramidSearch(
-        sizes=SIZES,
+        **GRID,
         layers=2,
         window=2,
         angle_window=None,
@@ -65,7 +68,7 @@ def test_options_change_the_refinement_windows():
     ).search(observation())
     assert result.trace[1].candidates == 5 * 5 * 12 * 3
     many = PyramidSearch(
-        sizes=SIZES,
+        **GRID,
         layers=2,
         window=0,
         angle_window=0,
@@ -87,7 +90,7 @@ def test_gamma_maps_a_layer_onto_the_next():
 
 def test_one_layer_is_global_search():
     target = [200 + 4 * 17, 150 + 4 * 9, np.deg2rad(45), 70, 30]
-    result = PyramidSearch(sizes=SIZES, layers=1, scorer=BumpScorer(target), area=AREA).search(
+    result = PyramidSearch(**GRID, layers=1, scorer=BumpScorer(target), area=AREA).search(
         observation()
     )
     assert result.evaluations == 41 * 31 * 12 * 3
@@ -97,8 +100,8 @@ def test_one_layer_is_global_search():
 def test_pyramid_evaluates_far_fewer_candidates_than_global():
     target = [268, 186, 0.0, 70, 30]
     obs = observation()
-    pyramid = PyramidSearch(sizes=SIZES, layers=3, scorer=BumpScorer(target), area=AREA).search(obs)
-    exhaustive = GlobalSearch(sizes=SIZES, scorer=BumpScorer(target), area=AREA).search(obs)
+    pyramid = PyramidSearch(**GRID, layers=3, scorer=BumpScorer(target), area=AREA).search(obs)
+    exhaustive = GlobalSearch(**GRID, scorer=BumpScorer(target), area=AREA).search(obs)
     assert exhaustive.evaluations >= 10 * pyramid.evaluations
 
 
@@ -117,4 +120,4 @@ def test_pyramid_evaluates_far_fewer_candidates_than_global():
 )
 def test_bad_configuration_raises(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        PyramidSearch(sizes=SIZES, scorer=BumpScorer([0, 0, 0, 50, 30]), **kwargs)
+        PyramidSearch(**GRID, scorer=BumpScorer([0, 0, 0, 50, 30]), **kwargs)

@@ -1,0 +1,170 @@
+"""The finger-clearance check: on synthetic tables with known boxes, and against real physics."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import grasp_env  # noqa: F401  (registers the envs)
+from agents.search import make
+from agents.search.area import find_search_area
+from agents.search.clearance import FingerClearance, _percentile
+from agents.search.space import Grid, SearchSpace
+from grasp_env.gripper import gripper_geometry
+
+from .synthetic import KINECT, table_depth
+
+FX = float(KINECT[0, 0])
+# From 0.8 m one pixel is 1.52 mm on the table.
+PX = 0.8 / FX
+
+
+def scene(*boxes, shape=(480, 640)):
+    """Depth of a flat table 0.8 m away with boxes ``(x0, y0, x1, y1, height m)`` on it."""
+    depth = table_depth(tilt=(0.0, 0.0), shape=shape)
+    for x0, y0, x1, y1, height in boxes:
+        depth[y0 : y1 + 1, x0 : x1 + 1] = 0.8 - height
+    return depth
+
+
+def clear(depth, *rectangles, rule=None):
+    plane = find_search_area(depth, KINECT).plane
+    return (rule or FingerClearance()).view(depth, KINECT, plane)(np.array(rectangles))
+
+
+# A 4 cm wide (26 px), 3 cm tall box at the image centre, long along y.
+BOX = (307, 200, 332, 280, 0.03)
+
+
+def test_a_grasp_across_a_lone_box_is_clear_and_one_inside_its_top_is_blocked():
+    depth = scene(BOX)
+    across = [320, 240, 0.0, 50, 28]  # 7.6 cm opening around a 4 cm box: pads on the table
+    inside = [320, 240, 0.0, 16, 28]  # narrower than the top: the pads come down on it
+    along = [320, 240, np.pi / 2, 50, 28]  # closing along the 12 cm length: pads on the box
+    assert clear(depth, across, inside, along).tolist() == [True, False, False]
+
+
+def test_a_neighbour_under_a_pad_blocks_and_moving_it_away_clears():
+    rect = [320, 240, 0.0, 50, 28]
+    pad_reach = (0.5 * (50 * PX + 0.01) + 0.005) / PX  # pixels from the centre to a pad centre
+    right = int(320 + pad_reach)
+    near = (right - 3, 200, right + 30, 280, 0.02)  # a 2 cm box where the right pad lands
+    far = (right + 15, 200, right + 45, 280, 0.02)
+    assert not clear(scene(BOX, near), rect)[0]
+    assert clear(scene(BOX, far), rect)[0]
+
+
+def test_the_palm_hits_a_tall_neighbour_the_pads_miss():
+    low = (307, 230, 332, 250, 0.01)  # 1 cm tall: the pads go to the floor, the palm to ~9 cm
+    rect = [320, 240, 0.0, 50, 28]
+    beside = (300, 262, 340, 300, 0.15)  # 15 cm tall, 2 cm off the rectangle, under the palm
+    away = (300, 300, 340, 340, 0.15)  # 9 cm off: outside the palm's 3 cm half width
+    assert not clear(scene(low, beside), rect)[0]
+    assert clear(scene(low, away), rect)[0]
+
+
+def test_one_speckle_does_not_veto_but_two_do():
+    rect = [320, 240, 0.0, 50, 28]
+    pad_reach = (0.5 * (50 * PX + 0.01) + 0.005) / PX
+    u = int(round(320 + pad_reach))
+    depth = scene(BOX)
+    depth[240, u] = 0.7  # a 10 cm spike in the right pad's footprint
+    assert clear(depth, rect)[0]
+    depth[240 - 13 : 240 + 14, u - 3 : u + 4] = np.where(
+        np.arange(27)[:, None] % 2 == 0, 0.7, depth[240 - 13 : 240 + 14, u - 3 : u + 4])
+    assert not clear(depth, rect)[0]
+
+
+def test_missing_depth_is_no_obstacle_but_no_depth_under_the_rectangle_is_no_grasp():
+    rect = [320, 240, 0.0, 50, 28]
+    depth = scene(BOX)
+    depth[:, 345:] = 0.0  # a shadow over the right pad
+    assert clear(depth, rect)[0]
+    depth[200:280, 290:350] = 0.0
+    assert not clear(depth, rect)[0]
+
+
+def test_tilted_tables_and_rotated_grasps_give_the_same_answer():
+    flat = scene(BOX)
+    tilted = table_depth(tilt=(0.05, -0.03))
+    tilted[BOX[1] : BOX[3] + 1, BOX[0] : BOX[2] + 1] -= BOX[4]
+    for angle in (0.0, np.deg2rad(15.0), -np.deg2rad(15.0)):
+        rects = [[320, 240, angle, 50, 28], [320, 240, angle, 20, 28]]
+        assert clear(flat, *rects).tolist() == clear(tilted, *rects).tolist() == [True, False]
+
+
+def test_the_surface_percentile_is_numpys():
+    rng = np.random.default_rng(0)
+    for count in (1, 2, 7, 135):
+        values = rng.choice([0.0, 0.01, 0.02, 0.05], size=count) + rng.normal(0, 1e-3, count)
+        for data in (values, np.round(values, 2)):  # ties too
+            buffer = np.array(data)
+            assert _percentile(buffer, count, 0.9) == pytest.approx(np.percentile(data, 90))
+
+
+def test_a_bigger_gripper_is_blocked_where_the_simulated_one_is_not():
+    g = gripper_geometry()
+    wide_palm = type(g)(**{**g.__dict__, "palm_half_size": (0.07, 0.12, 0.012)})
+    low = (307, 230, 332, 250, 0.01)
+    depth = scene(low, (300, 300, 340, 340, 0.15))
+    rect = [320, 240, 0.0, 50, 28]
+    assert clear(depth, rect)[0]
+    assert not clear(depth, rect, rule=FingerClearance(wide_palm))[0]
+
+
+@pytest.mark.parametrize("kwargs", [{"tolerance": -0.001}, {"tolerance": float("nan")},
+                                    {"min_hits": 0}, {"min_hits": 1.5}, {"min_hits": True}])
+def test_bad_rules_are_refused(kwargs):
+    with pytest.raises(ValueError, match="clearance"):
+        FingerClearance(**kwargs)
+
+
+def test_agents_refuse_a_clearance_that_is_not_one():
+    with pytest.raises(ValueError, match="clearance must be"):
+        make("global", clearance="yes")
+
+
+def test_a_gripper_that_fits_nowhere_finds_nothing():
+    g = gripper_geometry()
+    huge = type(g)(**{**g.__dict__, "palm_half_size": (0.5, 0.5, 0.012), "palm_height": 0.0})
+    obs = {"rgb": np.zeros((480, 640, 3), np.uint8), "depth": scene(BOX), "intrinsics": KINECT}
+    agent = make("pyramid-3", clearance=FingerClearance(huge))
+    result = agent.search(obs)
+    assert not result.found and np.all(np.isnan(result.rectangle))
+    assert make("pyramid-3").search(obs).found
+
+
+def test_a_fixed_area_finds_the_table_for_the_check():
+    depth = scene(BOX)
+    obs = {"rgb": np.zeros((480, 640, 3), np.uint8), "depth": depth, "intrinsics": KINECT}
+    agent = make("global", area=(280, 200, 360, 280))
+    grid = agent.prepare(obs)[0]
+    rects = grid.rectangles(grid.full())
+    assert 0 < len(rects) < len(Grid(SearchSpace(), grid.area).full())
+    assert clear(depth, *rects).all()
+
+
+def test_blocked_grasps_collide_in_the_simulator_and_clear_ones_do_not():
+    """The prediction against MuJoCo: grasps on a pile's objects, half the check passes and
+    half it blocks, each executed from the same settled pile."""
+    env = gym.make("PyramidGraspClutter-v0", layout="pile", n_objects=5, objects="paper")
+    obs, _ = env.reset(seed=3)
+    area = find_search_area(obs["depth"], obs["intrinsics"])
+    grid = Grid(SearchSpace(), area)
+    rects = grid.rectangles(grid.full())
+    # Rectangles centred on an object (the area mask), so that the grasp goes for one.
+    on_object = area.mask[rects[:, 1].astype(int), rects[:, 0].astype(int)]
+    rects = rects[on_object]
+    ok = FingerClearance().view(obs["depth"], obs["intrinsics"], area.plane)(rects)
+    rng = np.random.default_rng(0)
+    outcomes = {}
+    for passed in (True, False):
+        outcomes[passed] = []
+        for i in rng.choice(np.flatnonzero(ok == passed), 12, replace=False):
+            env.reset(seed=3)
+            _, _, _, _, info = env.step(rects[i].astype(np.float32))
+            outcomes[passed].append(info["failure"] or "success")
+    env.close()
+    # Not every blocked grasp stalls: a pad on a light object's edge may push it aside.
+    assert outcomes[False].count("collision") >= 6, outcomes
+    assert outcomes[True].count("collision") <= 1, outcomes
+    assert outcomes[True].count("success") >= 8, outcomes
