@@ -24,6 +24,9 @@ from agents.threads import single_threaded_torch
 from benchmarks import report
 
 CLUTTER_SCENES = ("pile", "packed")
+# Why executed attempts failed, as the report counts them (the env's reasons; the rare
+# others, no_depth, out_of_reach, too_wide, sim_unstable, stay in results.json only).
+FAILURES = ("collision", "missed", "slipped")
 
 
 def play_round(env, agent, seed: int, agent_seed: int) -> tuple[dict, np.ndarray | None, dict]:
@@ -99,6 +102,8 @@ def summarize(runs: list[dict]) -> dict:
                 "first_seconds": {r["seed"]: r["attempts"][0]["seconds"] for r in rounds},
                 "evaluations_median": statistics.median(a["evaluations"] for a in attempts),
                 "fallen": sum(r["fallen"] for r in rounds),
+                "failures": {f: sum(a["failure"] == f for r in rounds for a in r["attempts"]
+                                    if a["executed"]) for f in FAILURES},
                 "ended": {e: sum(r["ended"] == e for r in rounds)
                           for e in ("cleared", "truncated", "nothing_found")},
             }
@@ -145,12 +150,13 @@ def write_report(out: Path, config: dict, summary: dict, image: dict | None, sce
             report.cell(speed, "{:.1f}x"),
             report.cell(first, "{:.1f}x"),
             f"{s['ended']['cleared']}/{s['ended']['truncated']}/{s['ended']['nothing_found']}",
+            "/".join(str(s["failures"][f]) for f in FAILURES),
             str(s["fallen"]),
         ])
     lines.append(report.table(rows, [
         "agent", "GSR", "DR", "attempts / round", "median s / search",
         "median evaluations / search", "speed-up vs global", "first search vs global",
-        "cleared/truncated/nothing found",
+        "cleared/truncated/nothing found", "failed attempts: " + "/".join(FAILURES),
         "fallen"]))
     if image is not None:
         name = f"clutter_{scene}.png"

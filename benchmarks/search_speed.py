@@ -55,6 +55,9 @@ class Config:
     """Rounds over every scene; a search's time is its fastest round."""
     evaluator: Annotated[str | None, names("paper", "SIZE|FILE|main=X,cascade=Y")] = None
     """The grid agents' evaluator (as compare_search's --evaluator)."""
+    clearance: bool = True
+    """The grid agents' finger-clearance check (--no-clearance: the paper's search, which
+    scores every candidate)."""
 
     def check(self) -> None:
         for name in ("seeds", "repeats"):
@@ -113,10 +116,11 @@ class TimedScorer:
         return self.clock.timed(self.scorer, layer, rectangles)
 
 
-def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = None):
+def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = None,
+          clearance: bool = True):
     """Agent ``spec``; the grid agents score with ``evaluators`` (``{stage: Evaluator}``,
-    default: the default size's), timed on the two clocks (other agents, plug-ins included,
-    run as they are: their shares read 0)."""
+    default: the default size's), timed on the two clocks, with or without their clearance
+    check (other agents, plug-ins included, run as they are: their shares read 0)."""
     agent = make(spec)
     if not isinstance(agent, GridSearchAgent):
         return agent
@@ -126,7 +130,7 @@ def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = N
         evaluator = TimedEvaluator(evaluators[stage], network)
         return TimedScorer(EvaluatorScorer(evaluator), scoring)
 
-    kwargs = {"scorer": scorer("main")}
+    kwargs = {"scorer": scorer("main"), "clearance": clearance}
     if isinstance(agent, CascadeSearch):
         kwargs["coarse_scorer"] = scorer("cascade")
     return make(spec, **kwargs)
@@ -138,12 +142,13 @@ def load_evaluators(option: str | None) -> dict:
             for stage, choice in evaluator_choices(option).items()}
 
 
-def run(objects, agents, seeds: int, repeats: int = 3, evaluator: str | None = None) -> dict:
+def run(objects, agents, seeds: int, repeats: int = 3, evaluator: str | None = None,
+        clearance: bool = True) -> dict:
     """``{(object, agent): figures}``; see the module doc for how searches are timed."""
     warm_up()
     network, scoring = Clock(), Clock()
     evaluators = load_evaluators(evaluator)
-    built = {a: build(a, network, scoring, evaluators) for a in agents}
+    built = {a: build(a, network, scoring, evaluators, clearance) for a in agents}
     for agent in built.values():
         agent.load()
     rows = {}
@@ -183,10 +188,12 @@ def _ratio(base, value) -> float:
 
 def main(argv=None):
     args = parse(Config, argv)
-    rows = run(args.objects, args.agents, args.seeds, args.repeats, args.evaluator)
+    rows = run(args.objects, args.agents, args.seeds, args.repeats, args.evaluator,
+               args.clearance)
     print(f"median of {args.seeds} seeds per object, each the fastest of {args.repeats} "
           "interleaved runs; ratios against global search, same scenes; evaluators "
-          f"{evaluator_choices(args.evaluator)}")
+          f"{evaluator_choices(args.evaluator)}; finger-clearance check "
+          f"{'on' if args.clearance else 'off (the paper search)'}")
     print(f"thread settings: {thread_settings()}")
     print("| object | agent | seconds | seconds (all runs) | evaluations | score | "
           "evaluator share | scoring share | x faster | x fewer evals |")

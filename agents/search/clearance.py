@@ -94,43 +94,67 @@ class ClearanceView:
     full-image pixels)."""
 
     def __init__(self, rule: FingerClearance, depth, intrinsics, plane):
-        self.depth = np.ascontiguousarray(depth, dtype=np.float32)
-        rows, cols = self.depth.shape
+        depth = np.ascontiguousarray(depth, dtype=np.float32)
         intrinsics = np.asarray(intrinsics, np.float64)
-        self.along_u, self.along_v = plane_terms(intrinsics, plane, rows, cols)
+        self.plane = np.asarray(plane, np.float64)
+        self.heights = _height_map(depth, *plane_terms(intrinsics, self.plane, *depth.shape),
+                                   np.float32(self.plane[3]))
         self.camera = np.array([intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2],
                                 intrinsics[1, 2]])
-        self.plane = np.asarray(plane, np.float64)
         self.parameters = rule.parameters()
+        self.samples = _sample_counts(self.parameters)
 
     def __call__(self, rectangles) -> np.ndarray:
         rectangles = np.ascontiguousarray(np.asarray(rectangles, np.float64).reshape(-1, 5))
-        return _clear(self.depth, self.along_u, self.along_v, self.camera, self.plane,
-                      rectangles, self.parameters, SAMPLES)
+        arguments = (self.heights, self.camera, self.plane, rectangles, self.parameters,
+                     self.samples)
+        if len(rectangles) < PARALLEL_MIN_RECTANGLES:
+            return _clear(*arguments)
+        # A few chunks per thread: rectangles blocked early cost less than clear ones.
+        return _clear_parallel(*arguments, 4 * numba.get_num_threads())
+
+
+# Batches this large are checked on numba's threads, as the patch features are computed.
+PARALLEL_MIN_RECTANGLES = 512
+
+
+@numba.njit(cache=True)
+def _height_map(depth, along_u, along_v, offset):
+    """float32 height above the table of every pixel (:func:`~agents.search.area.plane_terms`),
+    NaN where the depth has no reading."""
+    rows, cols = depth.shape
+    out = np.empty((rows, cols), np.float32)
+    for v in range(rows):
+        for u in range(cols):
+            z = depth[v, u]
+            out[v, u] = (along_u[u] + along_v[v]) * z + offset if z > 0 and z < np.inf \
+                else np.nan
+    return out
 
 
 @numba.njit(cache=True, inline="always")
-def _pixel_height(depth, along_u, along_v, offset, x, y):
-    """Height above the table of what the pixel nearest ``(x, y)`` sees; NaN outside the
-    image or without a reading."""
+def _height_at(heights, x, y):
+    """The height the pixel nearest ``(x, y)`` sees; NaN outside the image."""
     u, v = int(np.floor(x + 0.5)), int(np.floor(y + 0.5))
-    rows, cols = depth.shape
+    rows, cols = heights.shape
     if u < 0 or v < 0 or u >= cols or v >= rows:
         return np.nan
-    z = depth[v, u]
-    if not (z > 0 and z < np.inf):
-        return np.nan
-    return (along_u[u] + along_v[v]) * z + offset
+    return heights[v, u]
 
 
 @numba.njit(cache=True, inline="always")
 def _on_ray(camera, plane, x, y, height):
     """Camera-frame point ``(X, Y, Z)`` where the ray of pixel ``(x, y)`` is ``height``
     above the table."""
-    fx, fy, cx, cy = camera[0], camera[1], camera[2], camera[3]
-    rx, ry = (x - cx) / fx, (y - cy) / fy
+    rx, ry = (x - camera[2]) / camera[0], (y - camera[3]) / camera[1]
     t = (height - plane[3]) / (plane[0] * rx + plane[1] * ry + plane[2])
     return t * rx, t * ry, t
+
+
+@numba.njit(cache=True, inline="always")
+def _project(camera, x, y, z):
+    """Pixel of camera-frame point ``(x, y, z)``."""
+    return camera[0] * x / z + camera[2], camera[1] * y / z + camera[3]
 
 
 @numba.njit(cache=True, inline="always")
@@ -172,101 +196,128 @@ def _percentile(values, count, quantile):
     return below + (rank - low) * (above - below)
 
 
-@numba.njit(cache=True)
-def _hits(depth, along_u, along_v, camera, plane, centre, axis, across, extent_a, extent_b,
-          spacing, height, limit, enough):
-    """Whether at least ``enough`` points of a grid at most ``spacing`` apart over a
-    horizontal box (``extent_a`` along ``axis``, ``extent_b`` along ``across``, camera frame,
-    centred on ``centre`` and put at ``height`` above the table) see, along their pixel's
-    ray, a surface above ``limit``."""
-    fx, fy, cx, cy = camera[0], camera[1], camera[2], camera[3]
-    samples = (int(np.ceil(extent_a / spacing)) + 1, int(np.ceil(extent_b / spacing)) + 1)
-    lift = height - (plane[0] * centre[0] + plane[1] * centre[1] + plane[2] * centre[2]
+@numba.njit(cache=True, inline="always")
+def _blocked(heights, camera, plane, centre_x, centre_y, centre_z, axis_x, axis_y, axis_z,
+             extent_a, extent_b, samples_a, samples_b, height, limit, enough):
+    """Whether at least ``enough`` points of a ``samples_a x samples_b`` grid over a horizontal box
+    (``extent_a`` along ``axis``, ``extent_b`` along ``across``, camera frame, centred on
+    ``centre``, put ``height`` above the table) see, along their pixel's ray, a surface
+    above ``limit``.
+
+    The box's pixels are stepped through linearly from its projected centre and axes: a
+    few centimetres of a horizontal plane project affinely to well under a pixel.
+    """
+    lift = height - (plane[0] * centre_x + plane[1] * centre_y + plane[2] * centre_z
                      + plane[3])
-    base_x = centre[0] + lift * plane[0]
-    base_y = centre[1] + lift * plane[1]
-    base_z = centre[2] + lift * plane[2]
+    x0, y0, z0 = centre_x + lift * plane[0], centre_y + lift * plane[1], \
+        centre_z + lift * plane[2]
+    # across = normal x axis: horizontal, square to the closing axis
+    across_x = plane[1] * axis_z - plane[2] * axis_y
+    across_y = plane[2] * axis_x - plane[0] * axis_z
+    across_z = plane[0] * axis_y - plane[1] * axis_x
+    if z0 <= 0:
+        return False
+    u0, v0 = _project(camera, x0, y0, z0)
+    ua, va = _project(camera, x0 + extent_a * axis_x, y0 + extent_a * axis_y,
+                      z0 + extent_a * axis_z)
+    ub, vb = _project(camera, x0 + extent_b * across_x, y0 + extent_b * across_y,
+                      z0 + extent_b * across_z)
+    ua, va, ub, vb = ua - u0, va - v0, ub - u0, vb - v0  # pixels per box extent
     count = 0
-    for i in range(samples[0]):
-        s = (i / (samples[0] - 1) - 0.5) * extent_a if samples[0] > 1 else 0.0
-        for j in range(samples[1]):
-            t = (j / (samples[1] - 1) - 0.5) * extent_b if samples[1] > 1 else 0.0
-            px = base_x + s * axis[0] + t * across[0]
-            py = base_y + s * axis[1] + t * across[1]
-            pz = base_z + s * axis[2] + t * across[2]
-            if pz <= 0:
-                continue
-            seen = _pixel_height(depth, along_u, along_v, plane[3], fx * px / pz + cx,
-                                 fy * py / pz + cy)
-            if seen > limit:  # False for NaN: no reading is no obstacle
-                count += 1
+    for i in range(samples_a):
+        s = i / (samples_a - 1) - 0.5 if samples_a > 1 else 0.0
+        for j in range(samples_b):
+            t = j / (samples_b - 1) - 0.5 if samples_b > 1 else 0.0
+            if _height_at(heights, u0 + s * ua + t * ub, v0 + s * va + t * vb) > limit:
+                count += 1  # (False for NaN: no reading is no obstacle)
                 if count >= enough:
                     return True
     return False
 
 
-@numba.njit(cache=True)
-def _clear(depth, along_u, along_v, camera, plane, rectangles, p, strip):
-    """The loop of :meth:`ClearanceView.__call__` (``p`` = :meth:`FingerClearance.parameters`).
+@numba.njit(cache=True, inline="always")
+def _check(heights, camera, plane, rectangle, p, samples, buffer):
+    """Whether one rectangle is clear (see the module docstring; ``p`` =
+    :meth:`FingerClearance.parameters`).
 
     Geometry in the camera frame, heights along the table normal ``plane[:3]``: the grasp
     is placed as :func:`grasp_env.geometry.grasp_pose.rectangle_to_pose` places it, and each
     footprint is looked at along the rays through it, at its bottom and (pads) its top.
     """
-    (grasp_depth, pad_floor, pad_half_height, half_open_max, opening_margin, pad_thickness,
-     pad_length, palm_height, palm_half_x, palm_half_y, palm_half_z, tolerance, min_hits,
-     strip_along, strip_across, quantile, pad_spacing, palm_spacing) = p
-    enough = int(min_hits)
-    normal = plane[:3]
+    grasp_depth, pad_floor, pad_half_height, half_open_max, opening_margin = p[0:5]
+    pad_thickness, pad_length, palm_height, palm_half_x, palm_half_y = p[5:10]
+    palm_half_z, tolerance, enough, strip_along, strip_across, quantile = p[10:16]
+    cx, cy, angle, width, height = rectangle
+    ax, ay = np.cos(angle), -np.sin(angle)  # the closing axis (rectangles.closing_direction)
+    # The surface the jaws close around: the strip's high percentile, as the env reads it.
+    count = 0
+    for i in range(samples[0]):
+        s = (i / (samples[0] - 1) - 0.5) * width * strip_along
+        for j in range(samples[1]):
+            t = (j / (samples[1] - 1) - 0.5) * height * strip_across
+            h = _height_at(heights, cx + s * ax - t * ay, cy + s * ay + t * ax)
+            if h == h:
+                buffer[count] = h
+                count += 1
+    if count == 0:
+        return False  # nothing under the rectangle: the env cannot place this grasp
+    surface = _percentile(buffer, count, quantile)
+    # The grasp: centre and closing axis where the rectangle's rays meet the surface.
+    x, y, z = _on_ray(camera, plane, cx, cy, surface)
+    xa, ya, za = _on_ray(camera, plane, cx - 0.5 * width * ax, cy - 0.5 * width * ay, surface)
+    xb, yb, zb = _on_ray(camera, plane, cx + 0.5 * width * ax, cy + 0.5 * width * ay, surface)
+    opening = np.sqrt((xb - xa) ** 2 + (yb - ya) ** 2 + (zb - za) ** 2)
+    if not opening > 0:
+        return False
+    axis_x, axis_y, axis_z = (xb - xa) / opening, (yb - ya) / opening, (zb - za) / opening
+    pad_centre = max(surface - grasp_depth, pad_floor)
+    pad_bottom = pad_centre - pad_half_height
+    reach = min(0.5 * (opening + opening_margin), half_open_max) + 0.5 * pad_thickness
+    for side in (-1.0, 1.0):
+        foot_x, foot_y = x + side * reach * axis_x, y + side * reach * axis_y
+        foot_z = z + side * reach * axis_z
+        for level in (pad_bottom, pad_bottom + 2 * pad_half_height):
+            if _blocked(heights, camera, plane, foot_x, foot_y, foot_z, axis_x, axis_y,
+                        axis_z, pad_thickness, pad_length, samples[2], samples[3], level,
+                        pad_bottom + tolerance, enough):
+                return False
+    palm_bottom = pad_centre + palm_height - palm_half_z
+    return not _blocked(heights, camera, plane, x, y, z, axis_x, axis_y, axis_z,
+                        2 * palm_half_x,
+                        2 * palm_half_y, samples[4], samples[5], palm_bottom,
+                        palm_bottom + tolerance, enough)
+
+
+def _sample_counts(p) -> np.ndarray:
+    """Sample grids (along, across) of the strip, a pad's footprint and the palm's, as one
+    int64 array of six: the footprints' samples at most their spacing apart."""
+    pad_thickness, pad_length, palm_half_x, palm_half_y = p[5], p[6], p[8], p[9]
+    pad_spacing, palm_spacing = p[16], p[17]
+
+    def grid(a, b, spacing):
+        return [int(np.ceil(a / spacing)) + 1, int(np.ceil(b / spacing)) + 1]
+
+    return np.array([*SAMPLES, *grid(pad_thickness, pad_length, pad_spacing),
+                     *grid(2 * palm_half_x, 2 * palm_half_y, palm_spacing)], np.int64)
+
+
+@numba.njit(cache=True)
+def _clear(heights, camera, plane, rectangles, p, samples):
+    """:func:`_check` of every rectangle (``samples``: :func:`_sample_counts`)."""
+    out = np.zeros(len(rectangles), np.bool_)
+    buffer = np.empty(samples[0] * samples[1])
+    for k in range(len(rectangles)):
+        out[k] = _check(heights, camera, plane, rectangles[k], p, samples, buffer)
+    return out
+
+
+@numba.njit(cache=True, parallel=True)
+def _clear_parallel(heights, camera, plane, rectangles, p, samples, chunks):
+    """:func:`_clear` on numba's threads, in ``chunks`` runs of rectangles."""
     n = len(rectangles)
     out = np.zeros(n, np.bool_)
-    heights = np.empty(strip[0] * strip[1])
-    centre, axis, across = np.empty(3), np.empty(3), np.empty(3)
-    for k in range(n):
-        cx, cy, angle, width, height = rectangles[k]
-        ax, ay = np.cos(angle), -np.sin(angle)  # the closing axis (rectangles.closing_direction)
-        # The surface the jaws close around: the strip's high percentile, as the env reads it.
-        count = 0
-        for i in range(strip[0]):
-            s = (i / (strip[0] - 1) - 0.5) * width * strip_along
-            for j in range(strip[1]):
-                t = (j / (strip[1] - 1) - 0.5) * height * strip_across
-                h = _pixel_height(depth, along_u, along_v, plane[3],
-                                  cx + s * ax - t * ay, cy + s * ay + t * ax)
-                if h == h:
-                    heights[count] = h
-                    count += 1
-        if count == 0:
-            continue  # nothing under the rectangle: the env cannot place this grasp
-        surface = _percentile(heights, count, quantile)
-        # The grasp: centre and closing axis where the rectangle's rays meet the surface.
-        centre[0], centre[1], centre[2] = _on_ray(camera, plane, cx, cy, surface)
-        xa, ya, za = _on_ray(camera, plane, cx - 0.5 * width * ax, cy - 0.5 * width * ay,
-                             surface)
-        xb, yb, zb = _on_ray(camera, plane, cx + 0.5 * width * ax, cy + 0.5 * width * ay,
-                             surface)
-        opening = np.sqrt((xb - xa) ** 2 + (yb - ya) ** 2 + (zb - za) ** 2)
-        if not opening > 0:
-            continue
-        axis[0], axis[1], axis[2] = (xb - xa) / opening, (yb - ya) / opening, (zb - za) / opening
-        across[0] = normal[1] * axis[2] - normal[2] * axis[1]
-        across[1] = normal[2] * axis[0] - normal[0] * axis[2]
-        across[2] = normal[0] * axis[1] - normal[1] * axis[0]
-        pad_centre = max(surface - grasp_depth, pad_floor)
-        pad_bottom = pad_centre - pad_half_height
-        reach = min(0.5 * (opening + opening_margin), half_open_max) + 0.5 * pad_thickness
-        blocked = False
-        for side in (-1.0, 1.0):
-            foot = centre + side * reach * axis
-            for level in (pad_bottom, pad_bottom + 2 * pad_half_height):
-                if not blocked and _hits(depth, along_u, along_v, camera, plane, foot, axis,
-                                         across, pad_thickness, pad_length, pad_spacing, level,
-                                         pad_bottom + tolerance, enough):
-                    blocked = True
-        if not blocked:
-            palm_bottom = pad_centre + palm_height - palm_half_z
-            blocked = _hits(depth, along_u, along_v, camera, plane, centre, axis, across,
-                            2 * palm_half_x, 2 * palm_half_y, palm_spacing, palm_bottom,
-                            palm_bottom + tolerance, enough)
-        out[k] = not blocked
+    for chunk in numba.prange(chunks):
+        buffer = np.empty(samples[0] * samples[1])
+        for k in range(chunk * n // chunks, (chunk + 1) * n // chunks):
+            out[k] = _check(heights, camera, plane, rectangles[k], p, samples, buffer)
     return out

@@ -358,7 +358,11 @@ def test_the_clutter_comparison_plays_rounds_and_resumes(tmp_path, capsys):
     summary = results["summary"]["pyramid-3"]["packed"]
     low, high = summary["declutter_ci"]
     assert 0 <= low <= summary["declutter_rate"] <= high <= 1
+    played = [r for r in rounds if r["agent"] == "pyramid-3"]
+    failed = sum(a["executed"] and not a["success"] for r in played for a in r["attempts"])
+    assert sum(summary["failures"].values()) <= failed  # the rare other reasons aside
     report = (out / "report.md").read_text()
+    assert "failed attempts: collision/missed/slipped" in report
     assert "| pyramid-3 |" in report and (out / "clutter_packed.png").is_file()
     capsys.readouterr()
     assert compare_search.main(argv) == 0  # resumes: nothing new to play

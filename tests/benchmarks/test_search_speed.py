@@ -45,3 +45,11 @@ def test_a_malformed_evaluator_is_refused(capsys):
         search_speed.main(["--evaluator", "main=small,first=paper"])
     assert stop.value.code == 2
     assert "--evaluator 'main=small,first=paper': bad part 'first=paper'" in capsys.readouterr().err
+
+
+def test_without_the_clearance_check_every_candidate_is_scored(capsys):
+    argv = ["--objects", "cosmetic", "--agents", "global", "--seeds", "1", "--repeats", "1"]
+    checked = search_speed.main(argv)["cosmetic", "global"]
+    paper = search_speed.main([*argv, "--no-clearance"])["cosmetic", "global"]
+    assert "clearance check off" in capsys.readouterr().out
+    assert checked["evaluations"] < paper["evaluations"]
