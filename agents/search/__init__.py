@@ -8,6 +8,7 @@
 from agents.search.area import AreaConfig, SearchArea, find_search_area
 from agents.search.base import LayerTrace, SearchAgent, SearchResult
 from agents.search.cascade import CascadeSearch
+from agents.search.clearance import FingerClearance
 from agents.search.global_search import GlobalSearch
 from agents.search.pyramid import PyramidSearch, gamma
 from agents.search.pyramid_image import ImageLayer, build_pyramid, crop_layer
@@ -23,6 +24,7 @@ __all__ = [
     "CascadeSearch",
     "DefaultScorer",
     "EvaluatorScorer",
+    "FingerClearance",
     "GlobalSearch",
     "Grid",
     "ImageLayer",
