@@ -60,10 +60,10 @@ DEFAULT_AGENTS = ("global", "cascade", "pyramid-2", "pyramid-3")
 # 30 lifts per object and agent (Wilson 95% interval about +-10 points), 180 pooled (+-4).
 DEFAULT_SEEDS = 30
 QUICK = {"objects": ("flashlight", "cosmetic"), "agents": ("global", "pyramid-3"), "seeds": 1}
-# Clutter (--scene pile|packed): rounds of n_objects drawn from the whole catalogue. 20 seeds
+# Clutter (--scene pile|packed): rounds of n_objects drawn from the whole catalogue. 30 seeds
 # keep a default run near 10 minutes here (see the README); --quick plays one 3-object round.
 CLUTTER_OBJECTS = ("catalogue",)
-CLUTTER_SEEDS = 20
+CLUTTER_SEEDS = 30
 CLUTTER_QUICK = {"objects": ("paper",), "agents": ("global", "pyramid-3"), "seeds": 1,
                  "n_objects": 3}
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from grasp_env.gripper import OPENING_MARGIN, gripper_geometry
+from grasp_env.gripper import gripper_geometry
 from grasp_env.scene import Scene
 
 # Heights of the script (metres).
@@ -126,7 +126,7 @@ class GraspExecutor:
         self._steps = 0
         result = ExecutionResult()
         grasp_z = self.grasp_height(float(position[2]))
-        half_open = min(0.5 * (opening + OPENING_MARGIN), self.scene.grip_max)
+        half_open = float(self._gripper.half_opening(opening))
         target = np.array([position[0], position[1], grasp_z, yaw])
 
         above = self._joint_targets(target + [0, 0, PRE_GRASP_CLEARANCE, 0], half_open)

@@ -53,6 +53,11 @@ class GripperGeometry:
         """Lowest height of the pad centres above the table."""
         return self.pad_height / 2 + PAD_FLOOR_CLEARANCE
 
+    def half_opening(self, opening):
+        """How far each open pad's inner face stands from the TCP when the jaws open for a
+        grasp of ``opening`` (metres): :data:`OPENING_MARGIN` wider, at most fully open."""
+        return np.minimum(0.5 * (np.asarray(opening) + OPENING_MARGIN), self.max_opening / 2)
+
     def grasp_height(self, surface_z, table_z: float = 0.0):
         """Height of the pad centres for a grasp whose jaws close around ``surface_z``
         (a number or an array of them)."""
@@ -76,6 +81,11 @@ def gripper_geometry() -> GripperGeometry:
     if min(pad, palm, *fingers) < 0:
         raise RuntimeError("gripper.xml lacks the 'left_pad' or 'palm' geom or the finger joints")
     half = model.geom_size[pad]
+    # A finger's joint position is its pad's inner face (the pad sits half its thickness
+    # out): what max_opening, the grasp script and the clearance check all assume.
+    if abs(model.geom_pos[pad][0] - half[0]) > 1e-9:
+        raise RuntimeError("gripper.xml: 'left_pad' must sit half its thickness from its "
+                           "finger's joint, so that the joint position is the pad's inner face")
     return GripperGeometry(
         max_opening=float(sum(model.jnt_range[j][1] for j in fingers)),
         pad_thickness=float(2 * half[0]),

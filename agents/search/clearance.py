@@ -7,18 +7,22 @@ VGN's collision checks); this is that check on the depth image alone, with the g
 own sizes (:func:`grasp_env.gripper.gripper_geometry`, read from its model).
 
 For a rectangle it predicts what the grasp script will do: the surface height is read
-from the rectangle's central strip (the samples and percentile of
+from the rectangle's central strip (the samples, rounding and percentile of
 :func:`grasp_env.geometry.grasp_pose.surface_height`: fewer samples move that percentile
 by centimetres where the strip straddles an edge), the grasp is placed where the
 rectangle's rays meet that height, the pads go :data:`~grasp_env.gripper.GRASP_DEPTH`
-below it (never below the pad floor), opened to the rectangle's width plus
-:data:`~grasp_env.gripper.OPENING_MARGIN`. The rectangle is clear when no more than one
-sample of either pad's footprint, nor of the palm's, sees a surface above that pad's
-(palm's) bottom, looking along the camera rays through the footprint (at the pad's bottom
-and top: near the image edge the rays are slanted, and a footprint read at the surface's
-pixels would miss the side of a tall neighbour by a centimetre). Heights are measured
-above the table plane the search area found; missing depth counts as clear (a shadow says
-nothing), a strip without depth as blocked (the env could not place that grasp).
+below it (never below the pad floor), and the jaws open as
+:meth:`~grasp_env.gripper.GripperGeometry.half_opening` says. The rectangle is clear when
+no more than one sample of either pad's footprint, nor of the palm's, lies under a
+surface above that pad's (palm's) bottom.
+
+"Under" is read from a top view of the depth image: every pixel's 3-D point, binned by
+where it stands on the table plane (2 mm cells, the highest point of each). Looking along
+the camera rays instead would mistake the object being grasped for an obstacle wherever
+the view is slanted: a pad beside its far side is hidden behind its top, and the ray past
+a pad beside its near side runs on into its flank. A cell nothing was seen in (a shadow,
+a Kinect hole, the far side of a tall object) is no obstacle; a strip without depth is no
+grasp (the env could not place it), and neither is a rectangle wider than the jaws open.
 """
 
 from __future__ import annotations
@@ -28,7 +32,6 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from agents.search.area import plane_terms
 from grasp_env.geometry.grasp_pose import CENTRAL_STRIP, SAMPLES, SURFACE_PERCENTILE
 from grasp_env.gripper import GRASP_DEPTH, OPENING_MARGIN, GripperGeometry
 
@@ -36,6 +39,17 @@ from grasp_env.gripper import GRASP_DEPTH, OPENING_MARGIN, GripperGeometry
 # (which only tall neighbours reach) anything 1.5 cm wide.
 PAD_SPACING = 0.006
 PALM_SPACING = 0.015
+# Top-view cells (metres): a pixel of a Kinect 0.8 m away covers 1.5 mm of the table.
+TOP_VIEW_CELL = 0.002
+# Points this far (metres) above or below the table are left out of the top view (the
+# floor, the arm); and it spans at most this many cells a side (the cells grow beyond).
+TOP_VIEW_HEIGHT_RANGE = 0.5
+TOP_VIEW_MAX_CELLS = 2048
+# With bounds, the check reads the pixels of neighbours up to this tall (metres; the search
+# area's own height limit) around the rectangles.
+NEIGHBOUR_HEIGHT = 0.3
+# Batches this large are checked on numba's threads, as the patch features are computed.
+PARALLEL_MIN_RECTANGLES = 512
 
 
 @dataclass(frozen=True)
@@ -45,10 +59,11 @@ class FingerClearance:
     Attributes:
         gripper: The gripper's sizes; None = the simulated one's (read on first use).
         tolerance: Heights up to this far above a pad's (or the palm's) bottom count as
-            clear: Kinect depth noise at 0.8 m is ~2 mm, and a pad that grazes a surface
-            still reaches its height.
-        min_hits: A footprint is blocked when at least this many of its samples stand too
-            high, so that one speckle does not veto a grasp.
+            clear: Kinect depth noise at 0.8 m is ~2 mm. (The grasp script calls a descent
+            blocked when it stops 8 mm short; a surface that far up would already stop
+            it, so the check is the stricter of the two.)
+        min_hits: A footprint is blocked when at least this many of its samples lie under a
+            surface too high, so that one speckle does not veto a grasp.
     """
 
     gripper: GripperGeometry | None = None
@@ -56,11 +71,14 @@ class FingerClearance:
     min_hits: int = 2
 
     def __post_init__(self):
-        if not np.isfinite(self.tolerance) or self.tolerance < 0:
+        if not isinstance(self.tolerance, int | float) or not np.isfinite(self.tolerance) \
+                or self.tolerance < 0:
             raise ValueError(f"clearance tolerance must be >= 0 metres, got {self.tolerance!r}")
-        if isinstance(self.min_hits, bool) or int(self.min_hits) != self.min_hits \
-                or self.min_hits < 1:
+        if isinstance(self.min_hits, bool) or not isinstance(self.min_hits, int | float) \
+                or int(self.min_hits) != self.min_hits or self.min_hits < 1:
             raise ValueError(f"clearance min_hits must be an integer >= 1, got {self.min_hits!r}")
+        if self.gripper is not None and not isinstance(self.gripper, GripperGeometry):
+            raise ValueError(f"clearance gripper must be a GripperGeometry, got {self.gripper!r}")
 
     def geometry(self) -> GripperGeometry:
         """The gripper's sizes."""
@@ -71,21 +89,47 @@ class FingerClearance:
         return gripper_geometry()
 
     def parameters(self) -> np.ndarray:
-        """The numbers :func:`_clear` reads, in its order."""
+        """The numbers :func:`_check` reads, in its order."""
         g = self.geometry()
         return np.array([
-            GRASP_DEPTH, g.pad_floor, g.pad_height / 2, g.max_opening / 2, OPENING_MARGIN,
+            GRASP_DEPTH, g.pad_floor, g.pad_height / 2, g.max_opening, OPENING_MARGIN,
             g.pad_thickness, g.pad_length, g.palm_height, *g.palm_half_size,
             self.tolerance, self.min_hits, *CENTRAL_STRIP, SURFACE_PERCENTILE / 100.0,
-            PAD_SPACING, PALM_SPACING,
         ], dtype=np.float64)
 
-    def view(self, depth: np.ndarray, intrinsics: np.ndarray, plane) -> ClearanceView | None:
+    def sample_counts(self) -> np.ndarray:
+        """Sample grids (along, across) of the strip, a pad's footprint and the palm's, as
+        one int64 array of six; the footprints' samples at most their spacing apart."""
+        g = self.geometry()
+
+        def grid(a, b, spacing):
+            return [int(np.ceil(a / spacing)) + 1, int(np.ceil(b / spacing)) + 1]
+
+        return np.array([*SAMPLES, *grid(g.pad_thickness, g.pad_length, PAD_SPACING),
+                         *grid(2 * g.palm_half_size[0], 2 * g.palm_half_size[1],
+                               PALM_SPACING)], np.int64)
+
+    def lowest_limit(self) -> float:
+        """The lowest height (metres) a footprint is held to: a pad at the floor's bottom,
+        plus the tolerance."""
+        g = self.geometry()
+        return float(g.pad_floor - g.pad_height / 2 + self.tolerance)
+
+    def reach(self) -> float:
+        """How far (metres, on the table) a footprint reaches from a grasp's centre."""
+        g = self.geometry()
+        return float(max(g.max_opening / 2 + g.pad_thickness, np.hypot(*g.palm_half_size[:2])))
+
+    def view(self, depth: np.ndarray, intrinsics: np.ndarray, plane,
+             bounds=None) -> ClearanceView | None:
         """The check on one depth image whose table is ``plane`` (camera frame, as
-        :class:`~agents.search.area.SearchArea` gives it); None without a plane."""
+        :class:`~agents.search.area.SearchArea` gives it), for rectangles that lie inside
+        ``bounds`` (inclusive pixels ``(x0, y0, x1, y1)``; None: anywhere in the image);
+        None without a plane."""
         if plane is None:
             return None
-        return ClearanceView(self, depth, intrinsics, np.asarray(plane, dtype=np.float64))
+        return ClearanceView(self, depth, intrinsics, np.asarray(plane, dtype=np.float64),
+                             bounds)
 
 
 class ClearanceView:
@@ -93,49 +137,145 @@ class ClearanceView:
     True where the gripper can come down to the rectangle's grasp height (rectangles in
     full-image pixels)."""
 
-    def __init__(self, rule: FingerClearance, depth, intrinsics, plane):
+    def __init__(self, rule: FingerClearance, depth, intrinsics, plane, bounds=None):
         depth = np.ascontiguousarray(depth, dtype=np.float32)
         intrinsics = np.asarray(intrinsics, np.float64)
         self.plane = np.asarray(plane, np.float64)
-        self.heights = _height_map(depth, *plane_terms(intrinsics, self.plane, *depth.shape),
-                                   np.float32(self.plane[3]))
         self.camera = np.array([intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2],
                                 intrinsics[1, 2]])
+        self.basis = _table_basis(self.plane[:3])
+        self.bounds = _pixels_seen(depth.shape, bounds, rule.reach(), self.camera,
+                                   float(self.plane[3]))
+        self.heights, self.top, self.top_frame = _views(depth, self.camera, self.plane,
+                                                        self.basis, self.bounds,
+                                                        rule.lowest_limit())
         self.parameters = rule.parameters()
-        self.samples = _sample_counts(self.parameters)
+        self.samples = rule.sample_counts()
+
+    def surface_heights(self, rectangles) -> np.ndarray:
+        """``(N,)`` height above the table (metres) of the surface each rectangle's jaws close
+        around, as the env reads it (NaN where its strip has no reading)."""
+        return _surface_heights(self.heights, _checked(rectangles), self.parameters,
+                                self.samples)
 
     def __call__(self, rectangles) -> np.ndarray:
-        rectangles = np.ascontiguousarray(np.asarray(rectangles, np.float64).reshape(-1, 5))
-        arguments = (self.heights, self.camera, self.plane, rectangles, self.parameters,
-                     self.samples)
+        rectangles = _checked(rectangles)
+        arguments = (self.heights, self.top, self.top_frame, self.camera, self.plane,
+                     self.basis, rectangles, self.parameters, self.samples)
         if len(rectangles) < PARALLEL_MIN_RECTANGLES:
             return _clear(*arguments)
         # A few chunks per thread: rectangles blocked early cost less than clear ones.
         return _clear_parallel(*arguments, 4 * numba.get_num_threads())
 
 
-# Batches this large are checked on numba's threads, as the patch features are computed.
-PARALLEL_MIN_RECTANGLES = 512
+def _checked(rectangles) -> np.ndarray:
+    """``(N, 5)`` contiguous float64 rectangles; ValueError when any is not finite."""
+    rectangles = np.ascontiguousarray(np.asarray(rectangles, np.float64).reshape(-1, 5))
+    if not np.all(np.isfinite(rectangles)):
+        raise ValueError("clearance: rectangles must be finite [cx, cy, angle, width, height]")
+    return rectangles
+
+
+def _pixels_seen(shape, bounds, reach: float, camera, table_distance: float):
+    """The pixels the check reads for rectangles that lie inside ``bounds``: those grown by
+    the footprints' reach, in pixels of a neighbour :data:`NEIGHBOUR_HEIGHT` tall (nearer
+    the camera, so bigger), within the image."""
+    rows, cols = shape
+    if bounds is None:
+        return (0, 0, cols - 1, rows - 1)
+    x0, y0, x1, y1 = (int(b) for b in bounds)
+    nearest = max(table_distance - NEIGHBOUR_HEIGHT, 0.05)
+    grow = int(np.ceil(max(camera[0], camera[1]) * reach / nearest)) + 1
+    return (max(x0 - grow, 0), max(y0 - grow, 0), min(x1 + grow, cols - 1),
+            min(y1 + grow, rows - 1))
+
+
+def _table_basis(normal: np.ndarray) -> np.ndarray:
+    """``(2, 3)`` orthonormal axes of the table plane (camera frame)."""
+    seed = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    first = seed - (seed @ normal) * normal
+    first /= np.linalg.norm(first)
+    return np.stack([first, np.cross(normal, first)])
+
+
+def _views(depth, camera, plane, basis, bounds, lowest: float):
+    """The height map (every pixel's height above the table inside ``bounds``, NaN without a
+    reading or outside) and the top view of those pixels (the highest point seen in each
+    table cell, NaN where none was) with its frame ``(x0, y0, cell)``: cell ``(i, j)`` holds
+    the points whose table coordinates (``basis @ point``) lie in
+    ``[x0 + j cell, x0 + (j + 1) cell) x [y0 + i cell, y0 + (i + 1) cell)``. The top view
+    holds only points above ``lowest``, the lowest limit a footprint is held to: nothing
+    lower can block, and the table's own pixels, most of the image, need no binning."""
+    heights = np.full(depth.shape, np.nan, np.float32)
+    low, high = _deproject(depth, camera, plane, basis, *bounds, lowest, heights)
+    if not np.all(np.isfinite(low)):
+        return heights, np.full((1, 1), np.nan, np.float32), np.array([0.0, 0.0, 1.0])
+    span = float(np.max(high - low))
+    cell = max(TOP_VIEW_CELL, span / (TOP_VIEW_MAX_CELLS - 2))
+    # Cells on a fixed lattice (multiples of the cell size), so that which pixels the view
+    # holds does not move the cell boundaries.
+    low = np.floor(low / cell) * cell
+    frame = np.array([low[0], low[1], cell])
+    shape = (int((high[1] - low[1]) / cell) + 1, int((high[0] - low[0]) / cell) + 1)
+    return heights, _top_view(depth, heights, camera, basis, *bounds, lowest, frame,
+                              *shape), frame
+
+
+@numba.njit(cache=True, inline="always")
+def _raised(h, lowest):
+    """Whether a point of height ``h`` goes into the top view (False for NaN)."""
+    return h > lowest and h <= TOP_VIEW_HEIGHT_RANGE
 
 
 @numba.njit(cache=True)
-def _height_map(depth, along_u, along_v, offset):
-    """float32 height above the table of every pixel (:func:`~agents.search.area.plane_terms`),
-    NaN where the depth has no reading."""
-    rows, cols = depth.shape
-    out = np.empty((rows, cols), np.float32)
-    for v in range(rows):
-        for u in range(cols):
+def _deproject(depth, camera, plane, basis, u0, v0, u1, v1, lowest, heights):
+    """Fill ``heights`` inside the inclusive pixel box with each pixel's height above the
+    table; returns the lowest and highest table coordinates of the points
+    :func:`_raised` keeps (inf and -inf when there are none)."""
+    fx, fy, cx, cy = camera[0], camera[1], camera[2], camera[3]
+    low = np.full(2, np.inf)
+    high = np.full(2, -np.inf)
+    for v in range(v0, v1 + 1):
+        for u in range(u0, u1 + 1):
             z = depth[v, u]
-            out[v, u] = (along_u[u] + along_v[v]) * z + offset if z > 0 and z < np.inf \
-                else np.nan
-    return out
+            if not (z > 0 and z < np.inf):
+                continue
+            x, y = (u - cx) / fx * z, (v - cy) / fy * z
+            h = plane[0] * x + plane[1] * y + plane[2] * z + plane[3]
+            heights[v, u] = h
+            if _raised(h, lowest):
+                for k in range(2):
+                    coord = basis[k, 0] * x + basis[k, 1] * y + basis[k, 2] * z
+                    low[k] = min(low[k], coord)
+                    high[k] = max(high[k], coord)
+    return low, high
+
+
+@numba.njit(cache=True)
+def _top_view(depth, heights, camera, basis, u0, v0, u1, v1, lowest, frame, rows, cols):
+    """The highest of the points in each table cell (see :func:`_views`)."""
+    fx, fy, cx, cy = camera[0], camera[1], camera[2], camera[3]
+    top = np.full((rows, cols), np.nan, np.float32)
+    x0, y0, cell = frame[0], frame[1], frame[2]
+    for v in range(v0, v1 + 1):
+        for u in range(u0, u1 + 1):
+            h = heights[v, u]
+            if not _raised(h, lowest):
+                continue
+            z = depth[v, u]
+            x, y = (u - cx) / fx * z, (v - cy) / fy * z
+            j = int((basis[0, 0] * x + basis[0, 1] * y + basis[0, 2] * z - x0) / cell)
+            i = int((basis[1, 0] * x + basis[1, 1] * y + basis[1, 2] * z - y0) / cell)
+            if 0 <= i < rows and 0 <= j < cols and not top[i, j] >= h:
+                top[i, j] = h
+    return top
 
 
 @numba.njit(cache=True, inline="always")
 def _height_at(heights, x, y):
-    """The height the pixel nearest ``(x, y)`` sees; NaN outside the image."""
-    u, v = int(np.floor(x + 0.5)), int(np.floor(y + 0.5))
+    """The height the pixel nearest ``(x, y)`` sees (``np.rint``, as the env rounds); NaN
+    outside the image."""
+    u, v = int(np.rint(x)), int(np.rint(y))
     rows, cols = heights.shape
     if u < 0 or v < 0 or u >= cols or v >= rows:
         return np.nan
@@ -149,12 +289,6 @@ def _on_ray(camera, plane, x, y, height):
     rx, ry = (x - camera[2]) / camera[0], (y - camera[3]) / camera[1]
     t = (height - plane[3]) / (plane[0] * rx + plane[1] * ry + plane[2])
     return t * rx, t * ry, t
-
-
-@numba.njit(cache=True, inline="always")
-def _project(camera, x, y, z):
-    """Pixel of camera-frame point ``(x, y, z)``."""
-    return camera[0] * x / z + camera[2], camera[1] * y / z + camera[3]
 
 
 @numba.njit(cache=True, inline="always")
@@ -197,59 +331,11 @@ def _percentile(values, count, quantile):
 
 
 @numba.njit(cache=True, inline="always")
-def _blocked(heights, camera, plane, centre_x, centre_y, centre_z, axis_x, axis_y, axis_z,
-             extent_a, extent_b, samples_a, samples_b, height, limit, enough):
-    """Whether at least ``enough`` points of a ``samples_a x samples_b`` grid over a horizontal box
-    (``extent_a`` along ``axis``, ``extent_b`` along ``across``, camera frame, centred on
-    ``centre``, put ``height`` above the table) see, along their pixel's ray, a surface
-    above ``limit``.
-
-    The box's pixels are stepped through linearly from its projected centre and axes: a
-    few centimetres of a horizontal plane project affinely to well under a pixel.
-    """
-    lift = height - (plane[0] * centre_x + plane[1] * centre_y + plane[2] * centre_z
-                     + plane[3])
-    x0, y0, z0 = centre_x + lift * plane[0], centre_y + lift * plane[1], \
-        centre_z + lift * plane[2]
-    # across = normal x axis: horizontal, square to the closing axis
-    across_x = plane[1] * axis_z - plane[2] * axis_y
-    across_y = plane[2] * axis_x - plane[0] * axis_z
-    across_z = plane[0] * axis_y - plane[1] * axis_x
-    if z0 <= 0:
-        return False
-    u0, v0 = _project(camera, x0, y0, z0)
-    ua, va = _project(camera, x0 + extent_a * axis_x, y0 + extent_a * axis_y,
-                      z0 + extent_a * axis_z)
-    ub, vb = _project(camera, x0 + extent_b * across_x, y0 + extent_b * across_y,
-                      z0 + extent_b * across_z)
-    ua, va, ub, vb = ua - u0, va - v0, ub - u0, vb - v0  # pixels per box extent
-    count = 0
-    for i in range(samples_a):
-        s = i / (samples_a - 1) - 0.5 if samples_a > 1 else 0.0
-        for j in range(samples_b):
-            t = j / (samples_b - 1) - 0.5 if samples_b > 1 else 0.0
-            if _height_at(heights, u0 + s * ua + t * ub, v0 + s * va + t * vb) > limit:
-                count += 1  # (False for NaN: no reading is no obstacle)
-                if count >= enough:
-                    return True
-    return False
-
-
-@numba.njit(cache=True, inline="always")
-def _check(heights, camera, plane, rectangle, p, samples, buffer):
-    """Whether one rectangle is clear (see the module docstring; ``p`` =
-    :meth:`FingerClearance.parameters`).
-
-    Geometry in the camera frame, heights along the table normal ``plane[:3]``: the grasp
-    is placed as :func:`grasp_env.geometry.grasp_pose.rectangle_to_pose` places it, and each
-    footprint is looked at along the rays through it, at its bottom and (pads) its top.
-    """
-    grasp_depth, pad_floor, pad_half_height, half_open_max, opening_margin = p[0:5]
-    pad_thickness, pad_length, palm_height, palm_half_x, palm_half_y = p[5:10]
-    palm_half_z, tolerance, enough, strip_along, strip_across, quantile = p[10:16]
+def _surface_height(heights, rectangle, samples, strip_along, strip_across, quantile, buffer):
+    """The surface the jaws close around, as the env reads it: the high percentile of the
+    heights under the rectangle's central strip; NaN where none of it has a reading."""
     cx, cy, angle, width, height = rectangle
-    ax, ay = np.cos(angle), -np.sin(angle)  # the closing axis (rectangles.closing_direction)
-    # The surface the jaws close around: the strip's high percentile, as the env reads it.
+    ax, ay = np.cos(angle), -np.sin(angle)
     count = 0
     for i in range(samples[0]):
         s = (i / (samples[0] - 1) - 0.5) * width * strip_along
@@ -260,64 +346,105 @@ def _check(heights, camera, plane, rectangle, p, samples, buffer):
                 buffer[count] = h
                 count += 1
     if count == 0:
-        return False  # nothing under the rectangle: the env cannot place this grasp
-    surface = _percentile(buffer, count, quantile)
-    # The grasp: centre and closing axis where the rectangle's rays meet the surface.
-    x, y, z = _on_ray(camera, plane, cx, cy, surface)
-    xa, ya, za = _on_ray(camera, plane, cx - 0.5 * width * ax, cy - 0.5 * width * ay, surface)
-    xb, yb, zb = _on_ray(camera, plane, cx + 0.5 * width * ax, cy + 0.5 * width * ay, surface)
-    opening = np.sqrt((xb - xa) ** 2 + (yb - ya) ** 2 + (zb - za) ** 2)
-    if not opening > 0:
-        return False
-    axis_x, axis_y, axis_z = (xb - xa) / opening, (yb - ya) / opening, (zb - za) / opening
-    pad_centre = max(surface - grasp_depth, pad_floor)
-    pad_bottom = pad_centre - pad_half_height
-    reach = min(0.5 * (opening + opening_margin), half_open_max) + 0.5 * pad_thickness
-    for side in (-1.0, 1.0):
-        foot_x, foot_y = x + side * reach * axis_x, y + side * reach * axis_y
-        foot_z = z + side * reach * axis_z
-        for level in (pad_bottom, pad_bottom + 2 * pad_half_height):
-            if _blocked(heights, camera, plane, foot_x, foot_y, foot_z, axis_x, axis_y,
-                        axis_z, pad_thickness, pad_length, samples[2], samples[3], level,
-                        pad_bottom + tolerance, enough):
-                return False
-    palm_bottom = pad_centre + palm_height - palm_half_z
-    return not _blocked(heights, camera, plane, x, y, z, axis_x, axis_y, axis_z,
-                        2 * palm_half_x,
-                        2 * palm_half_y, samples[4], samples[5], palm_bottom,
-                        palm_bottom + tolerance, enough)
-
-
-def _sample_counts(p) -> np.ndarray:
-    """Sample grids (along, across) of the strip, a pad's footprint and the palm's, as one
-    int64 array of six: the footprints' samples at most their spacing apart."""
-    pad_thickness, pad_length, palm_half_x, palm_half_y = p[5], p[6], p[8], p[9]
-    pad_spacing, palm_spacing = p[16], p[17]
-
-    def grid(a, b, spacing):
-        return [int(np.ceil(a / spacing)) + 1, int(np.ceil(b / spacing)) + 1]
-
-    return np.array([*SAMPLES, *grid(pad_thickness, pad_length, pad_spacing),
-                     *grid(2 * palm_half_x, 2 * palm_half_y, palm_spacing)], np.int64)
+        return np.nan
+    return _percentile(buffer, count, quantile)
 
 
 @numba.njit(cache=True)
-def _clear(heights, camera, plane, rectangles, p, samples):
-    """:func:`_check` of every rectangle (``samples``: :func:`_sample_counts`)."""
+def _surface_heights(heights, rectangles, p, samples):
+    """:func:`_surface_height` of every rectangle."""
+    out = np.empty(len(rectangles))
+    buffer = np.empty(samples[0] * samples[1])
+    for k in range(len(rectangles)):
+        out[k] = _surface_height(heights, rectangles[k], samples, p[13], p[14], p[15], buffer)
+    return out
+
+
+@numba.njit(cache=True, inline="always")
+def _blocked(top, frame, centre_x, centre_y, axis_x, axis_y, extent_a, extent_b, samples_a,
+             samples_b, limit, enough):
+    """Whether at least ``enough`` points of a ``samples_a x samples_b`` grid over a box on
+    the table (table coordinates: centre, unit ``axis``, ``extent_a`` along it, ``extent_b``
+    across it) lie in top-view cells whose highest point is above ``limit``."""
+    x0, y0, cell = frame[0], frame[1], frame[2]
+    rows, cols = top.shape
+    count = 0
+    for i in range(samples_a):
+        s = (i / (samples_a - 1) - 0.5) * extent_a if samples_a > 1 else 0.0
+        for j in range(samples_b):
+            t = (j / (samples_b - 1) - 0.5) * extent_b if samples_b > 1 else 0.0
+            x = centre_x + s * axis_x - t * axis_y
+            y = centre_y + s * axis_y + t * axis_x
+            c, r = int(np.floor((x - x0) / cell)), int(np.floor((y - y0) / cell))
+            if 0 <= r < rows and 0 <= c < cols and top[r, c] > limit:  # NaN: nothing seen
+                count += 1
+                if count >= enough:
+                    return True
+    return False
+
+
+@numba.njit(cache=True, inline="always")
+def _check(heights, top, frame, camera, plane, basis, rectangle, p, samples, buffer):
+    """Whether one rectangle is clear (see the module docstring; ``p`` =
+    :meth:`FingerClearance.parameters`, ``samples`` = :meth:`FingerClearance.sample_counts`)."""
+    grasp_depth, pad_floor, pad_half_height, max_opening, opening_margin = p[0:5]
+    pad_thickness, pad_length, palm_height, palm_half_x, palm_half_y = p[5:10]
+    palm_half_z, tolerance, enough, strip_along, strip_across, quantile = p[10:16]
+    surface = _surface_height(heights, rectangle, samples, strip_along, strip_across,
+                              quantile, buffer)
+    if not surface == surface:
+        return False  # nothing under the rectangle: the env cannot place this grasp
+    cx, cy, angle, width = rectangle[0], rectangle[1], rectangle[2], rectangle[3]
+    ax, ay = np.cos(angle), -np.sin(angle)  # the closing axis (rectangles.closing_direction)
+    # The grasp: centre and closing axis where the rectangle's rays meet the surface, in
+    # table coordinates.
+    x, y, z = _on_ray(camera, plane, cx, cy, surface)
+    xa, ya, za = _on_ray(camera, plane, cx - 0.5 * width * ax, cy - 0.5 * width * ay, surface)
+    xb, yb, zb = _on_ray(camera, plane, cx + 0.5 * width * ax, cy + 0.5 * width * ay, surface)
+    centre_x = basis[0, 0] * x + basis[0, 1] * y + basis[0, 2] * z
+    centre_y = basis[1, 0] * x + basis[1, 1] * y + basis[1, 2] * z
+    dx, dy, dz = xb - xa, yb - ya, zb - za
+    along_x = basis[0, 0] * dx + basis[0, 1] * dy + basis[0, 2] * dz
+    along_y = basis[1, 0] * dx + basis[1, 1] * dy + basis[1, 2] * dz
+    opening = np.sqrt(along_x**2 + along_y**2)  # both ends at one height: all of it lies flat
+    if not 0 < opening <= max_opening:
+        return False  # the env refuses a grasp wider than the jaws open (too_wide)
+    axis_x, axis_y = along_x / opening, along_y / opening
+    pad_centre = max(surface - grasp_depth, pad_floor)
+    pad_bottom = pad_centre - pad_half_height
+    # GripperGeometry.half_opening: the inner faces this far out, the pad centres half a
+    # pad further.
+    reach = min(0.5 * (opening + opening_margin), 0.5 * max_opening) + 0.5 * pad_thickness
+    for side in (-1.0, 1.0):
+        if _blocked(top, frame, centre_x + side * reach * axis_x, centre_y + side * reach * axis_y,
+                    axis_x, axis_y, pad_thickness, pad_length, samples[2], samples[3],
+                    pad_bottom + tolerance, enough):
+            return False
+    palm_bottom = pad_centre + palm_height - palm_half_z
+    return not _blocked(top, frame, centre_x, centre_y, axis_x, axis_y, 2 * palm_half_x,
+                        2 * palm_half_y, samples[4], samples[5], palm_bottom + tolerance,
+                        enough)
+
+
+@numba.njit(cache=True)
+def _clear(heights, top, frame, camera, plane, basis, rectangles, p, samples):
+    """:func:`_check` of every rectangle."""
     out = np.zeros(len(rectangles), np.bool_)
     buffer = np.empty(samples[0] * samples[1])
     for k in range(len(rectangles)):
-        out[k] = _check(heights, camera, plane, rectangles[k], p, samples, buffer)
+        out[k] = _check(heights, top, frame, camera, plane, basis, rectangles[k], p, samples,
+                        buffer)
     return out
 
 
 @numba.njit(cache=True, parallel=True)
-def _clear_parallel(heights, camera, plane, rectangles, p, samples, chunks):
+def _clear_parallel(heights, top, frame, camera, plane, basis, rectangles, p, samples, chunks):
     """:func:`_clear` on numba's threads, in ``chunks`` runs of rectangles."""
     n = len(rectangles)
     out = np.zeros(n, np.bool_)
     for chunk in numba.prange(chunks):
         buffer = np.empty(samples[0] * samples[1])
         for k in range(chunk * n // chunks, (chunk + 1) * n // chunks):
-            out[k] = _check(heights, camera, plane, rectangles[k], p, samples, buffer)
+            out[k] = _check(heights, top, frame, camera, plane, basis, rectangles[k], p,
+                            samples, buffer)
     return out

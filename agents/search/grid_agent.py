@@ -10,7 +10,7 @@ import numpy as np
 from agents.perception.patches import warm_up
 from agents.search.area import AreaConfig, SearchArea, find_search_area
 from agents.search.base import LayerTrace, SearchAgent, SearchResult, validate_observation
-from agents.search.clearance import FingerClearance
+from agents.search.clearance import PARALLEL_MIN_RECTANGLES, FingerClearance
 from agents.search.pyramid_image import ImageLayer, crop_layer
 from agents.search.scoring import DefaultScorer
 from agents.search.space import DEFAULT_SIZES, Grid, SearchSpace
@@ -48,11 +48,14 @@ def resolve_area(fixed: SearchArea | None, config: AreaConfig, depth, intrinsics
 
 
 def _warm_clearance(clearance: FingerClearance) -> None:
-    """Compile the clearance kernel on a tiny image, so no timed search pays for it."""
-    depth = np.full((8, 8), 0.8, np.float32)
-    view = clearance.view(depth, np.array([[525.0, 0, 4], [0, 525.0, 4], [0, 0, 1]]),
+    """Compile the clearance kernels (serial and parallel) on a small image, so that no
+    timed search pays for it."""
+    depth = np.full((64, 64), 0.8, np.float32)
+    depth[28:36, 28:36] = 0.78  # something in the top view
+    view = clearance.view(depth, np.array([[525.0, 0, 32], [0, 525.0, 32], [0, 0, 1]]),
                           np.array([0.0, 0.0, -1.0, 0.8]))
-    view(np.array([[4.0, 4.0, 0.0, 6.0, 4.0]]))
+    for count in (1, PARALLEL_MIN_RECTANGLES):
+        view(np.tile([32.0, 32.0, 0.0, 30.0, 20.0], (count, 1)))
 
 
 class GridSearchAgent(SearchAgent):
@@ -141,7 +144,8 @@ class GridSearchAgent(SearchAgent):
         plane = area.plane
         if plane is None:  # a fixed area: the table was never looked for
             plane = find_search_area(depth, intrinsics, self.area_config).plane
-        return self.clearance.view(depth, intrinsics, plane)
+        bounds = area.padded_bounds(self.space.reach, depth.shape)  # the rectangles' reach
+        return self.clearance.view(depth, intrinsics, plane, bounds)
 
 
 def layer_trace(name, grid: Grid, idx, scores, best: int, seconds: float) -> LayerTrace:

@@ -106,6 +106,8 @@ class PyramidSearch(GridSearchAgent):
             layer_start = time.perf_counter()
             if seeds is None:
                 idx = grid.full(stride=2**level)
+                if len(idx) == 0:  # every coarse centre blocked: start from all the clear ones
+                    idx = grid.full()
                 if len(idx) == 0:  # no candidate the gripper can reach
                     return SearchResult.nothing_found(time.perf_counter() - start)
             else:

@@ -2,9 +2,10 @@
 
 import xml.etree.ElementTree as ET
 
+import numpy as np
 import pytest
 
-from grasp_env.gripper import GRASP_DEPTH, gripper_geometry
+from grasp_env.gripper import GRASP_DEPTH, OPENING_MARGIN, gripper_geometry
 from grasp_env.paths import asset_path
 
 
@@ -28,3 +29,11 @@ def test_grasp_height_goes_below_the_surface_but_not_under_the_floor():
     low = g.grasp_height(0.752, table_z=0.75)
     assert low == pytest.approx(0.75 + g.pad_floor)
     assert low - g.pad_height / 2 > 0.75  # the pad bottoms stay above the table
+
+
+def test_the_jaws_open_a_margin_wider_than_asked_but_never_beyond_fully_open():
+    g = gripper_geometry()
+    assert g.half_opening(0.04) == pytest.approx(0.5 * (0.04 + OPENING_MARGIN))
+    assert g.half_opening(1.0) == pytest.approx(g.max_opening / 2)
+    np.testing.assert_allclose(g.half_opening([0.0, 1.0]), [OPENING_MARGIN / 2,
+                                                            g.max_opening / 2])

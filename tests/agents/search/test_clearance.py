@@ -9,7 +9,8 @@ from agents.search import make
 from agents.search.area import find_search_area
 from agents.search.clearance import FingerClearance, _percentile
 from agents.search.space import Grid, SearchSpace
-from grasp_env.gripper import gripper_geometry
+from grasp_env.geometry.grasp_pose import NoDepthError, surface_height
+from grasp_env.gripper import OPENING_MARGIN, gripper_geometry
 
 from .synthetic import KINECT, table_depth
 
@@ -33,6 +34,18 @@ def clear(depth, *rectangles, rule=None):
 
 # A 4 cm wide (26 px), 3 cm tall box at the image centre, long along y.
 BOX = (307, 200, 332, 280, 0.03)
+CX, CY = float(KINECT[0, 2]), float(KINECT[1, 2])
+
+
+def column(distance, height=0.0):
+    """Image column of a point ``distance`` metres right of the optical axis, ``height`` up."""
+    return CX + distance * FX / (0.8 - height)
+
+
+def inner_face(width_px, surface=0.0):
+    """Distance (m) from the grasp centre to an open pad's inner face, for a rectangle
+    ``width_px`` wide grasping at ``surface`` (the opening rule of the grasp script)."""
+    return float(gripper_geometry().half_opening(width_px * (0.8 - surface) / FX))
 
 
 def test_a_grasp_across_a_lone_box_is_clear_and_one_inside_its_top_is_blocked():
@@ -88,8 +101,99 @@ def test_tilted_tables_and_rotated_grasps_give_the_same_answer():
     tilted = table_depth(tilt=(0.05, -0.03))
     tilted[BOX[1] : BOX[3] + 1, BOX[0] : BOX[2] + 1] -= BOX[4]
     for angle in (0.0, np.deg2rad(15.0), -np.deg2rad(15.0)):
-        rects = [[320, 240, angle, 50, 28], [320, 240, angle, 20, 28]]
+        rects = [[320, 240, angle, 50, 28], [320, 240, angle, 12, 28]]
         assert clear(flat, *rects).tolist() == clear(tilted, *rects).tolist() == [True, False]
+
+
+@pytest.mark.parametrize("height", [0.03, 0.06, 0.10])
+@pytest.mark.parametrize("offset", [0, 150])
+def test_a_rectangle_as_wide_as_a_tall_box_is_clear_anywhere_in_the_image(height, offset):
+    """The pads come down 5 mm (half the opening margin) beside the box: clear at the image
+    centre and off it, where the slanted view hides the far pad behind the box's top."""
+    x0, y0 = 307 + offset, 200 + offset // 2
+    depth = scene((x0, y0, x0 + 25, y0 + 60, height))
+    assert clear(depth, [x0 + 12.5, y0 + 30, 0.0, 26, 28])[0]
+
+
+def test_only_the_pad_of_the_rotated_grasp_that_lands_on_a_block_is_blocked():
+    low = (310, 230, 330, 250, 0.01)
+    reach = (inner_face(40) + 0.5 * gripper_geometry().pad_thickness) * FX / 0.8  # px
+    angle = np.deg2rad(30.0)
+    u, v = CX + reach * np.cos(angle), CY - reach * np.sin(angle)  # +30 degrees' right pad
+    block = (int(u) - 4, int(v) - 4, int(u) + 4, int(v) + 4, 0.02)
+    depth = scene(low, block)
+    assert clear(depth, [CX, CY, -angle, 40, 28], [CX, CY, angle, 40, 28]).tolist() == [
+        True, False]
+
+
+def test_a_neighbour_is_hit_inside_the_pads_thickness_and_missed_beyond_it():
+    low = (310, 230, 330, 250, 0.01)
+    face = inner_face(40, 0.01)
+    thickness = gripper_geometry().pad_thickness
+
+    def neighbour_at(distance):  # a 2 cm tall block from ``distance`` out, 3 cm wide
+        return (int(np.ceil(column(distance, 0.02))), 200, int(column(distance + 0.03, 0.02)),
+                280, 0.02)
+
+    rect = [CX, CY, 0.0, 40, 28]
+    assert not clear(scene(low, neighbour_at(face + 0.7 * thickness)), rect)[0]
+    assert clear(scene(low, neighbour_at(face + thickness + 0.004)), rect)[0]
+
+
+def test_the_opening_margin_keeps_the_pads_off_a_wall_just_beside_the_rectangle():
+    low = (310, 230, 330, 250, 0.01)
+    half_width = 0.5 * 40 * (0.8 - 0.01) / FX
+    face = inner_face(40, 0.01)
+    assert face - half_width == pytest.approx(OPENING_MARGIN / 2)
+    # A 2 cm tall, one-pixel wall inside the margin, more than a top-view cell (2 mm) before
+    # the pads begin: clear; without the margin the pads would come down on it.
+    first = int(np.ceil(column(half_width + 0.0005, 0.02)))
+    wall = (first, 200, first, 280, 0.02)
+    assert (first - CX) * (0.8 - 0.02) / FX < face - 0.002
+    assert clear(scene(low, wall), [CX, CY, 0.0, 40, 28])[0]
+    no_margin = type(gripper_geometry())(**{**gripper_geometry().__dict__,
+                                            "max_opening": 2 * half_width + 1e-6})
+    assert not clear(scene(low, wall), [CX, CY, 0.0, 40, 28],
+                     rule=FingerClearance(no_margin))[0]
+
+
+def test_the_pads_height_follows_the_strips_high_percentile_not_its_median():
+    """A strip a third on a 6 cm wall grasps at the wall's top: the pads stop 2.5 cm up,
+    above a 2 cm neighbour under one of them (at the median, the floor, they would hit it)."""
+    wall = (int(CX) + 6, 200, int(CX) + 20, 280, 0.06)
+    neighbour = (int(CX) - 45, 200, int(CX) - 30, 280, 0.02)
+    rect = [CX, CY, 0.0, 60, 28]
+    view = FingerClearance().view(scene(wall, neighbour), KINECT,
+                                  find_search_area(scene(wall, neighbour), KINECT).plane)
+    assert view.surface_heights([rect])[0] == pytest.approx(0.06, abs=1e-3)
+    assert view([rect])[0]
+    taller = neighbour[:4] + (0.03,)  # above the pads' bottom (2.5 cm) and the tolerance
+    assert not clear(scene(wall, taller), rect)[0]
+
+
+def test_the_surface_height_is_the_envs():
+    rng = np.random.default_rng(4)
+    depth = scene((250, 180, 300, 260, 0.05), (330, 200, 400, 230, 0.012), (300, 280, 340, 300,
+                                                                            0.09))
+    depth += rng.normal(0, 0.0015, depth.shape).astype(np.float32)
+    depth[rng.random(depth.shape) < 0.05] = 0.0
+    depth[150:170, 380:420] = 0.0  # a hole bigger than a strip
+    pose = np.array([[1.0, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 0.8], [0, 0, 0, 1]])
+    view = FingerClearance().view(depth, KINECT, np.array([0.0, 0.0, -1.0, 0.8]))
+    rects = np.column_stack([
+        rng.integers(220, 440, 400) + rng.choice([0.0, 0.5], 400),
+        rng.integers(140, 320, 400) + rng.choice([0.0, 0.5], 400),
+        rng.uniform(-np.pi / 2, np.pi / 2, 400), rng.choice([36.0, 50.0, 64.0], 400),
+        np.full(400, 28.0)])
+    rects[:3] = [[400, 160, 0.0, 20, 10], [400.5, 160.5, 0.3, 16, 8], [250, 180, 0.0, 50, 28]]
+    ours = view.surface_heights(rects)
+    for rect, height in zip(rects, ours, strict=True):
+        try:
+            env = surface_height(rect, depth, KINECT.astype(np.float64), pose)
+        except NoDepthError:
+            env = np.nan
+        np.testing.assert_allclose(height, env, atol=2e-6, equal_nan=True)
+    assert np.isnan(ours[:2]).all() and np.isfinite(ours[2:]).all()
 
 
 def test_the_surface_percentile_is_numpys():
@@ -143,6 +247,7 @@ def test_a_fixed_area_finds_the_table_for_the_check():
     assert clear(depth, *rects).all()
 
 
+@pytest.mark.slow
 def test_blocked_grasps_collide_in_the_simulator_and_clear_ones_do_not():
     """The prediction against MuJoCo: grasps on a pile's objects, half the check passes and
     half it blocks, each executed from the same settled pile."""
