@@ -118,7 +118,8 @@ class FingerClearance:
     def reach(self) -> float:
         """How far (metres, on the table) a footprint reaches from a grasp's centre."""
         g = self.geometry()
-        return float(max(g.max_opening / 2 + g.pad_thickness, np.hypot(*g.palm_half_size[:2])))
+        return float(max(np.hypot(g.max_opening / 2 + g.pad_thickness, g.pad_length / 2),
+                         np.hypot(*g.palm_half_size[:2])))
 
     def view(self, depth: np.ndarray, intrinsics: np.ndarray, plane,
              bounds=None) -> ClearanceView | None:
@@ -185,9 +186,15 @@ def _pixels_seen(shape, bounds, reach: float, camera, table_distance: float):
         return (0, 0, cols - 1, rows - 1)
     x0, y0, x1, y1 = (int(b) for b in bounds)
     nearest = max(table_distance - NEIGHBOUR_HEIGHT, 0.05)
-    grow = int(np.ceil(max(camera[0], camera[1]) * reach / nearest)) + 1
-    return (max(x0 - grow, 0), max(y0 - grow, 0), min(x1 + grow, cols - 1),
-            min(y1 + grow, rows - 1))
+
+    def grow(focal, centre, low, high):
+        # The footprints' reach, plus the parallax of a tall neighbour's top: off the
+        # optical axis it shows up this much further out than its foot.
+        off_axis = max(abs(low - centre), abs(high - centre))
+        return int(np.ceil((focal * reach + off_axis * NEIGHBOUR_HEIGHT) / nearest)) + 1
+
+    gx, gy = grow(camera[0], camera[2], x0, x1), grow(camera[1], camera[3], y0, y1)
+    return (max(x0 - gx, 0), max(y0 - gy, 0), min(x1 + gx, cols - 1), min(y1 + gy, rows - 1))
 
 
 def _table_basis(normal: np.ndarray) -> np.ndarray:
@@ -287,7 +294,10 @@ def _on_ray(camera, plane, x, y, height):
     """Camera-frame point ``(X, Y, Z)`` where the ray of pixel ``(x, y)`` is ``height``
     above the table."""
     rx, ry = (x - camera[2]) / camera[0], (y - camera[3]) / camera[1]
-    t = (height - plane[3]) / (plane[0] * rx + plane[1] * ry + plane[2])
+    slope = plane[0] * rx + plane[1] * ry + plane[2]
+    if slope == 0:  # a ray parallel to the table never reaches that height
+        return np.nan, np.nan, np.nan
+    t = (height - plane[3]) / slope
     return t * rx, t * ry, t
 
 
@@ -331,17 +341,27 @@ def _percentile(values, count, quantile):
 
 
 @numba.njit(cache=True, inline="always")
+def _linspace_half(i, n):
+    """``np.linspace(-0.5, 0.5, n)[i]``, bit for bit."""
+    if n == 1:
+        return -0.5
+    return 0.5 if i == n - 1 else i * (1.0 / (n - 1)) + -0.5
+
+
+@numba.njit(cache=True, inline="always")
 def _surface_height(heights, rectangle, samples, strip_along, strip_across, quantile, buffer):
     """The surface the jaws close around, as the env reads it: the high percentile of the
     heights under the rectangle's central strip; NaN where none of it has a reading."""
     cx, cy, angle, width, height = rectangle
     ax, ay = np.cos(angle), -np.sin(angle)
     count = 0
+    # The points in the env's own float operations (np.linspace, then s along + t across,
+    # then the centre), so that they round to the same pixels at .5 ties.
     for i in range(samples[0]):
-        s = (i / (samples[0] - 1) - 0.5) * width * strip_along
+        s = _linspace_half(i, samples[0]) * width * strip_along
         for j in range(samples[1]):
-            t = (j / (samples[1] - 1) - 0.5) * height * strip_across
-            h = _height_at(heights, cx + s * ax - t * ay, cy + s * ay + t * ax)
+            t = _linspace_half(j, samples[1]) * height * strip_across
+            h = _height_at(heights, (s * ax + t * -ay) + cx, (s * ay + t * ax) + cy)
             if h == h:
                 buffer[count] = h
                 count += 1

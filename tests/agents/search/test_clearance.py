@@ -196,6 +196,92 @@ def test_the_surface_height_is_the_envs():
     assert np.isnan(ours[:2]).all() and np.isfinite(ours[2:]).all()
 
 
+def test_grid_rectangles_on_pixel_ties_read_the_envs_pixels():
+    """Integer centres, widths of 50 px at 0 and +-90 degrees put strip samples on exact .5
+    ties, near the image edge too: they must round as the env rounds them."""
+    rng = np.random.default_rng(5)
+    depth = (0.7 + 0.1 * rng.random((480, 640))).astype(np.float32)  # every pixel differs
+    pose = np.array([[1.0, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 0.8], [0, 0, 0, 1]])
+    view = FingerClearance().view(depth, KINECT, np.array([0.0, 0.0, -1.0, 0.8]))
+    grid = np.stack(np.meshgrid(np.arange(2, 640, 13.0), np.arange(2, 480, 11.0)), -1)
+    centres = grid.reshape(-1, 2)
+    rects = np.concatenate([np.column_stack([centres + shift, np.full(len(centres), angle),
+                                             np.full(len(centres), 50.0),
+                                             np.full(len(centres), 28.0)])
+                            for angle in (0.0, np.pi / 2, -np.pi / 2, np.deg2rad(45.0))
+                            for shift in (0.0, 0.5)])
+    ours = view.surface_heights(rects)
+    for rect, height in zip(rects, ours, strict=True):
+        try:
+            env = surface_height(rect, depth, KINECT.astype(np.float64), pose)
+        except NoDepthError:
+            env = np.nan
+        np.testing.assert_allclose(height, env, atol=2e-6, equal_nan=True)
+
+
+def test_a_rectangle_wider_than_the_jaws_open_is_no_grasp():
+    depth = scene((300, 200, 340, 280, 0.01))
+    assert 70 * 0.79 / FX > gripper_geometry().max_opening
+    assert clear(depth, [CX, CY, 0.0, 60, 28]).tolist() == [True]
+    assert clear(depth, [CX, CY, 0.0, 70, 28]).tolist() == [False]
+
+
+def test_a_low_neighbour_blocks_only_above_the_pads_bottom_and_the_tolerance():
+    """A pad at the floor has its bottom 2 mm up: a 5 mm neighbour under it is within the
+    4 mm tolerance, a 1 cm one is not, and without a tolerance the 5 mm one blocks too."""
+    low = (310, 230, 330, 250, 0.01)
+    face = inner_face(40, 0.01)
+
+    def neighbour(height):
+        return (int(np.ceil(column(face + 0.002, height))), 200,
+                int(column(face + 0.03, height)), 280, height)
+
+    rect = [CX, CY, 0.0, 40, 28]
+    assert clear(scene(low, neighbour(0.005)), rect)[0]
+    assert not clear(scene(low, neighbour(0.010)), rect)[0]
+    assert not clear(scene(low, neighbour(0.005)), rect, rule=FingerClearance(tolerance=0.0))[0]
+
+
+def ray_cast(boxes, shape=(480, 640)):
+    """Depth of a flat table 0.8 m away with boxes ``(x0, x1, y0, y1, height)`` (table metres,
+    camera axes) seen as a pinhole sees them: tops and the sides that face the camera."""
+    rows, cols = shape
+    u, v = np.meshgrid(np.arange(cols, dtype=float), np.arange(rows, dtype=float))
+    rx, ry = (u - CX) / FX, (v - CY) / FX
+    depth = np.full(shape, 0.8)
+    for x0, x1, y0, y1, height in boxes:
+        top = 0.8 - height
+        hits = [np.where((rx * top >= x0) & (rx * top <= x1) & (ry * top >= y0)
+                         & (ry * top <= y1), top, np.inf)]
+        for wall, ray, other, lo, hi in ((x0, rx, ry, y0, y1), (x1, rx, ry, y0, y1),
+                                         (y0, ry, rx, x0, x1), (y1, ry, rx, x0, x1)):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                z = wall / ray
+            ok = (z >= top) & (z <= 0.8) & (other * z >= lo) & (other * z <= hi)
+            hits.append(np.where(ok, z, np.inf))
+        depth = np.minimum(depth, np.min(hits, axis=0))
+    return depth.astype(np.float32)
+
+
+def test_a_tall_neighbour_off_the_optical_axis_is_seen_from_a_search_areas_bounds():
+    """0.2 m off-axis, the top of a 30 cm neighbour under a pad shows up far outside the
+    rectangle's pixels: a view that reads only around the search area must still see it."""
+    g = gripper_geometry()
+    x = 0.2
+    low = (x - 0.015, x + 0.015, -0.04, 0.04, 0.01)
+    face = float(g.half_opening(0.06))
+    tall = (x + face + 0.002, x + face + 0.06, -0.04, 0.04, 0.30)
+    depth = ray_cast([low, tall])
+    plane = np.array([0.0, 0.0, -1.0, 0.8])
+    u = CX + x * FX / 0.79
+    rect = [u, CY, 0.0, 0.06 * FX / 0.79, 28.0]
+    rule = FingerClearance()
+    bounds = (int(u) - 30, int(CY) - 30, int(u) + 30, int(CY) + 30)
+    assert not rule.view(depth, KINECT, plane)([rect])[0]
+    assert not rule.view(depth, KINECT, plane, bounds)([rect])[0]
+    assert rule.view(ray_cast([low]), KINECT, plane, bounds)([rect])[0]
+
+
 def test_the_surface_percentile_is_numpys():
     rng = np.random.default_rng(0)
     for count in (1, 2, 7, 135):
