@@ -70,7 +70,7 @@ class GridSearchAgent(SearchAgent):
         clearance: Skip the candidates whose open pads or palm would come down on
             something (:class:`~agents.search.clearance.FingerClearance`): True (the
             default) checks with the simulated gripper's sizes, a ``FingerClearance``
-            with its own, False scores every candidate (the paper's search).
+            with its own, False (or None) scores every candidate (the paper's search).
     """
 
     name = "grid"
@@ -102,8 +102,7 @@ class GridSearchAgent(SearchAgent):
         """Compile the feature kernels and load the default evaluators (see SearchAgent)."""
         warm_up()
         if self.clearance is not None:
-            self.clearance.geometry()
-            _warm_clearance(self.clearance)
+            _warm_clearance(self.clearance)  # reads the gripper's sizes too
         for scorer in self.scorers():
             if isinstance(scorer, DefaultScorer):
                 scorer.load()
@@ -135,7 +134,6 @@ class GridSearchAgent(SearchAgent):
         grid = Grid(self.space, area, self.coarsest_stride, self.reachable(area, depth, intrinsics))
         bounds = area.padded_bounds(self.space.reach + PATCH_PAD, depth.shape)
         return grid, crop_layer(rgb, depth, intrinsics, bounds)
-
 
     def reachable(self, area: SearchArea, depth, intrinsics):
         """The clearance check on this depth image (None when off or no table is found)."""

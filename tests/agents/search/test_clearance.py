@@ -171,6 +171,21 @@ def test_the_pads_height_follows_the_strips_high_percentile_not_its_median():
     assert not clear(scene(wall, taller), rect)[0]
 
 
+def surfaces_match_the_envs(depth, rects) -> np.ndarray:
+    """The check's surface heights of ``rects`` on ``depth`` (a flat table 0.8 m below a
+    camera looking straight down), asserted equal to the env's; returns them."""
+    pose = np.array([[1.0, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 0.8], [0, 0, 0, 1]])
+    ours = FingerClearance().view(depth, KINECT, np.array([0.0, 0.0, -1.0, 0.8])
+                                  ).surface_heights(rects)
+    for rect, height in zip(rects, ours, strict=True):
+        try:
+            env = surface_height(rect, depth, KINECT.astype(np.float64), pose)
+        except NoDepthError:
+            env = np.nan
+        np.testing.assert_allclose(height, env, atol=2e-6, equal_nan=True)
+    return ours
+
+
 def test_the_surface_height_is_the_envs():
     rng = np.random.default_rng(4)
     depth = scene((250, 180, 300, 260, 0.05), (330, 200, 400, 230, 0.012), (300, 280, 340, 300,
@@ -178,21 +193,13 @@ def test_the_surface_height_is_the_envs():
     depth += rng.normal(0, 0.0015, depth.shape).astype(np.float32)
     depth[rng.random(depth.shape) < 0.05] = 0.0
     depth[150:170, 380:420] = 0.0  # a hole bigger than a strip
-    pose = np.array([[1.0, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 0.8], [0, 0, 0, 1]])
-    view = FingerClearance().view(depth, KINECT, np.array([0.0, 0.0, -1.0, 0.8]))
     rects = np.column_stack([
         rng.integers(220, 440, 400) + rng.choice([0.0, 0.5], 400),
         rng.integers(140, 320, 400) + rng.choice([0.0, 0.5], 400),
         rng.uniform(-np.pi / 2, np.pi / 2, 400), rng.choice([36.0, 50.0, 64.0], 400),
         np.full(400, 28.0)])
     rects[:3] = [[400, 160, 0.0, 20, 10], [400.5, 160.5, 0.3, 16, 8], [250, 180, 0.0, 50, 28]]
-    ours = view.surface_heights(rects)
-    for rect, height in zip(rects, ours, strict=True):
-        try:
-            env = surface_height(rect, depth, KINECT.astype(np.float64), pose)
-        except NoDepthError:
-            env = np.nan
-        np.testing.assert_allclose(height, env, atol=2e-6, equal_nan=True)
+    ours = surfaces_match_the_envs(depth, rects)
     assert np.isnan(ours[:2]).all() and np.isfinite(ours[2:]).all()
 
 
@@ -201,8 +208,6 @@ def test_grid_rectangles_on_pixel_ties_read_the_envs_pixels():
     ties, near the image edge too: they must round as the env rounds them."""
     rng = np.random.default_rng(5)
     depth = (0.7 + 0.1 * rng.random((480, 640))).astype(np.float32)  # every pixel differs
-    pose = np.array([[1.0, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 0.8], [0, 0, 0, 1]])
-    view = FingerClearance().view(depth, KINECT, np.array([0.0, 0.0, -1.0, 0.8]))
     grid = np.stack(np.meshgrid(np.arange(2, 640, 13.0), np.arange(2, 480, 11.0)), -1)
     centres = grid.reshape(-1, 2)
     rects = np.concatenate([np.column_stack([centres + shift, np.full(len(centres), angle),
@@ -210,13 +215,7 @@ def test_grid_rectangles_on_pixel_ties_read_the_envs_pixels():
                                              np.full(len(centres), 28.0)])
                             for angle in (0.0, np.pi / 2, -np.pi / 2, np.deg2rad(45.0))
                             for shift in (0.0, 0.5)])
-    ours = view.surface_heights(rects)
-    for rect, height in zip(rects, ours, strict=True):
-        try:
-            env = surface_height(rect, depth, KINECT.astype(np.float64), pose)
-        except NoDepthError:
-            env = np.nan
-        np.testing.assert_allclose(height, env, atol=2e-6, equal_nan=True)
+    surfaces_match_the_envs(depth, rects)
 
 
 def test_a_rectangle_wider_than_the_jaws_open_is_no_grasp():
