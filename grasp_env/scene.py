@@ -59,7 +59,6 @@ class Scene:
     kinect_camera: int
     overview_camera: int
     home_key: int
-    grip_max: float
     tcp_site: int
     box_mocap: int | None = None
     """The mocap index of the pile box's walls (:func:`build_scene` with ``box=``), or None."""
@@ -282,7 +281,6 @@ def _name_parts(model: mujoco.MjModel, names: Sequence[str]) -> Scene:
     obj_types = mujoco.mjtObj
     table = _id(model, obj_types.mjOBJ_GEOM, "table_top")
     table_z = float(model.body_pos[model.geom_bodyid[table]][2] + model.geom_size[table][2])
-    grip = _id(model, obj_types.mjOBJ_ACTUATOR, "grip")
     return Scene(
         model=model,
         table_z=table_z,
@@ -295,7 +293,6 @@ def _name_parts(model: mujoco.MjModel, names: Sequence[str]) -> Scene:
         kinect_camera=_id(model, obj_types.mjOBJ_CAMERA, "kinect"),
         overview_camera=_id(model, obj_types.mjOBJ_CAMERA, "overview"),
         home_key=_id(model, obj_types.mjOBJ_KEY, "home"),
-        grip_max=float(model.actuator_ctrlrange[grip][1]),
         tcp_site=_id(model, obj_types.mjOBJ_SITE, "tcp"),
         box_mocap=_box_mocap(model),
     )

@@ -33,7 +33,7 @@ import numba
 import numpy as np
 
 from grasp_env.geometry.grasp_pose import CENTRAL_STRIP, SAMPLES, SURFACE_PERCENTILE
-from grasp_env.gripper import GRASP_DEPTH, OPENING_MARGIN, GripperGeometry
+from grasp_env.gripper import GRASP_DEPTH, OPENING_MARGIN, GripperGeometry, gripper_geometry
 
 # Footprint sample spacing (metres): a pad's grid finds a 1 cm scissor blade, the palm's
 # (which only tall neighbours reach) anything 1.5 cm wide.
@@ -82,11 +82,7 @@ class FingerClearance:
 
     def geometry(self) -> GripperGeometry:
         """The gripper's sizes."""
-        if self.gripper is not None:
-            return self.gripper
-        from grasp_env.gripper import gripper_geometry
-
-        return gripper_geometry()
+        return self.gripper if self.gripper is not None else gripper_geometry()
 
     def parameters(self) -> np.ndarray:
         """The numbers :func:`_check` reads, in its order."""
