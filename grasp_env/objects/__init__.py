@@ -4,7 +4,9 @@
 * :mod:`~grasp_env.objects.paper`: the paper's six objects as a table of builders;
 * :mod:`~grasp_env.objects.meshes`: mesh files, validation, convex decomposition;
 * :mod:`~grasp_env.objects.grasp_hints`: known-good grasps from the geometry;
-* :mod:`~grasp_env.objects.visuals`: how objects look (visual meshes, materials, textures).
+* :mod:`~grasp_env.objects.visuals`: how objects look (visual meshes, materials, textures);
+* :mod:`~grasp_env.objects.splits`: the train / test split and object specs
+  (:func:`resolve_objects`, :func:`split_of`).
 """
 
 from grasp_env.objects.catalogue import (
@@ -19,11 +21,21 @@ from grasp_env.objects.catalogue import (
 )
 from grasp_env.objects.grasp_hints import GraspHint
 from grasp_env.objects.meshes import ObjectLoadError
+from grasp_env.objects.splits import (
+    SPLITS,
+    TEST_OBJECTS,
+    TRAIN_OBJECTS,
+    resolve_objects,
+    split_of,
+)
 from grasp_env.objects.visuals import Material, VisualMesh
 
 __all__ = [
     "DEFAULT_DENSITY",
     "PAPER_OBJECTS",
+    "SPLITS",
+    "TEST_OBJECTS",
+    "TRAIN_OBJECTS",
     "YCB_OBJECTS",
     "YCB_PREFIX",
     "GraspHint",
@@ -34,4 +46,6 @@ __all__ = [
     "footprint",
     "list_objects",
     "load_object",
+    "resolve_objects",
+    "split_of",
 ]
