@@ -23,6 +23,8 @@ import importlib.util
 import logging
 import multiprocessing
 import os
+import re
+import socket
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -44,13 +46,47 @@ to check that the retry loses and duplicates nothing. Never applied in the drive
 
 
 def check_backend(backend: str, address: str | None) -> None:
-    """Raise ValueError, in one line, on a backend that cannot run (before any work starts)."""
+    """Raise ValueError, in one line, on a backend that cannot run (before any work starts).
+
+    A Ray ``address`` must be ``auto`` or ``HOST:PORT`` (optionally ``ray://HOST:PORT``), and
+    the host must answer on that port within :data:`CONNECT_TIMEOUT_S`: Ray itself retries a
+    dead address for minutes.
+    """
     if backend not in BACKENDS:
         raise ValueError(f"--backend must be one of {BACKENDS}, got {backend!r}")
     if backend == "ray":
         _import_ray()
+        if address is not None:
+            _check_ray_address(address)
     elif address is not None:
         raise ValueError("--address names a Ray cluster: it needs --backend ray")
+
+
+CONNECT_TIMEOUT_S = 5.0
+"""How long a Ray head may take to accept a TCP connection before the address is refused."""
+_HOST = re.compile(r"^(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9]([A-Za-z0-9.-]*[A-Za-z0-9])?)$")
+
+
+def _check_ray_address(address: str) -> None:
+    """Refuse, in one line, an address that is malformed or where nothing listens."""
+    if not isinstance(address, str) or not address.strip():
+        raise ValueError(f"--address must be 'auto' or HOST:PORT, got {address!r}")
+    if address == "auto":
+        return  # Ray looks the running cluster up itself, and says so at once if there is none
+    target = address.removeprefix("ray://")
+    host, sep, port_text = target.rpartition(":")
+    if not sep or not _HOST.match(host) or not port_text.isdigit():
+        raise ValueError(f"--address must be 'auto' or HOST:PORT, got {address!r}")
+    port = int(port_text)
+    if not 1 <= port <= 65535:
+        raise ValueError(f"--address {address!r}: port {port} is not in 1-65535")
+    try:
+        with socket.create_connection((host.strip("[]"), port), timeout=CONNECT_TIMEOUT_S):
+            pass
+    except OSError as error:
+        raise ValueError(f"--address {address!r}: no Ray head answers there "
+                         f"({error.strerror or error}); start one with "
+                         f"'ray start --head --port={port}' or check the address") from None
 
 
 def _import_ray():
@@ -58,6 +94,11 @@ def _import_ray():
         import ray
     except ImportError:
         raise ValueError(RAY_MISSING) from None
+    if not callable(getattr(ray, "init", None)):
+        # A folder named ray/ (Ray's own session folder, say) on sys.path shadows the package.
+        where = list(getattr(ray, "__path__", [])) or getattr(ray, "__file__", "?")
+        raise ValueError(f"{RAY_MISSING} ('import ray' found only the folder {where}, "
+                         "not the Ray package)") from None
     return ray
 
 
@@ -182,7 +223,11 @@ def _run_on_ray(reference, payloads, workers: int, address) -> Iterator[tuple[in
     ray = _import_ray()
     started = not ray.is_initialized()
     if started:
-        ray.init(address=address, include_dashboard=False, logging_level=logging.WARNING)
+        try:
+            ray.init(address=address, include_dashboard=False, logging_level=logging.WARNING)
+        except ConnectionError as error:  # address="auto" with no cluster running, say
+            raise ValueError(f"--backend ray: cannot connect to Ray at {address!r}: "
+                             f"{str(error).splitlines()[0]}") from None
     env = dict(WORKER_ENV)
     if os.environ.get(KILL_HOOK_ENV):  # the test hook reaches workers on every node
         env[KILL_HOOK_ENV] = os.environ[KILL_HOOK_ENV]

@@ -9,8 +9,12 @@ Third-party agents register under the entry-point group ``pyramid_grasp.agents``
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import os
 import re
+import sys
 from importlib.metadata import entry_points
+from pathlib import Path
 
 from agents.search.base import SearchAgent
 from agents.search.cascade import CascadeSearch
@@ -47,20 +51,64 @@ def _check_agent_class(obj, source: str) -> type[SearchAgent]:
 
 
 def _import_class(spec: str) -> type[SearchAgent]:
-    module_name, _, attribute = spec.partition(":")
+    """``module:Class`` (importable, or a module in the current directory) or
+    ``path/to/file.py:Class``."""
+    module_name, _, attribute = spec.rpartition(":")
     if not module_name or not attribute:
-        raise ValueError(f"agent import string must be 'module:Class', got {spec!r}")
-    try:
-        obj = importlib.import_module(module_name)
-    except ImportError as error:
-        raise ValueError(
-            f"cannot import module {module_name!r} of agent {spec!r}: {error}"
-        ) from error
+        raise ValueError(f"agent import string must be 'module:Class' or 'file.py:Class', "
+                         f"got {spec!r}")
+    if module_name.endswith(".py") or os.sep in module_name or "/" in module_name:
+        obj = _import_file(module_name, spec)
+    else:
+        obj = _import_module(module_name, spec)
     for part in attribute.split("."):
         if not hasattr(obj, part):
             raise ValueError(f"agent {spec!r}: {module_name!r} has no attribute {attribute!r}")
         obj = getattr(obj, part)
     return _check_agent_class(obj, f"agent {spec!r}")
+
+
+def _import_module(module_name: str, spec: str):
+    """Import ``module_name``; a module of the current directory is found too (a script run
+    as ``python benchmarks/x.py`` has the script's folder on ``sys.path``, not the cwd)."""
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as error:
+        top = module_name.split(".")[0]
+        cwd = os.getcwd()
+        if error.name != top or cwd in sys.path or "" in sys.path:
+            raise ValueError(f"cannot import module {module_name!r} of agent {spec!r}: "
+                             f"{error}") from error
+        sys.path.insert(0, cwd)
+        try:
+            return importlib.import_module(module_name)
+        except ImportError as retry_error:
+            sys.path.remove(cwd)
+            raise ValueError(f"cannot import module {module_name!r} of agent {spec!r} (looked "
+                             f"on sys.path and in {cwd}): {retry_error}") from retry_error
+    except ImportError as error:
+        raise ValueError(
+            f"cannot import module {module_name!r} of agent {spec!r}: {error}"
+        ) from error
+
+
+def _import_file(path_text: str, spec: str):
+    """Load a plug-in from its file, once per resolved path (as its own module)."""
+    path = Path(path_text).expanduser().resolve()
+    if path.suffix != ".py" or not path.is_file():
+        raise ValueError(f"agent {spec!r}: {path_text!r} is not a Python file")
+    name = "pyramid_grasp_plugin_" + re.sub(r"\W", "_", str(path))
+    if name in sys.modules:
+        return sys.modules[name]
+    module_spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(module_spec)
+    sys.modules[name] = module  # dataclasses and pickling look the module up by name
+    try:
+        module_spec.loader.exec_module(module)
+    except Exception as error:
+        del sys.modules[name]
+        raise ValueError(f"agent {spec!r}: {path} fails to import: {error}") from error
+    return module
 
 
 def resolve(name: str) -> type[SearchAgent]:

@@ -122,3 +122,50 @@ def test_a_scripts_function_is_found_under_its_package_name(tmp_path):
     loose = subprocess.run([sys.executable, str(tmp_path / "loose.py")], capture_output=True,
                            text=True, env=env, timeout=60)
     assert loose.returncode != 0 and "not an importable module" in loose.stderr
+
+
+def _closed_port() -> int:
+    """A loopback port nothing listens on (bound, then released)."""
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.mark.parametrize("address, message", [
+    ("not a host", "must be 'auto' or HOST:PORT"),
+    ("localhost", "must be 'auto' or HOST:PORT"),
+    ("127.0.0.1:99999", "not in 1-65535"),
+    ("", "must be 'auto' or HOST:PORT"),
+])
+def test_malformed_ray_addresses_are_one_line_errors(address, message):
+    with pytest.raises(ValueError, match=message):
+        backends.check_backend("ray", address)
+
+
+def test_an_unreachable_ray_address_fails_within_seconds():
+    start = time.monotonic()
+    with pytest.raises(ValueError, match="no Ray head answers"):
+        backends.check_backend("ray", f"127.0.0.1:{_closed_port()}")
+    assert time.monotonic() - start < backends.CONNECT_TIMEOUT_S + 5
+
+
+def test_a_ray_folder_in_the_working_directory_is_named(tmp_path):
+    # Without Ray installed, 'import ray' finds a bare ray/ folder (Ray's own /tmp/ray
+    # session folder, seen from /tmp) as a namespace package: the one-line error still comes.
+    (tmp_path / "ray").mkdir()
+    script = (
+        "import importlib.machinery, os, sys\n"
+        "class OnlyTheFolder:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'ray':\n"
+        "            return importlib.machinery.PathFinder.find_spec(name, [os.getcwd()])\n"
+        "sys.meta_path.insert(0, OnlyTheFolder())\n"
+        "from agents import backends\n"
+        "try:\n    backends.check_backend('ray', None)\n"
+        "except ValueError as e:\n    print('REFUSED', e)\n")
+    done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert "REFUSED" in done.stdout, done.stderr
+    assert backends.RAY_MISSING in done.stdout and str(tmp_path / "ray") in done.stdout

@@ -160,3 +160,57 @@ def test_evaluator_options_of_the_command_lines():
     assert evaluator_kwargs("cascade", "w.pt") == {"evaluator": "w.pt",
                                                    "coarse_evaluator": "paper"}
     assert evaluator_kwargs("random", "small") == {}  # agents without an evaluator
+
+
+RUNNER = textwrap.dedent(
+    """
+    import sys
+    from agents.search.registry import resolve
+    print(resolve(sys.argv[1]).__name__)
+    """
+)
+
+
+def _resolve_from(cwd, spec, runner_dir):
+    """Resolve ``spec`` in a fresh interpreter running a script of ``runner_dir`` from ``cwd``
+    (so the script's folder, not the cwd, is on sys.path: as with
+    ``python benchmarks/compare_search.py``)."""
+    import subprocess
+
+    runner_dir.mkdir(parents=True, exist_ok=True)
+    (runner_dir / "runner.py").write_text(RUNNER)
+    return subprocess.run([sys.executable, str(runner_dir / "runner.py"), spec], cwd=cwd,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_a_plugin_module_in_the_working_directory_resolves(tmp_path):
+    (tmp_path / "my_agent.py").write_text(PLUGIN)
+    done = _resolve_from(tmp_path, "my_agent:CornerAgent", tmp_path / "scripts")
+    assert done.stdout.strip() == "CornerAgent", done.stderr
+
+
+def test_the_readme_plugin_resolves_from_the_repository_root(tmp_path):
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[3]
+    done = _resolve_from(root, "tests.agents.search.custom_agent:CentreAgent", tmp_path / "s")
+    assert done.stdout.strip() == "CentreAgent", done.stderr
+
+
+def test_a_plugin_file_path_resolves(tmp_path):
+    (tmp_path / "plugins").mkdir()
+    (tmp_path / "plugins" / "corner.py").write_text(PLUGIN)
+    for spec in (f"{tmp_path}/plugins/corner.py:CornerAgent", "plugins/corner.py:CornerAgent"):
+        done = _resolve_from(tmp_path, spec, tmp_path / "scripts")
+        assert done.stdout.strip() == "CornerAgent", done.stderr
+    agent = make(f"{tmp_path}/plugins/corner.py:CornerAgent", width=40.0)
+    assert agent.width == 40.0
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("no_such_module_xyz:Agent", "cannot import module 'no_such_module_xyz'"),
+    ("missing/file.py:Agent", "is not a Python file"),
+])
+def test_unresolvable_plugins_name_what_is_missing(spec, message):
+    with pytest.raises(ValueError, match=message):
+        make(spec)
