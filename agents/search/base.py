@@ -92,19 +92,61 @@ class SearchAgent(abc.ABC):
         del seed  # nothing to restart here
 
 
-# Depth beyond this many metres is no reading a grasping camera gives: it is in other units.
+# Depth beyond this many metres is no reading a grasping camera gives: it is in other units
+# or a corrupt pixel.
 MAX_DEPTH_M = 10.0
+# The typical (median) reading of a camera looking at a table it can grasp on: the Kinect v1
+# reads 0.4-4 m; nearer than 5 cm no depth camera focuses. Outside, the units are not metres
+# (decimetres put a table at 1 m at "10 m").
+TYPICAL_DEPTH_RANGE_M = (0.05, 4.0)
+# A camera's horizontal field of view, degrees: from a long lens to a wide-angle one (the
+# Kinect v1 has 57). Intrinsics outside it belong to another image size or are no camera.
+FIELD_OF_VIEW_DEG = (10.0, 150.0)
+# The principal point lies within this fraction of the image size of the image centre.
+MAX_PRINCIPAL_OFFSET = 0.2
 # Unit checks look at every this-many-th pixel in each direction (cheap: a few thousand).
 _SAMPLE_STRIDE = 8
+
+
+def check_intrinsics(intrinsics: np.ndarray, rows: int, cols: int) -> None:
+    """Refuse a pinhole matrix that is no camera of an ``rows x cols`` image.
+
+    The matrix must be upper triangular with ``[0, 0, 1]`` as its last row (a transposed one
+    is not), have square-ish pixels (``fx / fy`` in [0.5, 2]), a horizontal field of view in
+    :data:`FIELD_OF_VIEW_DEG` and its principal point within :data:`MAX_PRINCIPAL_OFFSET` of
+    the image centre: intrinsics of a full-size frame given with a half-size one fail here.
+    """
+    k = intrinsics
+    what = f"observation 'intrinsics' do not fit the {rows} x {cols} frame"
+    if not np.allclose(k[2], [0.0, 0.0, 1.0]) or k[1, 0] != 0 or k[0, 0] <= 0 or k[1, 1] <= 0:
+        raise ValueError(f"{what}: a pinhole matrix is [[fx, s, cx], [0, fy, cy], [0, 0, 1]] "
+                         f"with fx, fy > 0, got {k.tolist()} (transposed?)")
+    fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
+    if not 0.5 <= fx / fy <= 2.0 or abs(k[0, 1]) > 0.1 * fx:
+        raise ValueError(f"{what}: fx / fy = {fx / fy:.3g} and skew {k[0, 1]:.3g} are no real "
+                         "camera's (want fx / fy in [0.5, 2], |skew| <= 0.1 fx)")
+    fov = float(np.degrees(2 * np.arctan2(cols / 2, fx)))
+    low, high = FIELD_OF_VIEW_DEG
+    if not low <= fov <= high:
+        raise ValueError(f"{what}: fx = {fx:.4g} px gives a {fov:.3g} degree horizontal field "
+                         f"of view, outside [{low:g}, {high:g}] (intrinsics of another image "
+                         "size, or a focal length in other units?)")
+    off_x, off_y = abs(cx - (cols - 1) / 2) / cols, abs(cy - (rows - 1) / 2) / rows
+    if max(off_x, off_y) > MAX_PRINCIPAL_OFFSET:
+        raise ValueError(f"{what}: the principal point ({cx:.4g}, {cy:.4g}) lies "
+                         f"{max(off_x, off_y):.0%} of the image size from its centre (at most "
+                         f"{MAX_PRINCIPAL_OFFSET:.0%}): intrinsics of another image size?")
 
 
 def validate_observation(obs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Check an observation and return ``(rgb uint8, depth float32, intrinsics float64)``.
 
     Depth is planar metres (0, or non-finite, where the sensor has no reading), RGB is
-    uint8. Integer depth, or depth whose typical value is beyond :data:`MAX_DEPTH_M`, is
-    taken for millimetres and refused with the conversion to make; so are float RGB (its
-    conversion is named too) and depth that is mostly negative.
+    uint8. The frame is checked as a whole: integer depth (millimetres, usually), negative
+    pixels, pixels beyond :data:`MAX_DEPTH_M`, a typical reading outside
+    :data:`TYPICAL_DEPTH_RANGE_M` (other units) and intrinsics that are no camera of this
+    image size (:func:`check_intrinsics`) are refused, with the conversion to make where
+    there is one; so is float RGB.
 
     Raises:
         ValueError: a key is missing, the arrays do not fit together, or their units are
@@ -126,8 +168,7 @@ def validate_observation(obs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if intrinsics.shape != (3, 3) or not np.all(np.isfinite(intrinsics)):
         raise ValueError(f"observation 'intrinsics' must be a finite (3, 3) matrix, got "
                          f"shape {intrinsics.shape}")
-    if intrinsics[0, 0] <= 0 or intrinsics[1, 1] <= 0:
-        raise ValueError("observation 'intrinsics' must have positive focal lengths fx, fy")
+    check_intrinsics(intrinsics, *rgb.shape[:2])
     if rgb.dtype != np.uint8:
         hint = ""
         if rgb.dtype.kind == "f" and rgb.size and np.nanmax(rgb[::_SAMPLE_STRIDE]) <= 1.0:
@@ -139,14 +180,25 @@ def validate_observation(obs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             "depth is usually millimetres (as most sensors and datasets store it): pass "
             "depth / 1000.0")
     depth = raw_depth.astype(np.float32, copy=False)
-    sample = depth[::_SAMPLE_STRIDE, ::_SAMPLE_STRIDE]
     with np.errstate(invalid="ignore"):
-        if np.mean(sample < 0) > 0.5:
-            raise ValueError("observation 'depth' is mostly negative: it must be metres along "
-                             "the optical axis (positive), 0 where there is no reading")
-        readings = sample[np.isfinite(sample) & (sample > 0)]
-    if readings.size and np.median(readings) > MAX_DEPTH_M:
+        negative = int(np.count_nonzero(depth < 0))
+        too_far = int(np.count_nonzero(np.isfinite(depth) & (depth > MAX_DEPTH_M)))
+    if negative:
+        raise ValueError(f"observation 'depth' has {negative} negative pixel(s) "
+                         f"({negative / depth.size:.2%}): it must be metres along the optical "
+                         "axis (positive), 0 where there is no reading")
+    if too_far:
         raise ValueError(
-            f"observation 'depth' reads {np.median(readings):.4g} typically, beyond "
-            f"{MAX_DEPTH_M:g} m: it looks like millimetres; pass depth / 1000.0")
+            f"observation 'depth' has {too_far} pixel(s) ({too_far / depth.size:.2%}) beyond "
+            f"{MAX_DEPTH_M:g} m (up to {np.nanmax(depth):.4g}): no grasping camera reads "
+            "that far; set pixels without a reading to 0, or pass depth / 1000.0 if it is "
+            "millimetres")
+    sample = depth[::_SAMPLE_STRIDE, ::_SAMPLE_STRIDE]
+    readings = sample[np.isfinite(sample) & (sample > 0)]
+    low, high = TYPICAL_DEPTH_RANGE_M
+    if readings.size and not low <= np.median(readings) <= high:
+        raise ValueError(
+            f"observation 'depth' reads {np.median(readings):.4g} typically, outside "
+            f"[{low:g}, {high:g}] m, where a camera sees a table it grasps on: it is not "
+            "metres (decimetres? pass depth / 10; centimetres? depth / 100)")
     return rgb, depth, intrinsics

@@ -21,14 +21,43 @@ def with_depth(obs, depth):
     return {**obs, "depth": depth}
 
 
+def speckled(depth, fraction, value):
+    """``depth`` with a seeded ``fraction`` of its pixels set to ``value``."""
+    out = depth.copy()
+    out[np.random.default_rng(0).random(depth.shape) < fraction] = value
+    return out
+
+
+def moved(intrinsics, row, col, factor_or_value):
+    """A copy with entry (row, col) scaled (diagonal) or replaced (principal point)."""
+    out = np.array(intrinsics, dtype=np.float64)
+    if row == col:
+        out[row, col] *= factor_or_value
+    else:
+        out[row, col] = factor_or_value
+    return out
+
+
 @pytest.mark.parametrize("agent", AGENTS)
 @pytest.mark.parametrize("change, message", [
     (lambda o: with_depth(o, (o["depth"] * 1000).astype(np.uint16)), "millimetres"),
     (lambda o: with_depth(o, o["depth"] * 1000), "millimetres"),
     (lambda o: with_depth(o, -o["depth"]), "negative"),
     (lambda o: {**o, "rgb": o["rgb"] / 255.0}, r"\[0, 1\].*astype\(np.uint8\)"),
-    (lambda o: {**o, "intrinsics": np.zeros((3, 3))}, "focal"),
+    (lambda o: {**o, "intrinsics": np.zeros((3, 3))}, "fx, fy > 0"),
     (lambda o: {k: v for k, v in o.items() if k != "depth"}, "lacks"),
+    (lambda o: with_depth(o, speckled(o["depth"], 0.01, 1e6)), "beyond 10 m"),
+    (lambda o: with_depth(o, speckled(o["depth"], 0.4, -0.5)), "negative pixel"),
+    (lambda o: with_depth(o, speckled(o["depth"], 0.001, -0.5)), "negative pixel"),
+    (lambda o: with_depth(o, o["depth"] * 10), "not metres.*decimetres"),
+    (lambda o: with_depth(o, o["depth"] / 100), "not metres"),
+    (lambda o: {**o, "rgb": o["rgb"][::2, ::2], "depth": o["depth"][::2, ::2]},
+     "do not fit the 240 x 320 frame"),
+    (lambda o: {**o, "intrinsics": moved(o["intrinsics"], 0, 2, 2000.0)}, "principal point"),
+    (lambda o: {**o, "intrinsics": o["intrinsics"].T}, "transposed"),
+    (lambda o: {**o, "intrinsics": moved(moved(o["intrinsics"], 0, 0, 1000), 1, 1, 1000)},
+     "field of view"),
+    (lambda o: {**o, "intrinsics": moved(o["intrinsics"], 1, 1, 3)}, "fx / fy"),
 ])
 def test_wrong_units_are_refused_naming_the_problem(obs, agent, change, message):
     with pytest.raises(ValueError, match=message):
