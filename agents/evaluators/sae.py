@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from agents.evaluators.features import observation_channels, score_patch_rectangles
 from agents.perception.spec import FEATURE_DIM
 from grasp_env.files import write_atomically
 from grasp_env.paths import asset_path
@@ -172,6 +173,10 @@ class GraspEvaluator:
         summary: JSON-like record of how it was trained (kept in the weight file).
         chunk_size: Rows scored per matrix product; bounds memory to about
             ``chunk_size * input_dim * 4`` bytes beyond the input.
+        source: The weight file it was loaded from (named in error messages).
+
+    It is a feature evaluator (``input_dim``, :meth:`score`) and an
+    :class:`~agents.evaluators.Evaluator` (:meth:`score_rectangles`).
     """
 
     def __init__(
@@ -179,13 +184,32 @@ class GraspEvaluator:
         model: StackedSparseAutoencoder,
         summary: dict[str, Any] | None = None,
         chunk_size: int = 4096,
+        source: str | os.PathLike | None = None,
     ):
         if chunk_size <= 0:
             raise ValueError(f"chunk_size must be positive, got {chunk_size}")
         self.model = model.eval()
         self.summary = dict(summary or {})
         self.chunk_size = int(chunk_size)
+        self.source = None if source is None else str(source)
         self._folded = self._fold_layers()
+
+    @property
+    def name(self) -> str:
+        """``SAE h1-h2`` and the file it came from, for messages and reports."""
+        h1, h2 = self.hidden
+        return f"SAE {h1}-{h2}" + (f" ({self.source})" if self.source else "")
+
+    def __repr__(self) -> str:
+        return f"GraspEvaluator({self.name})"
+
+    @property
+    def threshold(self) -> float | None:
+        """The calibrated "nothing graspable" score (the weight file's metadata), or None
+        for a file trained before calibration."""
+        value = self.summary.get("threshold", {})
+        value = value.get("score") if isinstance(value, dict) else None
+        return None if value is None else float(value)
 
     @property
     def input_dim(self) -> int:
@@ -241,6 +265,12 @@ class GraspEvaluator:
                 h = torch.sigmoid(torch.addmm(b2, h, w2))
                 out[start : start + x.shape[0]] = torch.addmm(b3, h, w3).squeeze(1).numpy()
         return out
+
+    def score_rectangles(self, observation: dict, rectangles) -> np.ndarray:
+        """Scores ``phi`` of ``(N, 5)`` rectangles in ``observation``'s pixels, shape
+        ``(N,)`` float32: the patch features of the whole frame's channel map, scored as a
+        search scores them (a search reuses its own layer's map)."""
+        return score_patch_rectangles(self, observation_channels(observation), rectangles)
 
     def probability(self, features: np.ndarray) -> np.ndarray:
         """``P(graspable)`` = sigmoid(phi), shape ``(N,)`` float32."""
@@ -342,7 +372,7 @@ class GraspEvaluator:
                   if not torch.isfinite(value).all()]
         if broken:
             raise EvaluatorFileError(f"{path}: non-finite (NaN or infinite) values in {broken}")
-        return cls(model, summary=payload["summary"], chunk_size=chunk_size)
+        return cls(model, summary=payload["summary"], chunk_size=chunk_size, source=path)
 
 
 def check_size(size: str, stage: str = "main") -> tuple[int, int]:

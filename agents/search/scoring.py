@@ -9,16 +9,19 @@ the full observation). Agents call it once per layer or stage with the whole bat
 from __future__ import annotations
 
 import os
-import threading
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from agents.perception.patches import patch_features
-from agents.perception.sampling import group_order
-from agents.perception.spec import FEATURE_DIM
+from agents.evaluators.features import (
+    DEFAULT_CHUNK_SIZE,
+    check_feature_evaluator,
+    checked_scores,
+    describe,
+    is_feature_evaluator,
+    score_patch_rectangles,
+)
 from agents.search.pyramid_image import ImageLayer
-from agents.threads import score_rows
 
 
 @runtime_checkable
@@ -28,79 +31,68 @@ class Scorer(Protocol):
     def __call__(self, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray: ...
 
 
-_SCRATCH = threading.local()
-
-
-def _feature_buffer(rows: int, dim: int) -> np.ndarray:
-    """A ``(>= rows, dim)`` float32 scratch buffer shared by the scorers of this thread.
-
-    A fresh 16 kB per candidate costs page faults comparable to the feature work itself;
-    sharing the buffer keeps that cost out of searches even when agents are rebuilt (the
-    benchmark builds fresh ones per scene). Scorers fill and score it chunk by chunk, so
-    sequential scorers never see each other's features.
-    """
-    buffer = getattr(_SCRATCH, "features", None)
-    if buffer is None or len(buffer) < rows or buffer.shape[1] != dim:
-        buffer = np.empty((rows, dim), dtype=np.float32)
-        _SCRATCH.features = buffer
-    return buffer
-
-
 class EvaluatorScorer:
-    """Scores with a grasp evaluator on the 7-channel patch features of the layer's image.
+    """Scores a layer's rectangles with an :class:`~agents.evaluators.Evaluator`.
+
+    A feature evaluator (``input_dim`` and ``score``, the SAE among them) scores the
+    7-channel patch features cut from the layer's channel map (computed once per layer and
+    kept); any other evaluator gets the layer as an observation of its own pixels
+    (``rgb``, ``depth``, ``intrinsics``) through ``score_rectangles``. Either answer is
+    checked here (:func:`~agents.evaluators.features.checked_scores`).
 
     Args:
-        evaluator: An :class:`~agents.evaluators.Evaluator`: ``input_dim`` (it must be the
-            features' length, :data:`~agents.perception.spec.FEATURE_DIM`) and
-            ``score(features (N, input_dim)) -> (N,) phi``.
+        evaluator: The evaluator.
         chunk_size: Rectangles per feature batch, to bound memory (4,096 x 4,032 float32
             is 66 MB).
     """
 
-    def __init__(self, evaluator, chunk_size: int = 4096):
-        if not callable(getattr(evaluator, "score", None)):
-            raise ValueError(f"evaluator {evaluator!r} has no score(features) method")
-        if getattr(evaluator, "input_dim", None) != FEATURE_DIM:
-            raise ValueError(
-                f"evaluator {evaluator!r} takes input_dim="
-                f"{getattr(evaluator, 'input_dim', 'missing')}; the patch features have "
-                f"{FEATURE_DIM} values (agents.perception.spec.FEATURE_DIM)")
+    def __init__(self, evaluator, chunk_size: int = DEFAULT_CHUNK_SIZE):
+        if is_feature_evaluator(evaluator):
+            check_feature_evaluator(evaluator)
+        elif not callable(getattr(evaluator, "score_rectangles", None)):
+            raise ValueError(f"evaluator {evaluator!r} has neither score_rectangles(observation, "
+                             "rectangles) nor input_dim and score(features)")
         if int(chunk_size) < 1:
             raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
         self.evaluator = evaluator
         self.chunk_size = int(chunk_size)
+        self._features = is_feature_evaluator(evaluator)
+
+    def __repr__(self) -> str:
+        return f"EvaluatorScorer({describe(self.evaluator)})"
+
+    @property
+    def threshold(self) -> float | None:
+        """The evaluator's calibrated "nothing graspable" score, None if it has none."""
+        value = getattr(self.evaluator, "threshold", None)
+        return None if value is None else float(value)
 
     def __call__(self, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray:
         rectangles = np.asarray(rectangles, dtype=np.float32).reshape(-1, 5)
-        scores = np.empty(len(rectangles), dtype=np.float32)
-        channels = layer.channels
-        buffer = _feature_buffer(min(len(rectangles), self.chunk_size), FEATURE_DIM)
-        # Chunks of whole (angle, size) groups: the features resample each group's region
-        # once per call, so a group split over many chunks would be resampled many times.
-        order, _ = group_order(rectangles)
-        for start in range(0, len(rectangles), self.chunk_size):
-            part = order[start : start + self.chunk_size]
-            out = buffer[: len(part)]
-            patch_features(channels, rectangles[part], out=out, fast=True, origin=layer.anchor)
-            # On threads that never spin: the same speed whoever imported torch first.
-            scores[part] = score_rows(self.evaluator, out)
-        return scores
+        if self._features:
+            return score_patch_rectangles(self.evaluator, layer.channels, rectangles,
+                                          origin=layer.anchor, chunk_size=self.chunk_size)
+        observation = {"rgb": layer.rgb, "depth": layer.depth, "intrinsics": layer.intrinsics}
+        return checked_scores(self.evaluator.score_rectangles(observation, rectangles),
+                              len(rectangles), self.evaluator)
 
 
 class DefaultScorer:
     """:class:`EvaluatorScorer` around a shipped evaluator, loaded on first use.
 
     Args:
-        stage: ``"main"`` or ``"cascade"`` (the small first-stage model).
-        size: A named size of :data:`agents.evaluators.sae.EVALUATOR_SIZES` (``"paper"``,
-            the default, or ``"small"``).
+        stage: ``"main"`` or ``"cascade"`` (the small first-stage model of an SAE size; the
+            CNN has one network, used for both).
+        size: A shipped evaluator: an SAE size of :data:`agents.evaluators.sae.
+            EVALUATOR_SIZES` (``"paper"``, the default, or ``"small"``) or ``"cnn"``.
 
     Raises:
         ValueError: An unknown stage or size, or a shipped weight file that is missing
             (checked here, so that an agent fails when it is made, not mid-benchmark).
     """
 
-    def __init__(self, stage: str = "main", chunk_size: int = 4096, size: str | None = None):
+    def __init__(self, stage: str = "main", chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 size: str | None = None):
         from agents.evaluators.sae import DEFAULT_SIZE, EvaluatorFileError, default_weights_path
 
         if stage not in ("main", "cascade"):
@@ -114,20 +106,37 @@ class DefaultScorer:
         self.chunk_size = chunk_size
         self._scorer: EvaluatorScorer | None = None
 
+    def __repr__(self) -> str:
+        return f"DefaultScorer({self.size} {self.stage})"
+
     def load(self) -> EvaluatorScorer:
         """Load the evaluator now (e.g. before timing searches); returns the inner scorer."""
         if self._scorer is None:
-            from agents.evaluators.sae import load_default
+            from agents.evaluators import load
 
-            self._scorer = EvaluatorScorer(load_default(self.stage, self.size), self.chunk_size)
+            self._scorer = EvaluatorScorer(load(self.size, self.stage), self.chunk_size)
         return self._scorer
+
+    @property
+    def evaluator(self):
+        """The shipped evaluator (loaded now if it was not)."""
+        return self.load().evaluator
+
+    @property
+    def threshold(self) -> float | None:
+        """The evaluator's calibrated "nothing graspable" score, None if it has none."""
+        return self.load().threshold
 
     def __call__(self, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray:
         return self.load()(layer, rectangles)
 
 
+CNN = "cnn"
+"""The name of the shipped CNN evaluator (:mod:`agents.evaluators.cnn`)."""
+
+
 def is_size_name(evaluator) -> bool:
-    """Whether ``evaluator`` names one of the shipped sizes (``"paper"``, ``"small"``)."""
+    """Whether ``evaluator`` names one of the shipped SAE sizes (``"paper"``, ``"small"``)."""
     from agents.evaluators.sae import EVALUATOR_SIZES
 
     return isinstance(evaluator, str) and evaluator in EVALUATOR_SIZES
@@ -136,8 +145,9 @@ def is_size_name(evaluator) -> bool:
 def resolve_scorer(scorer=None, evaluator=None, stage: str = "main") -> Scorer:
     """The scorer an agent uses: ``scorer``, else ``evaluator``, else the default size's.
 
-    ``evaluator`` is an :class:`~agents.evaluators.Evaluator`, a size name (its shipped
-    ``stage`` network, loaded on first use) or an evaluator weight file (loaded now).
+    ``evaluator`` is an :class:`~agents.evaluators.Evaluator`, a shipped one's name
+    (``"paper"``, ``"small"``: the size's ``stage`` network; ``"cnn"``; loaded on first
+    use) or an evaluator weight file of either kind (loaded now).
 
     Raises:
         ValueError: Both given, a scorer that is not callable, or an evaluator that is none
@@ -152,17 +162,14 @@ def resolve_scorer(scorer=None, evaluator=None, stage: str = "main") -> Scorer:
     if evaluator is None or is_size_name(evaluator):
         return DefaultScorer(stage, size=evaluator)
     if isinstance(evaluator, str | os.PathLike):
-        from agents.evaluators.sae import load_evaluator
+        from agents.evaluators import load
 
-        return EvaluatorScorer(load_evaluator(evaluator, stage))
+        return EvaluatorScorer(load(evaluator, stage))
     return EvaluatorScorer(evaluator)
 
 
 def score_batch(scorer: Scorer, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray:
-    """Call ``scorer`` once and check its answer; NaN scores rank last."""
-    scores = np.asarray(scorer(layer, rectangles), dtype=np.float64).reshape(-1)
-    if scores.shape != (len(rectangles),):
-        raise ValueError(
-            f"scorer returned {scores.size} scores for {len(rectangles)} rectangles"
-        )
-    return np.where(np.isnan(scores), -np.inf, scores)
+    """Call ``scorer`` once; its answer as float64, or a ValueError naming the evaluator (the
+    scorer) when it is not one finite score a rectangle."""
+    who = getattr(scorer, "evaluator", scorer)
+    return checked_scores(scorer(layer, rectangles), len(rectangles), who, np.float64)

@@ -1,11 +1,23 @@
 """agents.evaluators: the Evaluator protocol, and a new kind of evaluator in one class."""
 
 import numpy as np
+import pytest
 import torch
 from torch import nn
 
 from agents import make
-from agents.evaluators import Evaluator, load_default
+from agents.evaluators import (
+    EVALUATOR_SIZES,
+    NAMES,
+    Evaluator,
+    EvaluatorFileError,
+    FeatureEvaluator,
+    PatchFeatureEvaluator,
+    load,
+    load_default,
+)
+from agents.perception.channels import channel_map
+from agents.perception.patches import patch_features
 from agents.perception.spec import FEATURE_CHANNELS, FEATURE_DIM, PATCH_SIZE
 from grasp_env.env import PyramidGraspEnv
 
@@ -33,8 +45,54 @@ class TinyCNN:
 
 def test_the_shipped_evaluator_and_a_cnn_are_evaluators():
     assert isinstance(load_default("main"), Evaluator)
-    assert isinstance(TinyCNN(), Evaluator)
+    assert isinstance(TinyCNN(), Evaluator) and isinstance(TinyCNN(), FeatureEvaluator)
     assert not isinstance(object(), Evaluator)
+
+    class OfRectangles:
+        def score_rectangles(self, observation, rectangles):
+            return np.zeros(len(rectangles), np.float32)
+
+    assert isinstance(OfRectangles(), Evaluator)
+    assert not isinstance(OfRectangles(), FeatureEvaluator)
+
+
+@pytest.fixture(scope="module")
+def frame():
+    env = PyramidGraspEnv(object="flashlight")
+    obs, _ = env.reset(seed=0)
+    rects = env.unwrapped.reference_rectangles()[:3]
+    env.close()
+    return obs, np.asarray(rects, np.float32)
+
+
+def test_every_sae_answers_score_rectangles_as_its_features_score(frame):
+    obs, rects = frame
+    features = patch_features(channel_map(obs["rgb"], obs["depth"],
+                                          obs["intrinsics"].astype(np.float32)), rects, fast=True)
+    for size in EVALUATOR_SIZES:
+        sae = load(size)
+        scores = sae.score_rectangles(obs, rects)
+        assert scores.dtype == np.float32 and scores.shape == (len(rects),)
+        np.testing.assert_array_equal(scores, sae.score(features))
+    wrapped = PatchFeatureEvaluator(TinyCNN()).score_rectangles(obs, rects)
+    np.testing.assert_array_equal(wrapped, TinyCNN().score(features))
+
+
+def test_load_names_and_files(tmp_path):
+    assert set(EVALUATOR_SIZES) <= set(NAMES)
+    assert load("small").hidden == (64, 32)
+    assert load("small", "cascade").hidden == (16, 8)
+    assert load(load_default("main").source).hidden == (200, 200)
+    with pytest.raises(EvaluatorFileError, match="neither a shipped evaluator"):
+        load(tmp_path / "missing.pt")
+    with pytest.raises(ValueError, match="stage"):
+        load("paper", "third")
+    with pytest.raises(ValueError, match="evaluator must be one of"):
+        load(3)
+    broken = tmp_path / "broken.pt"
+    broken.write_bytes(b"not a torch file")
+    with pytest.raises(EvaluatorFileError, match="broken.pt"):
+        load(broken)
 
 
 def test_a_search_scores_with_a_plugged_in_evaluator():

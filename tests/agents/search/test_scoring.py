@@ -24,13 +24,81 @@ def _layer():
     return crop_layer(obs["rgb"], obs["depth"], obs["intrinsics"], (150, 100, 420, 330))
 
 
-def test_score_batch_checks_length_and_ranks_nan_last():
+def test_score_batch_checks_length_and_finiteness_naming_the_scorer():
     layer = _layer()
     rects = np.array([[100, 100, 0, 50, 30], [120, 100, 0, 50, 30]], float)
-    with pytest.raises(ValueError, match="scores"):
+    with pytest.raises(ValueError, match=r"shape \(3,\) for 2 rectangles"):
         score_batch(lambda layer, r: np.zeros(3), layer, rects)
-    scores = score_batch(lambda layer, r: np.array([np.nan, 1.0]), layer, rects)
-    assert scores[0] == -np.inf and scores.argmax() == 1
+    for bad in (np.nan, np.inf, -np.inf):
+        with pytest.raises(ValueError, match="non-finite"):
+            score_batch(lambda layer, r, bad=bad: np.array([bad, 1.0]), layer, rects)
+    scores = score_batch(lambda layer, r: np.array([0.5, 1.0]), layer, rects)
+    assert scores.dtype == np.float64 and scores.argmax() == 1
+
+
+class Broken:
+    """A feature evaluator answering NaN or the wrong number of scores."""
+
+    input_dim = FEATURE_DIM
+    name = "broken-net"
+
+    def __init__(self, answer):
+        self.answer = answer
+
+    def score(self, features):
+        return self.answer(len(features))
+
+
+class BrokenRectangles:
+    """An evaluator of rectangles answering NaN or the wrong number of scores."""
+
+    name = "broken-rectangles"
+
+    def __init__(self, answer):
+        self.answer = answer
+
+    def score_rectangles(self, observation, rectangles):
+        return self.answer(len(rectangles))
+
+
+@pytest.mark.parametrize("kind", [Broken, BrokenRectangles])
+@pytest.mark.parametrize("answer, message", [
+    (lambda n: np.full(n, np.nan, np.float32), "non-finite"),
+    (lambda n: np.r_[np.zeros(n - 1, np.float32), np.inf], "non-finite"),
+    (lambda n: np.zeros(n + 1, np.float32), "shape"),
+    (lambda n: np.zeros((n, 2), np.float32), "shape"),
+])
+@pytest.mark.parametrize("agent", ["global", "cascade", "pyramid-3"])
+def test_a_search_refuses_bad_scores_naming_the_evaluator(kind, answer, message, agent):
+    from agents import make
+
+    evaluator = kind(answer)
+    kwargs = {"evaluator": evaluator, "clearance": False}
+    if agent == "cascade":
+        kwargs["coarse_evaluator"] = evaluator
+    with pytest.raises(ValueError, match=f"evaluator {evaluator.name}.*{message}"):
+        make(agent, **kwargs).search(observation())
+
+
+def test_an_evaluator_of_rectangles_scores_each_layer_in_its_pixels():
+    from agents import make
+
+    class Recording:
+        def __init__(self):
+            self.calls = []
+
+        def score_rectangles(self, observation, rectangles):
+            self.calls.append((observation["depth"].shape, observation["intrinsics"].copy(),
+                               np.array(rectangles)))
+            assert observation["rgb"].shape[:2] == observation["depth"].shape
+            return -np.hypot(rectangles[:, 0] - 60.0, rectangles[:, 1] - 40.0)
+
+    recording = Recording()
+    result = make("pyramid-3", evaluator=recording, clearance=False).search(observation())
+    assert len(recording.calls) == 3 and result.found
+    (top_shape, top_k, top_rects), _, (_, bottom_k, _) = recording.calls
+    assert top_k[0, 0] == pytest.approx(bottom_k[0, 0] / 4)  # the top layer's own pinhole
+    assert np.all(top_rects[:, 0] < top_shape[1]) and np.all(top_rects[:, 1] < top_shape[0])
 
 
 def test_resolve_scorer_choices():

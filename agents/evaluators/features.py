@@ -1,0 +1,149 @@
+"""Scoring rectangles with an evaluator of the 7 x 24 x 24 patch features, and the check
+every evaluator's answer passes.
+
+A *feature evaluator* (the SAE, a user's network on the same patches) has ``input_dim``
+(:data:`~agents.perception.spec.FEATURE_DIM`) and ``score(features (N, input_dim)) -> (N,)``.
+:func:`score_patch_rectangles` cuts the patches of a batch of rectangles from a channel map
+and scores them chunk by chunk on a few threads (:func:`agents.threads.score_rows`): the one
+path the searches and :meth:`PatchFeatureEvaluator.score_rectangles` share, so a user's call
+scores exactly as a search does on the same channel map.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from agents.perception.channels import channel_map
+from agents.perception.patches import patch_features
+from agents.perception.sampling import group_order
+from agents.perception.spec import FEATURE_DIM
+from agents.threads import score_rows
+
+DEFAULT_CHUNK_SIZE = 4096
+"""Rectangles per feature batch, to bound memory (4,096 x 4,032 float32 is 66 MB)."""
+
+_SCRATCH = threading.local()
+
+
+def _feature_buffer(rows: int, dim: int) -> np.ndarray:
+    """A ``(>= rows, dim)`` float32 scratch buffer shared by the scorers of this thread.
+
+    A fresh 16 kB per candidate costs page faults comparable to the feature work itself;
+    sharing the buffer keeps that cost out of searches even when agents are rebuilt (the
+    benchmark builds fresh ones per scene). Batches fill and score it chunk by chunk, so
+    sequential calls never see each other's features.
+    """
+    buffer = getattr(_SCRATCH, "features", None)
+    if buffer is None or len(buffer) < rows or buffer.shape[1] != dim:
+        buffer = np.empty((rows, dim), dtype=np.float32)
+        _SCRATCH.features = buffer
+    return buffer
+
+
+def describe(evaluator) -> str:
+    """A short name of ``evaluator`` for error messages (its ``name`` or its repr)."""
+    name = getattr(evaluator, "name", None)
+    return name if isinstance(name, str) and name else repr(evaluator)
+
+
+def checked_scores(scores, count: int, evaluator, dtype=np.float32) -> np.ndarray:
+    """``scores`` as ``(count,)`` ``dtype``, or a ValueError naming ``evaluator`` when they
+    are not ``count`` finite numbers (a NaN would rank as nothing and an infinity as
+    everything; the wrong number cannot be matched to the rectangles)."""
+    try:
+        values = np.asarray(scores, dtype=dtype)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"evaluator {describe(evaluator)} returned scores that are not "
+                         f"numbers: {error}") from None
+    if values.shape != (count,):
+        raise ValueError(f"evaluator {describe(evaluator)} returned scores of shape "
+                         f"{values.shape} for {count} rectangles; expected ({count},)")
+    bad = ~np.isfinite(values)
+    if bad.any():
+        raise ValueError(f"evaluator {describe(evaluator)} returned {int(bad.sum())} "
+                         f"non-finite scores (NaN or infinite) of {count}, e.g. at rectangle "
+                         f"{int(np.flatnonzero(bad)[0])}")
+    return values
+
+
+def is_feature_evaluator(evaluator) -> bool:
+    """Whether ``evaluator`` scores patch features (``score`` and ``input_dim``)."""
+    return callable(getattr(evaluator, "score", None)) and \
+        getattr(evaluator, "input_dim", None) is not None
+
+
+def check_feature_evaluator(evaluator) -> None:
+    """ValueError unless ``evaluator`` scores features of :data:`FEATURE_DIM` values."""
+    if not callable(getattr(evaluator, "score", None)):
+        raise ValueError(f"evaluator {evaluator!r} has no score(features) method")
+    if getattr(evaluator, "input_dim", None) != FEATURE_DIM:
+        raise ValueError(
+            f"evaluator {evaluator!r} takes input_dim="
+            f"{getattr(evaluator, 'input_dim', 'missing')}; the patch features have "
+            f"{FEATURE_DIM} values (agents.perception.spec.FEATURE_DIM)")
+
+
+def score_patch_rectangles(evaluator, channels: np.ndarray, rectangles: np.ndarray,
+                           origin=(0.0, 0.0), chunk_size: int = DEFAULT_CHUNK_SIZE) -> np.ndarray:
+    """``(N,)`` float32 scores of ``rectangles`` (``(N, 5)``, the map's pixels) by a feature
+    evaluator on the patches of the channel map ``channels`` (``(H, W, 7)``, whose pixel
+    (0, 0) is ``origin`` in the whole image, see :func:`~agents.perception.patches.
+    patch_features`).
+
+    Raises:
+        ValueError: The evaluator's answer is not one finite score a rectangle.
+    """
+    rectangles = np.asarray(rectangles, dtype=np.float32).reshape(-1, 5)
+    scores = np.empty(len(rectangles), dtype=np.float32)
+    buffer = _feature_buffer(min(len(rectangles), chunk_size), FEATURE_DIM)
+    # Chunks of whole (angle, size) groups: the features resample each group's region
+    # once per call, so a group split over many chunks would be resampled many times.
+    order, _ = group_order(rectangles)
+    for start in range(0, len(rectangles), chunk_size):
+        part = order[start : start + chunk_size]
+        out = buffer[: len(part)]
+        patch_features(channels, rectangles[part], out=out, fast=True, origin=origin)
+        # On threads that never spin: the same speed whoever imported torch first.
+        scores[part] = checked_scores(score_rows(evaluator, out), len(part), evaluator)
+    return scores
+
+
+class PatchFeatureEvaluator:
+    """:meth:`score_rectangles` for a feature evaluator (a user's network on the patches).
+
+    Args:
+        evaluator: ``input_dim`` = :data:`FEATURE_DIM` and ``score(features) -> (N,)``.
+        chunk_size: Rectangles per feature batch.
+    """
+
+    def __init__(self, evaluator, chunk_size: int = DEFAULT_CHUNK_SIZE):
+        check_feature_evaluator(evaluator)
+        if int(chunk_size) < 1:
+            raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
+        self.evaluator = evaluator
+        self.chunk_size = int(chunk_size)
+
+    @property
+    def name(self) -> str:
+        return describe(self.evaluator)
+
+    def score_rectangles(self, observation: dict, rectangles) -> np.ndarray:
+        """``(N,)`` float32 scores of ``(N, 5)`` rectangles in ``observation``'s pixels, on
+        the channel map of the whole frame (a search reuses its layer's map instead)."""
+        channels = observation_channels(observation)
+        return score_patch_rectangles(self.evaluator, channels, rectangles,
+                                      chunk_size=self.chunk_size)
+
+
+def observation_channels(observation) -> np.ndarray:
+    """The 7-channel map of an observation dict (``rgb``, ``depth``, ``intrinsics``)."""
+    if not isinstance(observation, dict) or not {"rgb", "depth", "intrinsics"} <= set(
+            observation):
+        raise ValueError("observation must be a dict with 'rgb', 'depth' and 'intrinsics', "
+                         f"got {type(observation).__name__}"
+                         + (f" with keys {sorted(observation)}"
+                            if isinstance(observation, dict) else ""))
+    return channel_map(observation["rgb"], observation["depth"],
+                       np.asarray(observation["intrinsics"], np.float32))
