@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 import time
 
 from agents.search.base import SearchResult
@@ -28,7 +29,7 @@ class CascadeSearch(GridSearchAgent):
 
     def __init__(self, *, top_k: int = 100, scorer=None, evaluator=None, coarse_scorer=None,
                  coarse_evaluator=None, **grid):
-        if isinstance(top_k, bool) or int(top_k) != top_k or top_k < 1:
+        if not isinstance(top_k, numbers.Integral) or isinstance(top_k, bool) or top_k < 1:
             raise ValueError(f"cascade top_k must be an integer >= 1, got {top_k!r}")
         super().__init__(**grid)
         self.top_k = int(top_k)

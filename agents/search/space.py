@@ -10,6 +10,7 @@ the full-resolution grid (the global search's).
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -21,6 +22,12 @@ from grasp_env.geometry.rectangles import wrap_angle
 # (width, height) in full-resolution pixels. From 0.8 m (fx = 525) 64 px is 9.8 cm, just
 # inside the gripper's 10 cm opening at table level; 28 px is the 4 cm pad length.
 DEFAULT_SIZES = ((36.0, 28.0), (50.0, 28.0), (64.0, 28.0))
+
+
+# Finer angle steps than this are below what a 24 x 24 patch resolves, and multiply the grid
+# past any memory (alpha=1e-6 asked for 1.8e8 angles); more sizes than this, likewise.
+MIN_ALPHA_DEG = 0.5
+MAX_SIZES = 64
 
 
 @dataclass(frozen=True)
@@ -39,13 +46,20 @@ class SearchSpace:
     _size_array: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        if isinstance(self.step, bool) or int(self.step) != self.step or self.step < 1:
+        if (not isinstance(self.step, numbers.Real) or isinstance(self.step, bool)
+                or not np.isfinite(self.step) or int(self.step) != self.step or self.step < 1):
             raise ValueError(f"centre step k must be an integer >= 1 pixel, got {self.step!r}")
-        if not np.isfinite(self.alpha) or self.alpha <= 0:
-            raise ValueError(f"angle step alpha must be > 0 degrees, got {self.alpha!r}")
-        sizes = np.asarray(self.sizes, dtype=np.float64)
-        if sizes.ndim != 2 or sizes.shape[1] != 2 or len(sizes) == 0:
-            raise ValueError(f"sizes must be a non-empty list of (width, height), got {self.sizes}")
+        if (not isinstance(self.alpha, numbers.Real) or isinstance(self.alpha, bool)
+                or not np.isfinite(self.alpha) or not MIN_ALPHA_DEG <= self.alpha <= 180):
+            raise ValueError(f"angle step alpha must be in [{MIN_ALPHA_DEG:g}, 180] degrees, got "
+                             f"{self.alpha!r}")
+        try:
+            sizes = np.asarray(self.sizes, dtype=np.float64)
+        except (TypeError, ValueError):
+            sizes = np.empty(0)
+        if sizes.ndim != 2 or sizes.shape[1] != 2 or not 1 <= len(sizes) <= MAX_SIZES:
+            raise ValueError(f"sizes must be a list of 1-{MAX_SIZES} (width, height) pairs, got "
+                             f"{self.sizes!r}")
         if not np.all(np.isfinite(sizes)) or np.any(sizes <= 0):
             raise ValueError(f"sizes must be positive, got {self.sizes}")
         object.__setattr__(self, "step", int(self.step))

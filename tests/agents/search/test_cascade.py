@@ -57,3 +57,9 @@ def test_bad_top_k_raises(top_k):
             scorer=BumpScorer([0, 0, 0, 1, 1]),
             coarse_scorer=BumpScorer([0, 0, 0, 1, 1]),
         )
+
+
+@pytest.mark.parametrize("top_k", [None, 0, 2.5, "10", True])
+def test_bad_top_k_is_a_value_error(top_k):
+    with pytest.raises(ValueError, match="top_k"):
+        CascadeSearch(top_k=top_k)

@@ -54,7 +54,8 @@ def test_window_wraps_angles_and_clips_to_area():
 @pytest.mark.parametrize(
     "kwargs",
     [{"step": 0}, {"step": 2.5}, {"alpha": 0.0}, {"alpha": -15.0}, {"alpha": float("nan")},
-     {"sizes": ()}, {"sizes": ((50, -1),)}],
+     {"sizes": ()}, {"sizes": ((50, -1),)}, {"alpha": 1e-6}, {"alpha": 200.0},
+     {"alpha": None}, {"step": None}, {"sizes": None}, {"sizes": ((50, 30),) * 65}],
 )
 def test_bad_space_raises(kwargs):
     with pytest.raises(ValueError):
