@@ -41,3 +41,18 @@ def test_a_malformed_option_exits_2():
     with pytest.raises(SystemExit) as stop:
         parse(Options, ["--count", "many"])
     assert stop.value.code == 2
+
+
+def test_usage_names_the_command_as_the_user_runs_it(tmp_path):
+    """``python -m agents.train`` prints that, not the module file's absolute path."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    done = subprocess.run([sys.executable, "-m", "agents.train", "--help"], cwd=root,
+                          capture_output=True, text=True, timeout=300)
+    assert done.stdout.startswith("usage: python -m agents.train "), done.stdout[:200]
+    script = subprocess.run([sys.executable, "benchmarks/search_speed.py", "--help"], cwd=root,
+                            capture_output=True, text=True, timeout=300)
+    assert script.stdout.startswith("usage: python benchmarks/search_speed.py "), script.stderr
