@@ -37,12 +37,12 @@ def _ring(x: float, radius: float, sections: int) -> np.ndarray:
     return np.column_stack([np.full(sections, x), radius * np.cos(angles), radius * np.sin(angles)])
 
 
-def _frustum_x(x0: float, x1: float, r0: float, r1: float, sections: int = 24) -> np.ndarray:
+def frustum_x(x0: float, x1: float, r0: float, r1: float, sections: int = 24) -> np.ndarray:
     """A (truncated) cone or prism along x between two polygon rings."""
     return np.vstack([_ring(x0, r0, sections), _ring(x1, r1, sections)])
 
 
-def _frustum_z(z0: float, z1: float, r0: float, r1: float, sections: int = 32) -> np.ndarray:
+def frustum_z(z0: float, z1: float, r0: float, r1: float, sections: int = 32) -> np.ndarray:
     """An upright cylinder or truncated cone about the z axis."""
     angles = 2 * np.pi * np.arange(sections) / sections
     ring = np.column_stack([np.cos(angles), np.sin(angles)])
@@ -54,7 +54,7 @@ def _frustum_z(z0: float, z1: float, r0: float, r1: float, sections: int = 32) -
     )
 
 
-def _prism(polygon_xy, z0: float, z1: float) -> np.ndarray:
+def prism(polygon_xy, z0: float, z1: float) -> np.ndarray:
     """A vertical prism over a convex polygon, between heights ``z0`` and ``z1``."""
     poly = np.asarray(polygon_xy, dtype=np.float64)
     n = len(poly)
@@ -63,13 +63,14 @@ def _prism(polygon_xy, z0: float, z1: float) -> np.ndarray:
     )
 
 
-def _box(low, high) -> np.ndarray:
+def box(low, high) -> np.ndarray:
+    """The corners of an axis-aligned box between the corners ``low`` and ``high``."""
     low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
     corners = np.array(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij")).reshape(3, -1).T
     return low + corners * (high - low)
 
 
-def _rest_and_centre(hulls: list[np.ndarray], spots, decor=()) -> tuple[tuple, list, list]:
+def rest_and_centre(hulls: list[np.ndarray], spots, decor=()) -> tuple[tuple, list, list]:
     """Turn the object onto the stable hull face nearest to "down", then centre it.
 
     A face is stable when the centre of mass projects inside it; the object
@@ -106,11 +107,11 @@ def _rest_and_centre(hulls: list[np.ndarray], spots, decor=()) -> tuple[tuple, l
 def _flashlight():
     """22 cm aluminium torch lying on its side; the octagonal head stops it rolling."""
     hulls = [
-        _frustum_x(-0.110, -0.095, 0.0165, 0.0165),  # tail cap
-        _frustum_x(-0.095, 0.040, 0.016, 0.016),  # 3.2 cm barrel
-        _frustum_x(0.040, 0.060, 0.016, 0.021, sections=8),  # flared neck
-        _frustum_x(0.060, 0.110, 0.022, 0.022, sections=8),  # 4.4 cm octagonal head
-        _box([-0.060, -0.004, 0.012], [-0.020, 0.004, 0.019]),  # pocket clip on the barrel
+        frustum_x(-0.110, -0.095, 0.0165, 0.0165),  # tail cap
+        frustum_x(-0.095, 0.040, 0.016, 0.016),  # 3.2 cm barrel
+        frustum_x(0.040, 0.060, 0.016, 0.021, sections=8),  # flared neck
+        frustum_x(0.060, 0.110, 0.022, 0.022, sections=8),  # 4.4 cm octagonal head
+        box([-0.060, -0.004, 0.012], [-0.020, 0.004, 0.019]),  # pocket clip on the barrel
     ]
     spots = [
         (-0.075, 0.0, np.pi / 2),
@@ -120,8 +121,8 @@ def _flashlight():
     ]
     parts = ["metal", "grip", "metal", "metal", "metal"]
     decor = [
-        (_frustum_x(0.1095, 0.1103, 0.0185, 0.0185), "lens"),
-        (_box([-0.008, -0.005, 0.0125], [0.006, 0.005, 0.0172]), "switch"),
+        (frustum_x(0.1095, 0.1103, 0.0185, 0.0185), "lens"),
+        (box([-0.008, -0.005, 0.0125], [0.006, 0.005, 0.0172]), "switch"),
     ]
     return hulls, spots, parts, decor
 
@@ -129,8 +130,8 @@ def _flashlight():
 def _comb():
     """18 x 4 cm comb: a 1.2 cm thick spine and 16 thin teeth."""
     teeth = np.linspace(-0.082, 0.082, 16)
-    hulls = [_box([-0.09, 0.005, 0.0], [0.09, 0.020, 0.012])]
-    hulls += [_box([x - 0.0015, -0.020, 0.0], [x + 0.0015, 0.006, 0.004]) for x in teeth]
+    hulls = [box([-0.09, 0.005, 0.0], [0.09, 0.020, 0.012])]
+    hulls += [box([x - 0.0015, -0.020, 0.0], [x + 0.0015, 0.006, 0.004]) for x in teeth]
     # Across spine and teeth, centred on a tooth so the grasp centre lies on material.
     spots = [(teeth[k], 0.0, np.pi / 2) for k in (2, 7, 13)]
     return hulls, spots, ["plastic"] * len(hulls), []
@@ -139,10 +140,10 @@ def _comb():
 def _plastic_bottle():
     """21.5 cm PET bottle, 6.5 cm across, standing, part filled (0.15 kg)."""
     hulls = [
-        _frustum_z(0.0, 0.150, 0.0325, 0.0325),  # body
-        _frustum_z(0.150, 0.180, 0.0325, 0.014),  # shoulder
-        _frustum_z(0.180, 0.200, 0.014, 0.014),  # neck
-        _frustum_z(0.200, 0.215, 0.0155, 0.0155),  # cap
+        frustum_z(0.0, 0.150, 0.0325, 0.0325),  # body
+        frustum_z(0.150, 0.180, 0.0325, 0.014),  # shoulder
+        frustum_z(0.180, 0.200, 0.014, 0.014),  # neck
+        frustum_z(0.200, 0.215, 0.0155, 0.0155),  # cap
     ]
     spots = [(0.0, 0.0, yaw) for yaw in (0.0, np.pi / 3, -np.pi / 3)]
     return hulls, spots, ["label", "pet", "pet", "cap"], []
@@ -152,11 +153,11 @@ def _shovel():
     """30 cm hand trowel: 3 cm round handle, a shank, a tapered blade with low side walls."""
     blade = [(0.0, -0.042), (0.0, 0.042), (0.15, 0.012), (0.15, -0.012)]
     hulls = [
-        _frustum_x(-0.150, -0.030, 0.015, 0.015),  # wooden handle, axis 1.5 cm up
-        _box([-0.035, -0.006, 0.002], [0.005, 0.006, 0.014]),  # steel shank down to the blade
-        _prism(blade, 0.0, 0.003),  # blade
-        _prism([(0.0, 0.039), (0.0, 0.042), (0.15, 0.012), (0.15, 0.009)], 0.0, 0.022),  # wall
-        _prism([(0.0, -0.042), (0.0, -0.039), (0.15, -0.009), (0.15, -0.012)], 0.0, 0.022),
+        frustum_x(-0.150, -0.030, 0.015, 0.015),  # wooden handle, axis 1.5 cm up
+        box([-0.035, -0.006, 0.002], [0.005, 0.006, 0.014]),  # steel shank down to the blade
+        prism(blade, 0.0, 0.003),  # blade
+        prism([(0.0, 0.039), (0.0, 0.042), (0.15, 0.012), (0.15, 0.009)], 0.0, 0.022),  # wall
+        prism([(0.0, -0.042), (0.0, -0.039), (0.15, -0.009), (0.15, -0.012)], 0.0, 0.022),
     ]
     hulls[0] = hulls[0] + np.array([0.0, 0.0, 0.015])
     spots = [
@@ -171,13 +172,13 @@ def _shovel():
 def _scissors():
     """19.5 cm closed scissors lying flat: blades, pivot, shanks and two 1 cm thick loops."""
     hulls = [
-        _prism([(-0.005, 0.0), (0.02, 0.010), (0.125, 0.002), (0.125, 0.0)], 0.0, 0.007),
-        _prism([(-0.005, 0.0), (0.02, -0.010), (0.125, -0.002), (0.125, 0.0)], 0.0, 0.007),
-        _frustum_z(0.0, 0.010, 0.008, 0.008, sections=16) + np.array([0.010, 0.0, 0.0]),
+        prism([(-0.005, 0.0), (0.02, 0.010), (0.125, 0.002), (0.125, 0.0)], 0.0, 0.007),
+        prism([(-0.005, 0.0), (0.02, -0.010), (0.125, -0.002), (0.125, 0.0)], 0.0, 0.007),
+        frustum_z(0.0, 0.010, 0.008, 0.008, sections=16) + np.array([0.010, 0.0, 0.0]),
     ]
     for sign in (1.0, -1.0):
         hulls.append(
-            _prism(
+            prism(
                 [
                     (0.005, 0.0),
                     (0.005, 0.006 * sign),
@@ -193,7 +194,7 @@ def _scissors():
             a0, a1 = 2 * np.pi * k / 6, 2 * np.pi * (k + 1) / 6
             arc = np.array([[np.cos(a), np.sin(a)] for a in np.linspace(a0, a1, 4)])
             hulls.append(
-                _prism(np.vstack([centre + 0.016 * arc, centre + 0.010 * arc[::-1]]), 0.0, 0.010)
+                prism(np.vstack([centre + 0.016 * arc, centre + 0.010 * arc[::-1]]), 0.0, 0.010)
             )
     # Across the pivot and the closed blades: grasps across a finger loop slip (tried in the env).
     spots = [(x, 0.0, np.pi / 2) for x in (0.01, 0.035, 0.055, 0.07)]
@@ -203,9 +204,9 @@ def _scissors():
 def _cosmetic():
     """12 cm cosmetics bottle, 4.6 cm across, standing, with a 3.2 cm cap."""
     hulls = [
-        _frustum_z(0.0, 0.090, 0.023, 0.023),  # body
-        _frustum_z(0.090, 0.096, 0.023, 0.017),  # shoulder
-        _frustum_z(0.096, 0.120, 0.016, 0.016),  # cap
+        frustum_z(0.0, 0.090, 0.023, 0.023),  # body
+        frustum_z(0.090, 0.096, 0.023, 0.017),  # shoulder
+        frustum_z(0.096, 0.120, 0.016, 0.016),  # cap
     ]
     spots = [(0.0, 0.0, yaw) for yaw in (0.0, np.pi / 3, -np.pi / 3)]
     return hulls, spots, ["label", "tube", "cap"], []
@@ -319,7 +320,7 @@ def build_paper_object(name: str) -> tuple[tuple[np.ndarray, ...], tuple, tuple,
     """Pieces (resting and centred), visual meshes, colour, mass and grasp spots of ``name``."""
     row = PAPER_CATALOGUE[name]
     hulls, spots, parts, decor = row.shape()
-    hulls, spots, decor = _rest_and_centre(hulls, spots, decor)
+    hulls, spots, decor = rest_and_centre(hulls, spots, decor)
     pieces = [*zip(hulls, parts, strict=True), *decor]
     visual = tuple(
         _part_visual([p for p, key in pieces if key == part_name], look)

@@ -33,14 +33,13 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from grasp_env.objects.catalogue import PAPER_OBJECTS, YCB_OBJECTS, YCB_PREFIX, list_objects
+from grasp_env.objects.generated import GENERATED_PREFIX, seed_of
 from grasp_env.objects.meshes import MESH_SUFFIXES
 
 __all__ = [
     "GENERATED_PREFIX", "PAPER_OBJECTS", "SHAPE_CLASS", "SPLITS", "TEST_OBJECTS", "TRAIN_OBJECTS",
     "generated_seed", "resolve_objects", "split_members", "split_of",
 ]
-
-GENERATED_PREFIX = "gen:"
 
 SHAPE_CLASS = {
     "004_sugar_box": "box",
@@ -96,8 +95,7 @@ TEST_OBJECTS = PAPER_OBJECTS + tuple(
 """Objects held out of training (but the paper's six): 9 YCB scans; ``gen:*`` too."""
 
 SPLITS = ("train", "test", "paper", "ycb", "catalogue")
-_GEN_RANGE = re.compile(r"gen:(\d+)\.\.(\d+)")
-_GEN_ONE = re.compile(r"gen:(\d+)")
+_GEN_RANGE = re.compile(r"gen:([0-9]+)\.\.([0-9]+)")
 
 
 def split_members(split: str) -> tuple[str, ...]:
@@ -117,14 +115,9 @@ def split_members(split: str) -> tuple[str, ...]:
 def generated_seed(name: str) -> int | None:
     """The seed of a ``"gen:<seed>"`` name, None for any other name.
 
-    Raises ValueError for a ``gen:`` name whose seed is not a non-negative integer.
+    Raises ValueError for a ``gen:`` name whose seed is not an integer >= 0.
     """
-    if not name.startswith(GENERATED_PREFIX):
-        return None
-    match = _GEN_ONE.fullmatch(name)
-    if match is None:
-        raise ValueError(f"generated object {name!r}: write gen:<seed>, a seed an integer >= 0")
-    return int(match.group(1))
+    return seed_of(name)
 
 
 def resolve_objects(spec: str | Sequence[str]) -> list[str]:
