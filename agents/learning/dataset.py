@@ -11,10 +11,15 @@ and negatives are both well represented.
 Output, in ``--out``:
 
 * ``shard_NNNNN.npz``: ``--scenes-per-shard`` scenes each (see :mod:`agents.learning.shards`):
-  features, labels, rectangles, lift heights, objects, scene seeds and indices;
+  features, labels, failure reasons, rectangles, lift heights, objects, scene seeds and
+  indices, scene kinds and looks;
+* ``frames_NNNNN.npz``: the RGB-D frame (and intrinsics) of each of the shard's scenes,
+  exactly the observation its rectangles were chosen on (:func:`shards.load_frames`,
+  :func:`shards.iter_scenes`), so any evaluator can be trained again from the images;
 * ``cornell/pcdNNNNr.png``, ``pcdNNNN.txt``, ``pcdNNNNcpos.txt``, ``pcdNNNNcneg.txt``:
   every scene in the Cornell grasping dataset layout (:mod:`agents.learning.cornell`);
-* ``meta.json``: the arguments; a rerun with the same arguments resumes, skipping
+* ``meta.json``: the arguments, the label version, the objects resolved from ``--objects``
+  and the split asked for; a rerun with the same arguments resumes, skipping
   finished shards (each read back first: a truncated or corrupt one is made again, with a
   warning), and a rerun with different ones is refused;
 * ``.lock``: held while a run writes, so that a second run on the same ``--out`` exits at
@@ -29,6 +34,7 @@ worker count writes the same arrays.
 
 from __future__ import annotations
 
+import functools
 import sys
 import time
 import warnings
@@ -50,20 +56,17 @@ from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.files import check_output_dir, exclusive_lock
 from grasp_env.geometry.rectangles import wrap_angle
-from grasp_env.objects import PAPER_OBJECTS, YCB_OBJECTS, YCB_PREFIX, load_object
+from grasp_env.objects import load_object
+from grasp_env.objects.splits import resolve_objects, split_of
 from grasp_env.sensors import available_depth_models
 
-# Every catalogue object (the paper's six and the 27 YCB scans), the scissors twice: the
-# object the small evaluator failed most on (70% lift success for every agent), so twice as
-# many of its scenes give the hard negatives and positives its thin blades need.
-DEFAULT_OBJECTS = PAPER_OBJECTS + tuple(YCB_PREFIX + name for name in YCB_OBJECTS) + (
-    "scissors",)
 # Bumped whenever the same options would label other candidates or outcomes. 2: reference
 # grasps checked against collision, ordered best first and projected at the surface the
 # grasp script reads (shards made before are refused on resume). 3: the textured look of
 # the objects and the table, the scene kind (single, pile, packed) and the randomization of
-# every trial.
-LABELS_VERSION = 3
+# every trial. 4: each trial's failure reason, the frames of every scene, --objects as a
+# split spec (default: the train split).
+LABELS_VERSION = 4
 SCENES = ("single", "pile", "packed", "mix")
 # --scene mix: scene i is MIX[i % 6]; a clutter trial costs about four single-object ones,
 # so a third of the scenes in clutter is about two thirds of the labelling time.
@@ -92,10 +95,13 @@ class DatasetConfig:
     """Rectangles executed per scene."""
     out: Path = Path("data/grasps")
     """Dataset directory; a rerun with the same options resumes."""
-    objects: Annotated[tuple[str, ...], names(
-        "the paper's six and the 27 YCB scans, the scissors twice")] = DEFAULT_OBJECTS
-    """Objects, by name, ycb:* or mesh path (single scenes take them in turn; clutter scenes
-    draw theirs from them)."""
+    objects: Annotated[tuple[str, ...], names("train", "SPEC [SPEC ...]")] = ("train",)
+    """Objects: split names (train, test, paper, ycb, catalogue), gen:SEED, gen:A..B,
+    catalogue names or mesh paths (grasp_env.objects.splits.resolve_objects). Single scenes
+    take them in turn; clutter scenes draw theirs from them."""
+    allow_test_objects: bool = False
+    """Let test-split and generated (gen:*) objects in: a training set must never hold them
+    (meta.json records the choice)."""
     scene: Literal["single", "pile", "packed", "mix"] = "single"
     """single: one object (PyramidGrasp-v0); pile or packed: clutter (PyramidGraspClutter-v0);
     mix: single, pile, single, packed, single, single in turn."""
@@ -126,8 +132,13 @@ class DatasetConfig:
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, "
                                  f"got {getattr(self, name)}")
-        if not self.objects:
-            raise ValueError("--objects must name at least one object")
+        names = self.object_names  # resolves (and so checks) --objects
+        held_out = [name for name in names if split_of(name) == {"test"}]
+        if held_out and not self.allow_test_objects:
+            raise ValueError(
+                f"--objects holds test objects ({', '.join(held_out[:5])}"
+                f"{', ...' if len(held_out) > 5 else ''}), which a training set must never "
+                "hold; add --allow-test-objects to label them anyway")
         if self.depth_noise not in available_depth_models():
             raise ValueError(f"--depth-noise must be one of {available_depth_models()}, "
                              f"got {self.depth_noise!r}")
@@ -136,6 +147,14 @@ class DatasetConfig:
                              f"{self.scenes}; add --no-cornell")
         check_backend(self.backend, self.address)
         check_output_dir(self.out)
+
+    @functools.cached_property
+    def object_names(self) -> tuple[str, ...]:
+        """The objects ``--objects`` resolves to, in order (ValueError naming a bad item)."""
+        try:
+            return tuple(resolve_objects(self.objects))
+        except ValueError as error:
+            raise ValueError(f"--{error}") from None
 
     def shard_scenes(self, shard_index: int) -> range:
         """The scene indices shard ``shard_index`` holds."""
@@ -147,7 +166,8 @@ class DatasetConfig:
         :data:`LABELS_VERSION` (so a resume never mixes shards of two labelling rules)."""
         content = asdict(self)
         del content["out"], content["workers"], content["backend"], content["address"]
-        return content | {"objects": list(self.objects), "labels_version": LABELS_VERSION}
+        return content | {"objects": list(self.object_names), "split": list(self.objects),
+                          "labels_version": LABELS_VERSION}
 
 
 def candidate_rectangles(
@@ -226,12 +246,10 @@ def scene_kind(config: DatasetConfig, scene_index: int) -> str:
 def _clutter_env_for(layout: str, config: DatasetConfig, randomize: str = "none"):
     from grasp_env.clutter_env import PyramidGraspClutterEnv
 
-    key = (layout, config.objects, config.clutter_objects, config.depth_noise, randomize)
+    key = (layout, config.object_names, config.clutter_objects, config.depth_noise, randomize)
     if key not in _ENVS:
-        # Each object once: a clutter round draws distinct ones (the list may repeat one to
-        # weigh its single-object scenes).
         _ENVS[key] = PyramidGraspClutterEnv(layout=layout, n_objects=config.clutter_objects,
-                                            objects=list(dict.fromkeys(config.objects)),
+                                            objects=list(config.object_names),
                                             depth_noise=config.depth_noise,
                                             randomize=randomize)
     return _ENVS[key]
@@ -256,7 +274,7 @@ def scene_randomization(config: DatasetConfig, scene_index: int) -> str:
         return config.randomize
     ordinal = kind_ordinal(config, scene_index)
     if scene_kind(config, scene_index) == "single":
-        ordinal //= len(config.objects)
+        ordinal //= len(config.object_names)
     return ("none", "full")[ordinal % 2]
 
 
@@ -271,7 +289,8 @@ def label_scene(config: DatasetConfig, scene_index: int) -> tuple[dict[str, np.n
     look = scene_randomization(config, scene_index)
     seed = config.seed + scene_index
     if kind == "single":
-        name = config.objects[kind_ordinal(config, scene_index) % len(config.objects)]
+        names = config.object_names
+        name = names[kind_ordinal(config, scene_index) % len(names)]
         env = _env_for(name, config.depth_noise, look)
     else:
         env = _clutter_env_for(kind, config, look)
@@ -294,6 +313,7 @@ def label_scene(config: DatasetConfig, scene_index: int) -> tuple[dict[str, np.n
         "object": np.array(names, dtype=str),
         "scene": np.array([kind] * len(rects)),
         "randomize": np.array([look] * len(rects)),
+        "failure": np.array([i["failure"] or "" for i in infos], dtype=str),
     }
     return records, obs
 
@@ -306,16 +326,19 @@ class LabelledShard:
     index: int
     records: dict[str, np.ndarray]
     """The shard's arrays (:data:`agents.learning.shards.SHARD_FIELDS`)."""
+    frames: bytes
+    """The shard's frames file, encoded (:func:`agents.learning.shards.encode_frames`)."""
     cornell: tuple[tuple[int, tuple[bytes, ...]], ...]
     """``(scene index, its four encoded Cornell files)`` per scene; empty with --no-cornell."""
 
 
 def label_shard(config: DatasetConfig, shard_index: int) -> LabelledShard:
     """Label the scenes of one shard; writes nothing (workers compute, the driver writes)."""
-    parts, cornell = [], []
+    parts, cornell, observations = [], [], []
     for scene_index in config.shard_scenes(shard_index):
         records, obs = label_scene(config, scene_index)
         parts.append(records)
+        observations.append(obs)
         if config.cornell:
             good = records["labels"] == 1
             cornell.append((scene_index, cornell_scene_files(
@@ -327,7 +350,13 @@ def label_shard(config: DatasetConfig, shard_index: int) -> LabelledShard:
                 records["rectangles"][~good],
             )))
     merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    return LabelledShard(shard_index, merged, tuple(cornell))
+    frames = shards.encode_frames({
+        "scene_index": np.array(config.shard_scenes(shard_index), np.int64),
+        "rgb": np.stack([o["rgb"] for o in observations]),
+        "depth": np.stack([o["depth"] for o in observations]),
+        "intrinsics": np.stack([o["intrinsics"] for o in observations]).astype(np.float64),
+    })
+    return LabelledShard(shard_index, merged, frames, tuple(cornell))
 
 
 def label_shard_task(payload: tuple[DatasetConfig, int]) -> LabelledShard:
@@ -336,10 +365,12 @@ def label_shard_task(payload: tuple[DatasetConfig, int]) -> LabelledShard:
 
 
 def write_labelled_shard(out: Path, shard: LabelledShard) -> None:
-    """Write a shard's Cornell scenes, then the shard: a shard on disk means its scenes are
-    complete, so an interrupted run redoes (and rewrites) exactly the shards it lacks."""
+    """Write a shard's Cornell scenes and frames, then the shard: a shard on disk means its
+    scenes are complete, so an interrupted run redoes (and rewrites) exactly the shards it
+    lacks."""
     for scene_index, files in shard.cornell:
         write_cornell_files(out / "cornell", scene_index, files)
+    shards.write_frames(out, shard.index, shard.frames)
     shards.write_shard(out, shard.index, shard.records)
 
 
@@ -349,6 +380,12 @@ def _check_resumable(config: DatasetConfig) -> None:
         return
     meta = shards.read_meta(out)
     recorded = meta.get("config")
+    version = meta.get("label_version", (recorded or {}).get("labels_version"))
+    if version != LABELS_VERSION:
+        raise ValueError(
+            f"{out} holds a dataset of label version {version}; this code labels version "
+            f"{LABELS_VERSION} (other candidates, outcomes or fields): use another --out"
+        )
     if recorded != wanted:
         raise ValueError(
             f"{out} holds a dataset made with other arguments or labelling rules ({recorded}); "
@@ -359,7 +396,7 @@ def _check_resumable(config: DatasetConfig) -> None:
 def generate(config: DatasetConfig) -> dict:
     """Generate (or resume) a dataset; returns counts and the measured trial rate."""
     config.check()
-    for name in config.objects:  # fail fast on a bad object name or file
+    for name in config.object_names:  # fail fast on a bad object name or file
         load_object(name)
     kinds = {scene_kind(config, i) for i in range(min(config.scenes, len(MIX)))}
     for layout in sorted(kinds - {"single"}):
@@ -371,13 +408,17 @@ def generate(config: DatasetConfig) -> dict:
 def _generate(config: DatasetConfig) -> dict:
     out = config.out
     _check_resumable(config)
-    shards.write_meta(out, {"config": config.record()})
+    record = config.record()
+    shards.write_meta(out, {"config": record, "label_version": LABELS_VERSION,
+                            "objects": record["objects"], "split": record["split"],
+                            "allow_test_objects": config.allow_test_objects})
     n_shards = -(-config.scenes // config.scenes_per_shard)
 
     def rows(shard_index: int) -> int:  # what a complete shard of this dataset holds
         return len(config.shard_scenes(shard_index)) * config.trials_per_scene
 
-    done = shards.finished_shards(out, expected_rows=rows, feature_dim=FEATURE_DIM)
+    done = shards.finished_shards(out, expected_rows=rows, feature_dim=FEATURE_DIM,
+                                  with_frames=True)
     todo = sorted(set(range(n_shards)) - done)
     trials, t0 = 0, time.perf_counter()
     tasks = run_tasks(label_shard_task, [(config, i) for i in todo], config.backend,

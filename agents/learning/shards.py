@@ -5,8 +5,14 @@ Layout::
     DIR/meta.json          format version, feature_dim, whatever the generator records
     DIR/shard_00000.npz    one shard of labelled grasp trials
     DIR/shard_00001.npz    ...
+    DIR/frames_00000.npz   the frames (RGB-D observations) of shard 0's scenes
+    DIR/frames_00001.npz   ...
 
-Every shard holds the arrays named in :data:`SHARD_FIELDS` with one row per grasp trial.
+Every shard holds the arrays named in :data:`SHARD_FIELDS` with one row per grasp trial
+(``failure`` only from label version 4 on: :data:`OPTIONAL_FIELDS`). Its frames file holds
+the arrays of :data:`FRAME_FIELDS` with one row per scene: the observation every trial of
+that scene was planned on, so any evaluator can be trained again from the images
+(:func:`load_frames`, :func:`iter_scenes`).
 Shards are written atomically (a temporary file in the same directory, then
 ``os.replace``), so a crash while generating leaves either a whole shard or none; a file
 damaged otherwise (a full disk, a copy cut short) is not trusted either: :func:`finished_shards`
@@ -15,12 +21,13 @@ reads every shard back and leaves out, with a warning, one that does not load.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import re
 import warnings
 import zipfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,6 +40,7 @@ from grasp_env.files import write_atomically
 FORMAT_VERSION = 1
 META_FILENAME = "meta.json"
 _SHARD_PATTERN = re.compile(r"^shard_(\d{5})\.npz$")
+FRAME_SIZE = (480, 640)  # rows, columns of a stored frame (the env's Kinect)
 
 
 @dataclass(frozen=True)
@@ -61,6 +69,16 @@ SHARD_FIELDS: dict[str, FieldSpec] = {
     "object": FieldSpec("U", (), "U"),
     "scene": FieldSpec("U", (), "U"),
     "randomize": FieldSpec("U", (), "U"),
+    "failure": FieldSpec("U", (), "U"),  # the env's failure reason, "" on success
+}
+# Fields shards of older label versions lack (read, never written, without them).
+OPTIONAL_FIELDS = frozenset({"failure"})
+
+FRAME_FIELDS: dict[str, FieldSpec] = {
+    "scene_index": FieldSpec(np.int64, (), "iu"),
+    "rgb": FieldSpec(np.uint8, (*FRAME_SIZE, 3), "u"),
+    "depth": FieldSpec(np.float32, FRAME_SIZE, "f"),
+    "intrinsics": FieldSpec(np.float64, (3, 3), "f"),
 }
 
 
@@ -71,17 +89,25 @@ def shard_path(directory: str | os.PathLike, shard_index: int) -> Path:
     return Path(directory) / f"shard_{int(shard_index):05d}.npz"
 
 
-def _validate_records(
-    records: Mapping[str, Any], feature_dim: int, source: str
+def frames_path(directory: str | os.PathLike, shard_index: int) -> Path:
+    """Path of the frames file of shard ``shard_index`` inside ``directory``."""
+    return shard_path(directory, shard_index).with_name(f"frames_{int(shard_index):05d}.npz")
+
+
+def _validate_fields(
+    records: Mapping[str, Any], fields: Mapping[str, FieldSpec], optional: frozenset,
+    feature_dim: int, source: str,
 ) -> dict[str, np.ndarray]:
     """Check names, dtypes, shapes and lengths; return arrays cast to the stored dtypes."""
-    missing = sorted(set(SHARD_FIELDS) - set(records))
-    extra = sorted(set(records) - set(SHARD_FIELDS))
+    missing = sorted(set(fields) - set(records) - optional)
+    extra = sorted(set(records) - set(fields))
     if missing or extra:
         raise ValueError(f"{source}: missing fields {missing}, unexpected fields {extra}")
     out: dict[str, np.ndarray] = {}
-    length = None
-    for name, spec in SHARD_FIELDS.items():
+    length, first = None, None
+    for name, spec in fields.items():
+        if name not in records:
+            continue
         array = np.asarray(records[name])
         if array.dtype.kind not in spec.kind:
             raise ValueError(
@@ -94,14 +120,22 @@ def _validate_records(
                 f"{source}: field '{name}' has shape {array.shape}, expected (N, *{row_shape})"
             )
         if length is None:
-            length = array.shape[0]
+            length, first = array.shape[0], name
         elif array.shape[0] != length:
             raise ValueError(
-                f"{source}: field '{name}' has {array.shape[0]} rows, 'features' has {length}"
+                f"{source}: field '{name}' has {array.shape[0]} rows, '{first}' has {length}"
             )
         out[name] = array if spec.dtype == "U" else array.astype(spec.dtype, copy=False)
     if length == 0:
-        raise ValueError(f"{source}: a shard must hold at least one record")
+        raise ValueError(f"{source}: a file must hold at least one row")
+    return out
+
+
+def _validate_records(
+    records: Mapping[str, Any], feature_dim: int, source: str, optional: frozenset = frozenset()
+) -> dict[str, np.ndarray]:
+    """A shard's arrays checked and cast (``optional``: the fields it may lack)."""
+    out = _validate_fields(records, SHARD_FIELDS, optional, feature_dim, source)
     if not np.isin(out["labels"], (0, 1)).all():
         raise ValueError(f"{source}: labels must be 0 or 1")
     for name in ("features", "rectangles", "lift_height"):
@@ -139,6 +173,94 @@ def write_shard(
     return path
 
 
+def _validate_frames(frames: Mapping[str, Any], source: str) -> dict[str, np.ndarray]:
+    out = _validate_fields(frames, FRAME_FIELDS, frozenset(), 0, source)
+    if len(np.unique(out["scene_index"])) != len(out["scene_index"]):
+        raise ValueError(f"{source}: a scene_index appears twice")
+    for name in ("depth", "intrinsics"):
+        if not np.isfinite(out[name]).all():
+            raise ValueError(f"{source}: field '{name}' holds NaN or inf")
+    return out
+
+
+def encode_frames(frames: Mapping[str, np.ndarray]) -> bytes:
+    """A shard's frames (one array per name in :data:`FRAME_FIELDS`, one row per scene)
+    validated and compressed into the bytes of a frames file (``np.savez_compressed``): a
+    worker encodes, the writing process only writes (:func:`write_frames`)."""
+    arrays = _validate_frames(frames, "frames")
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def write_frames(directory: str | os.PathLike, shard_index: int,
+                 frames: Mapping[str, np.ndarray] | bytes) -> Path:
+    """Write shard ``shard_index``'s frames file atomically, from the arrays or from
+    :func:`encode_frames`'s bytes (checked by reading them back)."""
+    path = frames_path(directory, shard_index)
+    content = frames if isinstance(frames, bytes) else encode_frames(frames)
+    _read_frames(io.BytesIO(content), str(path))
+    write_atomically(path, content)
+    return path
+
+
+def _read_frames(source, name: str) -> dict[str, np.ndarray]:
+    try:
+        with np.load(source, allow_pickle=False) as archive:
+            frames = {key: archive[key] for key in archive.files}
+    except FileNotFoundError:
+        raise ValueError(f"{name}: frames file not found (datasets of label version 4 and "
+                         "later have one per shard)") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as error:
+        raise ValueError(f"{name}: truncated or corrupt frames file ({error})") from None
+    return _validate_frames(frames, name)
+
+
+def read_frames(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Load and validate one frames file; raises ValueError naming it."""
+    return _read_frames(path, str(path))
+
+
+def load_frames(directory: str | os.PathLike, shard_index: int) -> dict[str, np.ndarray]:
+    """The frames of shard ``shard_index``: ``scene_index (S,)`` int64, ``rgb (S, 480, 640, 3)``
+    uint8, ``depth (S, 480, 640)`` float32 (exactly the observation the trials' rectangles
+    were chosen on) and ``intrinsics (S, 3, 3)`` float64.
+
+    Raises:
+        ValueError: The file is missing (a dataset older than label version 4), truncated
+            or malformed; the message names it.
+    """
+    return read_frames(frames_path(directory, shard_index))
+
+
+def iter_scenes(directory: str | os.PathLike
+                ) -> Iterator[tuple[dict[str, np.ndarray], dict[str, np.ndarray]]]:
+    """Every scene of a dataset, in shard and scene order, as ``(observation, trials)``.
+
+    ``observation`` is ``{"rgb", "depth", "intrinsics"}`` as the env gives it (intrinsics
+    float32); ``trials`` holds the shard fields of that scene's rows. One shard is in
+    memory at a time.
+
+    Raises:
+        ValueError: As :func:`load_dataset`, or a shard's frames file is missing or does
+            not hold exactly the scenes of its rows.
+    """
+    directory = _dataset_directory(directory)
+    for index in sorted(_shard_files(directory)):
+        shard = read_shard(shard_path(directory, index))
+        frames = load_frames(directory, index)
+        rows = np.unique(shard["scene_index"])
+        if not np.array_equal(np.sort(frames["scene_index"]), rows):
+            raise ValueError(f"{frames_path(directory, index)}: scenes "
+                             f"{frames['scene_index'].tolist()}, its shard's rows hold "
+                             f"{rows.tolist()}")
+        for k, scene in enumerate(frames["scene_index"]):
+            mask = shard["scene_index"] == scene
+            observation = {"rgb": frames["rgb"][k], "depth": frames["depth"][k],
+                           "intrinsics": frames["intrinsics"][k].astype(np.float32)}
+            yield observation, {name: array[mask] for name, array in shard.items()}
+
+
 def _shard_files(directory: Path) -> set[int]:
     """Indices of the files named like shards in ``directory``, whatever they hold."""
     if not directory.is_dir():
@@ -151,22 +273,31 @@ def finished_shards(
     directory: str | os.PathLike,
     expected_rows: Callable[[int], int] | None = None,
     feature_dim: int | None = None,
+    with_frames: bool = False,
 ) -> set[int]:
     """Indices of the complete shards in ``directory`` (empty set if it does not exist).
 
     Every ``shard_NNNNN.npz`` is read back and validated (as :func:`read_shard` does): one
     that is truncated or corrupt, has other arrays or ``feature_dim``, or holds another number
     of records than ``expected_rows(index)`` says is left out with a warning naming it, so a
-    resume regenerates it rather than counting it done and failing on it later.
+    resume regenerates it rather than counting it done and failing on it later. With
+    ``with_frames``, so is one whose frames file is missing, damaged or holds other scenes.
     """
     directory = Path(directory)
     good = set()
     for index in sorted(_shard_files(directory)):
         path = shard_path(directory, index)
         try:
-            rows = len(read_shard(path, feature_dim)["labels"])
+            shard = read_shard(path, feature_dim)
+            rows = len(shard["labels"])
             if expected_rows is not None and rows != expected_rows(index):
                 raise ValueError(f"{path}: {rows} records, expected {expected_rows(index)}")
+            if with_frames:
+                scenes = np.unique(shard["scene_index"])
+                frames = load_frames(directory, index)["scene_index"]
+                if not np.array_equal(np.sort(frames), scenes):
+                    raise ValueError(f"{frames_path(directory, index)}: other scenes than "
+                                     f"its shard's")
         except ValueError as error:
             warnings.warn(f"{error}; treating shard {index} as missing", stacklevel=2)
             continue
@@ -246,7 +377,7 @@ def read_shard(path: str | os.PathLike, feature_dim: int | None = None) -> dict[
         if features is None or features.ndim != 2:
             raise ValueError(f"{path}: 'features' missing or not 2-D")
         feature_dim = features.shape[1]
-    return _validate_records(records, feature_dim, str(path))
+    return _validate_records(records, feature_dim, str(path), OPTIONAL_FIELDS)
 
 
 def load_dataset(directory: str | os.PathLike) -> dict[str, np.ndarray]:
@@ -258,9 +389,7 @@ def load_dataset(directory: str | os.PathLike) -> dict[str, np.ndarray]:
         ValueError: The directory is missing or holds no shards, a shard is truncated or
             corrupt, or shards disagree on the feature dimension; the message names the file.
     """
-    directory = Path(directory)
-    if not directory.is_dir():
-        raise ValueError(f"{directory}: dataset directory not found")
+    directory = _dataset_directory(directory)
     indices = sorted(_shard_files(directory))  # a bad one raises below, naming it
     if not indices:
         raise ValueError(f"{directory}: no shard_NNNNN.npz files in the dataset directory")
@@ -272,4 +401,12 @@ def load_dataset(directory: str | os.PathLike) -> dict[str, np.ndarray]:
         shard = read_shard(shard_path(directory, index), feature_dim)
         feature_dim = shard["features"].shape[1]
         parts.append(shard)
-    return {name: np.concatenate([p[name] for p in parts]) for name in SHARD_FIELDS}
+    common = [name for name in SHARD_FIELDS if all(name in p for p in parts)]
+    return {name: np.concatenate([p[name] for p in parts]) for name in common}
+
+
+def _dataset_directory(directory: str | os.PathLike) -> Path:
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise ValueError(f"{directory}: dataset directory not found")
+    return directory

@@ -9,10 +9,18 @@ import pytest
 from agents.evaluators.sae import GraspEvaluator
 from agents.learning import shards
 from agents.learning.cornell import read_cornell_scene
-from agents.learning.dataset import DatasetConfig, candidate_rectangles, generate
+from agents.learning.dataset import (
+    LABELS_VERSION,
+    DatasetConfig,
+    candidate_rectangles,
+    generate,
+    label_scene,
+)
 from agents.learning.dataset import main as dataset_main
 from agents.learning.train import main as train_main
+from grasp_env.env import FAILURE_REASONS
 from grasp_env.files import DirectoryInUse, exclusive_lock
+from grasp_env.objects.splits import TEST_OBJECTS, TRAIN_OBJECTS, split_of
 
 OBJECTS = ("flashlight", "cosmetic")
 
@@ -195,3 +203,99 @@ def test_clutter_that_cannot_fit_is_refused_before_anything_is_written(tmp_path)
         generate(DatasetConfig(scenes=3, trials_per_scene=1, scene="packed", clutter_objects=60,
                                objects=OBJECTS, out=tmp_path / "z"))
     assert not (tmp_path / "z").exists()
+
+
+def test_each_trial_records_its_failure_reason(tiny_dataset):
+    out, _, _ = tiny_dataset
+    data = shards.load_dataset(out)
+    success = data["labels"] == 1
+    assert np.all(data["failure"][success] == "")
+    assert set(data["failure"][~success]) <= set(FAILURE_REASONS) and (~success).any()
+
+
+def test_frames_are_the_observations_the_trials_were_chosen_on(tiny_dataset):
+    out, config, _ = tiny_dataset
+    scenes = list(shards.iter_scenes(out))
+    assert len(scenes) == 2
+    for observation, trials in scenes:
+        scene_index = int(trials["scene_index"][0])
+        assert np.all(trials["scene_index"] == scene_index) and len(trials["labels"]) == 8
+        records, again = label_scene(config, scene_index)  # the same seed renders the same
+        for name in ("rgb", "depth", "intrinsics"):
+            np.testing.assert_array_equal(observation[name], again[name])
+            assert observation[name].dtype == again[name].dtype
+        np.testing.assert_array_equal(trials["rectangles"], records["rectangles"])
+    frames = shards.load_frames(out, 1)
+    assert frames["depth"].dtype == np.float32 and frames["intrinsics"].dtype == np.float64
+    assert frames["scene_index"].tolist() == [1]
+
+
+def test_meta_records_the_label_version_the_objects_and_the_split(tiny_dataset):
+    out, _, _ = tiny_dataset
+    meta = shards.read_meta(out)
+    assert meta["label_version"] == LABELS_VERSION == 4
+    assert meta["objects"] == list(OBJECTS) and meta["split"] == list(OBJECTS)
+    assert meta["allow_test_objects"] is False
+
+
+def test_objects_default_to_the_train_split():
+    config = DatasetConfig(scenes=1, trials_per_scene=1)
+    assert config.objects == ("train",)
+    assert config.object_names == TRAIN_OBJECTS
+    assert config.record()["split"] == ["train"]
+
+
+@pytest.mark.parametrize("objects", [("test",), ("flashlight", "gen:3"), ("gen:0..2",),
+                                     ("ycb:009_gelatin_box",)])
+def test_test_and_generated_objects_are_refused_unless_allowed(tmp_path, objects, capsys):
+    out = tmp_path / "held_out"
+    with pytest.raises(ValueError, match="--allow-test-objects"):
+        generate(DatasetConfig(scenes=1, trials_per_scene=1, objects=objects, out=out))
+    assert not out.exists()
+    with pytest.raises(SystemExit):
+        dataset_main(["--scenes", "1", "--trials-per-scene", "1", "--out", str(out),
+                      "--objects", *objects])
+    assert "--allow-test-objects" in capsys.readouterr().err
+    allowed = DatasetConfig(scenes=1, trials_per_scene=1, objects=objects, out=out,
+                            allow_test_objects=True)
+    allowed.check()
+    assert allowed.record()["allow_test_objects"] is True
+
+
+def test_a_bad_objects_item_is_named(tmp_path):
+    with pytest.raises(ValueError, match="--objects.*no_such_split"):
+        generate(DatasetConfig(scenes=1, trials_per_scene=1, objects=("train", "no_such_split"),
+                               out=tmp_path / "bad"))
+
+
+def test_no_test_or_generated_object_lands_in_a_default_run_shard(tmp_path):
+    # Every kind of scene, both looks, the default objects: each object a single scene
+    # shows, and each one a clutter env may draw, is a training object.
+    config = DatasetConfig(scenes=4, trials_per_scene=4, out=tmp_path / "default",
+                           scene="mix", randomize="mix", clutter_objects=3, cornell=False,
+                           scenes_per_shard=2)
+    generate(config)
+    data = shards.load_dataset(config.out)
+    named = {name for name in data["object"] if name}
+    assert named and all("train" in split_of(name) for name in named)
+    assert not named & (set(TEST_OBJECTS) - set(TRAIN_OBJECTS))
+    assert not any(name.startswith("gen:") for name in named)
+    assert set(data["scene"]) == {"single", "pile", "packed"}
+    assert all("train" in split_of(name) for name in shards.read_meta(config.out)["objects"])
+    from agents.learning.dataset import _ENVS
+    clutter = [env for env in _ENVS.values() if hasattr(env.task, "scene_objects")]
+    assert clutter
+    for env in clutter:  # what the clutter scenes drew from
+        assert all("train" in split_of(name) for name in env.task.scene_objects)
+
+
+def test_a_dataset_of_an_older_label_version_is_refused_on_resume(tiny_dataset, tmp_path):
+    out, config, _ = tiny_dataset
+    old = tmp_path / "old"
+    shutil.copytree(out, old)
+    meta = shards.read_meta(old)
+    del meta["label_version"]
+    meta["config"]["labels_version"] = 3
+    shards.write_meta(old, meta)
+    with pytest.raises(ValueError, match="label version 3"):
+        generate(replace(config, out=old))

@@ -8,10 +8,15 @@ import pytest
 from agents.learning import shards
 from agents.learning.shards import (
     FEATURE_DIM,
+    encode_frames,
     finished_shards,
+    frames_path,
+    iter_scenes,
     load_dataset,
+    load_frames,
     read_meta,
     shard_path,
+    write_frames,
     write_meta,
     write_shard,
 )
@@ -29,6 +34,19 @@ def make_records(n: int, seed: int, feature_dim: int = FEATURE_DIM) -> dict[str,
         "object": np.array(["box", "mug"])[rng.integers(0, 2, size=n)],
         "scene": np.full(n, "single"),
         "randomize": np.full(n, "none"),
+        "failure": np.array(["", "missed", "collision"])[rng.integers(0, 3, size=n)],
+    }
+
+
+def make_frames(scenes, seed: int) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    n = len(scenes)
+    return {
+        "scene_index": np.asarray(scenes, np.int64),
+        "rgb": rng.integers(0, 256, (n, 480, 640, 3), dtype=np.uint8),
+        "depth": rng.uniform(0.7, 0.8, (n, 480, 640)).astype(np.float32),
+        "intrinsics": np.stack([np.array([[525.0 + i, 0, 319.5], [0, 525, 239.5], [0, 0, 1]])
+                                for i in range(n)]),
     }
 
 
@@ -155,3 +173,69 @@ def test_finished_shards_leaves_out_bad_files_with_a_warning_naming_them(tmp_pat
     write_shard(tmp_path / "dim", 0, make_records(2, seed=0))
     with pytest.warns(UserWarning, match="shard_00000.npz.*features"):
         assert finished_shards(tmp_path / "dim", feature_dim=8) == set()
+
+
+def test_frames_round_trip_exactly_and_iter_scenes_pairs_them_with_their_rows(tmp_path):
+    records = make_records(9, seed=0)
+    records["scene_index"] = np.array([4, 4, 4, 7, 7, 7, 7, 5, 5])
+    frames = make_frames([4, 5, 7], seed=0)
+    write_shard(tmp_path, 0, records)
+    write_frames(tmp_path, 0, encode_frames(frames))
+    loaded = load_frames(tmp_path, 0)
+    for name, array in frames.items():
+        np.testing.assert_array_equal(loaded[name], array)
+        assert loaded[name].dtype == array.dtype
+    assert frames_path(tmp_path, 0).name == "frames_00000.npz"
+    seen = []
+    for observation, trials in iter_scenes(tmp_path):
+        scene = int(trials["scene_index"][0])
+        k = [4, 5, 7].index(scene)
+        assert set(observation) == {"rgb", "depth", "intrinsics"}
+        assert observation["intrinsics"].dtype == np.float32  # as the env gives it
+        np.testing.assert_array_equal(observation["depth"], frames["depth"][k])
+        np.testing.assert_array_equal(trials["failure"],
+                                      records["failure"][records["scene_index"] == scene])
+        seen.append((scene, len(trials["labels"])))
+    assert sorted(seen) == [(4, 3), (5, 2), (7, 4)]
+
+
+def test_frames_are_checked_and_missing_ones_named(tmp_path):
+    bad = make_frames([0], seed=0)
+    bad["depth"] = bad["depth"][:, :100]
+    with pytest.raises(ValueError, match="depth"):
+        encode_frames(bad)
+    twice = make_frames([3, 3], seed=0)
+    with pytest.raises(ValueError, match="twice"):
+        encode_frames(twice)
+    write_shard(tmp_path, 0, make_records(3, seed=0))
+    with pytest.raises(ValueError, match="frames_00000.npz.*not found"):
+        load_frames(tmp_path, 0)
+    with pytest.raises(ValueError, match="frames_00000.npz"):
+        list(iter_scenes(tmp_path))
+    frames_path(tmp_path, 0).write_bytes(b"PK broken")
+    with pytest.raises(ValueError, match="frames_00000.npz.*corrupt"):
+        load_frames(tmp_path, 0)
+
+
+def test_finished_shards_with_frames_leaves_out_a_shard_without_its_frames(tmp_path):
+    for index in range(3):
+        records = make_records(2, seed=index)
+        records["scene_index"] = np.array([index, index])
+        write_shard(tmp_path, index, records)
+    write_frames(tmp_path, 0, make_frames([0], seed=0))
+    write_frames(tmp_path, 2, make_frames([5], seed=2))  # another scene than its rows
+    assert finished_shards(tmp_path) == {0, 1, 2}
+    with pytest.warns(UserWarning) as caught:
+        assert finished_shards(tmp_path, with_frames=True) == {0}
+    messages = " ".join(str(w.message) for w in caught)
+    assert "frames_00001.npz" in messages and "frames_00002.npz" in messages
+
+
+def test_shards_of_older_label_versions_load_without_failure_reasons(tmp_path):
+    old = make_records(3, seed=0)
+    del old["failure"]
+    np.savez(shard_path(tmp_path, 0), **old)  # as label version 3 wrote them
+    data = load_dataset(tmp_path)
+    assert "failure" not in data and len(data["labels"]) == 3
+    with pytest.raises(ValueError, match="failure"):
+        write_shard(tmp_path, 1, old)  # new shards always carry it
