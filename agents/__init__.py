@@ -11,6 +11,8 @@ Packages, in the direction they depend on each other: :mod:`agents.search` (the 
 
 # First: it records whether torch was imported before agents (see agents/threads.py).
 from agents import threads  # noqa: F401, I001
+# Before any kernel is decorated: a cache folder numba can write (agents/kernel_cache.py).
+from agents import kernel_cache  # noqa: F401, I001
 
 # The public face: build agents by name, and the interface a plug-in implements.
 from agents.search.base import SearchAgent, SearchResult

@@ -14,12 +14,23 @@ of its repeats (the convention of ``timeit``: the slower runs measure the neighb
 median over all runs is printed beside it. The built-in agents are deterministic, so their
 repeats differ only in time.
 
+The first search of each agent after ``load()`` (the run's first scene, before anything
+else searched in the process) is timed beside a second search of the same scene: ``load()``
+compiles (or loads from numba's disk cache) every kernel, so the two should agree.
+
+``--breakdown`` times each stage of every search (area fit, pyramid images, channel maps,
+the clearance check's top view, candidate generation, the clearance check, patch features,
+network, bookkeeping: the rest, e.g. the observation checks and the traces) by wrapping the
+functions that do them; a stage's time excludes the stages it calls.
+
 Goals on 2 cores with the paper-size evaluator (the default): pyramid-3 evaluates >= 10x
-fewer candidates and is >= 10x faster than global search (median over the paper's six
-objects), one pyramid-3 search takes <= 50 ms, and the evaluator network's share of its
-search time is at least half.
+fewer candidates and is >= 10x faster than global search with the finger-clearance check
+(>= 12x without it, ``--no-clearance``; medians over the paper's six objects), one
+pyramid-3 search takes <= 12 ms, and the evaluator network's share of its search time is
+at least 60%.
 """
 
+import contextlib
 import statistics
 import threading
 import time
@@ -31,6 +42,11 @@ import numpy as np
 from agents.evaluators import load_evaluator
 from agents.perception.patches import warm_up
 from agents.search import CascadeSearch, make
+from agents.search import clearance as clearance_module
+from agents.search import grid_agent as grid_module
+from agents.search import pyramid as pyramid_module
+from agents.search import pyramid_image as image_module
+from agents.search import space as space_module
 from agents.search.grid_agent import GridSearchAgent
 from agents.search.registry import evaluator_choices
 from agents.search.scoring import EvaluatorScorer
@@ -58,6 +74,8 @@ class Config:
     clearance: bool = True
     """The grid agents' finger-clearance check (--no-clearance: the paper's search, which
     scores every candidate)."""
+    breakdown: bool = False
+    """Also time each stage of the searches (see the module doc)."""
 
     def check(self) -> None:
         for name in ("seeds", "repeats"):
@@ -106,21 +124,105 @@ class TimedEvaluator:
         return getattr(self.evaluator, name)
 
 
-class TimedScorer:
-    """A scorer (patch features + evaluator) whose calls are timed on ``clock``."""
+STAGES = ("area fit", "pyramid images", "channel maps", "top view", "candidates", "clearance",
+          "features", "network", "bookkeeping")
+"""The stages of ``--breakdown``, in the order a search runs them."""
 
-    def __init__(self, scorer, clock: Clock):
-        self.scorer, self.clock = scorer, clock
+
+class Stages:
+    """Wall seconds per stage of the calls made on the searching thread, each call's own
+    time only (the time of the timed calls it makes is its callees' stages)."""
+
+    def __init__(self):
+        self.seconds = dict.fromkeys(STAGES, 0.0)
+        self._nested: list[float] = []
+        self._thread = threading.get_ident()
+
+    def start(self) -> None:
+        """Zero every stage; the calling thread is the one timed from now on."""
+        self.seconds = dict.fromkeys(STAGES, 0.0)
+        self._nested.clear()
+        self._thread = threading.get_ident()
+
+    def timed(self, stage: str, call, *args, **kwargs):
+        if threading.get_ident() != self._thread:
+            return call(*args, **kwargs)
+        started = time.perf_counter()
+        self._nested.append(0.0)
+        try:
+            return call(*args, **kwargs)
+        finally:
+            elapsed = time.perf_counter() - started
+            self.seconds[stage] += elapsed - self._nested.pop()
+            if self._nested:
+                self._nested[-1] += elapsed
+
+    def finish(self, total: float, network: float) -> dict:
+        """The stages of one search of ``total`` seconds whose network clock read
+        ``network``: the network's time moves out of the features stage (the scorer's own),
+        and bookkeeping is what no stage holds."""
+        seconds = dict(self.seconds)
+        seconds["features"] -= network
+        seconds["network"] = network
+        seconds["bookkeeping"] = total - sum(v for k, v in seconds.items() if k != "bookkeeping")
+        return seconds
+
+
+# Which function does which stage (module or class, attribute); see --breakdown.
+_STAGE_FUNCTIONS = (
+    ("area fit", grid_module, "find_search_area"),
+    ("pyramid images", grid_module, "crop_layer"),
+    ("pyramid images", pyramid_module, "build_pyramid"),
+    ("pyramid images", pyramid_module, "_window_patch"),
+    ("channel maps", image_module, "channel_map"),
+    ("top view", clearance_module.FingerClearance, "view"),
+    ("clearance", clearance_module.ClearanceView, "__call__"),
+    ("candidates", space_module.Grid, "full"),
+    ("candidates", space_module.Grid, "window"),
+)
+
+
+@contextlib.contextmanager
+def instrumented(stages: Stages):
+    """Inside the block, the functions of :data:`_STAGE_FUNCTIONS` time themselves on
+    ``stages``; restored afterwards."""
+    saved = []
+
+    def wrapper(stage, function):
+        def timed(*args, **kwargs):
+            return stages.timed(stage, function, *args, **kwargs)
+        return timed
+
+    try:
+        for stage, owner, name in _STAGE_FUNCTIONS:
+            function = vars(owner)[name]
+            saved.append((owner, name, function))
+            setattr(owner, name, wrapper(stage, function))
+        yield stages
+    finally:
+        for owner, name, function in reversed(saved):
+            setattr(owner, name, function)
+
+
+class TimedScorer:
+    """A scorer (patch features + evaluator) whose calls are timed on ``clock`` (and, with
+    ``stages``, as the features stage)."""
+
+    def __init__(self, scorer, clock: Clock, stages: Stages | None = None):
+        self.scorer, self.clock, self.stages = scorer, clock, stages
 
     def __call__(self, layer, rectangles):
-        return self.clock.timed(self.scorer, layer, rectangles)
+        if self.stages is None:
+            return self.clock.timed(self.scorer, layer, rectangles)
+        return self.stages.timed("features", self.clock.timed, self.scorer, layer, rectangles)
 
 
 def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = None,
-          clearance: bool = True):
+          clearance: bool = True, stages: Stages | None = None):
     """Agent ``spec``; the grid agents score with ``evaluators`` (``{stage: Evaluator}``,
-    default: the default size's), timed on the two clocks, with or without their clearance
-    check (other agents, plug-ins included, run as they are: their shares read 0)."""
+    default: the default size's), timed on the two clocks (and ``stages``), with or without
+    their clearance check (other agents, plug-ins included, run as they are: their shares
+    read 0)."""
     agent = make(spec)
     if not isinstance(agent, GridSearchAgent):
         return agent
@@ -128,7 +230,7 @@ def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = N
 
     def scorer(stage: str):
         evaluator = TimedEvaluator(evaluators[stage], network)
-        return TimedScorer(EvaluatorScorer(evaluator), scoring)
+        return TimedScorer(EvaluatorScorer(evaluator), scoring, stages)
 
     kwargs = {"scorer": scorer("main"), "clearance": clearance}
     if isinstance(agent, CascadeSearch):
@@ -143,42 +245,64 @@ def load_evaluators(option: str | None) -> dict:
 
 
 def run(objects, agents, seeds: int, repeats: int = 3, evaluator: str | None = None,
-        clearance: bool = True) -> dict:
-    """``{(object, agent): figures}``; see the module doc for how searches are timed."""
+        clearance: bool = True, breakdown: bool = False) -> dict:
+    """``{(object, agent): figures}``; see the module doc for how searches are timed.
+
+    The first object's figures hold ``first_search`` and ``second_search``: the seconds of
+    the first search after ``load()`` and of a second one of the same scene. With
+    ``breakdown``, every object's hold ``stages`` (median seconds per stage).
+    """
     warm_up()
     network, scoring = Clock(), Clock()
+    stages = Stages() if breakdown else None
     evaluators = load_evaluators(evaluator)
-    built = {a: build(a, network, scoring, evaluators, clearance) for a in agents}
+    built = {a: build(a, network, scoring, evaluators, clearance, stages) for a in agents}
     for agent in built.values():
         agent.load()
-    rows = {}
-    for obj in objects:
-        env = PyramidGraspEnv(object=obj)
-        observations = [env.reset(seed=s)[0] for s in range(seeds)]
-        env.close()
-        for agent in built.values():
-            with single_threaded_torch():  # warm-up (lazy loads, allocations): not timed
-                agent.search(observations[0])
-        runs = {(a, s): [] for a in agents for s in range(seeds)}
-        for round_ in range(repeats):
-            turn = list(agents[round_ % len(agents):]) + list(agents[:round_ % len(agents)])
-            for s, obs in enumerate(observations):
-                for a in turn:
-                    network.seconds = scoring.seconds = 0.0
-                    with single_threaded_torch():  # as compare_search times them
-                        result = built[a].search(obs)
-                    runs[a, s].append((result, network.seconds, scoring.seconds))
-        for a in agents:
-            best = [min(runs[a, s], key=lambda r: r[0].seconds) for s in range(seeds)]
-            every = [r[0].seconds for s in range(seeds) for r in runs[a, s]]
-            rows[obj, a] = {
-                "seconds": statistics.median(r.seconds for r, _, _ in best),
-                "seconds_all_runs": statistics.median(every),
-                "evaluations": statistics.median(r.evaluations for r, _, _ in best),
-                "score": statistics.median(r.score for r, _, _ in best),
-                "evaluator_share": statistics.median(n / r.seconds for r, n, _ in best),
-                "scoring_share": statistics.median(c / r.seconds for r, _, c in best),
-            }
+    rows, first = {}, {}
+    with instrumented(stages) if breakdown else contextlib.nullcontext():
+        for obj in objects:
+            env = PyramidGraspEnv(object=obj)
+            observations = [env.reset(seed=s)[0] for s in range(seeds)]
+            env.close()
+            for a, agent in built.items():
+                # The first search after load(), then a second of the same scene: the two
+                # agree when load() left nothing to compile. Later objects: a warm-up for
+                # lazy allocations, not timed.
+                for _ in range(2 if obj == objects[0] else 1):
+                    with single_threaded_torch():
+                        seconds = agent.search(observations[0]).seconds
+                    if obj == objects[0]:
+                        first.setdefault(a, []).append(seconds)
+            runs = {(a, s): [] for a in agents for s in range(seeds)}
+            for round_ in range(repeats):
+                turn = list(agents[round_ % len(agents):]) + list(agents[:round_ % len(agents)])
+                for s, obs in enumerate(observations):
+                    for a in turn:
+                        network.seconds = scoring.seconds = 0.0
+                        if stages is not None:
+                            stages.start()
+                        with single_threaded_torch():  # as compare_search times them
+                            result = built[a].search(obs)
+                        parts = (None if stages is None else
+                                 stages.finish(result.seconds, network.seconds))
+                        runs[a, s].append((result, network.seconds, scoring.seconds, parts))
+            for a in agents:
+                best = [min(runs[a, s], key=lambda r: r[0].seconds) for s in range(seeds)]
+                every = [r[0].seconds for s in range(seeds) for r in runs[a, s]]
+                rows[obj, a] = {
+                    "seconds": statistics.median(r.seconds for r, *_ in best),
+                    "seconds_all_runs": statistics.median(every),
+                    "evaluations": statistics.median(r.evaluations for r, *_ in best),
+                    "score": statistics.median(r.score for r, *_ in best),
+                    "evaluator_share": statistics.median(n / r.seconds for r, n, *_ in best),
+                    "scoring_share": statistics.median(c / r.seconds for r, _, c, _ in best),
+                }
+                if breakdown:
+                    rows[obj, a]["stages"] = {
+                        stage: statistics.median(p[stage] for *_, p in best) for stage in STAGES}
+    for a, (one, two) in first.items():
+        rows[objects[0], a].update(first_search=one, second_search=two)
     return rows
 
 
@@ -189,7 +313,7 @@ def _ratio(base, value) -> float:
 def main(argv=None):
     args = parse(Config, argv)
     rows = run(args.objects, args.agents, args.seeds, args.repeats, args.evaluator,
-               args.clearance)
+               args.clearance, args.breakdown)
     print(f"median of {args.seeds} seeds per object, each the fastest of {args.repeats} "
           "interleaved runs; ratios against global search, same scenes; evaluators "
           f"{evaluator_choices(args.evaluator)}; finger-clearance check "
@@ -220,24 +344,63 @@ def main(argv=None):
         m = medians[a] = dict(zip(columns, np.median(np.array(values), axis=0), strict=True))
         print(f"| {a} | {m['fast']:.1f} | {m['fast_all']:.1f} | {m['fewer']:.1f} | "
               f"{m['seconds']:.4f} | {m['evaluator_share']:.0%} | {m['scoring_share']:.0%} |")
+    print(f"\nThe first search after load() in this process, and a second one of the same "
+          f"scene ({args.objects[0]}, seed 0):")
+    print("| agent | first search (s) | second search (s) | first / second |")
+    print("|---|---|---|---|")
+    for a in args.agents:
+        r = rows[args.objects[0], a]
+        print(f"| {a} | {r['first_search']:.4f} | {r['second_search']:.4f} | "
+              f"{_ratio(r['first_search'], r['second_search']):.2f} |")
+    if args.breakdown:
+        print_breakdown(rows, args.objects, args.agents)
     if "pyramid-3" in medians and "global" in args.agents:
         m = medians["pyramid-3"]
         print_goals(m["fast"], m["fewer"], m["seconds"], m["evaluator_share"],
-                    fast_all_runs=m["fast_all"])
+                    fast_all_runs=m["fast_all"], clearance=args.clearance)
     return rows
 
 
+def print_breakdown(rows: dict, objects, agents) -> None:
+    """Milliseconds per stage, per agent: medians over the objects of each object's median
+    (the fastest run of each scene), and each stage's share of the search time."""
+    print("\nWhere the time goes (ms; medians over the objects; share of the search time):")
+    print("| agent | search | " + " | ".join(STAGES) + " |")
+    print("|---|---|" + "---|" * len(STAGES))
+    for a in agents:
+        total = statistics.median(rows[o, a]["seconds"] for o in objects)
+        cells = []
+        for stage in STAGES:
+            ms = statistics.median(rows[o, a]["stages"][stage] for o in objects) * 1e3
+            share = statistics.median(rows[o, a]["stages"][stage] / rows[o, a]["seconds"]
+                                      for o in objects)
+            cells.append(f"{ms:.2f} ({share:.0%})")
+        print(f"| {a} | {total * 1e3:.2f} | " + " | ".join(cells) + " |")
+
+
+# The goals for pyramid-3 (2 cores, paper-size evaluator): speed-up against global search
+# with the clearance check and without it, the longest search, the network's least share.
+GOAL_SPEEDUP = 10.0
+GOAL_SPEEDUP_WITHOUT_CLEARANCE = 12.0
+GOAL_SEARCH_SECONDS = 0.012
+GOAL_NETWORK_SHARE = 0.6
+
+
 def print_goals(fast: float, fewer: float, seconds: float, share: float,
-                fast_all_runs: float | None = None) -> None:
+                fast_all_runs: float | None = None, clearance: bool = True) -> None:
     """The issue's goals for pyramid-3 (medians over the objects), met or not."""
     speed = f"{fast:.1f}x" + ("" if fast_all_runs is None else
                               f" ({fast_all_runs:.1f}x by the median of all runs)")
+    speedup = GOAL_SPEEDUP if clearance else GOAL_SPEEDUP_WITHOUT_CLEARANCE
+    check = "with" if clearance else "without"
     goals = [
         ("evaluates >= 10x fewer candidates than global search", f"{fewer:.1f}x", fewer >= 10),
-        ("is >= 10x faster than global search", speed, fast >= 10),
-        ("one search takes <= 50 ms", f"{seconds * 1e3:.0f} ms", seconds <= 0.05),
-        ("the evaluator network takes at least half the search time", f"{share:.0%}",
-         share >= 0.5),
+        (f"is >= {speedup:g}x faster than global search ({check} the clearance check)", speed,
+         fast >= speedup),
+        (f"one search takes <= {GOAL_SEARCH_SECONDS * 1e3:g} ms", f"{seconds * 1e3:.1f} ms",
+         seconds <= GOAL_SEARCH_SECONDS),
+        (f"the evaluator network takes at least {GOAL_NETWORK_SHARE:.0%} of the search time",
+         f"{share:.0%}", share >= GOAL_NETWORK_SHARE),
     ]
     print("\nGoals for pyramid-3 (2 cores, paper-size evaluator):")
     for text, value, met in goals:

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agents.search.warm_up import warm_up_search
+
 
 @dataclass
 class LayerTrace:
@@ -78,9 +80,13 @@ class SearchAgent(abc.ABC):
         """Load what searching needs (evaluator weights, compiled kernels) now.
 
         Benchmarks call it before the clock starts, so that no timed search pays for
-        loading; a search without it loads lazily. The default loads nothing.
+        loading; a search without it loads lazily. The default runs one search of a small
+        synthetic scene (:func:`agents.search.warm_up.warm_up_search`, once per class and
+        process), so that whatever the search compiles or allocates on first use (numba
+        kernels, torch's first call) is paid here; an agent that draws random numbers
+        restarts them in :meth:`reset`, which benchmarks call before every episode.
         """
-        return None
+        warm_up_search(self)
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode (call it beside ``env.reset``); deterministic agents ignore it.

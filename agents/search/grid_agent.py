@@ -99,13 +99,15 @@ class GridSearchAgent(SearchAgent):
         return (self.scorer,)
 
     def load(self) -> None:
-        """Compile the feature kernels and load the default evaluators (see SearchAgent)."""
+        """Compile the feature kernels (both builds of each), load the default evaluators,
+        then run the warm-up search (see SearchAgent): every other kernel a search uses."""
         warm_up()
         if self.clearance is not None:
             _warm_clearance(self.clearance)  # reads the gripper's sizes too
         for scorer in self.scorers():
             if isinstance(scorer, DefaultScorer):
                 scorer.load()
+        super().load()
 
     def search(self, obs: dict) -> SearchResult:
         start = time.perf_counter()

@@ -39,6 +39,13 @@ class RandomAgent(SearchAgent):
         self.area_config = area_config or AreaConfig()
         self.fixed_area = as_area(area)
 
+    def load(self) -> None:
+        """The warm-up search (see SearchAgent), its draws undone: loading leaves the
+        sequence of rectangles where it was."""
+        state = self.rng.bit_generator.state
+        super().load()
+        self.rng.bit_generator.state = state
+
     def reset(self, seed: int | None = None) -> None:
         if seed is None:
             return

@@ -1,5 +1,6 @@
 """benchmarks.search_speed: one small real run, and the goal verdicts it prints."""
 
+import time
 
 import pytest
 
@@ -23,13 +24,55 @@ def test_small_run_prints_rows_ratios_and_goals(capsys):
 
 
 def test_goal_verdicts(capsys):
-    search_speed.print_goals(fast=11.0, fewer=12.0, seconds=0.05, share=0.5)
+    search_speed.print_goals(fast=11.0, fewer=12.0, seconds=0.012, share=0.6)
     out = capsys.readouterr().out
-    assert "12.0x, MET" in out and "11.0x, MET" in out and "50 ms, MET" in out
-    assert "50%, MET" in out
-    search_speed.print_goals(fast=9.0, fewer=9.0, seconds=0.06, share=0.4)
+    assert "12.0x, MET" in out and "11.0x, MET" in out and "12.0 ms, MET" in out
+    assert "60%, MET" in out
+    search_speed.print_goals(fast=9.0, fewer=9.0, seconds=0.013, share=0.59)
     out = capsys.readouterr().out
-    assert out.count("NOT MET") == 4 and "60 ms, NOT MET" in out
+    assert out.count("NOT MET") == 4 and "13.0 ms, NOT MET" in out
+    # Without the clearance check the speed-up goal is 12x.
+    search_speed.print_goals(fast=11.0, fewer=12.0, seconds=0.01, share=0.7, clearance=False)
+    out = capsys.readouterr().out
+    assert ">= 12x faster than global search (without the clearance check): 11.0x, NOT MET" in out
+
+
+def test_breakdown_stages_add_up_to_the_search(capsys):
+    rows = search_speed.main(["--objects", "cosmetic", "--agents", "global", "pyramid-3",
+                              "--seeds", "1", "--repeats", "1", "--breakdown"])
+    out = capsys.readouterr().out
+    assert "Where the time goes" in out and "| pyramid-3 |" in out
+    assert "first search (s)" in out
+    for agent in ("global", "pyramid-3"):
+        row = rows["cosmetic", agent]
+        stages = row["stages"]
+        assert set(stages) == set(search_speed.STAGES)
+        # Every stage a grid search runs took time; bookkeeping is the rest of the search.
+        for stage in ("area fit", "pyramid images", "channel maps", "top view", "candidates",
+                      "clearance", "features", "network"):
+            assert stages[stage] > 0, stage
+        assert sum(stages.values()) == pytest.approx(row["seconds"], rel=1e-6)
+        assert stages["network"] == pytest.approx(row["evaluator_share"] * row["seconds"])
+        assert row["first_search"] > 0 and row["second_search"] > 0
+    # The wrappers are gone afterwards.
+    assert search_speed.grid_module.find_search_area.__name__ == "find_search_area"
+
+
+def test_stages_count_each_call_once():
+    stages = search_speed.Stages()
+    stages.start()
+
+    def inner():
+        time.sleep(0.02)
+
+    def outer():
+        time.sleep(0.01)
+        stages.timed("clearance", inner)
+
+    stages.timed("candidates", outer)
+    parts = stages.finish(total=0.05, network=0.0)
+    assert 0.01 <= parts["candidates"] < 0.02 and 0.02 <= parts["clearance"] < 0.03
+    assert parts["bookkeeping"] == pytest.approx(0.05 - parts["candidates"] - parts["clearance"])
 
 
 def test_bad_counts_are_refused(capsys):

@@ -1,0 +1,68 @@
+"""numba's kernel cache has a folder wherever the package is installed."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numba
+
+from agents import kernel_cache
+
+KERNEL = "import numba\n\n@numba.njit(cache=True)\ndef plus_one(x):\n    return x + 1\n"
+
+
+def _package(root: Path, with_cache_module: bool) -> None:
+    """A package laid out as agents is, whose __pycache__ folders cannot be made (a file holds
+    each name: even root cannot write there)."""
+    package = root / "pkg"
+    for sub in kernel_cache.KERNEL_PACKAGES:
+        (package / sub).mkdir(parents=True)
+        (package / sub / "__init__.py").write_text("")
+        (package / sub / "__pycache__").write_text("not a folder")
+    (package / "perception" / "kern.py").write_text(KERNEL)
+    if with_cache_module:
+        shutil.copy(kernel_cache.__file__, package / "kernel_cache.py")
+        (package / "__init__.py").write_text("from pkg import kernel_cache  # noqa: F401\n")
+    else:
+        (package / "__init__.py").write_text("")
+
+
+def _run(root: Path):
+    blocked = root / "home-cache"
+    blocked.write_text("a file where the user's cache folder would be")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(XDG_CACHE_HOME=str(blocked), HOME=str(blocked), TMPDIR=str(root / "tmp"),
+               PYTHONPATH=str(root), PYTHONDONTWRITEBYTECODE="1")
+    (root / "tmp").mkdir(exist_ok=True)
+    return subprocess.run([sys.executable, "-c", "import pkg.perception.kern as k; "
+                           "print(k.plus_one(1))"], cwd=root, env=env, capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_without_writable_folders_numba_refuses_and_the_fallback_caches(tmp_path):
+    bare = tmp_path / "bare"
+    _package(bare, with_cache_module=False)
+    refused = _run(bare)
+    assert refused.returncode != 0 and "no locator available" in refused.stderr
+
+    fixed = tmp_path / "fixed"
+    _package(fixed, with_cache_module=True)
+    done = _run(fixed)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "2"
+    cached = list((fixed / "tmp").rglob("*.nbi"))  # the kernel's index, in the fallback
+    assert cached and all("pyramid-grasp-numba-" in str(p) for p in cached)
+
+
+def test_configure_keeps_numba_choice_when_a_folder_is_writable(monkeypatch):
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")
+    assert kernel_cache.configure() is None  # this checkout's __pycache__ is writable
+    assert numba.config.CACHE_DIR == ""
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "/somewhere/set")
+    monkeypatch.setattr(kernel_cache, "writable", lambda folder: False)
+    assert kernel_cache.configure() is None  # NUMBA_CACHE_DIR wins
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")
+    assert kernel_cache.configure() == kernel_cache.fallback_folder()
+    assert numba.config.CACHE_DIR == str(kernel_cache.fallback_folder())
