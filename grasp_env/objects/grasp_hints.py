@@ -442,6 +442,8 @@ def part_grasps(hulls, *, yaw_step_deg: float = 15.0, limit: int = PART_GRASPS,
     # Lower tops cannot fill MIN_CONTACT_HEIGHT of the pads at their floor.
     stations = stations[heights(stations) >= gripper.pad_floor - pad_half_height
                         + MIN_CONTACT_HEIGHT]
+    if not len(stations):  # nothing stands tall enough for the pads (a coin, a card)
+        return ()
     half_u = int(np.ceil((gripper.jaw_clearance + gripper.pad_thickness + COLLISION_MARGIN)
                          / step)) + 1
     u = step * np.arange(-half_u, half_u + 1)
