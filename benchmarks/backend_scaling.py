@@ -37,7 +37,7 @@ from typing import Annotated
 
 from agents.backends import check_backend, run_tasks
 from agents.learning.dataset import DatasetConfig, label_shard_task, write_labelled_shard
-from benchmarks import compare_search
+from benchmarks import compare_search, single_object
 from grasp_env.cli import names, parse
 from grasp_env.files import write_atomically
 
@@ -116,7 +116,7 @@ def dataset_rate(args: Config, backend: str, workers: int, folder: Path) -> Rate
 
 
 def comparison_rate(args: Config, backend: str, workers: int, folder: Path) -> Rate:
-    config = compare_search.Config(objects=args.objects, seeds=args.seeds, out=folder)
+    config = compare_search.Config(objects=args.objects, seeds=str(args.seeds), out=str(folder))
     scenes = [(o, s) for s in range(args.seeds) for o in config.objects][:args.seeds]
     runs: list[dict] = []
 
@@ -125,7 +125,7 @@ def comparison_rate(args: Config, backend: str, workers: int, folder: Path) -> R
         write_atomically(folder / "results.json", json.dumps({"runs": runs}, indent=1))
 
     payloads = [(config, scene, folder, False) for scene in scenes]
-    return measure(compare_search._scene_task, payloads, backend, workers, lambda i: 1, write)
+    return measure(single_object.scene_task, payloads, backend, workers, lambda i: 1, write)
 
 
 def main(argv=None) -> int:

@@ -5,7 +5,8 @@ the paper's single-object comparison. For every seed the clutter env
 (``PyramidGraspClutter-v0``) is reset to the same initial scene once per agent, and the
 agent plays a whole clear-the-table round on it, closed-loop: search the frame, grasp, look
 again. As VGN does, a round also ends when the agent's search finds nothing. A run record
-is one round (``object`` is the scene kind, e.g. ``"pile"``), with its attempts.
+is one round (``scene`` is the layout, e.g. ``"pile"``; ``objects`` its initial objects), with
+its attempts (:mod:`benchmarks.results`).
 
 Per agent the report gives VGN's grasp success rate (GSR: successes / attempts) and
 declutter rate (DR: objects removed by grasping / objects at the start), pooled over the
@@ -21,7 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from agents.threads import single_threaded_torch
-from benchmarks import report
+from benchmarks import plots
+from benchmarks.agent_specs import build_agents
+from benchmarks.results import sealed
+from benchmarks.single_object import episode_seed, finite_or_none
+from benchmarks.stats import wilson_interval
+from benchmarks.tables import cell, rate, table
 
 CLUTTER_SCENES = ("pile", "packed")
 # Why executed attempts failed, as the report counts them (the env's reasons; the rare
@@ -41,7 +47,7 @@ def play_round(env, agent, seed: int, agent_seed: int) -> tuple[dict, np.ndarray
         with single_threaded_torch():  # as in the single-object comparison
             result = agent.search(obs)
         attempt = {"seconds": float(result.seconds), "evaluations": int(result.evaluations),
-                   "score": _finite_or_none(result.score)}
+                   "score": finite_or_none(result.score)}
         if not result.found:
             attempts.append(attempt | {"executed": False, "success": False,
                                        "failure": "nothing_found", "grasped_object": None,
@@ -77,11 +83,73 @@ def play_round(env, agent, seed: int, agent_seed: int) -> tuple[dict, np.ndarray
     return record, first, first_frame
 
 
+# Per process: the clutter env of the last configuration, reused for every round.
+_WORKER_STATE: dict = {}
+
+
+def clutter_objects(objects):
+    """``--objects`` as the clutter env takes it: a set's name, or the names and paths."""
+    if len(objects) == 1 and objects[0] in ("catalogue", "paper", "ycb"):
+        return objects[0]
+    return list(objects)
+
+
+def clutter_task(payload):
+    """Every agent's clear-the-table round on one seed's scene: the worker entry point.
+    ``payload`` is ``(config, (scene, seed), out, video)`` with a compare_search ``Config``."""
+    config, (scene, seed), out, video = payload
+    from grasp_env.clutter_env import PyramidGraspClutterEnv
+
+    key = ("clutter", config.depth_noise, config.randomize, scene, config.n_objects,
+           config.objects, video)
+    if key not in _WORKER_STATE:
+        _WORKER_STATE.clear()
+        _WORKER_STATE[key] = PyramidGraspClutterEnv(
+            layout=scene, n_objects=config.n_objects, objects=clutter_objects(config.objects),
+            depth_noise=config.depth_noise, randomize=config.randomize,
+            render_mode="rgb_array_list" if video else None)
+    env = _WORKER_STATE[key]
+    agents = build_agents(config.agents, config.evaluator)
+    for agent in agents.values():
+        agent.load()
+    runs, first, frame = [], {}, None
+    for spec, agent in agents.items():
+        record, rect, frame = play_round(env, agent, seed, episode_seed(scene, seed))
+        runs.append(sealed({"scene": scene, "agent": spec, "seed": seed} | record))
+        if rect is not None:
+            first[spec] = rect
+    # The figure shows the first seed only: other seeds send no image back.
+    return runs, ({"rgb": frame["rgb"], "rectangles": first} if seed == config.seed_range[0]
+                  else None)
+
+
+def first_frame(scene: str, seed: int, runs: list[dict], agents, objects, n_objects: int,
+                depth_noise: str, randomize: str) -> dict | None:
+    """Scene ``seed``'s initial frame and every agent's first rectangle there, re-rendered
+    (no search) for a resumed run that did not play that round itself."""
+    from grasp_env.clutter_env import PyramidGraspClutterEnv
+
+    rounds = [r for r in runs if r["seed"] == seed and r["agent"] in agents]
+    if not rounds:
+        return None
+    rects = {}
+    for r in rounds:
+        executed = [a for a in r["attempts"] if a["rectangle"] is not None]
+        if executed:
+            rects[r["agent"]] = np.array(executed[0]["rectangle"])
+    env = PyramidGraspClutterEnv(layout=scene, n_objects=n_objects,
+                                 objects=clutter_objects(objects), depth_noise=depth_noise,
+                                 randomize=randomize)
+    obs, _ = env.reset(seed=seed)
+    env.close()
+    return {"rgb": obs["rgb"], "rectangles": rects}
+
+
 def summarize(runs: list[dict]) -> dict:
     """``{agent: {scene: figures}}`` pooled over the rounds (see the module docstring)."""
     summary: dict = {}
     for r in runs:
-        summary.setdefault(r["agent"], {}).setdefault(r["object"], []).append(r)
+        summary.setdefault(r["agent"], {}).setdefault(r["scene"], []).append(r)
     for per_scene in summary.values():
         for scene, rounds in per_scene.items():
             # Search figures over the searches whose rectangle was executed: a search of a
@@ -95,9 +163,9 @@ def summarize(runs: list[dict]) -> dict:
                 "rounds": len(rounds),
                 "attempts_mean": statistics.fmean(r["executed"] for r in rounds),
                 "grasp_success_rate": successes / executed if executed else None,
-                "grasp_success_ci": report.wilson_interval(successes, executed),
+                "grasp_success_ci": wilson_interval(successes, executed),
                 "declutter_rate": successes / objects if objects else None,
-                "declutter_ci": report.wilson_interval(successes, objects),
+                "declutter_ci": wilson_interval(successes, objects),
                 "seconds_median": statistics.median(a["seconds"] for a in attempts),
                 "first_seconds": {r["seed"]: r["attempts"][0]["seconds"] for r in rounds},
                 "evaluations_median": statistics.median(a["evaluations"] for a in attempts),
@@ -110,17 +178,19 @@ def summarize(runs: list[dict]) -> dict:
     return summary
 
 
-def write_report(out: Path, config: dict, summary: dict, image: dict | None, scenes: int) -> None:
-    """``report.md`` and ``clutter_<scene>.png`` (one round's first frame with every agent's
-    first rectangle)."""
+def write_report(out: Path, config: dict, invocation: dict, summary: dict, image: dict | None,
+                 scenes: int) -> None:
+    """``report.md`` and ``clutter_<scene>.png`` (the first round's first frame with every
+    agent's first rectangle); ``config`` and ``invocation`` as results.json has them."""
     scene, agents = config["scene"], config["agents"]
+    start, stop = config["seeds"]
     out.mkdir(parents=True, exist_ok=True)
     lines = [
         f"# Clear-the-table comparison: {scene}",
         "",
         f"{scenes} rounds of {config['n_objects']} objects drawn from "
         f"{', '.join(config['objects'])} (`PyramidGraspClutter-v0`, layout `{scene}`, seeds "
-        f"0-{scenes - 1}); every agent plays its own round from the same initial scene. "
+        f"{start}-{stop - 1}); every agent plays its own round from the same initial scene. "
         "A round ends when the table is clear, after n_objects + 2 attempts, after 2 failed "
         "attempts in a row, or when the search finds nothing (VGN's rules). GSR = successes / "
         "attempts, DR = objects removed by grasping / objects at the start, pooled over the "
@@ -128,7 +198,11 @@ def write_report(out: Path, config: dict, summary: dict, image: dict | None, sce
         "so they are somewhat narrow). Search time and evaluations are medians over the "
         "executed attempts; the speed-up divides global's median by the agent's, and the first "
         "search, made on the same frame by every agent, gives a matched ratio (median over "
-        f"seeds). Randomization: {config.get('randomize', 'none')}.",
+        f"seeds). Randomization: {config['randomize']}. Protocol {config['protocol_version']}, "
+        f"git {(invocation.get('git_commit') or '?')[:10]}"
+        f"{' (modified)' if invocation.get('git_dirty') else ''}, MuJoCo "
+        f"{config['versions'].get('mujoco', '?')}, machine {invocation.get('machine', '?')}; "
+        f"command `{invocation.get('command', '?')}`.",
         "",
     ]
     base = summary.get("global", {}).get(scene)
@@ -142,26 +216,26 @@ def write_report(out: Path, config: dict, summary: dict, image: dict | None, sce
         first = _first_attempt_speedup(base, s)
         rows.append([
             agent,
-            _rate(s["grasp_success_rate"], s["grasp_success_ci"]),
-            _rate(s["declutter_rate"], s["declutter_ci"]),
+            rate(s["grasp_success_rate"], s["grasp_success_ci"]),
+            rate(s["declutter_rate"], s["declutter_ci"]),
             f"{s['attempts_mean']:.1f}",
             f"{s['seconds_median']:.4f}",
             f"{s['evaluations_median']:.0f}",
-            report.cell(speed, "{:.1f}x"),
-            report.cell(first, "{:.1f}x"),
+            cell(speed, "{:.1f}x"),
+            cell(first, "{:.1f}x"),
             f"{s['ended']['cleared']}/{s['ended']['truncated']}/{s['ended']['nothing_found']}",
             "/".join(str(s["failures"][f]) for f in FAILURES),
             str(s["fallen"]),
         ])
-    lines.append(report.table(rows, [
+    lines.append(table(rows, [
         "agent", "GSR", "DR", "attempts / round", "median s / search",
         "median evaluations / search", "speed-up vs global", "first search vs global",
         "cleared/truncated/nothing found", "failed attempts: " + "/".join(FAILURES),
         "fallen"]))
     if image is not None:
         name = f"clutter_{scene}.png"
-        report.draw_rectangles(out / name, image, agents)
-        lines += ["", "Seed 0's first frame with each agent's first rectangle:", "",
+        plots.draw_rectangles(out / name, image, agents)
+        lines += ["", f"Seed {start}'s first frame with each agent's first rectangle:", "",
                   f"![{scene}]({name})"]
     (out / "report.md").write_text("\n".join(lines) + "\n")
 
@@ -182,19 +256,7 @@ def console_table(summary: dict, agents: list[str], scene: str) -> str:
         s = summary.get(agent, {}).get(scene)
         if s is None:
             continue
-        rows.append([agent, _rate(s["grasp_success_rate"], s["grasp_success_ci"]),
-                     _rate(s["declutter_rate"], s["declutter_ci"]),
+        rows.append([agent, rate(s["grasp_success_rate"], s["grasp_success_ci"]),
+                     rate(s["declutter_rate"], s["declutter_ci"]),
                      f"{s['seconds_median']:.4f}", f"{s['evaluations_median']:.0f}"])
-    return report.table(rows, ["agent", "GSR", "DR", "median s / search", "median evals"])
-
-
-def _rate(value, interval) -> str:
-    if value is None:
-        return "n/a"
-    low, high = interval
-    return f"{value:.0%} [{low:.0%}, {high:.0%}]"
-
-
-def _finite_or_none(value) -> float | None:
-    value = float(value)
-    return value if np.isfinite(value) else None
+    return table(rows, ["agent", "GSR", "DR", "median s / search", "median evals"])

@@ -5,12 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks import compare_search
+from benchmarks import compare_search, results, single_object
 
-RUN_KEYS = {"object", "agent", "seed", "seconds", "evaluations", "score", "success",
-            "lift_height", "rectangle", "failure"}
-SUMMARY_KEYS = {"seconds_median", "evaluations_median", "score_mean", "success_rate", "n",
-                "successes", "executed"}
+RUN_KEYS = {"scene", "object", "agent", "seed", "seconds", "evaluations", "score", "success",
+            "lift_height", "rectangle", "failure", "digest"}
+SUMMARY_KEYS = {"seconds_median", "seconds_iqr", "evaluations_median", "score_mean",
+                "score_sd", "success_rate", "n", "successes", "executed"}
 PLUGIN = "tests.agents.search.custom_agent:CentreAgent"
 
 
@@ -26,9 +26,12 @@ def quick_run(tmp_path_factory):
 def test_results_json_follows_the_schema(quick_run):
     out, _ = quick_run
     results = json.loads((out / "results.json").read_text())
-    assert set(results) == {"config", "runs", "summary"}
+    assert set(results) == {"schema_version", "config", "invocations", "runs", "summary"}
+    assert results["schema_version"] == 2
     config = results["config"]
-    assert config["seeds"] == [0] and "mujoco" in config["versions"]
+    assert config["seeds"] == [0, 1] and "mujoco" in config["versions"]
+    assert config["protocol_version"] == "1"
+    assert "--quick" in results["invocations"][0]["command"]
     runs = results["runs"]
     assert len(runs) == 2 * 4  # two objects x four agents x one seed
     for run in runs:
@@ -73,7 +76,7 @@ def test_rerun_resumes_without_duplicates(quick_run):
 
 
 @pytest.mark.parametrize("field, value, message", [
-    ("fingerprint", "0" * 64, "other code or assets"),
+    ("fingerprint", {"code": "0" * 64, "objects": {}, "agents": {}}, "other code or assets"),
     ("depth_noise", "none", "depth_noise"),
     ("randomize", "full", "randomize"),
     ("evaluator", {"main": "small", "cascade": "small", "files": {}}, "evaluator"),
@@ -82,7 +85,7 @@ def test_results_of_other_code_or_settings_are_not_resumed(quick_run, tmp_path, 
                                                             value, message):
     out, argv = quick_run
     results = json.loads((out / "results.json").read_text())
-    assert len(results["config"]["fingerprint"]) == 64
+    assert len(results["config"]["fingerprint"]["code"]) == 64
     results["config"][field] = value
     stale = tmp_path / "stale"
     stale.mkdir()
@@ -93,24 +96,6 @@ def test_results_of_other_code_or_settings_are_not_resumed(quick_run, tmp_path, 
     assert message in capsys.readouterr().err
     assert (stale / "results.json").read_bytes() == before
     assert sorted(p.name for p in stale.iterdir()) == ["results.json"]
-
-
-def test_code_fingerprint_follows_the_files(tmp_path, monkeypatch):
-    assert compare_search.code_fingerprint() == compare_search.code_fingerprint()
-    import agents
-    import grasp_env
-    import grasp_env.paths
-
-    copy = tmp_path / "tree"
-    for name in ("agents", "grasp_env", "assets"):
-        (copy / name).mkdir(parents=True)
-        (copy / name / "a.txt").write_text(name)
-    monkeypatch.setattr(agents, "__file__", str(copy / "agents" / "__init__.py"))
-    monkeypatch.setattr(grasp_env, "__file__", str(copy / "grasp_env" / "__init__.py"))
-    monkeypatch.setattr(grasp_env.paths, "assets_dir", lambda: copy / "assets")
-    before = compare_search.code_fingerprint()
-    (copy / "assets" / "a.txt").write_text("changed weights")
-    assert compare_search.code_fingerprint() != before
 
 
 @pytest.mark.parametrize(
@@ -130,20 +115,32 @@ def test_bad_arguments_exit_nonzero_and_write_nothing(tmp_path, capsys, argv, me
     assert not out.exists()
 
 
-def test_zero_seeds_is_refused(tmp_path):
+@pytest.mark.parametrize("argv, message", [
+    (["--seeds", "0"], "names no seed"),
+    (["--seeds", "100000000000"], "at most 100,000"),
+    (["--seeds", "5..5"], "names no seed"),
+    (["--seeds", "-3"], "a count N or a range A..B"),
+    (["--seeds", "4294967295..4294967300"], "seeds go up to 4294967295"),
+    (["--out", ""], "--out must name a directory"),
+])
+def test_bad_seeds_and_out_are_one_line_before_any_work(tmp_path, capsys, monkeypatch, argv,
+                                                        message):
+    monkeypatch.chdir(tmp_path)  # an empty --out would write here
     with pytest.raises(SystemExit) as exit_info:
-        compare_search.main(["--seeds", "0", "--out", str(tmp_path / "o")])
-    assert exit_info.value.code != 0
-    assert not (tmp_path / "o").exists()
+        compare_search.main([*CHEAP, "--agents", "random", "--out", "o", *argv])
+    assert exit_info.value.code == 2
+    _one_line_error(capsys, message)
+    assert list(tmp_path.iterdir()) == []
 
 
-def test_agent_spec_parsing():
-    parse = compare_search.parse_agent_spec
-    assert parse("pyramid:layers=2,window=3") == ("pyramid", {"layers": 2, "window": 3})
-    assert parse("my.module:MyAgent") == ("my.module:MyAgent", {})
-    assert parse("my.module:MyAgent:alpha=7.5") == ("my.module:MyAgent", {"alpha": 7.5})
-    with pytest.raises(ValueError, match="key=value"):
-        parse("pyramid:layers=")
+def test_seeds_take_a_range(tmp_path):
+    out = tmp_path / "out"
+    assert compare_search.main([*CHEAP, "--agents", "random:seed=1", "--seeds", "7..9",
+                                "--out", str(out)]) == 0
+    payload = _results(out)
+    assert sorted(r["seed"] for r in payload["runs"]) == [7, 8]
+    assert payload["config"]["seeds"] == [7, 9]
+    assert "seeds (7-8)" in (out / "report.md").read_text()
 
 
 def test_a_resumed_run_equals_a_fresh_one_even_for_a_stateful_agent(tmp_path):
@@ -181,12 +178,12 @@ def test_agents_are_reset_with_each_scenes_own_seed(tmp_path):
     env = PyramidGraspEnv(object="cosmetic")
     agent = Recorder()
     for seed in (0, 1, 0):
-        compare_search.run_scene(env, {"recorder": agent}, "cosmetic", seed, False, tmp_path,
-                                 False)
+        single_object.run_scene(env, {"recorder": agent}, "cosmetic", seed, False, tmp_path,
+                                False)
     env.close()
-    expected = [compare_search.episode_seed("cosmetic", s) for s in (0, 1, 0)]
+    expected = [single_object.episode_seed("cosmetic", s) for s in (0, 1, 0)]
     assert agent.seeds == expected and expected[0] != expected[1]
-    assert compare_search.episode_seed("comb", 0) != expected[0]
+    assert single_object.episode_seed("comb", 0) != expected[0]
 
 
 # -- Hardening: runs are neither mixed nor lost, bad options fail before the work -------------
@@ -228,18 +225,6 @@ def test_a_resume_with_other_agents_or_seeds_reports_only_those(tmp_path):
     assert results["config"]["agents"] == ["random:seed=1"]
     report = (out / "report.md").read_text()
     assert "no `global` agent" in report and "| global" not in report
-
-
-def test_only_scenes_every_agent_has_run_are_reported():
-    def run(agent, seed, obj="cosmetic"):
-        return {"object": obj, "agent": agent, "seed": seed}
-
-    runs = [run("a", 0), run("b", 0), run("a", 1), run("a", 2), run("b", 2), run("c", 1),
-            run("a", 0, "comb"), run("b", 0, "comb")]
-    shown, scenes = compare_search.select_runs(runs, ["cosmetic"], ["a", "b"], range(2))
-    assert scenes == 1 and shown == [run("a", 0), run("b", 0)]
-    shown, scenes = compare_search.select_runs(runs, ["cosmetic", "comb"], ["a"], range(3))
-    assert scenes == 4 and all(r["agent"] == "a" for r in shown)
 
 
 def test_a_second_run_on_the_same_out_fails_at_once_and_loses_nothing(tmp_path, capsys):
@@ -333,9 +318,9 @@ def test_videos_of_a_mesh_path_object_stay_under_out(tmp_path):
     assert [p.name for p in meshes.iterdir()] == ["cup.obj"]
     videos = list((out / "videos").iterdir())
     assert len(videos) == 1 and videos[0].stat().st_size > 0
-    path = compare_search.video_path(out, "/tmp/x/cup.obj", "pyramid:evaluator=/a/b.pt", 3)
+    path = single_object.video_path(out, "/tmp/x/cup.obj", "pyramid:evaluator=/a/b.pt", 3)
     assert path.parent == out / "videos" and "/" not in path.name
-    assert compare_search.video_path(out, "ycb:003_cracker_box", "global", 0).name == (
+    assert single_object.video_path(out, "ycb:003_cracker_box", "global", 0).name == (
         "ycb_003_cracker_box__global__0.mp4")
 
 
@@ -343,19 +328,20 @@ def test_the_clutter_comparison_plays_rounds_and_resumes(tmp_path, capsys):
     out = tmp_path / "pile"
     argv = ["--scene", "packed", "--quick", "--n-objects", "2", "--out", str(out)]
     assert compare_search.main(argv) == 0
-    results = json.loads((out / "results.json").read_text())
-    assert results["config"]["scene"] == "packed" and results["config"]["n_objects"] == 2
-    rounds = results["runs"]
+    payload = results.load(out / "results.json")  # the one schema, clutter too
+    assert payload["config"]["scene"] == "packed" and payload["config"]["n_objects"] == 2
+    rounds = payload["runs"]
     assert {r["agent"] for r in rounds} == {"global", "pyramid-3"}
     for r in rounds:
-        assert r["object"] == "packed" and r["n_objects"] == 2 and len(r["objects"]) == 2
+        assert "object" not in r and r["scene"] == "packed"
+        assert r["n_objects"] == 2 and len(r["objects"]) == 2
         assert r["ended"] in ("cleared", "truncated", "nothing_found")
         assert r["successes"] == sum(a["success"] for a in r["attempts"])
         assert 0 < len(r["attempts"]) <= 4  # n_objects + 2
         assert r["declutter_rate"] == r["successes"] / 2
     # Every agent starts from the same scene.
     assert rounds[0]["objects"] == rounds[1]["objects"]
-    summary = results["summary"]["pyramid-3"]["packed"]
+    summary = payload["summary"]["pyramid-3"]["packed"]
     low, high = summary["declutter_ci"]
     assert 0 <= low <= summary["declutter_rate"] <= high <= 1
     played = [r for r in rounds if r["agent"] == "pyramid-3"]

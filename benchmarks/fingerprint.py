@@ -1,0 +1,208 @@
+"""What a run's results depend on, as digests: the code and assets, each user mesh with the
+files it names (MTL, textures), each plug-in agent's own source, the packages' versions.
+
+A resumed run compares these with the ones its ``results.json`` recorded and refuses to mix
+runs of other inputs (:mod:`benchmarks.results`). Catalogue objects (``flashlight``,
+``ycb:*``) and generated ones (``gen:<seed>``) are made from the code and assets, so the
+code digest covers them; built-in agents likewise.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import importlib.util
+import inspect
+import platform
+import sys
+from importlib import metadata
+from pathlib import Path
+
+import grasp_env
+
+# The benchmark modules that decide what a run does and records (the rest only report).
+RUN_RULES = ("compare_search.py", "agent_specs.py", "single_object.py", "clutter_rounds.py")
+# Distributions whose version can change a recorded run (physics, rendering, maths, the
+# networks, mesh loading and decomposition); a resume under other versions is refused.
+PACKAGES = ("mujoco", "numpy", "numba", "llvmlite", "torch", "opencv-python-headless",
+            "gymnasium", "trimesh", "coacd", "scipy", "shapely", "fast-simplification")
+# MTL statements naming a file (the file is the statement's last word; options come first).
+_MTL_FILE_STATEMENTS = ("map_", "bump", "disp", "decal", "norm", "refl")
+
+
+def _digest_files(files: list[tuple[str, Path]]) -> str:
+    digest = hashlib.sha256()
+    for name, path in files:
+        digest.update(name.encode() + b"\0")
+        digest.update(path.read_bytes() if path.is_file() else b"\0missing\0")
+    return digest.hexdigest()
+
+
+def code_fingerprint() -> str:
+    """SHA-256 of the packages, assets and run rules (:data:`RUN_RULES`) a run depends on
+    (their files, by path and bytes).
+
+    Any change there (code, evaluator weights, meshes, scene) can change a recorded run, so a
+    resumed run refuses results with another fingerprint rather than mixing them.
+    """
+    import agents
+    from grasp_env.paths import assets_dir
+
+    folders = {"agents": Path(agents.__file__).resolve().parent,
+               "grasp_env": Path(grasp_env.__file__).resolve().parent,
+               "assets": assets_dir().resolve()}
+    files = [(f"{label}/{path.relative_to(folder).as_posix()}", path)
+             for label, folder in folders.items() for path in sorted(folder.rglob("*"))
+             if path.is_file() and "__pycache__" not in path.parts]
+    here = Path(__file__).resolve().parent
+    files += [(f"benchmarks/{name}", here / name) for name in RUN_RULES]
+    return _digest_files(files)
+
+
+def mesh_files(path: str | Path) -> list[Path]:
+    """A mesh file and the files it names: an OBJ's ``mtllib`` files and, in those, every
+    texture (``map_Kd`` and the like), resolved as the loader resolves them (beside the file
+    that names them). Files named but missing are listed too (their absence is part of
+    what the mesh looks like)."""
+    path = Path(path)
+    files = [path]
+    if path.suffix.lower() != ".obj" or not path.is_file():
+        return files
+    for line in path.read_text(errors="replace").splitlines():
+        words = line.split()
+        if words[:1] == ["mtllib"]:
+            for name in words[1:]:
+                mtl = path.parent / name
+                files.append(mtl)
+                if mtl.is_file():
+                    files += [mtl.parent / statement.split()[-1]
+                              for statement in mtl.read_text(errors="replace").splitlines()
+                              if statement.strip().startswith(_MTL_FILE_STATEMENTS)
+                              and len(statement.split()) > 1]
+    return list(dict.fromkeys(files))
+
+
+def object_digest(name: str) -> str | None:
+    """SHA-256 of a mesh-path object's files (:func:`mesh_files`, by name relative to the
+    mesh and bytes); None for a catalogue or generated object (the code digest covers it)."""
+    from grasp_env.objects.meshes import MESH_SUFFIXES
+
+    if name in grasp_env.list_objects() or name.startswith("gen:"):
+        return None
+    path = Path(name).expanduser()
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        return None
+    base = path.parent
+    return _digest_files([(_relative(f, base), f) for f in mesh_files(path)])
+
+
+def _relative(path: Path, base: Path) -> str:
+    try:
+        return path.relative_to(base).as_posix()
+    except ValueError:
+        return path.as_posix()
+
+
+def plugin_sources(cls: type) -> list[Path]:
+    """The source files of a plug-in agent class: its module, its packages' ``__init__``
+    files and, followed through their imports, every module of the same top-level package
+    (or the same folder, for a top-level module). Empty for the project's own agents (the
+    code digest covers them)."""
+    import agents
+
+    module = sys.modules.get(cls.__module__)
+    source = inspect.getsourcefile(module) if module is not None else None
+    if source is None:
+        return []
+    source = Path(source).resolve()
+    if Path(agents.__file__).resolve().parent in source.parents:
+        return []
+    top = cls.__module__.split(".")[0]
+    seen: dict[Path, None] = {}
+    pending = [(cls.__module__, source)]
+    while pending:
+        name, file = pending.pop()
+        if file in seen:
+            continue
+        seen[file] = None
+        package = name if file.name == "__init__.py" else name.rpartition(".")[0]
+        parents = [".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1)]
+        for target in [*parents, *_imported_modules(file, package)]:  # parents run first
+            if target.split(".")[0] != top and not (top == cls.__module__ and
+                                                    _beside(target, file)):
+                continue
+            found = _module_file(target)
+            if found is not None:
+                pending.append((target, found))
+    return sorted(seen)
+
+
+def _imported_modules(file: Path, package: str) -> list[str]:
+    try:
+        tree = ast.parse(file.read_text(errors="replace"))
+    except SyntaxError:
+        return []
+    names = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names += [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".") if package else []
+                parts = parts[: len(parts) - node.level + 1]
+                base = ".".join([*parts, base] if base else parts)
+            if base:
+                names.append(base)
+                names += [f"{base}.{alias.name}" for alias in node.names]
+    return names
+
+
+def _beside(target: str, file: Path) -> bool:
+    """A top-level plug-in module's import of a module in its own folder."""
+    return "." not in target and (file.parent / f"{target}.py").is_file()
+
+
+def _module_file(name: str) -> Path | None:
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError, AttributeError):
+        return None
+    if spec is None or not spec.origin or not spec.origin.endswith(".py"):
+        return None
+    return Path(spec.origin).resolve()
+
+
+def agent_digest(spec_name: str) -> str | None:
+    """SHA-256 of a plug-in agent's sources (:func:`plugin_sources`), by file name and bytes;
+    None for a built-in agent."""
+    from agents.search.registry import agent_class
+
+    files = plugin_sources(agent_class(spec_name))
+    if not files:
+        return None
+    root = Path(*_common_parts(files))
+    return _digest_files([(_relative(f, root), f) for f in files])
+
+
+def _common_parts(files: list[Path]) -> tuple[str, ...]:
+    parts = files[0].parent.parts
+    for f in files[1:]:
+        common = 0
+        for a, b in zip(parts, f.parent.parts, strict=False):
+            if a != b:
+                break
+            common += 1
+        parts = parts[:common]
+    return parts
+
+
+def package_versions() -> dict[str, str | None]:
+    """The Python version and each of :data:`PACKAGES`' installed version (None if absent)."""
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions

@@ -1,0 +1,211 @@
+"""Running a comparison resumably: the scenes a results.json lacks, one task per scene on
+local processes or Ray, the file rewritten atomically after every scene, the report at the
+end. The protocols (:mod:`benchmarks.single_object`, :mod:`benchmarks.clutter_rounds`) say
+what a scene is; this module only schedules, records and refuses.
+
+A rerun with the same ``out`` resumes: it validates ``results.json`` whole
+(:func:`benchmarks.results.load`) and refuses a file made under other settings, code,
+object files, plug-in sources or package versions (:func:`benchmarks.results.check_resumable`)
+before anything is written; then it runs only the scenes with a missing run. One run at a
+time per ``out`` (``out/.lock``). Ctrl-C leaves a valid ``results.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Callable
+from contextlib import ExitStack
+from dataclasses import dataclass
+from pathlib import Path
+
+from agents.backends import run_tasks
+from benchmarks import clutter_rounds, single_object
+from benchmarks.agent_specs import build_agents, evaluator_record, parse_agent_spec
+from benchmarks.fingerprint import agent_digest, code_fingerprint, object_digest, package_versions
+from benchmarks.results import SCHEMA_VERSION, check_resumable, invocation, load, record_key
+from grasp_env.files import exclusive_lock, write_atomically
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """What a scene kind's runs are: its worker task, its summary and its report."""
+
+    task: Callable
+    summarize: Callable
+    report: Callable  # (out, config, invocation, summary, runs, images, scenes, cfg) -> None
+    console: Callable  # (summary, agents, scene) -> str
+
+
+def _single_report(out, config, inv, summary, runs, images, scenes, cfg):
+    first = cfg.seed_range[0]
+    for obj in cfg.objects:
+        if obj not in images:
+            images[obj] = single_object.first_frame(obj, first, runs, cfg.agents,
+                                                    cfg.depth_noise, cfg.randomize)
+    single_object.write_report(out, config, inv, summary, images, scenes)
+
+
+def _clutter_report(out, config, inv, summary, runs, images, scenes, cfg):
+    image = images.get(cfg.scene) or clutter_rounds.first_frame(
+        cfg.scene, cfg.seed_range[0], runs, cfg.agents, cfg.objects, cfg.n_objects,
+        cfg.depth_noise, cfg.randomize)
+    clutter_rounds.write_report(out, config, inv, summary, image, scenes)
+
+
+PROTOCOLS = {
+    "single": Protocol(single_object.scene_task, single_object.summarize, _single_report,
+                       lambda summary, agents, scene: single_object.console_table(summary,
+                                                                                  agents)),
+    "clutter": Protocol(clutter_rounds.clutter_task, clutter_rounds.summarize, _clutter_report,
+                        clutter_rounds.console_table),
+}
+
+
+def scene_of(record: dict) -> str:
+    """The scene a record belongs to besides its seed: its object, or its clutter layout."""
+    return record.get("object") or record["scene"]
+
+
+def select_runs(runs: list[dict], scenes, agents, seeds) -> tuple[list[dict], int]:
+    """The runs a command reports: its scenes (objects, or the clutter layout), agents and
+    seeds only, on the (scene, seed) pairs that every one of its agents has run (so that no
+    agent's figures cover scenes another's lack); returns them and the number of such pairs.
+
+    ``results.json`` may hold more (a resumed ``out`` keeps earlier runs of other agents or
+    seeds); they stay there but are not summarised.
+    """
+    scenes, agents, seeds = set(scenes), list(agents), set(seeds)
+    wanted = [r for r in runs
+              if scene_of(r) in scenes and r["agent"] in agents and r["seed"] in seeds]
+    by_scene: dict = {}
+    for r in wanted:
+        by_scene.setdefault((scene_of(r), r["seed"]), set()).add(r["agent"])
+    complete = {scene for scene, have in by_scene.items() if have >= set(agents)}
+    return [r for r in wanted if (scene_of(r), r["seed"]) in complete], len(complete)
+
+
+def config_record(cfg) -> dict:
+    """The ``config`` section (:data:`benchmarks.results.CONFIG`) of a run of ``cfg``."""
+    from benchmarks.protocol import PROTOCOL_VERSION
+
+    objects = {o: object_digest(o) for o in cfg.object_names()}
+    agents = {s: agent_digest(parse_agent_spec(s)[0]) for s in cfg.agents}
+    return {
+        "protocol_version": PROTOCOL_VERSION, "suite": cfg.suite, "scene": cfg.scene,
+        "objects": list(cfg.objects), "n_objects": cfg.n_objects if cfg.clutter else None,
+        "agents": list(cfg.agents), "seeds": list(cfg.seed_range), "execute": cfg.execute,
+        "depth_noise": cfg.depth_noise, "randomize": cfg.randomize,
+        "evaluator": evaluator_record(cfg.evaluator),
+        "fingerprint": {"code": code_fingerprint(),
+                        "objects": {k: v for k, v in objects.items() if v},
+                        "agents": {k: v for k, v in agents.items() if v}},
+        "versions": package_versions(),
+    }
+
+
+def previous_results(path: Path, config: dict) -> tuple[dict, list[dict], list[dict]]:
+    """The config to record (merged with the file's), the file's invocations and its runs;
+    ValueError if the file may not be resumed by ``config``."""
+    if not path.exists():
+        return config, [], []
+    previous = load(path)
+    return (check_resumable(previous, config, str(path)), previous["invocations"],
+            previous["runs"])
+
+
+def prepare(cfg) -> None:
+    """Fail fast, before anything is written: every object loads, every agent builds."""
+    import grasp_env
+
+    if cfg.clutter:
+        from grasp_env.clutter_env import PyramidGraspClutterEnv
+
+        PyramidGraspClutterEnv(layout=cfg.scene, n_objects=cfg.n_objects,
+                               objects=clutter_rounds.clutter_objects(cfg.objects)).close()
+    else:
+        for obj in cfg.objects:
+            grasp_env.load_object(obj)
+    build_agents(cfg.agents, cfg.evaluator)
+
+
+def run(cfg, argv: list[str] | None = None) -> int:
+    """Run ``cfg`` (a compare_search ``Config``) into ``cfg.out``; 0 on success, 2 on a
+    refused configuration (one ``error:`` line), 130 when interrupted."""
+    out = Path(cfg.out)
+    with ExitStack() as held:
+        try:
+            if not cfg.clutter:  # splits and gen:A..B spelled out: the scenes are objects
+                cfg.objects = tuple(cfg.object_names())
+            prepare(cfg)
+            config = config_record(cfg)
+            previous_results(out / "results.json", config)  # refuse, writing nothing
+            # One run per out: a second would rewrite results.json without the first's runs.
+            # Held until the report is written; the kernel releases it if we are killed.
+            held.enter_context(exclusive_lock(out / ".lock", "another compare_search run"))
+            config, invocations, runs = previous_results(out / "results.json", config)
+        except ValueError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        this = invocation("benchmarks.compare_search", argv)
+        return _run(cfg, out, config, [*invocations, this], runs)
+
+
+def _run(cfg, out: Path, config: dict, invocations: list[dict], runs: list[dict]) -> int:
+    from tqdm import tqdm
+
+    protocol = PROTOCOLS["clutter" if cfg.clutter else "single"]
+    seeds = range(*cfg.seed_range)
+    done = {record_key(r) for r in runs}
+    scene_keys = (cfg.scene,) if cfg.clutter else tuple(cfg.objects)
+
+    def key(scene, agent, seed):  # as benchmarks.results.record_key
+        return cfg.scene, None if cfg.clutter else scene, agent, seed
+
+    todo = [(s, seed) for s in scene_keys for seed in seeds
+            if any(key(s, a, seed) not in done for a in cfg.agents)]
+    images: dict = {}
+
+    def reported() -> tuple[list[dict], int]:
+        return select_runs(runs, scene_keys, cfg.agents, seeds)
+
+    def save():
+        payload = {"schema_version": SCHEMA_VERSION, "config": config,
+                   "invocations": invocations, "runs": runs,
+                   "summary": protocol.summarize(reported()[0])}
+        write_atomically(out / "results.json", json.dumps(payload, indent=1))
+
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(todo), desc="scenes", unit="scene")
+    # One task per scene, every agent inside it (side by side on one core), results in the
+    # order scenes finish; a scene retried after a lost worker is recorded once (`done`).
+    outcomes = run_tasks(protocol.task, [(cfg, scene, out, cfg.video) for scene in todo],
+                         cfg.backend, cfg.workers, cfg.address)
+    try:
+        for _, (scene_runs, image) in outcomes:
+            fresh = [r for r in scene_runs if record_key(r) not in done]
+            runs.extend(fresh)
+            done.update(record_key(r) for r in fresh)
+            if scene_runs[0]["seed"] == cfg.seed_range[0] and image is not None:
+                images.setdefault(scene_of(scene_runs[0]), image)  # the first seed's frame
+            save()
+            bar.update()
+    except KeyboardInterrupt:
+        save()
+        print(f"\ninterrupted: {len(runs)} runs saved in {out / 'results.json'}; rerun to resume")
+        return 130
+    finally:
+        outcomes.close()  # cancels the scenes not finished, stops the workers started
+        bar.close()
+    save()
+    shown, scenes = reported()
+    summary = protocol.summarize(shown)
+    protocol.report(out, config, invocations[-1], summary, runs, images, scenes, cfg)
+    print(protocol.console(summary, cfg.agents, cfg.scene))
+    others = len(runs) - len(shown)
+    print(f"\n{len(shown)} runs on {scenes} scenes in {time.perf_counter() - t0:.0f} s"
+          + (f" ({others} more in results.json, of other objects, agents or seeds)" if others
+             else "")
+          + f"; wrote {out / 'results.json'}, {out / 'report.md'} and figures")
+    return 0

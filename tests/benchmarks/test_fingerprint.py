@@ -1,0 +1,105 @@
+"""benchmarks.fingerprint: the code, a mesh with the files it names, a plug-in's sources."""
+
+import pytest
+
+from benchmarks import fingerprint
+
+OBJ = """mtllib cup.mtl
+v 0 0 0
+v 1 0 0
+v 0 1 0
+vt 0 0
+vt 1 0
+vt 0 1
+usemtl skin
+f 1/1 2/2 3/3
+"""
+
+
+def test_code_fingerprint_follows_the_files(tmp_path, monkeypatch):
+    assert fingerprint.code_fingerprint() == fingerprint.code_fingerprint()
+    import agents
+    import grasp_env
+    import grasp_env.paths
+
+    copy = tmp_path / "tree"
+    for name in ("agents", "grasp_env", "assets"):
+        (copy / name).mkdir(parents=True)
+        (copy / name / "a.txt").write_text(name)
+    monkeypatch.setattr(agents, "__file__", str(copy / "agents" / "__init__.py"))
+    monkeypatch.setattr(grasp_env, "__file__", str(copy / "grasp_env" / "__init__.py"))
+    monkeypatch.setattr(grasp_env.paths, "assets_dir", lambda: copy / "assets")
+    before = fingerprint.code_fingerprint()
+    (copy / "assets" / "a.txt").write_text("changed weights")
+    assert fingerprint.code_fingerprint() != before
+
+
+@pytest.fixture
+def textured(tmp_path):
+    folder = tmp_path / "meshes"
+    (folder / "tex").mkdir(parents=True)
+    (folder / "cup.obj").write_text(OBJ)
+    (folder / "cup.mtl").write_text("newmtl skin\nKd 1 1 1\nmap_Kd -s 1 1 1 tex/skin.png\n"
+                                    "bump tex/bump.png\n")
+    (folder / "tex" / "skin.png").write_bytes(b"png one")
+    return folder
+
+
+def test_a_mesh_is_hashed_with_its_mtl_and_textures(textured):
+    files = fingerprint.mesh_files(textured / "cup.obj")
+    assert [f.relative_to(textured).as_posix() for f in files] == [
+        "cup.obj", "cup.mtl", "tex/skin.png", "tex/bump.png"]  # bump named, missing
+    before = fingerprint.object_digest(str(textured / "cup.obj"))
+    for change in (lambda: (textured / "tex" / "skin.png").write_bytes(b"png two"),
+                   lambda: (textured / "tex" / "bump.png").write_bytes(b"now present"),
+                   lambda: (textured / "cup.mtl").write_text("newmtl skin\nKd 1 0 0\n"),
+                   lambda: (textured / "cup.obj").write_text(OBJ + "v 0 0 1\n")):
+        change()
+        after = fingerprint.object_digest(str(textured / "cup.obj"))
+        assert after != before
+        before = after
+
+
+def test_the_same_files_elsewhere_have_the_same_digest(textured, tmp_path):
+    import shutil
+
+    other = shutil.copytree(textured, tmp_path / "elsewhere")
+    assert (fingerprint.object_digest(str(other / "cup.obj"))
+            == fingerprint.object_digest(str(textured / "cup.obj")))
+
+
+def test_catalogue_and_generated_objects_are_covered_by_the_code():
+    assert fingerprint.object_digest("flashlight") is None
+    assert fingerprint.object_digest("ycb:024_bowl") is None
+    assert fingerprint.object_digest("gen:3") is None
+
+
+def test_a_plugin_is_hashed_with_the_modules_of_its_package_it_imports(tmp_path, monkeypatch):
+    package = tmp_path / "my_pkg"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "helpers.py").write_text("SIZE = 50.0\n")
+    (package / "unrelated.py").write_text("X = 1\n")
+    (package / "agent.py").write_text(
+        "from agents import SearchAgent\nfrom .helpers import SIZE\n\n\n"
+        "class MyAgent(SearchAgent):\n    def search(self, obs):\n        raise RuntimeError\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    before = fingerprint.agent_digest("my_pkg.agent:MyAgent")
+    files = {p.name for p in fingerprint.plugin_sources(
+        __import__("my_pkg.agent", fromlist=["MyAgent"]).MyAgent)}
+    assert files == {"__init__.py", "agent.py", "helpers.py"}
+    (package / "unrelated.py").write_text("X = 2\n")
+    assert fingerprint.agent_digest("my_pkg.agent:MyAgent") == before
+    (package / "helpers.py").write_text("SIZE = 60.0\n")
+    assert fingerprint.agent_digest("my_pkg.agent:MyAgent") != before
+
+
+def test_built_in_agents_have_no_own_digest():
+    assert fingerprint.agent_digest("pyramid-3") is None
+    assert fingerprint.agent_digest("global") is None
+
+
+def test_package_versions_name_what_results_depend_on():
+    versions = fingerprint.package_versions()
+    for name in ("python", "mujoco", "numpy", "numba", "torch", "opencv-python-headless"):
+        assert versions[name], name
