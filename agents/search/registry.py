@@ -18,6 +18,7 @@ from pathlib import Path
 
 from agents.search.base import SearchAgent
 from agents.search.cascade import CascadeSearch
+from agents.search.dense import DenseAgent
 from agents.search.global_search import GlobalSearch
 from agents.search.pyramid import PyramidSearch
 from agents.search.random_agent import RandomAgent
@@ -27,6 +28,7 @@ ENTRY_POINT_GROUP = "pyramid_grasp.agents"
 BUILTIN_AGENTS: dict[str, type[SearchAgent]] = {
     "global": GlobalSearch,
     "cascade": CascadeSearch,
+    "dense": DenseAgent,
     "pyramid": PyramidSearch,
     "random": RandomAgent,
 }

@@ -1,0 +1,544 @@
+"""Train the dense grasp network on the simulator's labelled trials, supervised at each
+trial's pixel.
+
+    python -m agents.train_dense --data data/grasps --test-data data/grasps_test \\
+        --out assets/weights/dense.pt
+
+Every scene of the dataset (its frame and its trials: :func:`agents.learning.shards.
+iter_scenes`) becomes one input image of the network (the view of
+:func:`agents.evaluators.dense.view_of` around the search area :mod:`agents.search.area`
+finds, as the agent sees it). The network predicts maps, but a trial says something about
+one pixel only, so the loss is read there (VGN's trick; positives and negatives both count):
+binary cross-entropy of the quality at the trial's centre against its label, and, on
+successful trials only, the squared errors of ``cos 2 theta``, ``sin 2 theta`` and the
+opening against the trial's rectangle. Each training image is rotated by a random angle
+(the trials' angles turn with it), flipped half the time and shifted a few pixels.
+
+Scenes are split, never their trials: a share of them is held out for the report (held-out
+scenes), another share steers early stopping (the best epoch by ROC AUC of the quality at
+the trial pixels is kept) and calibrates the threshold: the quality at which a logistic fit
+of the validation trials' outcomes on the quality's logit crosses one half (a grasp there
+lifts as often as not). ``--test-data`` directories (held-out objects: the test split,
+``gen:`` objects) are only ever reported on. Training checkpoints every epoch beside the
+report and resumes from it when rerun with the same options.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from agents.evaluators.dense import (
+    DEFAULT_CHANNELS,
+    INPUT_SIZE,
+    WIDTH_SCALE,
+    DenseGraspModel,
+    DenseGraspNet,
+    InputView,
+    network_input,
+    view_of,
+)
+from agents.learning.sae_training import roc_auc
+from agents.learning.shards import iter_scenes, read_meta
+from agents.search.area import find_search_area
+from grasp_env.cli import parse
+from grasp_env.files import write_atomically
+
+SHIFT = 8
+"""Training images are shifted up to this many input pixels each way."""
+CANVAS = 2 * int(np.ceil(INPUT_SIZE / np.sqrt(2))) + 2 * SHIFT
+"""Side of the stored training view: any rotation and shift of the input lies inside it
+(even, so that its centre crop is the agent's input pixel for pixel)."""
+GOAL_SCENE_AUC = 0.95
+GOAL_OBJECT_AUC = 0.93
+
+
+@dataclass
+class SceneSet:
+    """Scenes ready for the network.
+
+    Attributes:
+        images: Per scene, a ``(side, side, C)`` float16 view (the canvas of a training
+            scene, the agent's own input for an evaluated one).
+        views: The view of each image.
+        trials: Per scene, ``(T, 5)`` float32 trial ``x, y, angle, width`` in the image's
+            pixels and the label.
+        info: Per scene: ``scene_index``, ``scene`` kind, ``randomize`` look, ``objects``
+            (one per trial) and ``source`` (the dataset directory).
+    """
+
+    images: list[np.ndarray] = field(default_factory=list)
+    views: list[InputView] = field(default_factory=list)
+    trials: list[np.ndarray] = field(default_factory=list)
+    info: list[dict] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    def subset(self, indices) -> SceneSet:
+        """The scenes at ``indices``."""
+        return SceneSet(*([part[i] for i in indices] for part in
+                          (self.images, self.views, self.trials, self.info)))
+
+
+def image_trials(matrix: np.ndarray, rectangles, labels) -> np.ndarray:
+    """Trials ``(T, 5)``: the rectangles' centres, angles and widths mapped by the affine
+    ``matrix`` (image to input pixels), and the labels."""
+    rectangles = np.asarray(rectangles, np.float64)
+    linear = matrix[:, :2]
+    centres = rectangles[:, :2] @ linear.T + matrix[:, 2]
+    return np.column_stack([centres, *transformed_angles(linear, rectangles[:, 2],
+                                                         rectangles[:, 3]),
+                            np.asarray(labels, np.float64)]).astype(np.float32)
+
+
+def transformed_angles(linear: np.ndarray, angles, widths):
+    """Closing angles and widths after the linear map ``linear`` (2 x 2, image pixels; y
+    down, angles counter-clockwise as seen): the closing direction ``(cos a, -sin a)`` is
+    mapped and read back, so rotations and flips need no case of their own."""
+    angles = np.asarray(angles, np.float64)
+    direction = np.stack([np.cos(angles), -np.sin(angles)]) * np.asarray(widths, np.float64)
+    mapped = linear @ direction
+    return np.arctan2(-mapped[1], mapped[0]), np.hypot(mapped[0], mapped[1])
+
+
+def load_scenes(directory, colour: bool, canvas: bool, progress: bool = True) -> SceneSet:
+    """The scenes of one dataset directory: training canvases (``canvas=True``) or the
+    agent's own inputs (for evaluation). Scenes where no table or object is found are
+    left out (the agent answers those without the network)."""
+    out = SceneSet()
+    scenes = iter_scenes(directory)
+    for obs, trials in tqdm(scenes, desc=f"scenes of {directory}", unit="scene",
+                            disable=not progress, leave=False):
+        depth = np.asarray(obs["depth"], np.float32)
+        intrinsics = np.asarray(obs["intrinsics"], np.float64)
+        area = find_search_area(depth, intrinsics)
+        if not area.found or area.plane is None:
+            continue
+        view = view_of(area.bounds, intrinsics, float(area.plane[3]))
+        if canvas:
+            view = InputView(view.centre, view.scale, CANVAS)
+        image = network_input(obs["rgb"], depth, intrinsics, area.plane, view, colour)
+        out.images.append(np.moveaxis(image, 0, 2).astype(np.float16))
+        out.views.append(view)
+        out.trials.append(image_trials(view.matrix(), trials["rectangles"],
+                                       trials["labels"]))
+        out.info.append({"scene_index": int(trials["scene_index"][0]),
+                         "scene": str(trials["scene"][0]),
+                         "randomize": str(trials["randomize"][0]),
+                         "objects": trials["object"].astype(str),
+                         "source": str(directory)})
+    return out
+
+
+def augment(image: np.ndarray, trials: np.ndarray, rng: np.random.Generator):
+    """A random rotation, flip and shift of a canvas into an :data:`INPUT_SIZE` input, and
+    its trials mapped alike (those that leave the input dropped)."""
+    side = image.shape[0]
+    turn = rng.uniform(0.0, 360.0)
+    flip = rng.random() < 0.5
+    shift = rng.uniform(-SHIFT, SHIFT, 2)
+    rotation = np.vstack([cv2.getRotationMatrix2D((side / 2, side / 2), turn, 1.0), [0, 0, 1]])
+    mirror = np.array([[-1.0, 0, side], [0, 1, 0], [0, 0, 1]]) if flip else np.eye(3)
+    offset = (INPUT_SIZE - side) / 2
+    place = np.array([[1.0, 0, offset + shift[0]], [0, 1, offset + shift[1]], [0, 0, 1]])
+    matrix = (place @ rotation @ mirror)[:2]
+    warped = cv2.warpAffine(image.astype(np.float32), matrix, (INPUT_SIZE, INPUT_SIZE),
+                            flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                            borderValue=0)
+    warped = warped.reshape(INPUT_SIZE, INPUT_SIZE, -1)
+    centres = trials[:, :2] @ matrix[:, :2].T + matrix[:, 2]
+    angles, widths = transformed_angles(matrix[:, :2], trials[:, 2], trials[:, 3])
+    moved = np.column_stack([centres, angles, widths, trials[:, 4]]).astype(np.float32)
+    inside = np.all((centres >= 0) & (centres < INPUT_SIZE), axis=1)
+    return np.moveaxis(warped, 2, 0), moved[inside]
+
+
+def sample_maps(output: torch.Tensor, points: torch.Tensor, size: int) -> torch.Tensor:
+    """``(N, 4, T)``: the network's raw maps read (bilinearly) at ``points`` ``(N, T, 2)``,
+    input pixels of an input ``size`` a side."""
+    grid = points / size * 2 - 1  # align_corners=False: -1 and 1 are the input's outer edges
+    return nn.functional.grid_sample(output, grid[:, None], mode="bilinear",
+                                     padding_mode="border", align_corners=False)[:, :, 0]
+
+
+def trial_losses(output: torch.Tensor, trials: torch.Tensor, mask: torch.Tensor, size: int,
+                 positive_weight: float) -> dict[str, torch.Tensor]:
+    """The losses at the trial pixels (``trials (N, T, 5)``, ``mask (N, T)``): weighted
+    BCE of the quality, and on positives the squared errors of cos, sin and opening."""
+    sampled = sample_maps(output, trials[..., :2], size)
+    labels = trials[..., 4]
+    weights = mask * torch.where(labels > 0.5, positive_weight, 1.0)
+    bce = nn.functional.binary_cross_entropy_with_logits(sampled[:, 0], labels,
+                                                         weight=weights, reduction="sum")
+    bce = bce / weights.sum().clamp_min(1.0)
+    positive = mask * (labels > 0.5)
+    count = positive.sum().clamp_min(1.0)
+    angle = trials[..., 2]
+    angle_error = (sampled[:, 1] - torch.cos(2 * angle)) ** 2 \
+        + (sampled[:, 2] - torch.sin(2 * angle)) ** 2
+    width_error = (sampled[:, 3] - trials[..., 3] / WIDTH_SCALE) ** 2
+    return {"quality": bce, "angle": (angle_error * positive).sum() / count,
+            "width": (width_error * positive).sum() / count}
+
+
+def batch_tensors(inputs, trials):
+    """Stack inputs ``(N, C, S, S)`` and pad trials to ``(N, T, 5)`` with a mask."""
+    most = max(1, max(len(t) for t in trials))
+    padded = np.zeros((len(trials), most, 5), np.float32)
+    mask = np.zeros((len(trials), most), np.float32)
+    for k, t in enumerate(trials):
+        padded[k, : len(t)] = t
+        mask[k, : len(t)] = 1
+    return (torch.from_numpy(np.stack(inputs).astype(np.float32)), torch.from_numpy(padded),
+            torch.from_numpy(mask))
+
+
+@torch.no_grad()
+def trial_scores(net: DenseGraspNet, scenes: SceneSet) -> list[np.ndarray]:
+    """Per scene, the quality logit at each trial's pixel, on the agent's own input."""
+    net.eval()
+    scores = []
+    for image, trials in zip(scenes.images, scenes.trials, strict=True):
+        x = torch.from_numpy(np.moveaxis(image.astype(np.float32), 2, 0)[None].copy())
+        output = net(x)
+        points = torch.from_numpy(trials[None, :, :2])
+        scores.append(sample_maps(output, points, image.shape[0])[0, 0].numpy())
+    return scores
+
+
+def calibrate(logits: np.ndarray, labels: np.ndarray, steps: int = 50) -> float | None:
+    """The quality (a probability) at which a logistic fit of ``labels`` on ``logits``
+    crosses one half; None when the fit does not rise with the quality."""
+    x = np.asarray(logits, np.float64)
+    y = np.asarray(labels, np.float64)
+    if len(np.unique(y)) < 2:
+        return None
+    a, b = 1.0, 0.0
+    for _ in range(steps):  # Newton's method on the log-likelihood of sigmoid(a x + b)
+        p = 1 / (1 + np.exp(-np.clip(a * x + b, -50, 50)))
+        w = np.maximum(p * (1 - p), 1e-9)
+        gradient = np.array([np.sum((y - p) * x), np.sum(y - p)])
+        hessian = np.array([[np.sum(w * x * x), np.sum(w * x)], [np.sum(w * x), np.sum(w)]])
+        a, b = np.array([a, b]) + np.linalg.solve(hessian + 1e-9 * np.eye(2), gradient)
+    if not a > 0:
+        return None
+    return float(1 / (1 + np.exp(b / a)))  # sigmoid of the logit -b / a
+
+
+def evaluate(scores: list[np.ndarray], scenes: SceneSet, threshold: float | None) -> dict:
+    """ROC AUC (and accuracy at the threshold) of the trial-pixel qualities, over all the
+    scenes and by scene kind, look and object."""
+    if not len(scenes):
+        return {"scenes": 0}
+    logits = np.concatenate(scores)
+    labels = np.concatenate([t[:, 4] for t in scenes.trials]) > 0.5
+    kinds = np.concatenate([[i["scene"]] * len(t) for i, t in zip(scenes.info, scenes.trials,
+                                                                   strict=True)])
+    looks = np.concatenate([[i["randomize"]] * len(t) for i, t in zip(scenes.info,
+                                                                       scenes.trials,
+                                                                       strict=True)])
+    objects = np.concatenate([i["objects"] for i in scenes.info])
+
+    def summary(rows):
+        out = {"trials": int(rows.sum()), "positive_rate": float(labels[rows].mean()),
+               "roc_auc": roc_auc(logits[rows], labels[rows])}
+        if threshold is not None:
+            predicted = logits[rows] > np.log(threshold / (1 - threshold))
+            out["accuracy"] = float((predicted == labels[rows]).mean())
+        return out
+
+    everything = np.ones(len(labels), bool)
+    result = {"scenes": len(scenes), **summary(everything)}
+    for name, values in (("by_kind", kinds), ("by_look", looks), ("by_object", objects)):
+        result[name] = {str(v): summary(values == v) for v in np.unique(values) if v}
+    return result
+
+
+@dataclass
+class DenseTrainConfig:
+    """Train the dense grasp network (python -m agents.train_dense)."""
+
+    data: tuple[Path, ...]
+    """Dataset directories (shards with frames) to train on; their scenes are split."""
+    out: Path
+    """Weight file to write (.pt)."""
+    test_data: tuple[Path, ...] = ()
+    """Dataset directories of held-out objects (test split, gen: objects): reported only."""
+    colour: bool = False
+    """Feed the colour too (the height and reading-mask channels always)."""
+    channels: tuple[int, int, int] = DEFAULT_CHANNELS
+    """Feature channels of the network (first, second, deep)."""
+    epochs: int = 40
+    batch_size: int = 16
+    """Scenes per batch (each with all its trials)."""
+    lr: float = 2e-3
+    """Adam learning rate (cosine-decayed over --epochs)."""
+    weight_decay: float = 1e-4
+    patience: int = 6
+    """Stop after this many epochs without a better validation ROC AUC (the best kept)."""
+    test_fraction: float = 0.1
+    """Share of scenes held out for the report."""
+    validation_fraction: float = 0.1
+    """Share of scenes that steer early stopping and calibrate the threshold."""
+    time_limit: float = 0.0
+    """Stop after this many minutes of training (0: none); the best epoch is kept."""
+    seed: int = 0
+    threads: int = 2
+    """Torch intra-op threads."""
+    report: Path | None = None
+    """Report directory (default: <out without .pt>_report)."""
+    progress: bool = True
+
+    def __post_init__(self):
+        self.data = tuple(Path(p) for p in self.data)
+        self.test_data = tuple(Path(p) for p in self.test_data)
+        self.channels = tuple(int(c) for c in self.channels)
+        if self.report is None:
+            self.report = self.out.with_name(f"{self.out.stem}_report")
+
+    def check(self) -> None:
+        """Raise ValueError on options no training could use."""
+        for directory in (*self.data, *self.test_data):
+            read_meta(directory)  # names the directory when it is no dataset
+        for name in ("epochs", "batch_size", "patience", "threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
+        if not (0 < self.test_fraction < 1 and 0 < self.validation_fraction < 1
+                and self.test_fraction + self.validation_fraction < 1):
+            raise ValueError("--test-fraction and --validation-fraction must be in (0, 1) "
+                             "and sum to less than 1")
+        if len(self.channels) != 3 or min(self.channels) < 1:
+            raise ValueError(f"--channels must be three positive counts, got {self.channels}")
+        if self.lr <= 0 or self.weight_decay < 0 or self.time_limit < 0:
+            raise ValueError("--lr must be > 0, --weight-decay and --time-limit >= 0")
+
+    def record(self) -> dict:
+        """The options that define the training (a checkpoint resumes only under them)."""
+        content = asdict(self)
+        del content["progress"], content["report"], content["threads"]
+        return json.loads(json.dumps(content, default=str))
+
+
+def split_scenes(scenes: SceneSet, config: DenseTrainConfig):
+    """Indices of the (fit, validation, test) scenes: whole scenes, seeded."""
+    rng = np.random.default_rng([config.seed, 7])
+    order = rng.permutation(len(scenes))
+    n_test = max(1, round(config.test_fraction * len(scenes)))
+    n_val = max(1, round(config.validation_fraction * len(scenes)))
+    if len(scenes) < n_test + n_val + 1:
+        raise ValueError(f"{len(scenes)} usable scenes: too few to split into training, "
+                         "validation and held-out scenes")
+    return (np.sort(order[n_test + n_val:]), np.sort(order[n_test : n_test + n_val]),
+            np.sort(order[:n_test]))
+
+
+def as_inputs(scenes: SceneSet) -> SceneSet:
+    """Evaluation scenes of canvases: their centre crop, the agent's own input where the
+    search area fits in :data:`INPUT_SIZE` (trials outside it dropped)."""
+    out = SceneSet()
+    cut = (CANVAS - INPUT_SIZE) // 2
+    for image, view, trials, info in zip(scenes.images, scenes.views, scenes.trials,
+                                         scenes.info, strict=True):
+        inner = image[cut : cut + INPUT_SIZE, cut : cut + INPUT_SIZE]
+        moved = trials.copy()
+        moved[:, :2] -= cut
+        keep = np.all((moved[:, :2] >= 0) & (moved[:, :2] < INPUT_SIZE), axis=1)
+        out.images.append(inner)
+        out.views.append(InputView(view.centre, view.scale, INPUT_SIZE))
+        out.trials.append(moved[keep])
+        out.info.append(info | {"objects": info["objects"][keep]})
+    return out
+
+
+def train(config: DenseTrainConfig) -> dict[str, Any]:
+    """Train, calibrate, evaluate and save; returns the report."""
+    torch.set_num_threads(config.threads)
+    started = time.perf_counter()
+    scenes = SceneSet()
+    for directory in config.data:
+        part = load_scenes(directory, config.colour, canvas=True, progress=config.progress)
+        for name in ("images", "views", "trials", "info"):
+            getattr(scenes, name).extend(getattr(part, name))
+    fit, validation, test = split_scenes(scenes, config)
+    fit_scenes = scenes.subset(fit)
+    val_scenes = as_inputs(scenes.subset(validation))
+    test_scenes = as_inputs(scenes.subset(test))
+    labels = np.concatenate([t[:, 4] for t in fit_scenes.trials])
+    if len(np.unique(labels)) < 2:
+        raise ValueError("the training scenes hold only one class of trial outcome")
+    positive_weight = float((labels < 0.5).sum() / (labels > 0.5).sum())
+
+    net = DenseGraspNet(config.colour, config.channels,
+                        torch.Generator().manual_seed(config.seed))
+    optimiser = torch.optim.AdamW(net.parameters(), lr=config.lr,
+                                  weight_decay=config.weight_decay)
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, config.epochs)
+    config.report.mkdir(parents=True, exist_ok=True)
+    checkpoint_path = config.report / "checkpoint.pt"
+    history, best = [], {"auc": -np.inf, "epoch": -1, "state": None}
+    first_epoch = 0
+    if checkpoint_path.is_file():
+        saved = torch.load(checkpoint_path, weights_only=False)
+        if saved["config"] == config.record():
+            net.load_state_dict(saved["net"])
+            optimiser.load_state_dict(saved["optimiser"])
+            schedule.load_state_dict(saved["schedule"])
+            history, best, first_epoch = saved["history"], saved["best"], saved["epoch"] + 1
+            print(f"resuming from {checkpoint_path} after epoch {saved['epoch']}")
+    for epoch in range(first_epoch, config.epochs):
+        if best["epoch"] >= 0 and epoch - best["epoch"] > config.patience:
+            break
+        if config.time_limit and (time.perf_counter() - started) / 60 > config.time_limit:
+            break
+        rng = np.random.default_rng([config.seed, 11, epoch])  # resumable: one per epoch
+        net.train()
+        order = rng.permutation(len(fit_scenes))
+        sums = {"quality": 0.0, "angle": 0.0, "width": 0.0}
+        batches = range(0, len(order), config.batch_size)
+        for start in tqdm(batches, desc=f"epoch {epoch}", unit="batch",
+                          disable=not config.progress, leave=False):
+            pairs = [augment(fit_scenes.images[i], fit_scenes.trials[i], rng)
+                     for i in order[start : start + config.batch_size]]
+            x, trials, mask = batch_tensors(*zip(*pairs, strict=True))
+            losses = trial_losses(net(x), trials, mask, INPUT_SIZE, positive_weight)
+            loss = losses["quality"] + losses["angle"] + losses["width"]
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            for name, value in losses.items():
+                sums[name] += float(value.detach()) / len(batches)
+        schedule.step()
+        scores = trial_scores(net, val_scenes)
+        auc = roc_auc(np.concatenate(scores),
+                      np.concatenate([t[:, 4] for t in val_scenes.trials]) > 0.5)
+        history.append({"epoch": epoch, **sums, "validation_auc": auc})
+        if auc > best["auc"]:
+            best = {"auc": auc, "epoch": epoch,
+                    "state": {k: v.clone() for k, v in net.state_dict().items()}}
+        print(f"epoch {epoch}: loss quality {sums['quality']:.4f} angle {sums['angle']:.4f} "
+              f"width {sums['width']:.4f}; validation ROC AUC {auc:.4f}"
+              f" (best {best['auc']:.4f}, epoch {best['epoch']})", flush=True)
+        payload = {"config": config.record(), "net": net.state_dict(),
+                   "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
+                   "history": history, "best": best, "epoch": epoch}
+        write_atomically(checkpoint_path, lambda file, p=payload: torch.save(p, file))
+    if best["state"] is None:
+        raise ValueError("no epoch was trained (a --time-limit too short?)")
+    net.load_state_dict(best["state"])
+
+    val_logits = np.concatenate(trial_scores(net, val_scenes))
+    val_labels = np.concatenate([t[:, 4] for t in val_scenes.trials]) > 0.5
+    threshold = calibrate(val_logits, val_labels)
+    report: dict[str, Any] = {
+        "data": [str(d) for d in config.data],
+        "test_data": [str(d) for d in config.test_data],
+        "settings": config.record(),
+        "scenes": {"fit": len(fit_scenes), "validation": len(val_scenes),
+                   "held_out": len(test_scenes)},
+        "trials": int(sum(len(t) for t in scenes.trials)),
+        "parameters": int(sum(p.numel() for p in net.parameters())),
+        "best_epoch": best["epoch"],
+        "history": history,
+        "threshold": threshold,
+        "validation": evaluate(trial_scores(net, val_scenes), val_scenes, threshold),
+        "held_out_scenes": evaluate(trial_scores(net, test_scenes), test_scenes, threshold),
+    }
+    objects = SceneSet()
+    for directory in config.test_data:
+        part = load_scenes(directory, config.colour, canvas=False, progress=config.progress)
+        for name in ("images", "views", "trials", "info"):
+            getattr(objects, name).extend(getattr(part, name))
+    report["held_out_objects"] = evaluate(trial_scores(net, objects), objects, threshold)
+    report["goals"] = goals(report)
+    report["minutes"] = (time.perf_counter() - started) / 60
+    summary = {k: v for k, v in report.items() if k != "history"}
+    DenseGraspModel(net, threshold, json.loads(json.dumps(summary, default=_plain))).save(
+        config.out)
+    (config.report / "report.json").write_text(json.dumps(report, indent=2, default=_plain))
+    text = markdown(report)
+    (config.report / "report.md").write_text(text)
+    checkpoint_path.unlink(missing_ok=True)
+    print(text)
+    return report
+
+
+def _plain(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def goals(report: dict) -> dict[str, bool]:
+    """Whether the held-out ROC AUCs meet the issue's goals for learned evaluators."""
+    met = {f"held-out scenes roc_auc >= {GOAL_SCENE_AUC}":
+           bool(report["held_out_scenes"].get("roc_auc", 0) >= GOAL_SCENE_AUC)}
+    if report["held_out_objects"].get("scenes"):
+        met[f"held-out objects roc_auc >= {GOAL_OBJECT_AUC}"] = bool(
+            report["held_out_objects"]["roc_auc"] >= GOAL_OBJECT_AUC)
+    return met
+
+
+def markdown(report: dict) -> str:
+    """The report as markdown: overall, by scene kind, look and object."""
+    lines = [
+        "# Dense grasp network: training report",
+        "",
+        f"Data: {', '.join(report['data'])} ({report['trials']} trials; scenes: "
+        f"{report['scenes']['fit']} fit, {report['scenes']['validation']} validation, "
+        f"{report['scenes']['held_out']} held out); held-out objects: "
+        f"{', '.join(report['test_data']) or 'none'}.",
+        f"Network: {report['parameters']} parameters, colour "
+        f"{report['settings']['colour']}; best epoch {report['best_epoch']}; calibrated "
+        f"threshold {report['threshold']} (quality); {report['minutes']:.1f} min.",
+        "",
+        "| split | scenes | trials | pos. rate | ROC AUC | accuracy at threshold |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in ("validation", "held_out_scenes", "held_out_objects"):
+        r = report[name]
+        if not r.get("scenes"):
+            continue
+        lines.append(f"| {name.replace('_', ' ')} | {r['scenes']} | {r['trials']} | "
+                     f"{r['positive_rate']:.2f} | {r['roc_auc']:.3f} | "
+                     f"{r.get('accuracy', float('nan')):.3f} |")
+    for name in ("held_out_scenes", "held_out_objects"):
+        r = report[name]
+        if not r.get("scenes"):
+            continue
+        lines += ["", f"{name.replace('_', ' ')} by kind, look and object:", "",
+                  "| group | trials | pos. rate | ROC AUC |", "|---|---|---|---|"]
+        for group in ("by_kind", "by_look", "by_object"):
+            for key, value in r[group].items():
+                lines.append(f"| {key} | {value['trials']} | {value['positive_rate']:.2f} | "
+                             f"{value['roc_auc']:.3f} |")
+    lines += ["", "Goals: " + "; ".join(f"{k}: {'MET' if v else 'NOT MET'}"
+                                       for k, v in report["goals"].items()), ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``python -m agents.train_dense``; returns the exit status."""
+    config = parse(DenseTrainConfig, argv)
+    try:
+        train(config)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,206 @@
+"""The dense one-pass agent: one network pass over the search area, its best clear peak.
+
+``agents.make("dense")``: the network of :mod:`agents.evaluators.dense` maps the search
+area's image to per-pixel grasp quality, closing angle and opening (GG-CNN's
+representation). The quality map is smoothed with a Gaussian (GG-CNN's filter: single-pixel
+spikes are rarely the best grasps), its local peaks inside the search area are ranked, each
+peak's angle and opening are read from the maps at it, and the jaw size (the rectangle's
+height) is the gripper's pad length seen at the table. The best peak whose rectangle passes
+the finger-clearance check (:class:`~agents.search.clearance.FingerClearance`, the grid
+agents' own) becomes the grasp. ``evaluations`` counts the output pixels the network scored.
+
+With a ``threshold`` the search answers ``found=False`` when that peak's quality (a
+probability) is below it: ``"calibrated"`` takes the weight file's, calibrated on
+validation trials (:mod:`agents.learning.dense_training`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import cv2
+import numpy as np
+
+from agents.search.area import AreaConfig, find_search_area
+from agents.search.base import LayerTrace, SearchAgent, SearchResult, validate_observation
+from agents.search.clearance import FingerClearance
+from agents.search.grid_agent import _warm_clearance, as_area, resolve_area
+from agents.threads import single_threaded_torch
+from grasp_env.geometry.rectangles import rectangle_corners, wrap_angle
+
+DEFAULT_PEAKS = 32
+"""Peaks checked for clearance, best first."""
+DEFAULT_SMOOTHING = 1.0
+"""Gaussian sigma (output pixels) of the quality map before its peaks are found."""
+
+
+def decode_maps(maps: np.ndarray, view, jaw_height: float, *, bounds=None,
+                smoothing: float = DEFAULT_SMOOTHING, peaks: int = DEFAULT_PEAKS):
+    """Rectangles of the best local peaks of a network's maps, best first.
+
+    Args:
+        maps: ``(4, h, w)`` quality (probability), cos 2 theta, sin 2 theta, opening (input
+            pixels), as :meth:`~agents.evaluators.dense.DenseGraspModel.maps` gives them.
+        view: The :class:`~agents.evaluators.dense.InputView` the maps were made on.
+        jaw_height: The rectangles' height (image pixels).
+        bounds: Inclusive image box ``(x0, y0, x1, y1)`` the centres must lie in (None:
+            anywhere).
+        smoothing: Gaussian sigma (output pixels) applied to the quality; 0: none.
+        peaks: At most this many peaks.
+
+    Returns:
+        ``(rectangles (K, 5) float32, qualities (K,) float32)``: image-pixel rectangles of
+        the local maxima of the smoothed quality (ties: first in row-major order), by
+        smoothed quality, best first.
+    """
+    maps = np.asarray(maps, np.float32)
+    if maps.ndim != 3 or maps.shape[0] != 4:
+        raise ValueError(f"maps must be (4, h, w), got {maps.shape}")
+    if not np.all(np.isfinite(maps)):
+        raise ValueError("the dense network's maps hold NaN or infinite values")
+    quality = maps[0]
+    if smoothing > 0:
+        quality = cv2.GaussianBlur(quality, (0, 0), smoothing, borderType=cv2.BORDER_REPLICATE)
+    rows, cols = quality.shape
+    peak = quality >= cv2.dilate(quality, np.ones((3, 3), np.uint8))
+    if bounds is not None:
+        x0, y0, x1, y1 = bounds
+        centres = view.output_to_image(np.arange(rows), np.arange(cols))
+        inside_x = (centres[:, 0] >= x0) & (centres[:, 0] <= x1)
+        inside_y = (centres[:, 1] >= y0) & (centres[:, 1] <= y1)
+        peak &= inside_y[:, None] & inside_x[None, :]
+    index = np.flatnonzero(peak)
+    index = index[np.argsort(-quality.reshape(-1)[index], kind="stable")[:peaks]]
+    r, c = np.unravel_index(index, quality.shape)
+    centre = view.output_to_image(r, c)
+    angle = wrap_angle(0.5 * np.arctan2(maps[2, r, c], maps[1, r, c]))
+    width = np.maximum(maps[3, r, c], 0.0) / view.scale
+    rectangles = np.stack([centre[:, 0], centre[:, 1], angle, width,
+                           np.full(len(index), jaw_height)], axis=1).astype(np.float32)
+    return rectangles, quality.reshape(-1)[index].astype(np.float32)
+
+
+def _check_threshold(threshold):
+    if threshold is None or threshold == "calibrated":
+        return threshold
+    if isinstance(threshold, bool) or not isinstance(threshold, int | float) \
+            or not np.isfinite(threshold):
+        raise ValueError(f"threshold must be None, 'calibrated' or a number (a quality, "
+                         f"0-1), got {threshold!r}")
+    return float(threshold)
+
+
+class DenseAgent(SearchAgent):
+    """One pass of the dense grasp network, the best clear peak (see the module docstring).
+
+    Args:
+        weights: None (the shipped network), a weight file, or a
+            :class:`~agents.evaluators.dense.DenseGraspModel`.
+        threshold: None (off: always answer the best peak), ``"calibrated"`` (the weight
+            file's) or a quality in [0, 1]; below it the search answers ``found=False``.
+        clearance: True (the simulated gripper's check), a ``FingerClearance``, or False
+            (the best peak, cleared or not).
+        area: Fixed search area ``(x0, y0, x1, y1)``; None = find it on each depth image.
+        area_config: Thresholds of the area finder.
+        peaks: Peaks checked for clearance, best first.
+        smoothing: Gaussian sigma (output pixels) of the quality map.
+    """
+
+    name = "dense"
+
+    def __init__(self, *, weights=None, threshold=None, clearance=True, area=None,
+                 area_config: AreaConfig | None = None, peaks: int = DEFAULT_PEAKS,
+                 smoothing: float = DEFAULT_SMOOTHING):
+        self.weights = weights
+        self.threshold = _check_threshold(threshold)
+        if clearance is True:
+            clearance = FingerClearance()
+        elif clearance is False or clearance is None:
+            clearance = None
+        elif not isinstance(clearance, FingerClearance):
+            raise ValueError(f"clearance must be True, False or a FingerClearance, got "
+                             f"{clearance!r}")
+        self.clearance = clearance
+        if area_config is not None and not isinstance(area_config, AreaConfig):
+            raise ValueError(f"area_config must be an AreaConfig, got {area_config!r}")
+        self.area_config = area_config or AreaConfig()
+        self.fixed_area = as_area(area)
+        if isinstance(peaks, bool) or not isinstance(peaks, int) or peaks < 1:
+            raise ValueError(f"peaks must be an integer >= 1, got {peaks!r}")
+        self.peaks = peaks
+        if not isinstance(smoothing, int | float) or not np.isfinite(smoothing) or smoothing < 0:
+            raise ValueError(f"smoothing must be a sigma >= 0 (output pixels), got {smoothing!r}")
+        self.smoothing = float(smoothing)
+        self._model = None
+
+    @property
+    def model(self):
+        """The network (loaded on first use)."""
+        if self._model is None:
+            from agents.evaluators.dense import load_dense
+
+            model = load_dense(self.weights)
+            if self.threshold == "calibrated" and model.threshold is None:
+                raise ValueError("threshold='calibrated', but the dense weight file records no "
+                                 "calibrated threshold")
+            self._model = model
+        return self._model
+
+    @property
+    def quality_threshold(self) -> float | None:
+        """The threshold in effect (a quality), None when off."""
+        return self.model.threshold if self.threshold == "calibrated" else self.threshold
+
+    def load(self) -> None:
+        """Load the network, run it once and compile the clearance kernels."""
+        from agents.evaluators.dense import INPUT_SIZE, input_channels
+
+        model = self.model
+        with single_threaded_torch():
+            model.maps(np.zeros((input_channels(model.colour), INPUT_SIZE, INPUT_SIZE),
+                                np.float32))
+        if self.clearance is not None:
+            _warm_clearance(self.clearance)
+
+    def jaw_height(self, intrinsics, table_distance: float) -> float:
+        """The rectangle height (image pixels): the pad length seen at the table."""
+        rule = self.clearance or FingerClearance()
+        focal = float(np.sqrt(intrinsics[0, 0] * intrinsics[1, 1]))
+        return float(rule.geometry().pad_length * focal / table_distance)
+
+    def search(self, obs: dict) -> SearchResult:
+        from agents.evaluators.dense import network_input, view_of
+
+        start = time.perf_counter()
+        rgb, depth, intrinsics = validate_observation(obs)
+        model = self.model
+        area = resolve_area(self.fixed_area, self.area_config, depth, intrinsics)
+        if area is None:
+            return SearchResult.nothing_found(time.perf_counter() - start)
+        plane = area.plane
+        if plane is None:  # a fixed area: the table was never looked for
+            plane = find_search_area(depth, intrinsics, self.area_config).plane
+        if plane is None:
+            return SearchResult.nothing_found(time.perf_counter() - start)
+        view = view_of(area.bounds, intrinsics, float(plane[3]))
+        image = network_input(rgb, depth, intrinsics, plane, view, model.colour)
+        with single_threaded_torch():
+            maps = model.maps(image)
+        evaluations = int(maps[0].size)
+        rectangles, qualities = decode_maps(
+            maps, view, self.jaw_height(intrinsics, float(plane[3])), bounds=area.bounds,
+            smoothing=self.smoothing, peaks=self.peaks)
+        if self.clearance is not None and len(rectangles):
+            corners = rectangle_corners(rectangles).reshape(-1, 2)
+            box = (*np.floor(corners.min(0)).astype(int), *np.ceil(corners.max(0)).astype(int))
+            rows, cols = depth.shape
+            box = (max(box[0], 0), max(box[1], 0), min(box[2], cols - 1), min(box[3], rows - 1))
+            check = self.clearance.view(depth, intrinsics, plane, box)
+            clear = np.flatnonzero(check(rectangles))
+            rectangles, qualities = rectangles[clear], qualities[clear]
+        threshold = self.quality_threshold
+        if len(rectangles) == 0 or (threshold is not None and qualities[0] < threshold):
+            return SearchResult.nothing_found(time.perf_counter() - start, evaluations)
+        seconds = time.perf_counter() - start
+        trace = [LayerTrace("dense", evaluations, rectangles[0], float(qualities[0]), seconds)]
+        return SearchResult(rectangles[0], float(qualities[0]), evaluations, seconds, trace)
