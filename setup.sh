@@ -16,8 +16,11 @@ fi
 
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-# The CPU build of torch first, so the project's torch requirement is already met
-# (a bare "torch" requirement would pull a multi-GB CUDA build).
-.venv/bin/python -m pip install -q torch==2.13.0
-.venv/bin/python -m pip install -q -e ".[test,ray]"
+# Every package at the version of constraints.txt (the figures' versions). The CPU build of
+# torch first, from PyTorch's CPU index (PyPI's torch is a multi-GB CUDA build); TORCH_INDEX=""
+# takes it from pip's configured indexes instead (e.g. a local wheel).
+TORCH_INDEX=${TORCH_INDEX-https://download.pytorch.org/whl/cpu}
+.venv/bin/python -m pip install -q -c constraints.txt --no-deps \
+  ${TORCH_INDEX:+--extra-index-url "$TORCH_INDEX"} torch
+.venv/bin/python -m pip install -q -c constraints.txt -e ".[test,ray]"
 echo "set up: activate with '. .venv/bin/activate'"

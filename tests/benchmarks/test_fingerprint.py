@@ -103,3 +103,35 @@ def test_package_versions_name_what_results_depend_on():
     versions = fingerprint.package_versions()
     for name in ("python", "mujoco", "numpy", "numba", "torch", "opencv-python-headless"):
         assert versions[name], name
+
+
+def _pins() -> dict[str, str]:
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    pins = {}
+    for line in (root / "constraints.txt").read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, _, version = line.partition("==")
+            assert version, f"constraints.txt: {line!r} is not an exact pin"
+            pins[name.lower().replace("_", "-")] = version
+    return pins
+
+
+def test_constraints_pin_every_dependency_and_every_versioned_package():
+    import re
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    wanted = list(project["dependencies"])
+    for extra in ("test", "ray"):
+        wanted += project["optional-dependencies"][extra]
+    pins = _pins()
+    for requirement in wanted:
+        name = re.split(r"[<>=!~\[ ;]", requirement, maxsplit=1)[0].lower().replace("_", "-")
+        assert name in pins, f"{name} is not pinned in constraints.txt"
+    for name in fingerprint.PACKAGES:
+        assert name in pins, f"{name} (versioned in results) is not pinned"
+    assert pins["torch"].startswith("2.13.0")
