@@ -35,6 +35,7 @@ worker count writes the same arrays.
 from __future__ import annotations
 
 import functools
+import hashlib
 import sys
 import time
 import warnings
@@ -56,8 +57,8 @@ from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.files import check_output_dir, exclusive_lock
 from grasp_env.geometry.rectangles import wrap_angle
-from grasp_env.objects import load_object
-from grasp_env.objects.splits import resolve_objects, split_of
+from grasp_env.objects import list_objects, load_object
+from grasp_env.objects.splits import generated_seed, resolve_objects, split_of
 from grasp_env.sensors import available_depth_models
 
 # Bumped whenever the same options would label other candidates or outcomes. 2: reference
@@ -68,6 +69,17 @@ from grasp_env.sensors import available_depth_models
 # split spec (default: the train split).
 LABELS_VERSION = 4
 SCENES = ("single", "pile", "packed", "mix")
+LOOKS = ("none", "light", "full", "mix")
+MAX_SEED = 2**63 - 1  # scene seeds are stored as int64
+# Bounds of the integer options: beyond them a run is a typo (or an allocation no machine has).
+_INTEGER_RANGES = {
+    "scenes": (1, MAX_SEED),
+    "trials_per_scene": (1, 100_000),
+    "scenes_per_shard": (1, 100_000),
+    "workers": (1, 4096),
+    "clutter_objects": (1, 100),
+    "seed": (0, MAX_SEED),
+}
 # --scene mix: scene i is MIX[i % 6]; a clutter trial costs about four single-object ones,
 # so a third of the scenes in clutter is about two thirds of the labelling time.
 MIX = ("single", "pile", "single", "packed", "single", "single")
@@ -126,12 +138,31 @@ class DatasetConfig:
     """Also write each scene in the Cornell layout."""
 
     def check(self) -> None:
-        """Raise ValueError on options no dataset could be made with."""
-        for name in ("scenes", "trials_per_scene", "scenes_per_shard", "workers",
-                     "clutter_objects"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, "
-                                 f"got {getattr(self, name)}")
+        """Raise ValueError on options no dataset could be made with (before any work)."""
+        for name, (low, high) in _INTEGER_RANGES.items():
+            value = getattr(self, name)
+            option = f"--{name.replace('_', '-')}"
+            if not isinstance(value, int | np.integer) or isinstance(value, bool | np.bool_):
+                raise ValueError(f"{option} must be an integer, got {value!r}")
+            if not low <= value <= high:
+                raise ValueError(f"{option} must be in [{low}, {high}], got {value}")
+        if self.seed + self.scenes - 1 > MAX_SEED:
+            raise ValueError(f"--seed {self.seed} + --scenes {self.scenes} passes the largest "
+                             f"scene seed, {MAX_SEED}")
+        shards_needed = -(-self.scenes // self.scenes_per_shard)
+        if shards_needed > shards.MAX_SHARDS:
+            raise ValueError(f"--scenes {self.scenes} at --scenes-per-shard "
+                             f"{self.scenes_per_shard} makes {shards_needed} shards, more than "
+                             f"the {shards.MAX_SHARDS} a dataset numbers; raise "
+                             "--scenes-per-shard")
+        for name, choices in (("scene", SCENES), ("randomize", LOOKS)):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"--{name} must be one of {', '.join(choices)}, "
+                                 f"got {getattr(self, name)!r}")
+        for name in ("cornell", "allow_test_objects"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise ValueError(f"--{name.replace('_', '-')} must be True or False, "
+                                 f"got {getattr(self, name)!r}")
         names = self.object_names  # resolves (and so checks) --objects
         held_out = [name for name in names if split_of(name) == {"test"}]
         if held_out and not self.allow_test_objects:
@@ -151,10 +182,20 @@ class DatasetConfig:
     @functools.cached_property
     def object_names(self) -> tuple[str, ...]:
         """The objects ``--objects`` resolves to, in order (ValueError naming a bad item)."""
+        if isinstance(self.objects, str):
+            raise ValueError(f"--objects must be a list of names, got the string "
+                             f"{self.objects!r}")
         try:
             return tuple(resolve_objects(self.objects))
         except ValueError as error:
             raise ValueError(f"--{error}") from None
+
+    @functools.cached_property
+    def object_files(self) -> dict[str, str]:
+        """A digest of each mesh-path object's content as loaded (geometry, texture, mass),
+        so a mesh replaced at the same path is another dataset: a resume refuses it."""
+        return {name: _object_digest(name) for name in self.object_names
+                if name not in set(list_objects()) and generated_seed(name) is None}
 
     def shard_scenes(self, shard_index: int) -> range:
         """The scene indices shard ``shard_index`` holds."""
@@ -167,7 +208,23 @@ class DatasetConfig:
         content = asdict(self)
         del content["out"], content["workers"], content["backend"], content["address"]
         return content | {"objects": list(self.object_names), "split": list(self.objects),
-                          "labels_version": LABELS_VERSION}
+                          "object_files": self.object_files, "labels_version": LABELS_VERSION}
+
+
+def _object_digest(name: str) -> str:
+    """sha256 of what :func:`load_object` makes of ``name``: hulls, visuals, mass, colour."""
+    model = load_object(name)
+    digest = hashlib.sha256(f"{model.mass!r} {model.rgba!r}".encode())
+    arrays = list(model.hulls)
+    for visual in model.visual:
+        arrays += [visual.vertices, visual.faces, visual.texcoords, visual.face_texcoords,
+                   visual.material.texture]
+    for array in arrays:
+        if array is not None:
+            array = np.ascontiguousarray(array)
+            digest.update(f"{array.dtype}{array.shape}".encode())
+            digest.update(array.tobytes())
+    return digest.hexdigest()
 
 
 def candidate_rectangles(
@@ -374,6 +431,49 @@ def write_labelled_shard(out: Path, shard: LabelledShard) -> None:
     shards.write_shard(out, shard.index, shard.records)
 
 
+def planned_fields(config: DatasetConfig, scene_index: int) -> dict:
+    """What this run's plan puts in scene ``scene_index``'s rows: its seed, kind, look and,
+    for a single-object scene, the object (a clutter trial names the object grasped)."""
+    kind = scene_kind(config, scene_index)
+    plan = {"scene_index": scene_index, "scene_seed": config.seed + scene_index,
+            "scene": kind, "randomize": scene_randomization(config, scene_index)}
+    if kind == "single":
+        names = config.object_names
+        plan["object"] = names[kind_ordinal(config, scene_index) % len(names)]
+    return plan
+
+
+def check_shard_plan(config: DatasetConfig, shard_index: int, records: dict) -> None:
+    """Raise ValueError, naming the shard's file, unless ``records`` hold exactly the scenes
+    this run would make in shard ``shard_index`` (scene by scene, in order: seed, kind,
+    look, object; clutter trials an object of the run or none): a shard of another seed,
+    another dataset or other options is never taken for one of this run's."""
+    path = shards.shard_path(config.out, shard_index)
+    scenes = config.shard_scenes(shard_index)
+    expected = len(scenes) * config.trials_per_scene
+    rows = len(records["labels"])
+    if rows != expected:
+        raise ValueError(f"{path}: {rows} trials where this run makes {expected} "
+                         f"({len(scenes)} scenes of {config.trials_per_scene}): it belongs "
+                         "to another dataset; remove it or use another --out")
+    allowed = set(config.object_names) | {""}
+    for k, scene_index in enumerate(scenes):
+        part = slice(k * config.trials_per_scene, (k + 1) * config.trials_per_scene)
+        for field, value in planned_fields(config, scene_index).items():
+            found = records[field][part]
+            if not np.all(found == value):
+                raise ValueError(
+                    f"{path}: scene {scene_index} has {field} {found[0]!r} where this run "
+                    f"plans {value!r}: the shard belongs to another dataset (another "
+                    "--seed, --objects, --scene or --randomize); remove it or use another --out")
+        if "object" not in planned_fields(config, scene_index):
+            strangers = set(records["object"][part].tolist()) - allowed
+            if strangers:
+                raise ValueError(f"{path}: scene {scene_index} names objects this run does "
+                                 f"not have ({sorted(strangers)}): another dataset; remove it "
+                                 "or use another --out")
+
+
 def _check_resumable(config: DatasetConfig) -> None:
     out, wanted = config.out, config.record()
     if not (out / shards.META_FILENAME).exists():
@@ -408,17 +508,18 @@ def generate(config: DatasetConfig) -> dict:
 def _generate(config: DatasetConfig) -> dict:
     out = config.out
     _check_resumable(config)
+    n_shards = -(-config.scenes // config.scenes_per_shard)
+    done = shards.finished_shards(out, feature_dim=FEATURE_DIM, with_frames=True)
+    for index in sorted(done):  # a whole shard, but is it this run's? (before meta changes)
+        if index >= n_shards:
+            raise ValueError(f"{shards.shard_path(out, index)}: this run makes {n_shards} "
+                             "shards: it belongs to another dataset; remove it or use another "
+                             "--out")
+        check_shard_plan(config, index, shards.read_shard(shards.shard_path(out, index)))
     record = config.record()
     shards.write_meta(out, {"config": record, "label_version": LABELS_VERSION,
                             "objects": record["objects"], "split": record["split"],
                             "allow_test_objects": config.allow_test_objects})
-    n_shards = -(-config.scenes // config.scenes_per_shard)
-
-    def rows(shard_index: int) -> int:  # what a complete shard of this dataset holds
-        return len(config.shard_scenes(shard_index)) * config.trials_per_scene
-
-    done = shards.finished_shards(out, expected_rows=rows, feature_dim=FEATURE_DIM,
-                                  with_frames=True)
     todo = sorted(set(range(n_shards)) - done)
     trials, t0 = 0, time.perf_counter()
     tasks = run_tasks(label_shard_task, [(config, i) for i in todo], config.backend,

@@ -40,6 +40,7 @@ from grasp_env.files import write_atomically
 FORMAT_VERSION = 1
 META_FILENAME = "meta.json"
 _SHARD_PATTERN = re.compile(r"^shard_(\d{5})\.npz$")
+MAX_SHARDS = 100_000  # shard_00000 .. shard_99999
 FRAME_SIZE = (480, 640)  # rows, columns of a stored frame (the env's Kinect)
 
 
@@ -84,8 +85,9 @@ FRAME_FIELDS: dict[str, FieldSpec] = {
 
 def shard_path(directory: str | os.PathLike, shard_index: int) -> Path:
     """Path of shard number ``shard_index`` inside ``directory``."""
-    if not isinstance(shard_index, int | np.integer) or not 0 <= shard_index <= 99999:
-        raise ValueError(f"shard_index must be an integer in [0, 99999], got {shard_index!r}")
+    if not isinstance(shard_index, int | np.integer) or not 0 <= shard_index < MAX_SHARDS:
+        raise ValueError(f"shard_index must be an integer in [0, {MAX_SHARDS - 1}], "
+                         f"got {shard_index!r}")
     return Path(directory) / f"shard_{int(shard_index):05d}.npz"
 
 

@@ -299,3 +299,95 @@ def test_a_dataset_of_an_older_label_version_is_refused_on_resume(tiny_dataset, 
     shards.write_meta(old, meta)
     with pytest.raises(ValueError, match="label version 3"):
         generate(replace(config, out=old))
+
+
+def test_a_resume_with_meta_deleted_and_another_seed_refuses_the_old_shards(tiny_dataset,
+                                                                            tmp_path):
+    out, config, _ = tiny_dataset
+    copy = tmp_path / "no_meta"
+    shutil.copytree(out, copy)
+    (copy / "meta.json").unlink()
+    before = {p.name: p.read_bytes() for p in copy.glob("shard_*.npz")}
+    with pytest.raises(ValueError, match=r"shard_00000\.npz.*scene_seed.*another dataset"):
+        generate(replace(config, out=copy, seed=7))
+    assert {p.name: p.read_bytes() for p in copy.glob("shard_*.npz")} == before
+    assert not (copy / "meta.json").exists()  # nothing recorded for a run that did not start
+    stats = generate(replace(config, out=copy))  # the run they belong to resumes them
+    assert stats["new_trials"] == 0
+
+
+def test_a_shard_copied_in_from_another_seed_is_refused_naming_it(tiny_dataset, tmp_path):
+    out, config, _ = tiny_dataset
+    other = replace(config, out=tmp_path / "seed50", seed=50, scenes=1)
+    generate(other)
+    mixed = tmp_path / "mixed"
+    shutil.copytree(out, mixed)
+    for name in ("shard_00001.npz", "frames_00001.npz"):
+        (mixed / name).unlink()
+    for name in ("shard_00000.npz", "frames_00000.npz"):  # same rows, same width
+        shutil.copy(other.out / name, mixed / name.replace("00000", "00001"))
+    with pytest.raises(ValueError, match=r"shard_00001\.npz.*scene"):
+        generate(replace(config, out=mixed))
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"trials_per_scene": 9}, "9 .*trials|trials.*9"),
+    ({"objects": ("comb", "cosmetic")}, "object"),
+    ({"scene": "pile", "clutter_objects": 2}, "scene"),
+    ({"randomize": "full"}, "randomize"),
+])
+def test_shards_of_other_options_are_refused_when_meta_is_gone(tiny_dataset, tmp_path, change,
+                                                               message):
+    out, config, _ = tiny_dataset
+    copy = tmp_path / "no_meta"
+    shutil.copytree(out, copy)
+    (copy / "meta.json").unlink()
+    with pytest.raises(ValueError, match=r"shard_0000\d\.npz"):
+        generate(replace(config, out=copy, **change))
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--seed", "-1"], "--seed"),
+    (["--seed", str(2**63 - 1)], "largest scene seed"),
+    (["--scenes", "100000000000", "--no-cornell"], "shards"),
+    (["--trials-per-scene", "1000000000"], "--trials-per-scene"),
+    (["--clutter-objects", "0"], "--clutter-objects"),
+    (["--workers", "100000"], "--workers"),
+])
+def test_every_option_is_checked_before_any_work(tmp_path, capsys, argv, message):
+    out = tmp_path / "never"
+    with pytest.raises(SystemExit) as exit_info:
+        dataset_main(["--scenes", "2", "--trials-per-scene", "1", "--objects", *OBJECTS,
+                      "--out", str(out), *argv])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1
+    assert message in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"seed": -1}, "--seed"), ({"scene": "heap"}, "--scene"),
+    ({"randomize": "some"}, "--randomize"),
+    ({"scenes": 2.5}, "--scenes.*integer"), ({"cornell": "yes"}, "--cornell"),
+    ({"objects": "flashlight"}, "--objects.*list"),
+])
+def test_a_programmatic_config_is_checked_as_the_command_is(tmp_path, change, message):
+    config = DatasetConfig(**{"scenes": 2, "trials_per_scene": 1, "objects": OBJECTS,
+                              "out": tmp_path / "never", **change})
+    with pytest.raises(ValueError, match=message):
+        generate(config)
+    assert not (tmp_path / "never").exists()
+
+
+def test_a_mesh_replaced_at_the_same_path_is_another_dataset(tmp_path):
+    trimesh = pytest.importorskip("trimesh")
+    mesh = tmp_path / "block.obj"
+    trimesh.creation.box((0.05, 0.04, 0.04)).export(mesh)
+    config = DatasetConfig(scenes=1, trials_per_scene=2, objects=(str(mesh),), cornell=False,
+                           out=tmp_path / "user_mesh")
+    generate(config)
+    assert list(shards.read_meta(config.out)["config"]["object_files"]) == [str(mesh)]
+    trimesh.creation.box((0.03, 0.06, 0.05)).export(mesh)  # other content, same path
+    with pytest.raises(ValueError, match="other arguments"):
+        generate(replace(config))
