@@ -17,6 +17,8 @@ PatchFeatureEvaluator` gives it ``score_rectangles`` for a user's own calls.
 * :mod:`~agents.evaluators.sae`: the paper's stacked sparse auto-encoder, its named sizes
   (``"paper"``, the default, and ``"small"``), its weight file format and the shipped
   weights (:func:`load_default`; :func:`load_evaluator` takes a size or a file).
+* :mod:`~agents.evaluators.cnn`: a GQ-CNN-like network on grasp-aligned crops
+  (``"cnn"``).
 * :func:`load`: any of them by name or weight file.
 """
 
@@ -107,13 +109,14 @@ def __getattr__(name: str):
 SHIPPED_SAE_SIZES = ("paper", "small")
 """The SAE sizes (:data:`agents.evaluators.sae.EVALUATOR_SIZES`, checked against it in the
 tests: this module names them without loading torch)."""
-NAMES = SHIPPED_SAE_SIZES
+NAMES = (*SHIPPED_SAE_SIZES, "cnn")
 """The shipped evaluators :func:`load` names: the SAE sizes and the CNN."""
 
 
 def load(spec: str | os.PathLike = "paper", stage: str = "main"):
     """The evaluator ``spec`` names: ``"paper"`` or ``"small"`` (that SAE size's ``stage``
-    network) or the path of a weight file.
+    network), ``"cnn"`` (the shipped grasp-aligned CNN; it has one stage) or the path of a
+    weight file of either kind (told apart by the format it records).
 
     Raises:
         ValueError: ``spec`` is none of these, or an unknown stage.
@@ -131,6 +134,10 @@ def load(spec: str | os.PathLike = "paper", stage: str = "main"):
         raise ValueError(f"stage must be one of {list(STAGES)}, got {stage!r}")
     if isinstance(spec, str) and spec in EVALUATOR_SIZES:
         return load_default(stage, spec)
+    if isinstance(spec, str) and spec == "cnn":
+        from agents.evaluators.cnn import load_default_cnn
+
+        return load_default_cnn()
     if not isinstance(spec, str | os.PathLike) or not str(spec):
         raise ValueError(f"evaluator must be one of {list(NAMES)} or a weight file path, "
                          f"got {spec!r}")
@@ -138,4 +145,8 @@ def load(spec: str | os.PathLike = "paper", stage: str = "main"):
     if not path.exists():
         raise EvaluatorFileError(f"{spec}: neither a shipped evaluator ({', '.join(NAMES)}) "
                                  "nor an existing weight file")
+    from agents.evaluators.cnn import is_cnn_file, load_cnn
+
+    if is_cnn_file(path):
+        return load_cnn(path)
     return GraspEvaluator.load(path)

@@ -9,21 +9,23 @@ belongs to 2x2 box averaging and would shift every layer by a quarter pixel or m
 a test measures the convention on a blob.)
 
 Depth has holes (0 = no reading): it is filtered with validity weights so
-that holes do not drag depths towards zero.
+that holes do not drag depths towards zero (:mod:`agents.perception.downsampling`, which
+the CNN's training shares).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import cv2
 import numpy as np
 
 from agents.perception.channels import channel_map
+from agents.perception.downsampling import MIN_VALID_WEIGHT, pyr_down_depth
 
-# A layer-j depth pixel whose filter support is less than this valid is a hole.
-MIN_VALID_WEIGHT = 0.25
+__all__ = ["MIN_VALID_WEIGHT", "ImageLayer", "build_pyramid", "crop_layer", "down_layer",
+           "pyr_down_depth"]
 
 
 @dataclass(eq=False)
@@ -36,6 +38,9 @@ class ImageLayer:
         intrinsics: ``(3, 3)`` pinhole of this layer's pixels (crop offset and scale applied).
         level: Pyramid level ``j`` (0 = full resolution).
         offset: ``(x, y)`` of the patch image's top-left pixel in the full observation.
+        context: The larger layer of the same level this one was cut from (the whole
+            observation for level 0), or None: an evaluator of rectangles reads around a
+            rectangle what lies beyond the patch image (see :meth:`widest`).
     """
 
     rgb: np.ndarray
@@ -43,6 +48,11 @@ class ImageLayer:
     intrinsics: np.ndarray
     level: int = 0
     offset: tuple[int, int] = (0, 0)
+    context: ImageLayer | None = field(default=None, repr=False)
+
+    def widest(self) -> ImageLayer:
+        """The largest layer of this level around this one: its context, else itself."""
+        return self if self.context is None else self.context
 
     @property
     def scale(self) -> float:
@@ -79,6 +89,7 @@ class ImageLayer:
             intrinsics=k,
             level=self.level,
             offset=(self.offset[0] + x0 * factor, self.offset[1] + y0 * factor),
+            context=self.widest(),
         )
 
     def to_image(self, rectangles) -> np.ndarray:
@@ -100,18 +111,6 @@ class ImageLayer:
         return r
 
 
-def pyr_down_depth(depth: np.ndarray) -> np.ndarray:
-    """``cv2.pyrDown`` of a depth image, ignoring missing (0 or non-finite) readings."""
-    depth = np.asarray(depth, dtype=np.float32)
-    valid = (np.isfinite(depth) & (depth > 0)).astype(np.float32)
-    weighted = cv2.pyrDown(np.where(valid > 0, depth, 0.0).astype(np.float32))
-    weight = cv2.pyrDown(valid)
-    out = np.zeros_like(weighted)
-    ok = weight >= MIN_VALID_WEIGHT
-    out[ok] = weighted[ok] / weight[ok]
-    return out
-
-
 def crop_layer(rgb, depth, intrinsics, bounds) -> ImageLayer:
     """Level-0 layer of the patch image inside inclusive ``bounds = (x0, y0, x1, y1)``."""
     x0, y0, x1, y1 = (int(b) for b in bounds)
@@ -124,6 +123,7 @@ def crop_layer(rgb, depth, intrinsics, bounds) -> ImageLayer:
         intrinsics=k,
         level=0,
         offset=(x0, y0),
+        context=ImageLayer(rgb, depth, np.array(intrinsics, dtype=np.float64)),
     )
 
 

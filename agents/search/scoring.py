@@ -36,9 +36,12 @@ class EvaluatorScorer:
 
     A feature evaluator (``input_dim`` and ``score``, the SAE among them) scores the
     7-channel patch features cut from the layer's channel map (computed once per layer and
-    kept); any other evaluator gets the layer as an observation of its own pixels
-    (``rgb``, ``depth``, ``intrinsics``) through ``score_rectangles``. Either answer is
-    checked here (:func:`~agents.evaluators.features.checked_scores`).
+    kept); any other evaluator gets, through ``score_rectangles``, the widest image of the
+    layer's level (:meth:`~agents.search.pyramid_image.ImageLayer.widest`: the whole
+    observation at full resolution, the whole search area at a coarser pyramid level) as an
+    observation of its own pixels (``rgb``, ``depth``, ``intrinsics``), the rectangles in
+    those pixels. Either answer is checked here
+    (:func:`~agents.evaluators.features.checked_scores`).
 
     Args:
         evaluator: The evaluator.
@@ -72,7 +75,13 @@ class EvaluatorScorer:
         if self._features:
             return score_patch_rectangles(self.evaluator, layer.channels, rectangles,
                                           origin=layer.anchor, chunk_size=self.chunk_size)
-        observation = {"rgb": layer.rgb, "depth": layer.depth, "intrinsics": layer.intrinsics}
+        # The widest layer around this one: what a rectangle's surroundings look like does
+        # not depend on how far the search cropped its window.
+        source = layer.widest()
+        if source is not layer:
+            rectangles = source.from_image(layer.to_image(rectangles)).astype(np.float32)
+        observation = {"rgb": source.rgb, "depth": source.depth,
+                       "intrinsics": source.intrinsics}
         return checked_scores(self.evaluator.score_rectangles(observation, rectangles),
                               len(rectangles), self.evaluator)
 
@@ -99,7 +108,12 @@ class DefaultScorer:
             raise ValueError(f"evaluator stage must be 'main' or 'cascade', got {stage!r}")
         self.stage = stage
         self.size = DEFAULT_SIZE if size is None else size
-        path = default_weights_path(stage, self.size)  # raises on an unknown size
+        if self.size == CNN:
+            from agents.evaluators.cnn import default_cnn_path
+
+            path = default_cnn_path()
+        else:
+            path = default_weights_path(stage, self.size)  # raises on an unknown size
         if not path.is_file():
             raise EvaluatorFileError(f"{path}: the shipped {self.size} {stage} evaluator's "
                                      "weight file is missing")
@@ -159,7 +173,7 @@ def resolve_scorer(scorer=None, evaluator=None, stage: str = "main") -> Scorer:
         if not callable(scorer):
             raise ValueError(f"scorer must be callable(layer, rectangles), got {scorer!r}")
         return scorer
-    if evaluator is None or is_size_name(evaluator):
+    if evaluator is None or is_size_name(evaluator) or evaluator == CNN:
         return DefaultScorer(stage, size=evaluator)
     if isinstance(evaluator, str | os.PathLike):
         from agents.evaluators import load

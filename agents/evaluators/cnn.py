@@ -1,0 +1,314 @@
+"""A GQ-CNN-like grasp-quality network on grasp-aligned crops, and its weight file.
+
+Dex-Net's GQ-CNN scores a grasp from a depth crop centred on it and turned to its axis,
+with the depth taken relative to the gripper; this network does the same on the crops of
+:mod:`agents.perception.crops` (height relative to the env's grasp height, the depth's
+validity and, when the weight file says so, colour), plus the opening and jaw size in
+metres. It is small, so that the pyramid's savings survive on a CPU (about 1.2 M
+multiply-adds a candidate with colour)::
+
+    crop (C x 32 x 32) -> conv 5x5/2 16 -> conv 3x3/2 32 -> conv 3x3 32 -> max-pool 2
+      -> 512 ++ 2 scalars -> 64 -> 1
+
+(ReLU between layers). The score is the logit (higher = more graspable; its sigmoid is the
+predicted lift probability). A rectangle the env could not place (no depth reading under
+its central strip) scores :data:`NO_DEPTH_SCORE`. Trained by
+:mod:`agents.learning.cnn_training` (``python -m agents.train --model cnn``).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from agents.evaluators.features import checked_scores
+from agents.evaluators.sae import EvaluatorFileError
+from agents.perception import crops as crop_spec
+from agents.perception.crops import SCALARS, grasp_crops
+from agents.threads import score_rows, single_threaded_torch
+from grasp_env.files import write_atomically
+from grasp_env.paths import asset_path
+
+FORMAT = "pyramid-grasp/cnn-evaluator"
+FORMAT_VERSION = 1
+_REQUIRED_KEYS = ("format", "format_version", "config", "state_dict", "summary")
+SCALAR_SCALE_M = 0.1
+"""The scalars (metres) are divided by this before they enter the network."""
+NO_DEPTH_SCORE = -30.0
+"""Score of a rectangle without a depth reading under its strip (a sure failure)."""
+ROWS_PER_PASS = 512
+"""Candidates per forward pass: bounds the activations (16 x 16 x 16 floats a row)."""
+PASS_ROUNDING = 8
+"""A pass's rows are padded to a multiple of this: oneDNN builds its kernels anew for every
+batch shape it has not seen (2-4 ms, the cost of ~50 candidates), and a pyramid's refinement
+windows come in many sizes; :meth:`CNNEvaluator.warm_up` builds every padded shape once."""
+FILTERS = (16, 32, 32)
+HIDDEN = 64
+
+
+def crop_config(colour: bool) -> dict[str, Any]:
+    """What a weight file records of the crops it was trained on (checked on load)."""
+    return {"channels": list(crop_spec.channels(colour)), "crop_size": crop_spec.CROP_SIZE,
+            "crop_span": crop_spec.CROP_SPAN, "height_scale_m": crop_spec.HEIGHT_SCALE_M,
+            "height_clip": crop_spec.HEIGHT_CLIP, "scalars": list(SCALARS),
+            "scalar_scale_m": SCALAR_SCALE_M}
+
+
+class GraspCNN(nn.Module):
+    """The network (see the module doc).
+
+    Args:
+        colour: Crops with colour (5 channels) or without (height and validity, 2).
+        generator: Source of the initial weights; None uses a fixed seed of 0.
+    """
+
+    def __init__(self, colour: bool = True, generator: torch.Generator | None = None):
+        super().__init__()
+        self.colour = bool(colour)
+        channels = len(crop_spec.channels(self.colour))
+        size = crop_spec.CROP_SIZE
+        if size % 8:
+            raise ValueError(f"the crop size must be a multiple of 8, got {size}")
+        f1, f2, f3 = FILTERS
+        self.features = nn.Sequential(
+            nn.Conv2d(channels, f1, 5, stride=2, padding=2), nn.ReLU(),
+            nn.Conv2d(f1, f2, 3, stride=2, padding=1), nn.ReLU(),
+            nn.Conv2d(f2, f3, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2), nn.Flatten(),
+        )
+        flat = f3 * (size // 8) ** 2
+        self.head = nn.Sequential(nn.Linear(flat + len(SCALARS), HIDDEN), nn.ReLU(),
+                                  nn.Linear(HIDDEN, 1))
+        generator = generator if generator is not None else torch.Generator().manual_seed(0)
+        for module in self.modules():
+            if isinstance(module, nn.Conv2d | nn.Linear):
+                # He-uniform for the ReLU layers, drawn from the explicit generator.
+                fan_in = module.weight[0].numel()
+                bound = float(np.sqrt(6.0 / fan_in))
+                with torch.no_grad():
+                    module.weight.copy_((torch.rand(module.weight.shape, generator=generator)
+                                         * 2 - 1) * bound)
+                    module.bias.zero_()
+
+    def forward(self, crops: torch.Tensor, scalars: torch.Tensor) -> torch.Tensor:
+        """Logits ``(N,)`` of crops ``(N, C, S, S)`` and scalars ``(N, 2)`` (metres)."""
+        x = self.features(crops)
+        x = torch.cat([x, scalars / SCALAR_SCALE_M], dim=1)
+        return self.head(x).squeeze(1)
+
+
+class _CropRows:
+    """``score(rows)`` over row indices of one batch of crops, so that
+    :func:`agents.threads.score_rows` can split a batch over its threads."""
+
+    def __init__(self, model: GraspCNN, crops: np.ndarray, scalars: np.ndarray):
+        self.model, self.crops, self.scalars = model, crops, scalars
+
+    def score(self, rows: np.ndarray) -> np.ndarray:
+        out = np.empty(len(rows), np.float32)
+        with torch.inference_mode():
+            for start in range(0, len(rows), ROWS_PER_PASS):
+                part = rows[start : start + ROWS_PER_PASS]
+                count = len(part)
+                padded = -(-count // PASS_ROUNDING) * PASS_ROUNDING
+                if padded == count and part[-1] - part[0] == count - 1:  # a slice: no copy
+                    window = slice(int(part[0]), int(part[-1]) + 1)
+                    x, s = self.crops[window], self.scalars[window]
+                else:
+                    x = np.zeros((padded, *self.crops.shape[1:]), np.float32)
+                    s = np.zeros((padded, self.scalars.shape[1]), np.float32)
+                    x[:count], s[:count] = self.crops[part], self.scalars[part]
+                logits = self.model(torch.from_numpy(x), torch.from_numpy(s)).numpy()
+                out[start : start + count] = logits[:count]
+        return out
+
+
+class CNNEvaluator:
+    """Scores rectangles with a trained :class:`GraspCNN` (an
+    :class:`~agents.evaluators.Evaluator`).
+
+    Args:
+        model: The trained network.
+        summary: JSON-like record of its training (kept in the weight file), including the
+            calibrated threshold (``summary["threshold"]["score"]``) when it was calibrated.
+        source: The weight file it came from (named in messages).
+    """
+
+    def __init__(self, model: GraspCNN, summary: dict[str, Any] | None = None,
+                 source: str | os.PathLike | None = None):
+        self.model = model.eval()
+        self.summary = dict(summary or {})
+        self.source = None if source is None else str(source)
+
+    @property
+    def colour(self) -> bool:
+        return self.model.colour
+
+    @property
+    def name(self) -> str:
+        return "CNN" + (f" ({self.source})" if self.source else "")
+
+    def __repr__(self) -> str:
+        return f"CNNEvaluator({self.name})"
+
+    @property
+    def threshold(self) -> float | None:
+        """The calibrated "nothing graspable" score, or None if the file has none."""
+        value = self.summary.get("threshold", {})
+        value = value.get("score") if isinstance(value, dict) else None
+        return None if value is None else float(value)
+
+    def crops(self, observation: dict, rectangles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The network's inputs of ``rectangles``: :func:`~agents.perception.crops.
+        grasp_crops` of the observation, with this network's channels."""
+        if not isinstance(observation, dict) or not {"rgb", "depth", "intrinsics"} <= set(
+                observation):
+            raise ValueError("observation must be a dict with 'rgb', 'depth' and "
+                             f"'intrinsics', got {type(observation).__name__}")
+        return grasp_crops(observation["rgb"], observation["depth"], observation["intrinsics"],
+                           rectangles, colour=self.colour)
+
+    def score_crops(self, crops: np.ndarray, scalars: np.ndarray) -> np.ndarray:
+        """Logits ``(N,)`` float32 of crops and scalars (rows split over the scoring
+        threads)."""
+        rows = _CropRows(self.model, crops, scalars)
+        return score_rows(rows, np.arange(len(crops)))
+
+    def score_rectangles(self, observation: dict, rectangles) -> np.ndarray:
+        """Scores ``(N,)`` float32 of ``(N, 5)`` rectangles in ``observation``'s pixels."""
+        crops, scalars, surface = self.crops(observation, rectangles)
+        scores = np.full(len(crops), NO_DEPTH_SCORE, np.float32)
+        placed = np.flatnonzero(np.isfinite(surface))
+        if len(placed) == len(crops):
+            scores = self.score_crops(crops, scalars)
+        elif len(placed):
+            scores[placed] = self.score_crops(crops[placed], scalars[placed])
+        return checked_scores(scores, len(crops), self)
+
+    def warm_up(self) -> None:
+        """Compile the crop kernels and run the network on every padded batch shape, on one
+        torch thread as a search scores (nothing timed pays for either)."""
+        crop_spec.warm_up()
+        channels = len(crop_spec.channels(self.colour))
+        with single_threaded_torch(), torch.inference_mode():
+            for rows in range(PASS_ROUNDING, ROWS_PER_PASS + 1, PASS_ROUNDING):
+                self.model(torch.zeros(rows, channels, crop_spec.CROP_SIZE,
+                                       crop_spec.CROP_SIZE), torch.zeros(rows, len(SCALARS)))
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the weights, the crop configuration and the summary (``torch.save``)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        payload = {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "config": {**crop_config(self.colour), "colour": self.colour,
+                       "filters": list(FILTERS), "hidden": HIDDEN},
+            "state_dict": self.model.state_dict(),
+            "summary": self.summary,
+        }
+        write_atomically(path, lambda file: torch.save(payload, file))
+        return path
+
+
+def _read(path: Path) -> Any:
+    if path.is_dir():
+        raise EvaluatorFileError(f"{path}: is a directory, not an evaluator weight file")
+    if not path.is_file():
+        raise EvaluatorFileError(f"{path}: evaluator weight file not found")
+    if path.stat().st_size == 0:
+        raise EvaluatorFileError(f"{path}: the evaluator weight file is empty")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # torch raises many types for corrupt/truncated files
+        raise EvaluatorFileError(
+            f"{path}: not a readable torch file (corrupt or truncated?): {error}") from None
+
+
+def is_cnn_file(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a readable weight file that says it holds this network."""
+    try:
+        payload = _read(Path(path))
+    except EvaluatorFileError:
+        return False
+    return isinstance(payload, dict) and payload.get("format") == FORMAT
+
+
+def load_cnn(path: str | os.PathLike, warm: bool = True) -> CNNEvaluator:
+    """Load a CNN evaluator written by :meth:`CNNEvaluator.save`.
+
+    Raises:
+        EvaluatorFileError: Missing, empty or unreadable file, another format or version,
+            missing keys, crops of another configuration than this code cuts, weights that
+            do not fit the network, non-finite values or a malformed threshold. The message
+            names the file.
+    """
+    path = Path(path)
+    payload = _read(path)
+    if not isinstance(payload, dict):
+        raise EvaluatorFileError(f"{path}: expected a dict, got {type(payload).__name__}")
+    missing = [key for key in _REQUIRED_KEYS if key not in payload]
+    if missing:
+        raise EvaluatorFileError(f"{path}: missing keys {missing}")
+    if payload["format"] != FORMAT or payload["format_version"] != FORMAT_VERSION:
+        raise EvaluatorFileError(
+            f"{path}: format {payload['format']!r} version {payload['format_version']!r}, "
+            f"expected {FORMAT!r} version {FORMAT_VERSION}")
+    config = payload["config"]
+    if not isinstance(config, dict) or not isinstance(config.get("colour"), bool):
+        raise EvaluatorFileError(f"{path}: malformed config {config!r}")
+    colour = config["colour"]
+    expected = {**crop_config(colour), "colour": colour, "filters": list(FILTERS),
+                "hidden": HIDDEN}
+    wrong = {key: (config.get(key), value) for key, value in expected.items()
+             if config.get(key) != value}
+    if wrong:
+        raise EvaluatorFileError(
+            f"{path}: made for other crops or another network (recorded, expected): {wrong}")
+    model = GraspCNN(colour)
+    state = payload["state_dict"]
+    try:
+        model.load_state_dict(state, strict=True)
+    except (RuntimeError, TypeError, AttributeError) as error:
+        raise EvaluatorFileError(f"{path}: weights do not fit the network: {error}") from None
+    broken = [name for name, value in state.items() if not torch.isfinite(value).all()]
+    if broken:
+        raise EvaluatorFileError(f"{path}: non-finite (NaN or infinite) values in {broken}")
+    summary = payload["summary"]
+    if not isinstance(summary, dict):
+        raise EvaluatorFileError(f"{path}: summary must be a dict, got {type(summary).__name__}")
+    evaluator = CNNEvaluator(model, summary, source=path)
+    try:
+        threshold = evaluator.threshold
+    except (TypeError, ValueError):
+        threshold = float("nan")
+    if threshold is not None and not np.isfinite(threshold):
+        raise EvaluatorFileError(f"{path}: threshold {summary.get('threshold')!r} is not a "
+                                 "finite score")
+    if warm:
+        evaluator.warm_up()
+    return evaluator
+
+
+def default_cnn_path() -> Path:
+    """Path of the shipped CNN weights."""
+    return asset_path("weights", "evaluator_cnn.pt")
+
+
+def load_default_cnn() -> CNNEvaluator:
+    """The shipped CNN evaluator.
+
+    Raises:
+        EvaluatorFileError: The weights are missing (train them with ``python -m agents.train
+            --model cnn --data DIR --out <that path>``) or invalid.
+    """
+    path = default_cnn_path()
+    if not path.is_file():
+        raise EvaluatorFileError(
+            f"{path}: CNN evaluator weight file not found; train it with "
+            f"`python -m agents.train --model cnn --data DIR --out {path}`")
+    return load_cnn(path)

@@ -1,0 +1,284 @@
+"""Grasp-aligned crops of an RGB-D frame: what the CNN evaluator sees of a rectangle.
+
+A crop is a ``CROP_SIZE x CROP_SIZE`` image centred on the rectangle and turned with it:
+crop x runs along the closing direction ``d = closing_direction(angle)``, crop y across it
+(``n = (-d_y, d_x)``, the patches' and :func:`~grasp_env.geometry.rectangles.rectangle_corners`'
+convention), so crop pixel ``(i, j)`` samples the image point
+
+    c + ((i + 0.5) / S - 0.5) * span * d + ((j + 0.5) / S - 0.5) * span * n,
+    span = CROP_SPAN * width.
+
+Scale: a fixed multiple of the rectangle's width (the opening), not a fixed metric size:
+the jaws then always sit at the same crop columns (``S / 2 +- S / (2 CROP_SPAN)``) and what
+matters for a parallel-jaw grasp, how the object under them compares with the opening, is
+read at one scale; the crop reaches ``(CROP_SPAN - 1) / 2`` of the opening beyond each pad,
+where the fingers come down. The metric size the crop lost is given back as two numbers per
+rectangle (:data:`SCALARS`): the opening and the jaw size in metres at the grasp height. A
+rectangle and the same one turned by pi are one grasp: their crops are each other turned by
+pi (the network is trained with both).
+
+Channels (:data:`CHANNELS`): ``height``, the depth relative to the grasp height, in units
+of :data:`HEIGHT_SCALE_M` and positive towards the camera (above the surface the jaws close
+around), clipped to +-:data:`HEIGHT_CLIP`, 0 where nothing was read; ``valid``, the share of
+the bilinear support with a depth reading; then (with colour) red, green, blue in
+``[-0.5, 0.5]``. The grasp height is the env's own rule (:func:`grasp_env.geometry.
+grasp_pose.surface_height`): the :data:`~grasp_env.geometry.grasp_pose.SURFACE_PERCENTILE`
+percentile of the surface under the central strip's samples
+(:func:`~grasp_env.geometry.grasp_pose.strip_points`, the same samples and rounding), read
+here in camera depth (the complementary percentile of the depths: the camera looks down at
+the table, so height above it falls as depth grows; the observation carries no camera pose).
+A rectangle whose strip has no reading gets NaN (the env would refuse that grasp as
+``no_depth``).
+
+Sampling is bilinear, depth by normalised convolution with its validity (holes do not drag
+it towards 0); outside the frame everything reads 0. The kernels (numba) run parallel over
+rectangles for large batches; about 10 us a candidate with colour on one core here.
+"""
+
+from __future__ import annotations
+
+import functools
+import types
+
+import numba
+import numpy as np
+
+from grasp_env.geometry.grasp_pose import SURFACE_PERCENTILE, strip_points
+
+CROP_SIZE = 32
+"""Crop side, pixels."""
+CROP_SPAN = 1.5
+"""Crop side over the rectangle's width (the opening)."""
+HEIGHT_SCALE_M = 0.02
+"""Metres per unit of the height channel."""
+HEIGHT_CLIP = 5.0
+"""Heights beyond +-this many units (10 cm) read as that."""
+DEPTH_CHANNELS = ("height", "valid")
+COLOUR_CHANNELS = ("red", "green", "blue")
+SCALARS = ("opening_m", "jaw_m")
+"""Per-rectangle numbers beside the crop: width and height in metres at the grasp height."""
+# Batches at least this large are cut on numba's threads (a launch costs ~0.1 ms).
+PARALLEL_MIN_CROPS = 64
+
+
+def channels(colour: bool) -> tuple[str, ...]:
+    """The crop channels, with or without colour."""
+    return DEPTH_CHANNELS + (COLOUR_CHANNELS if colour else ())
+
+
+@functools.cache
+def strip_offsets() -> np.ndarray:
+    """``(K, 2)`` float64 offsets of the env's central-strip samples of a unit rectangle
+    (along, across), from :func:`~grasp_env.geometry.grasp_pose.strip_points` itself."""
+    return np.ascontiguousarray(strip_points((0.0, 0.0), np.array([1.0, 0.0]), 1.0, 1.0))
+
+
+@numba.njit(cache=True)
+def _padded_source(rgb, depth, colour):
+    """``(H + 2, W + 2, C)`` float32 of what the crops interpolate, with a border of zeros:
+    the depth validity, depth x validity and (with colour) r, g, b / 255 - 0.5 (so outside
+    the frame reads mid-grey). Bilinear sums of these need no test per neighbour."""
+    rows, cols = depth.shape
+    planes = 5 if colour else 2
+    out = np.zeros((rows + 2, cols + 2, planes), np.float32)
+    for y in range(rows):
+        for x in range(cols):
+            z = depth[y, x]
+            if np.isfinite(z) and z > 0:
+                out[y + 1, x + 1, 0] = 1.0
+                out[y + 1, x + 1, 1] = z
+            if colour:
+                for c in range(3):
+                    out[y + 1, x + 1, 2 + c] = rgb[y, x, c] / np.float32(255.0) - np.float32(0.5)
+    return out
+
+
+def _crop_kernel(source, depth, origin, rectangles, offsets, percentile, focal, out, scalars,
+                 surface):
+    rows, cols = depth.shape
+    size = out.shape[2]
+    planes = source.shape[2]
+    n_offsets = offsets.shape[0]
+    for r in numba.prange(rectangles.shape[0]):
+        cx, cy, angle, width, height = (rectangles[r, 0], rectangles[r, 1], rectangles[r, 2],
+                                        rectangles[r, 3], rectangles[r, 4])
+        dx, dy = np.cos(angle), -np.sin(angle)
+        nx, ny = -dy, dx
+        # The grasp height (as camera depth): the env's strip samples, rounded as it does
+        # (in the whole frame's pixels: np.rint rounds ties to even, so not shift-invariant).
+        values = np.empty(n_offsets, np.float64)
+        count = 0
+        for k in range(n_offsets):
+            u = offsets[k, 0] * width
+            v = offsets[k, 1] * height
+            px = int(np.rint(origin[0] + cx + u * dx + v * nx) - origin[0])
+            py = int(np.rint(origin[1] + cy + u * dy + v * ny) - origin[1])
+            if 0 <= px < cols and 0 <= py < rows:
+                z = depth[py, px]
+                if np.isfinite(z) and z > 0:
+                    values[count] = z
+                    count += 1
+        if count == 0:
+            surface[r] = np.nan
+            out[r] = 0.0
+            scalars[r, 0] = 0.0
+            scalars[r, 1] = 0.0
+            continue
+        ordered = np.sort(values[:count])
+        position = (100.0 - percentile) / 100.0 * (count - 1)
+        low = int(np.floor(position))
+        high = min(low + 1, count - 1)
+        top = ordered[low] + (position - low) * (ordered[high] - ordered[low])
+        surface[r] = top
+        scalars[r, 0] = width * top / focal[0]
+        scalars[r, 1] = height * top / focal[1]
+        pitch = width * CROP_SPAN / size
+        # Crop pixel (i, j) samples corner + i * step_i + j * step_j (pixel centres).
+        ix, iy = pitch * dx, pitch * dy
+        jx, jy = pitch * nx, pitch * ny
+        x_first = cx - (size - 1) / 2.0 * (ix + jx)
+        y_first = cy - (size - 1) / 2.0 * (iy + jy)
+        for j in range(size):
+            # Shifted by 2 pixels so that int() truncates as floor for every point that can
+            # touch the frame (x >= -1).
+            x = x_first + j * jx + 2.0
+            y = y_first + j * jy + 2.0
+            for i in range(size):
+                if i > 0:
+                    x += ix
+                    y += iy
+                if x < 1.0 or y < 1.0 or x >= cols + 2.0 or y >= rows + 2.0:  # all outside
+                    for c in range(planes):
+                        out[r, c, j, i] = 0.0
+                    continue
+                x0 = int(x)
+                y0 = int(y)
+                fx = x - x0
+                fy = y - y0
+                # source[y0 - 1, x0 - 1] is image pixel (x0 - 2, y0 - 2): the floor of the point
+                w00 = (1.0 - fx) * (1.0 - fy)
+                w01 = fx * (1.0 - fy)
+                w10 = (1.0 - fx) * fy
+                w11 = fx * fy
+                weight = (w00 * source[y0 - 1, x0 - 1, 0] + w01 * source[y0 - 1, x0, 0]
+                          + w10 * source[y0, x0 - 1, 0] + w11 * source[y0, x0, 0])
+                if weight > 1e-6:
+                    total = (w00 * source[y0 - 1, x0 - 1, 1] + w01 * source[y0 - 1, x0, 1]
+                             + w10 * source[y0, x0 - 1, 1] + w11 * source[y0, x0, 1])
+                    h = (top - total / weight) / HEIGHT_SCALE_M
+                    out[r, 0, j, i] = min(max(h, -HEIGHT_CLIP), HEIGHT_CLIP)
+                else:
+                    out[r, 0, j, i] = 0.0
+                out[r, 1, j, i] = weight
+                for c in range(2, planes):
+                    out[r, c, j, i] = (w00 * source[y0 - 1, x0 - 1, c]
+                                       + w01 * source[y0 - 1, x0, c]
+                                       + w10 * source[y0, x0 - 1, c] + w11 * source[y0, x0, c])
+
+
+def _serial_copy(kernel):
+    """A renamed copy of ``kernel`` (numba's disk cache tells builds apart by name)."""
+    serial = types.FunctionType(kernel.__code__, kernel.__globals__, kernel.__name__ + "_serial",
+                                kernel.__defaults__, kernel.__closure__)
+    serial.__qualname__ = kernel.__qualname__ + "_serial"
+    return serial
+
+
+_crops_parallel = numba.njit(cache=True, parallel=True)(_crop_kernel)
+_crops_serial = numba.njit(cache=True)(_serial_copy(_crop_kernel))
+
+
+def _checked_frame(rgb, depth, intrinsics, colour: bool):
+    depth = np.asarray(depth)
+    if depth.ndim != 2 or depth.dtype.kind != "f" or min(depth.shape) < 1:
+        raise ValueError(f"depth must be a non-empty (H, W) float array, got {depth.shape} "
+                         f"{depth.dtype}")
+    if colour:
+        rgb = np.asarray(rgb)
+        if rgb.shape != (*depth.shape, 3) or rgb.dtype != np.uint8:
+            raise ValueError(f"rgb must be a {(*depth.shape, 3)} uint8 array beside the depth, "
+                             f"got {rgb.shape} {rgb.dtype}")
+    else:
+        rgb = np.zeros((1, 1, 3), np.uint8)
+    k = np.asarray(intrinsics, dtype=np.float64)
+    if k.shape != (3, 3) or not np.all(np.isfinite(k)) or k[0, 0] <= 0 or k[1, 1] <= 0:
+        raise ValueError(f"intrinsics must be a finite (3, 3) pinhole with positive focal "
+                         f"lengths, got {k.tolist() if k.size == 9 else k.shape}")
+    return (np.ascontiguousarray(rgb), np.ascontiguousarray(depth, dtype=np.float32),
+            np.array([k[0, 0], k[1, 1]]))
+
+
+def grasp_crops(rgb, depth, intrinsics, rectangles, colour: bool = True,
+                size: int = CROP_SIZE, origin=(0, 0)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Grasp-aligned crops of ``rectangles`` (``(N, 5)``, the frame's pixels).
+
+    Args:
+        rgb: ``(H, W, 3)`` uint8 (ignored without colour).
+        depth: ``(H, W)`` metres, 0 (or non-finite) where nothing was read.
+        intrinsics: ``(3, 3)`` pinhole of these pixels (its focal lengths give the metres).
+        rectangles: ``[cx, cy, angle, width, height]`` rows; width and height positive.
+        colour: Add the red, green and blue channels.
+        size: Crop side in pixels.
+        origin: Integer ``(x, y)`` of this frame's pixel (0, 0) in the whole frame, when it
+            is a part of one: the strip's samples round there, as the env rounds them.
+
+    Returns:
+        ``crops`` ``(N, C, size, size)`` float32 (:func:`channels`), ``scalars`` ``(N, 2)``
+        float32 (:data:`SCALARS`) and ``surface`` ``(N,)`` float32: the grasp height as
+        camera depth (metres), NaN where the strip has no reading (then the crop and
+        scalars are 0).
+
+    Raises:
+        ValueError: Malformed frame or rectangles (non-finite, width or height <= 0).
+    """
+    rgb, depth, focal = _checked_frame(rgb, depth, intrinsics, colour)
+    rectangles = np.ascontiguousarray(np.asarray(rectangles, dtype=np.float64).reshape(-1, 5))
+    if not np.all(np.isfinite(rectangles)):
+        raise ValueError("rectangles must be finite [cx, cy, angle, width, height] rows")
+    if len(rectangles) and (rectangles[:, 3:5].min() <= 0):
+        raise ValueError("rectangles must have a positive width and height")
+    origin = np.asarray(origin, np.float64).reshape(-1)
+    if origin.shape != (2,) or not np.all(origin == np.round(origin)):
+        raise ValueError(f"origin must be two integers, got {origin.tolist()}")
+    if int(size) != size or size < 2:
+        raise ValueError(f"crop size must be an integer >= 2, got {size!r}")
+    n = len(rectangles)
+    out = np.empty((n, len(channels(colour)), int(size), int(size)), np.float32)
+    scalars = np.empty((n, len(SCALARS)), np.float32)
+    surface = np.empty(n, np.float32)
+    if n == 0:
+        return out, scalars, surface
+    # Only the part of the frame the crops touch is prepared (a search may hand the whole
+    # frame as the context of a small window).
+    reach = np.ceil(np.max(rectangles[:, 3] * CROP_SPAN / np.sqrt(2.0)
+                           + np.hypot(rectangles[:, 3], rectangles[:, 4]) / 2)) + 2
+    rows, cols = depth.shape
+    x0 = int(np.clip(np.floor(rectangles[:, 0].min() - reach), 0, cols - 1))
+    x1 = int(np.clip(np.ceil(rectangles[:, 0].max() + reach), 0, cols - 1))
+    y0 = int(np.clip(np.floor(rectangles[:, 1].min() - reach), 0, rows - 1))
+    y1 = int(np.clip(np.ceil(rectangles[:, 1].max() + reach), 0, rows - 1))
+    window = np.s_[y0 : y1 + 1, x0 : x1 + 1]
+    sub_depth = np.ascontiguousarray(depth[window])
+    source = _padded_source(rgb[window] if colour else rgb, sub_depth, bool(colour))
+    if (x0, y0) != (0, 0):
+        rectangles = rectangles.copy()
+        rectangles[:, 0] -= x0
+        rectangles[:, 1] -= y0
+    kernel = _crops_parallel if n >= PARALLEL_MIN_CROPS else _crops_serial
+    kernel(source, sub_depth, np.array([x0 + origin[0], y0 + origin[1]], np.float64), rectangles,
+           strip_offsets(), float(SURFACE_PERCENTILE), focal, out, scalars, surface)
+    return out, scalars, surface
+
+
+@functools.cache
+def warm_up() -> None:
+    """Compile (or load from numba's cache) both builds of the crop kernel, with and without
+    colour, so that no timed search pays for it."""
+    rng = np.random.default_rng(0)
+    depth = rng.uniform(0.7, 0.8, (48, 64)).astype(np.float32)
+    rgb = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    k = np.array([[500.0, 0, 32], [0, 500.0, 24], [0, 0, 1]])
+    for count in (1, PARALLEL_MIN_CROPS):
+        rects = np.tile([32.0, 24.0, 0.3, 20.0, 12.0], (count, 1))
+        for colour in (False, True):
+            grasp_crops(rgb, depth, k, rects, colour=colour)

@@ -1,0 +1,111 @@
+"""The CNN evaluator: scores rectangles from grasp-aligned crops; its weight file is checked."""
+
+import numpy as np
+import pytest
+import torch
+
+from agents import make
+from agents.evaluators import Evaluator, EvaluatorFileError, load
+from agents.evaluators.cnn import (
+    FORMAT,
+    NO_DEPTH_SCORE,
+    CNNEvaluator,
+    GraspCNN,
+    is_cnn_file,
+    load_cnn,
+)
+from agents.perception.crops import grasp_crops
+from tests.agents.search.synthetic import observation
+
+
+@pytest.fixture(scope="module")
+def evaluator():
+    return CNNEvaluator(GraspCNN(colour=True, generator=torch.Generator().manual_seed(3)),
+                        summary={"threshold": {"score": 0.25}})
+
+
+@pytest.fixture(scope="module")
+def saved(evaluator, tmp_path_factory):
+    return evaluator.save(tmp_path_factory.mktemp("cnn") / "cnn.pt")
+
+
+def test_scores_are_the_networks_on_the_crops(evaluator):
+    obs = observation()
+    rects = np.array([[290, 225, 0.3, 50, 28], [300, 220, -1.0, 36, 28],
+                      [200, 150, 0.0, 64, 28]], np.float32)
+    scores = evaluator.score_rectangles(obs, rects)
+    assert isinstance(evaluator, Evaluator)
+    assert scores.shape == (3,) and scores.dtype == np.float32 and np.all(np.isfinite(scores))
+    crops, scalars, _ = grasp_crops(obs["rgb"], obs["depth"], obs["intrinsics"], rects)
+    with torch.inference_mode():
+        direct = evaluator.model(torch.from_numpy(crops), torch.from_numpy(scalars)).numpy()
+    np.testing.assert_allclose(scores, direct, rtol=1e-5, atol=1e-5)
+    # One at a time, padded to the network's batch rounding, the same scores.
+    np.testing.assert_allclose([evaluator.score_rectangles(obs, r[None])[0] for r in rects],
+                               scores, rtol=1e-5, atol=1e-5)
+
+
+def test_a_rectangle_without_depth_under_it_scores_lowest(evaluator):
+    obs = observation(holes=0.0)
+    obs["depth"][200:250, 260:330] = 0.0
+    scores = evaluator.score_rectangles(obs, [[295, 225, 0.0, 36, 28], [200, 150, 0, 50, 28]])
+    assert scores[0] == NO_DEPTH_SCORE and scores[1] != NO_DEPTH_SCORE
+
+
+def test_weight_file_round_trip_and_threshold(evaluator, saved):
+    assert is_cnn_file(saved)
+    loaded = load(saved)
+    assert isinstance(loaded, CNNEvaluator) and loaded.threshold == 0.25
+    obs = observation()
+    rects = np.array([[290, 225, 0.3, 50, 28]], np.float32)
+    np.testing.assert_array_equal(loaded.score_rectangles(obs, rects),
+                                  evaluator.score_rectangles(obs, rects))
+
+
+def _rewrite(saved, tmp_path, change):
+    payload = torch.load(saved, weights_only=True)
+    change(payload)
+    path = tmp_path / "changed.pt"
+    torch.save(payload, path)
+    return path
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda p: p.update(format="other"), "format"),
+    (lambda p: p.pop("state_dict"), "missing keys"),
+    (lambda p: p["config"].update(crop_size=24), "other crops"),
+    (lambda p: p["config"].update(channels=["height"]), "other crops"),
+    (lambda p: p["config"].update(colour="yes"), "malformed config"),
+    (lambda p: p["state_dict"].pop("head.0.bias"), "do not fit"),
+    (lambda p: p["state_dict"].update({"head.0.weight": torch.zeros(3, 3)}), "do not fit"),
+    (lambda p: p["state_dict"]["head.2.bias"].fill_(float("nan")), "non-finite"),
+    (lambda p: p["summary"].update(threshold={"score": float("inf")}), "threshold"),
+    (lambda p: p.update(summary=[1, 2]), "summary"),
+])
+def test_a_bad_weight_file_is_refused_naming_it(saved, tmp_path, change, message):
+    path = _rewrite(saved, tmp_path, change)
+    with pytest.raises(EvaluatorFileError, match=f"changed.pt.*{message}"):
+        load_cnn(path, warm=False)
+
+
+def test_truncated_empty_and_missing_files_are_refused(saved, tmp_path):
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes(saved.read_bytes()[:500])
+    empty = tmp_path / "empty.pt"
+    empty.write_bytes(b"")
+    for path, message in ((truncated, "corrupt"), (empty, "empty"),
+                          (tmp_path / "none.pt", "not found"), (tmp_path, "directory")):
+        with pytest.raises(EvaluatorFileError, match=message):
+            load_cnn(path, warm=False)
+    assert not is_cnn_file(truncated)
+    # An SAE file is no CNN file, and load() tells them apart by their format.
+    from agents.evaluators.sae import default_weights_path
+
+    assert not is_cnn_file(default_weights_path())
+    assert torch.load(saved, weights_only=True)["format"] == FORMAT
+
+
+@pytest.mark.parametrize("agent", ["global", "cascade", "pyramid-3"])
+def test_the_grid_agents_search_with_a_cnn_weight_file(saved, agent):
+    result = make(agent, evaluator=str(saved)).search(observation())
+    assert result.found and np.isfinite(result.score) and result.evaluations > 0
