@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import abc
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -47,6 +48,21 @@ def resolve_area(fixed: SearchArea | None, config: AreaConfig, depth, intrinsics
     return area.grown_to(min_size, depth.shape) if area.found else None
 
 
+CALIBRATED = "calibrated"
+
+
+def check_threshold(threshold):
+    """A grid agent's ``threshold`` option checked: None, ``"calibrated"`` or a finite
+    number (ValueError otherwise)."""
+    if threshold is None or threshold == CALIBRATED:
+        return threshold
+    if isinstance(threshold, bool) or not isinstance(threshold, int | float | np.floating) \
+            or not np.isfinite(threshold):
+        raise ValueError(f"threshold must be None, 'calibrated' or a finite score, got "
+                         f"{threshold!r}")
+    return float(threshold)
+
+
 def _warm_clearance(clearance: FingerClearance) -> None:
     """Compile the clearance kernels (serial and parallel) on a small image, so that no
     timed search pays for it."""
@@ -71,13 +87,19 @@ class GridSearchAgent(SearchAgent):
             something (:class:`~agents.search.clearance.FingerClearance`): True (the
             default) checks with the simulated gripper's sizes, a ``FingerClearance``
             with its own, False (or None) scores every candidate (the paper's search).
+        threshold: "Nothing graspable" below this score: a search whose best candidate
+            scores less answers ``found=False`` (a NaN rectangle; ``score`` keeps the best
+            one's). None (the default, the paper's search) never; ``"calibrated"`` the
+            threshold calibrated on validation trials and stored in the (final-stage)
+            evaluator's weight file (:mod:`agents.learning.calibration`); or a number, in
+            the evaluator's score units.
     """
 
     name = "grid"
 
     def __init__(self, *, step: int = 4, alpha: float = 15.0, sizes=DEFAULT_SIZES, area=None,
                  area_config: AreaConfig | None = None,
-                 clearance: FingerClearance | bool = True):
+                 clearance: FingerClearance | bool = True, threshold=None):
         self.space = SearchSpace(step, alpha, tuple(map(tuple, np.asarray(sizes).tolist())))
         if area_config is not None and not isinstance(area_config, AreaConfig):
             raise ValueError(f"area_config must be an AreaConfig, got {area_config!r}")
@@ -93,6 +115,8 @@ class GridSearchAgent(SearchAgent):
         self.fixed_area = as_area(area)
         if self.fixed_area is not None:
             Grid(self.space, self.fixed_area, self.coarsest_stride)  # raises if k is too big
+        self.threshold_option = check_threshold(threshold)
+        self._threshold: float | None = None
 
     def scorers(self) -> tuple:
         """The scorers this agent searches with (subclasses with more override it)."""
@@ -107,14 +131,40 @@ class GridSearchAgent(SearchAgent):
         for scorer in self.scorers():
             if isinstance(scorer, DefaultScorer):
                 scorer.load()
+        _ = self.threshold  # a missing calibration fails here, before any timed search
         super().load()
+
+    @property
+    def threshold(self) -> float | None:
+        """The "nothing graspable" score in effect (None: off); ``"calibrated"`` is read
+        from the final-stage evaluator on first use.
+
+        Raises:
+            ValueError: ``threshold="calibrated"`` with an evaluator that has none.
+        """
+        if self.threshold_option != CALIBRATED:
+            return self.threshold_option
+        if self._threshold is None:
+            scorer = self.scorers()[-1]
+            value = getattr(scorer, "threshold", None)
+            if value is None:
+                raise ValueError(f"threshold='calibrated': the evaluator of {scorer!r} has no "
+                                 "calibrated threshold (train it with python -m agents.train, "
+                                 "or pass a number)")
+            self._threshold = float(value)
+        return self._threshold
 
     def search(self, obs: dict) -> SearchResult:
         start = time.perf_counter()
+        threshold = self.threshold
         prepared = self.prepare(obs)
         if prepared is None:
             return SearchResult.nothing_found(time.perf_counter() - start)
-        return self.search_grid(*prepared, start)
+        result = self.search_grid(*prepared, start)
+        if threshold is not None and result.found and result.score < threshold:
+            return replace(result, rectangle=np.full(5, np.nan, np.float32), found=False,
+                           seconds=time.perf_counter() - start)
+        return result
 
     @abc.abstractmethod
     def search_grid(self, grid: Grid, layer: ImageLayer, start: float) -> SearchResult:

@@ -1,0 +1,59 @@
+"""Grid agents' "nothing graspable" threshold: off by default, a number or the calibrated one."""
+
+import numpy as np
+import pytest
+
+from agents import make
+from agents.evaluators.cnn import CNNEvaluator, GraspCNN
+
+from .synthetic import observation
+
+AGENTS = ("global", "cascade", "pyramid-3")
+
+
+class Constant:
+    """An evaluator of rectangles scoring every candidate ``value`` (+ a tiny ramp)."""
+
+    name = "constant"
+
+    def __init__(self, value, threshold=None):
+        self.value, self.threshold = value, threshold
+
+    def score_rectangles(self, observation, rectangles):
+        return self.value + 1e-3 * np.tanh(rectangles[:, 0] / 100.0).astype(np.float32)
+
+
+def kwargs(agent, evaluator, **extra):
+    out = {"evaluator": evaluator, "clearance": False, **extra}
+    if agent == "cascade":
+        out["coarse_evaluator"] = evaluator
+    return out
+
+
+@pytest.mark.parametrize("agent", AGENTS)
+def test_a_frame_scoring_below_the_threshold_is_nothing_graspable(agent):
+    obs = observation()
+    low = Constant(-5.0, threshold=-1.0)
+    default = make(agent, **kwargs(agent, low)).search(obs)
+    assert default.found and default.score < -4  # off by default: the paper's search
+    for threshold in (-1.0, "calibrated"):
+        result = make(agent, **kwargs(agent, low, threshold=threshold)).search(obs)
+        assert not result.found and np.all(np.isnan(result.rectangle))
+        assert result.evaluations == default.evaluations and result.score == default.score
+    above = make(agent, **kwargs(agent, low, threshold=-6.0)).search(obs)
+    assert above.found and np.all(np.isfinite(above.rectangle))
+
+
+def test_calibrated_needs_an_evaluator_with_a_threshold():
+    agent = make("pyramid-3", evaluator=Constant(0.0), threshold="calibrated")
+    with pytest.raises(ValueError, match="no calibrated threshold"):
+        agent.search(observation())
+    cnn = CNNEvaluator(GraspCNN(), summary={"threshold": {"score": 1e6}})
+    assert not make("pyramid-3", evaluator=cnn, threshold="calibrated").search(
+        observation()).found
+
+
+@pytest.mark.parametrize("bad", ["high", float("nan"), float("inf"), True, [1.0]])
+def test_a_bad_threshold_is_refused_when_the_agent_is_made(bad):
+    with pytest.raises(ValueError, match="threshold"):
+        make("pyramid-3", evaluator=Constant(0.0), threshold=bad)
