@@ -1,7 +1,8 @@
 <!--
   The PyramidGrasp table scene: a floor, a table whose top is at z = 0.75 m, a Kinect v1
-  looking straight down from 0.8 m above the table, an overview camera for videos and the
-  gantry gripper. The objects are added at run time (grasp_env.scene.build_scene).
+  looking straight down from 0.8 m above the table and an overview camera for videos. The
+  robot (grasp_env.robots: the gantry gripper, gripper.xml, by default), its home keyframe
+  and the objects are added at run time (grasp_env.scene.build_scene).
 -->
 <mujoco model="pyramid_grasp_scene">
   <compiler angle="radian" autolimits="true"/>
@@ -86,10 +87,4 @@
             fovy="45"/>
   </worldbody>
 
-  <include file="gripper.xml"/>
-
-  <keyframe>
-    <!-- Gripper parked out of the Kinect's view (y = 0.45 m, 0.45 m above the table), open. -->
-    <key name="home" qpos="0 0.45 0.45 0 0.05 0.05" ctrl="0 0.45 0.45 0 0.05"/>
-  </keyframe>
 </mujoco>

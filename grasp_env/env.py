@@ -1,4 +1,14 @@
-"""The PyramidGrasp-v0 environment: the Gymnasium face of scene, sensor, gripper and task."""
+"""The grasp envs' common base and ``PyramidGrasp-v0``: the Gymnasium face of scene, sensor,
+robot and task.
+
+:class:`GraspEnv` does what every episode needs (the compiled scenes and their renderers,
+the Kinect frame, the camera jitter and the randomization, planning and running a grasp
+with the robot) and calls its :class:`~grasp_env.tasks.base.Task`'s hooks for the rules;
+:class:`PyramidGraspEnv` is it with the paper's single-object task,
+:class:`grasp_env.clutter_env.PyramidGraspClutterEnv` with the clutter task.
+"""
+
+from __future__ import annotations
 
 import copy
 import numbers
@@ -11,162 +21,97 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
+from gymnasium.vector import AutoresetMode
 
 from grasp_env._gl import renderer_allowed
-from grasp_env.execution import GraspExecutor, SimulationUnstable, warning_summary
+from grasp_env.execution import SimulationUnstable
 from grasp_env.geometry.camera import pose_from_mujoco
 from grasp_env.geometry.grasp_pose import NoDepthError, rectangle_to_pose
 from grasp_env.geometry.rectangles import wrap_angle
-from grasp_env.gripper import gripper_geometry
 from grasp_env.objects import PAPER_OBJECTS, load_object
+from grasp_env.objects.splits import resolve_objects
 from grasp_env.randomization import Randomizer
+from grasp_env.robots import DEFAULT_ROBOT, Motion, Robot, resolve_robot
 from grasp_env.scene import Scene, build_scene
 from grasp_env.sensors import make_depth_model
 from grasp_env.sensors.kinect import KINECT_V1
-from grasp_env.task import Outcome, SingleObjectTask
+from grasp_env.tasks.base import EpisodeRecord, Failure, Outcome, Simulation, Task
+from grasp_env.tasks.single import SETTLE_SECONDS, SingleObjectTask
 from grasp_env.timing import Timing
 
-# Every value info["failure"] can take besides None.
-FAILURE_REASONS = (
-    "no_depth",
-    "out_of_reach",
-    "too_wide",
-    "missed",
-    "slipped",
-    "collision",
-    "sim_unstable",
-)
+# Every value info["failure"] can take besides None (the members of Failure, as strings).
+FAILURE_REASONS = tuple(failure.value for failure in Failure)
 # Camera pose jitter (standard deviations): position (m), tilt and roll (rad), yaw (rad).
 CAMERA_JITTER = (0.005, np.radians(0.7), np.radians(1.5))
+# The intrinsics' bounds in the observation space: a focal length or principal point of
+# this many pixels is far beyond any real camera of these frame sizes.
+INTRINSICS_BOUND = 1e5
 
 
 @dataclass
 class _SceneSlot:
-    """A compiled scene with its simulation state and renderers (one per set of objects)."""
+    """A compiled scene with its simulation state, the robot's motion and the renderers (one
+    per set of objects)."""
 
     scene: Scene
     data: mujoco.MjData
-    executor: GraspExecutor
+    motion: Motion
+    sim: Simulation
     kinect: mujoco.Renderer
     base_cam_pos: np.ndarray
     base_cam_quat: np.ndarray
     overview: mujoco.Renderer | None = None
 
 
-class PyramidGraspEnv(gym.Env, EzPickle):
-    """Grasp one object on a table from a single simulated Kinect RGB-D frame.
+class GraspEnv(gym.Env):
+    """The base of the grasp envs: one table, one Kinect, one robot, a task's rules.
 
-    ## Description
-    A table with one object lies under a Kinect v1 looking straight down from 0.8 m
-    (640x480, fx = fy = 525 px, small seeded pose jitter). An agent looks at the RGB-D
-    frame and answers with one oriented grasp rectangle in the image. The env maps the
-    rectangle to a vertical parallel-jaw grasp
-    (:func:`grasp_env.geometry.grasp_pose.rectangle_to_pose`), executes it with a gantry
-    gripper in MuJoCo (open, approach, descend, close, lift 15 cm, hold 1 s) and reports
-    whether the object was lifted.
+    ``reset`` and ``step`` do the common work and call the task's hooks (see
+    :mod:`grasp_env.tasks.base`); subclasses choose the task and document the env.
 
-    ## Action Space
-    ``Box(shape=(5,), float32)``: ``[cx, cy, angle, width, height]``. ``cx, cy``: the
-    rectangle centre in pixels; ``angle`` in ``[-pi/2, pi/2)``: the direction along which
-    the jaws close, from the image x axis, counter-clockwise as seen in the image (y
-    points down; GG-CNN / Cornell convention; other angles are wrapped); ``width``: the
-    extent along that direction (the opening), ``height``: across it (the jaw size), both
-    in pixels. A malformed action raises ``ValueError``.
-
-    ## Observation Space
-    ``Dict``: ``rgb`` ``(480, 640, 3)`` uint8; ``depth`` ``(480, 640)`` float32 metres of
-    planar depth, 0 where the sensor has no reading; ``intrinsics`` ``(3, 3)`` float32.
-    The simulator's ground truth never appears in it. ``step`` returns the observation
-    the grasp was planned on.
-
-    The rules (spawning, success, reward, termination, reference grasps) are the task's,
-    :class:`grasp_env.task.SingleObjectTask`.
-
-    ## Rewards
-    1.0 if the object is lifted at least 5 cm above its settled height and still held
-    at the end of the hold, else 0.0.
-
-    ## Starting State
-    The object (``object=``) is placed at a uniformly random position in a 20 x 14 cm box
-    at the table centre with a uniformly random yaw, and physics settles it. The gripper
-    waits out of view.
-
-    ## Episode End
-    Every step is one grasp attempt and terminates the episode. ``truncated`` is always
-    False (time limits belong to the ``TimeLimit`` wrapper).
-
-    ## Info
-    ``success``, ``grasped`` (both pads touched the object after closing), ``lift_height``
-    (m), ``failure`` (None or one of ``no_depth``, ``out_of_reach``, ``too_wide``,
-    ``missed``, ``slipped``, ``collision``, ``sim_unstable``), ``grasp_pose``
-    (``position``, ``yaw``, ``opening``), ``object``, ``timing`` (``render_s``,
-    ``execute_s``, ``sim_steps``). ``reset`` returns ``object``, ``camera_pose`` (4x4
-    camera-to-world, OpenCV axes) and ``timing``. Both carry ``randomization``: the
-    values drawn for the episode (empty for ``randomize="none"``).
-
-    ## Arguments
-    - ``object``: ``"random"`` (default: one of the paper's six, drawn at each reset), a
-      name from :func:`grasp_env.list_objects` (e.g. ``"flashlight"``, ``"ycb:037_scissors"``)
-      or a path to a ``.obj``/``.stl``/``.ply`` mesh in metres.
-    - ``depth_noise``: a registered depth model (:mod:`grasp_env.sensors`): ``"kinect"``
-      (default, :class:`grasp_env.sensors.kinect.KinectNoise`), ``"none"`` (clean metric
-      depth) or one added with :func:`grasp_env.sensors.register_depth_model`.
-    - ``render_mode``: ``None``, ``"rgb_array"`` (overview camera) or ``"rgb_array_list"``
-      (the frames of the last grasp execution, for videos).
-    - ``camera_jitter``: jitter the Kinect pose at each reset (default True).
-    - ``object_mass``: override the object's mass (kg).
-    - ``settle_seconds``: simulated time the object settles before the frame is taken.
-    - ``randomize``: ``"none"`` (default: the fixed look), ``"light"``, ``"full"`` or a dict
-      of factor ranges (:mod:`grasp_env.randomization`): light, table, object colours,
-      camera height and tilt, object friction and mass, Kinect noise, drawn at each reset
-      from its seed (``depth_model`` is then the episode's).
-
-    ## Version History
-    - v0: initial release.
+    Args:
+        task: The rules (a :class:`~grasp_env.tasks.base.Task`).
+        depth_noise, render_mode, camera_jitter, randomize, object_mass, robot: See
+            :class:`PyramidGraspEnv`.
     """
 
-    metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 25}
+    # Each episode of PyramidGrasp-v0 is one step: Gymnasium's default "next step"
+    # autoreset would spend every other vector step (and its action) on a reset.
+    metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 25,
+                "autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(
         self,
-        object: str = "random",  # noqa: A002 - the public argument name of the env
+        task: Task,
+        *,
         depth_noise: str = "kinect",
         render_mode: str | None = None,
         camera_jitter: bool = True,
-        object_mass: float | None = None,
-        settle_seconds: float = 0.5,
         randomize: str | dict = "none",
+        object_mass: float | None = None,
+        robot: str | Robot = DEFAULT_ROBOT,
     ):
-        EzPickle.__init__(
-            self, object, depth_noise, render_mode, camera_jitter, object_mass, settle_seconds,
-            randomize,
-        )  # fmt: skip
+        if not isinstance(task, Task):
+            raise ValueError(f"task must implement grasp_env.tasks.base.Task, got {task!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
                 f"got {render_mode!r}"
             )
-        if isinstance(object, os.PathLike):
-            object = os.fspath(object)  # noqa: A001
-        if not isinstance(object, str) or not object.strip():
-            raise ValueError(f"object must be a name or a mesh path, got {object!r}")
         if not isinstance(camera_jitter, bool | np.bool_):
             raise ValueError(f"camera_jitter must be True or False, got {camera_jitter!r}")
-        settle_seconds = _number("settle_seconds", settle_seconds, minimum=0.0)
         if object_mass is not None:
             object_mass = _number("object_mass", object_mass, minimum=0.0, inclusive=False)
+        self.robot = resolve_robot(robot)
+        self.hand = self.robot.hand
+        self.task = task
         self.depth_model = make_depth_model(depth_noise)
         self.randomizer = Randomizer(randomize, self.depth_model)  # checks the setting
         self._randomization = {}
-        self.task = SingleObjectTask(PAPER_OBJECTS if object == "random" else (object,))
         self.object_mass = object_mass
         self.render_mode = render_mode
         self.camera_jitter = bool(camera_jitter)
-        self.settle_seconds = settle_seconds
-        # Load (and so validate) the requested object now: a bad name or file fails at make.
         self._objects = {}
-        if object != "random":
-            self._object_model(object)
 
         self.camera = KINECT_V1
         self.intrinsics = self.camera.intrinsics().astype(np.float32)
@@ -175,7 +120,7 @@ class PyramidGraspEnv(gym.Env, EzPickle):
             {
                 "rgb": spaces.Box(0, 255, (height, width, 3), np.uint8),
                 "depth": spaces.Box(0.0, self.depth_model.max_range_m, (height, width), np.float32),
-                "intrinsics": spaces.Box(-np.inf, np.inf, (3, 3), np.float32),
+                "intrinsics": spaces.Box(-INTRINSICS_BOUND, INTRINSICS_BOUND, (3, 3), np.float32),
             }
         )
         self.action_space = spaces.Box(
@@ -187,12 +132,13 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         )
         self._slots: dict[tuple[str, ...], _SceneSlot] = {}
         self._slot: _SceneSlot | None = None
-        self._episode = None
+        self._record: EpisodeRecord | None = None
         self._closed = False
         self._frames: list[np.ndarray] = []
 
     # -- objects and scenes ----------------------------------------------------------------
-    def _object_model(self, name: str):
+    def model_of(self, name: str):
+        """The :class:`~grasp_env.objects.ObjectModel` of ``name`` (loaded once per env)."""
         if name not in self._objects:
             self._objects[name] = load_object(name, mass=self.object_mass)
         return self._objects[name]
@@ -200,13 +146,19 @@ class PyramidGraspEnv(gym.Env, EzPickle):
     def _scene_slot(self, names: tuple[str, ...]) -> _SceneSlot:
         if names not in self._slots:
             renderer_allowed()
-            scene = self._build_scene([self._object_model(name) for name in names])
+            scene = build_scene([self.model_of(name) for name in names], self.camera,
+                                box=self.task.scene_box, robot=self.robot)
             data = mujoco.MjData(scene.model)
             cam = scene.kinect_camera
+            frame_every = max(1, round(1.0 / (self.metadata["render_fps"]
+                                              * scene.model.opt.timestep)))
+            motion = self.robot.motion(scene, frame_callback=self._record_frame,
+                                       frame_every=frame_every)
             self._slots[names] = _SceneSlot(
                 scene=scene,
                 data=data,
-                executor=GraspExecutor(scene, frame_callback=self._record_frame),
+                motion=motion,
+                sim=Simulation(scene, data, motion, self.hand, self.model_of, self._restore),
                 kinect=mujoco.Renderer(scene.model, self.camera.height, self.camera.width),
                 base_cam_pos=scene.model.cam_pos[cam].copy(),
                 base_cam_quat=scene.model.cam_quat[cam].copy(),
@@ -215,42 +167,42 @@ class PyramidGraspEnv(gym.Env, EzPickle):
             self._slots[names].kinect.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         return self._slots[names]
 
-    def _build_scene(self, models) -> Scene:
-        return build_scene(models, self.camera)
+    @property
+    def episode(self) -> EpisodeRecord | None:
+        """The current frame's :class:`~grasp_env.tasks.base.EpisodeRecord` (None before
+        ``reset``). Holds the simulator's ground truth: for tests and tools, not agents."""
+        return self._record
 
     # -- Gymnasium API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         renderer_allowed()  # a forked child must not reach a renderer its parent made
         rng = self.np_random
-        names = self.task.episode_objects(rng)
+        names = self.task.scene_objects(rng)
         slot = self._scene_slot(names)
         self._slot = slot
-        scene, model, data = slot.scene, slot.scene.model, slot.data
+        scene, data = slot.scene, slot.data
 
         t0 = time.perf_counter()
-        mujoco.mj_resetDataKeyframe(model, data, scene.home_key)
+        mujoco.mj_resetDataKeyframe(scene.model, data, scene.home_key)
         self._place_camera(slot, rng)
         self._randomization, self.depth_model = self.randomizer.apply(rng, scene)
-        self.task.spawn(scene, data, rng)
-        mujoco.mj_forward(model, data)
-        mujoco.mj_step(model, data, nstep=max(1, round(self.settle_seconds / model.opt.timestep)))
-        if np.any(data.warning.number) or not np.all(np.isfinite(data.qpos)):
-            raise RuntimeError(f"objects {list(names)} did not settle: {warning_summary(data)}")
+        task_info = self.task.initialize_episode(slot.sim, rng)
         settle_s = time.perf_counter() - t0
 
-        self._episode = self._observe(slot, names, rng)
+        self._record = self._observe(slot, names, rng)
         self._frames = []
         self._closed = False
         info = {
-            "object": names[0],
-            "camera_pose": self._episode["camera_pose"].copy(),
-            "timing": Timing(settle_s=settle_s, render_s=self._episode["render_s"]),
+            **task_info,
+            "robot": self.robot.name,
+            "camera_pose": self._record.camera_pose.copy(),
+            "timing": Timing(settle_s=settle_s, render_s=self._record.render_s),
             "randomization": copy.deepcopy(self._randomization),
         }
-        return self._copy_obs(self._episode["obs"]), info
+        return self._copy_obs(self._record.obs), info
 
-    def _observe(self, slot: _SceneSlot, names, rng: np.random.Generator) -> dict:
+    def _observe(self, slot: _SceneSlot, names, rng: np.random.Generator) -> EpisodeRecord:
         """Render the Kinect frame of the scene as it is and record what a grasp planned on
         it restores: the simulation state, every object's settled height and pose."""
         scene, model, data = slot.scene, slot.scene.model, slot.data
@@ -266,30 +218,45 @@ class PyramidGraspEnv(gym.Env, EzPickle):
         mujoco.mj_getState(model, data, state, state_spec)
         obs = {"rgb": rgb, "depth": depth, "intrinsics": self.intrinsics.copy()}
         indices = range(len(scene.objects))
-        return {
-            "objects": names,
-            "obs": obs,
-            "camera_pose": camera_pose,
-            "state": state,
-            "settled_z": np.array([scene.object_position(data, i)[2] for i in indices]),
-            "object_poses": [
+        return EpisodeRecord(
+            objects=tuple(names),
+            obs=obs,
+            camera_pose=camera_pose,
+            state=state,
+            settled_z=np.array([scene.object_position(data, i)[2] for i in indices]),
+            object_poses=[
                 (scene.object_position(data, i), scene.object_rotation(data, i)) for i in indices
             ],
-            "render_s": render_s,
-            "over": False,
-        }
+            render_s=render_s,
+        )
 
     def step(self, action):
         self._check_episode("step()")
-        if self._episode["over"]:
-            raise RuntimeError("the episode is over (one grasp per episode); call reset()")
+        if self._record.over:
+            raise RuntimeError("the episode is over; call reset()")
         rectangle = self._validate_action(action)
-        info = self.execute_rectangle(rectangle)
+        slot = self._slot
+        info, outcome = self._attempt(rectangle)
+        info = self.task.attempt_info(info, outcome, slot.sim)
+
+        t0 = time.perf_counter()
+        after = self.task.after_attempt(slot.sim, outcome, info)
+        terminated, truncated = self.task.episode_end()
+        truncated = bool(truncated or (after.cut_short and not terminated))
+        over = bool(terminated or truncated)
+        if after.new_frame:
+            settle_s = time.perf_counter() - t0
+            timing = info["timing"]
+            self._record = self._observe(slot, self._record.objects, self.np_random)
+            info["timing"] = Timing(
+                execute_s=timing["execute_s"], sim_steps=timing["sim_steps"] + after.sim_steps,
+                motion_seconds=timing["motion_seconds"], settle_s=settle_s,
+                render_s=self._record.render_s)
+        self._record.over = over
+        info.update(self.task.step_info(slot.sim, over))
         info["randomization"] = copy.deepcopy(self._randomization)
-        reward = self.task.reward(info["success"])
-        terminated = self.task.terminated(info["success"])
-        self._episode["over"] = terminated
-        return self._copy_obs(self._episode["obs"]), reward, terminated, False, info
+        reward = self.task.reward(outcome)
+        return self._copy_obs(self._record.obs), reward, bool(terminated), truncated, info
 
     def render(self):
         if self.render_mode is None or self._slot is None:
@@ -306,25 +273,27 @@ class PyramidGraspEnv(gym.Env, EzPickle):
                 slot.overview.close()
         self._slots.clear()
         self._slot = None
-        self._episode = None
+        self._record = None
         self._closed = True
 
     # -- grasping -------------------------------------------------------------------------------
     def execute_rectangle(self, rectangle) -> dict:
-        """Execute one grasp rectangle on the current episode's settled scene.
+        """Execute one grasp rectangle on the current frame's scene without advancing the
+        episode.
 
         The simulation is restored to the state the observation was rendered in, so a
         dataset generator can try many rectangles on one rendered frame. Returns the
-        ``info`` dict that :meth:`step` returns.
+        attempt's part of :meth:`step`'s ``info``.
         """
         self._check_episode("execute_rectangle()")
-        return self._attempt(self._validate_action(rectangle))[0]
+        info, outcome = self._attempt(self._validate_action(rectangle))
+        return self.task.attempt_info(info, outcome, self._slot.sim)
 
-    def _attempt(self, rectangle: np.ndarray):
-        """Plan and run a valid rectangle's grasp from the observation's state: returns the
-        info dict and the task's :class:`~grasp_env.task.Outcome` (None where the grasp was
-        refused or failed before the script ran, and ``slot.data`` was left as it was)."""
-        ep = self._episode
+    def _attempt(self, rectangle: np.ndarray) -> tuple[dict, Outcome | None]:
+        """Plan and run a valid rectangle's grasp from the frame's state: returns the info
+        dict and the task's :class:`~grasp_env.tasks.base.Outcome` (None where the grasp
+        was refused or failed before the motion ran, and ``slot.data`` was left as it was)."""
+        record, slot = self._record, self._slot
         outcome = None
         t0 = time.perf_counter()
         info = {
@@ -333,19 +302,17 @@ class PyramidGraspEnv(gym.Env, EzPickle):
             "lift_height": 0.0,
             "failure": None,
             "grasp_pose": None,
-            "object": ep["objects"][0],
         }
         steps = 0
         try:
-            pose = rectangle_to_pose(
-                rectangle, ep["obs"]["depth"], self.intrinsics, ep["camera_pose"]
-            )
+            pose = rectangle_to_pose(rectangle, record.obs["depth"], self.intrinsics,
+                                     record.camera_pose, self.hand, slot.scene.table_z)
             info["grasp_pose"] = pose.as_dict()
             info["failure"] = self._refusal(pose)
             if info["failure"] is None:
                 result = self._run_grasp(pose)
                 steps = result.sim_steps
-                outcome = self.task.outcome(result)
+                outcome = self.task.judge(result)
                 info.update(
                     success=outcome.success,
                     grasped=result.grasped,
@@ -353,58 +320,58 @@ class PyramidGraspEnv(gym.Env, EzPickle):
                     failure=outcome.failure,
                 )
         except NoDepthError:
-            info["failure"] = "no_depth"
+            info["failure"] = Failure.NO_DEPTH
         except SimulationUnstable:
-            info["failure"] = "sim_unstable"
-            outcome = Outcome(False, "sim_unstable", None)
+            info["failure"] = Failure.SIM_UNSTABLE
+            outcome = Outcome(False, Failure.SIM_UNSTABLE, None)
         info["timing"] = Timing(
-            render_s=ep["render_s"], execute_s=time.perf_counter() - t0, sim_steps=steps
+            render_s=record.render_s, execute_s=time.perf_counter() - t0, sim_steps=steps,
+            motion_seconds=steps * slot.motion.timestep,
         )
         return info, outcome
 
-    def _refusal(self, pose) -> str | None:
+    def _refusal(self, pose) -> Failure | None:
         """Why a grasp pose cannot be attempted at all, or None."""
-        if pose.opening > gripper_geometry().max_opening:
-            return "too_wide"
-        if not self._slot.executor.reachable(pose.position):
-            return "out_of_reach"
-        return None
+        if pose.opening > self.hand.max_opening:
+            return Failure.TOO_WIDE
+        return self._slot.motion.refusal(pose)
 
     def _run_grasp(self, pose):
-        """Restore the settled scene and run the grasp script on it."""
-        ep, slot = self._episode, self._slot
-        model, data = slot.scene.model, slot.data
-        mujoco.mj_setState(model, data, ep["state"], mujoco.mjtState.mjSTATE_INTEGRATION)
-        data.warning.number[:] = 0
-        mujoco.mj_forward(model, data)
+        """Restore the frame's scene and run the robot's grasp motion on it."""
+        self._restore()
         self._frames = []
-        return slot.executor.run(data, pose.position, pose.yaw, pose.opening, ep["settled_z"])
+        return self._slot.motion.run(self._slot.data, pose, self._record.settled_z)
+
+    def _restore(self) -> None:
+        """Put the simulation back in the state the current frame was rendered in."""
+        slot = self._slot
+        mujoco.mj_setState(slot.scene.model, slot.data, self._record.state,
+                           mujoco.mjtState.mjSTATE_INTEGRATION)
+        slot.data.warning.number[:] = 0
+        mujoco.mj_forward(slot.scene.model, slot.data)
 
     def reference_rectangles(self, with_owners: bool = False):
-        """Image rectangles of the object's known-good grasps, from its true settled pose.
+        """Image rectangles of known-good grasps on the current frame, best first, for this
+        env's robot's hand (the task's :meth:`~grasp_env.tasks.base.Task.reference_rectangles`).
 
-        These use the simulator's ground truth (object pose, true camera pose): they are the
+        These use the simulator's ground truth (object poses, true camera pose): they are the
         tests' and the dataset's known-good grasps, never something an agent sees.
-        Returns an ``(N, 5)`` float32 array (N may be 0 for objects no grasp fits); with
-        ``with_owners`` also the ``(N,)`` index of the object of each (all 0 here), as
-        ``PyramidGraspClutter-v0`` returns them.
+        Returns an ``(N, 5)`` float32 array (N may be 0 where no grasp fits); with
+        ``with_owners`` also the ``(N,)`` index of the object of each (into ``reset``'s
+        ``info["objects"]``; all 0 for one object).
         """
         self._check_episode("reference_rectangles()")
-        ep = self._episode
-        rects, owners = self.task.reference_rectangles(
-            [self._object_model(name) for name in ep["objects"]],
-            ep["object_poses"],
-            self.intrinsics,
-            ep["camera_pose"],
-            (self.camera.width, self.camera.height),
-        )
-        return (rects, owners) if with_owners else rects
+        record = self._record
+        if record.references is None:
+            record.references = self.task.reference_rectangles(self._slot.sim, record)
+        rects, owners = record.references
+        return (rects.copy(), owners.copy()) if with_owners else rects.copy()
 
     # -- helpers ---------------------------------------------------------------------------
     def _check_episode(self, call: str) -> None:
         if self._closed:
             raise RuntimeError(f"{call} on a closed env; make a new one (or reset() this one)")
-        if self._episode is None:
+        if self._record is None:
             raise RuntimeError(f"call reset() before {call}")
 
     def _validate_action(self, action) -> np.ndarray:
@@ -479,6 +446,129 @@ class PyramidGraspEnv(gym.Env, EzPickle):
     @staticmethod
     def _copy_obs(obs: dict) -> dict:
         return {k: v.copy() for k, v in obs.items()}
+
+
+class PyramidGraspEnv(GraspEnv, EzPickle):
+    """Grasp one object on a table from a single simulated Kinect RGB-D frame.
+
+    ## Description
+    A table with one object lies under a Kinect v1 looking straight down from 0.8 m
+    (640x480, fx = fy = 525 px, small seeded pose jitter). An agent looks at the RGB-D
+    frame and answers with one oriented grasp rectangle in the image. The env maps the
+    rectangle to a vertical parallel-jaw grasp
+    (:func:`grasp_env.geometry.grasp_pose.rectangle_to_pose`, with the robot's hand),
+    executes it with the robot in MuJoCo (the gantry gripper by default: open, approach,
+    descend, close, lift 15 cm, hold 1 s) and reports whether the object was lifted.
+
+    ## Action Space
+    ``Box(shape=(5,), float32)``: ``[cx, cy, angle, width, height]``. ``cx, cy``: the
+    rectangle centre in pixels; ``angle`` in ``[-pi/2, pi/2)``: the direction along which
+    the jaws close, from the image x axis, counter-clockwise as seen in the image (y
+    points down; GG-CNN / Cornell convention; other angles are wrapped); ``width``: the
+    extent along that direction (the opening), ``height``: across it (the jaw size), both
+    in pixels. A malformed action raises ``ValueError``.
+
+    ## Observation Space
+    ``Dict``: ``rgb`` ``(480, 640, 3)`` uint8; ``depth`` ``(480, 640)`` float32 metres of
+    planar depth, 0 where the sensor has no reading; ``intrinsics`` ``(3, 3)`` float32.
+    The simulator's ground truth never appears in it. ``step`` returns the observation
+    the grasp was planned on.
+
+    The rules (spawning, success, reward, termination, reference grasps) are the task's,
+    :class:`grasp_env.tasks.single.SingleObjectTask`.
+
+    ## Rewards
+    1.0 if the object is lifted at least 5 cm above its settled height and still held
+    at the end of the hold, else 0.0.
+
+    ## Starting State
+    The object (``object=`` or drawn from ``objects=``) is placed at a uniformly random
+    position in a 20 x 14 cm box at the table centre with a uniformly random yaw, and
+    physics settles it. The robot waits out of view.
+
+    ## Episode End
+    Every step is one grasp attempt and terminates the episode. ``truncated`` is always
+    False (time limits belong to the ``TimeLimit`` wrapper). ``metadata["autoreset_mode"]``
+    is ``SAME_STEP``: a vector env resets a finished copy within the step, so no action is
+    spent on a reset (``gym.make_vec`` with the default vectorization builds it so; pass
+    ``vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}`` with
+    ``vectorization_mode="sync"`` or ``"async"``).
+
+    ## Info
+    ``success``, ``grasped`` (both pads touched the object after closing), ``lift_height``
+    (m), ``failure`` (None or one of ``no_depth``, ``out_of_reach``, ``too_wide``,
+    ``missed``, ``slipped``, ``collision``, ``sim_unstable``, and for arms ``unreachable``
+    and ``arm_collision``: :class:`grasp_env.tasks.base.Failure`, a ``str`` enum),
+    ``grasp_pose`` (``position``, ``yaw``, ``opening``), ``object``, ``timing``
+    (``render_s``, ``execute_s``, ``sim_steps``, ``motion_seconds``: the simulated seconds
+    of the robot's motion). ``reset`` returns ``object``, ``robot``, ``camera_pose`` (4x4
+    camera-to-world, OpenCV axes) and ``timing``. Both carry ``randomization``: the
+    values drawn for the episode (empty for ``randomize="none"``).
+
+    ## Arguments
+    - ``object``: ``"random"`` (default: one of the paper's six, drawn at each reset), a
+      name from :func:`grasp_env.list_objects` (e.g. ``"flashlight"``, ``"ycb:037_scissors"``)
+      or a path to a ``.obj``/``.stl``/``.ply`` mesh in metres.
+    - ``objects``: instead of ``object``, the objects an episode draws from (uniformly, at
+      each reset): a spec of :func:`grasp_env.objects.splits.resolve_objects` (``"train"``,
+      ``"test"``, ``"paper"``, ``"gen:<seed>"``, names, mesh paths, or a list of them).
+    - ``robot``: ``"gantry"`` (default, the gripper on a Cartesian gantry), another name
+      registered in :mod:`grasp_env.robots`, or a :class:`grasp_env.robots.base.Robot`.
+    - ``depth_noise``: a registered depth model (:mod:`grasp_env.sensors`): ``"kinect"``
+      (default, :class:`grasp_env.sensors.kinect.KinectNoise`), ``"none"`` (clean metric
+      depth) or one added with :func:`grasp_env.sensors.register_depth_model`.
+    - ``render_mode``: ``None``, ``"rgb_array"`` (overview camera) or ``"rgb_array_list"``
+      (the frames of the last grasp execution, one every ``1 / metadata["render_fps"]``
+      simulated seconds of the motion, for videos: :mod:`grasp_env.video`).
+    - ``camera_jitter``: jitter the Kinect pose at each reset (default True).
+    - ``object_mass``: override the object's mass (kg).
+    - ``settle_seconds``: simulated time the object settles before the frame is taken
+      (default 0.5, at most 5: MuJoCo's stepping cannot be interrupted).
+    - ``randomize``: ``"none"`` (default: the fixed look), ``"light"``, ``"full"`` or a dict
+      of factor ranges (:mod:`grasp_env.randomization`): light, table, object colours,
+      camera height and tilt, object friction and mass, Kinect noise, drawn at each reset
+      from its seed (``depth_model`` is then the episode's).
+
+    ## Version History
+    - v0: initial release.
+    """
+
+    def __init__(
+        self,
+        object: str | None = None,  # noqa: A002 - the public argument name of the env
+        depth_noise: str = "kinect",
+        render_mode: str | None = None,
+        camera_jitter: bool = True,
+        object_mass: float | None = None,
+        settle_seconds: float = SETTLE_SECONDS,
+        randomize: str | dict = "none",
+        objects=None,
+        robot: str | Robot = DEFAULT_ROBOT,
+    ):
+        EzPickle.__init__(
+            self, object, depth_noise, render_mode, camera_jitter, object_mass, settle_seconds,
+            randomize, objects, robot,
+        )  # fmt: skip
+        if object is not None and objects is not None:
+            raise ValueError("give object= or objects=, not both")
+        if objects is not None:
+            choices = tuple(resolve_objects(objects))
+        else:
+            object = "random" if object is None else object  # noqa: A001
+            if isinstance(object, os.PathLike):
+                object = os.fspath(object)  # noqa: A001
+            if not isinstance(object, str) or not object.strip():
+                raise ValueError(f"object must be a name or a mesh path, got {object!r}")
+            choices = PAPER_OBJECTS if object == "random" else (object,)
+        settle_seconds = _number("settle_seconds", settle_seconds, minimum=0.0)
+        super().__init__(
+            SingleObjectTask(choices, settle_seconds=settle_seconds), depth_noise=depth_noise,
+            render_mode=render_mode, camera_jitter=camera_jitter, randomize=randomize,
+            object_mass=object_mass, robot=robot)
+        self.settle_seconds = settle_seconds
+        # Load (and so validate) a single requested object now: a bad name or file fails here.
+        if len(choices) == 1:
+            self.model_of(choices[0])
 
 
 def _number(name: str, value, minimum: float, inclusive: bool = True) -> float:

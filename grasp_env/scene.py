@@ -1,7 +1,8 @@
 """Building the MuJoCo scene and naming its parts.
 
 :func:`build_scene` composes ``scene.xml`` (the table, the cameras, the floor and the
-light), the gripper it includes (``gripper.xml``) and N objects, each added as a free body
+light), a robot's MJCF (:mod:`grasp_env.robots`: the gantry gripper's ``gripper.xml`` by
+default, attached under the prefix ``"<robot>/"``) and N objects, each added as a free body
 by :func:`add_object`, and compiles the whole once. :class:`Scene` gives small named
 accessors so no other module does raw index arithmetic on ``MjModel``.
 """
@@ -19,9 +20,9 @@ from grasp_env.geometry.camera import PinholeCamera
 from grasp_env.objects import ObjectModel
 from grasp_env.objects.meshes import MAX_EXTENT, hull_mesh, mass_properties
 from grasp_env.paths import asset_path
+from grasp_env.robots import DEFAULT_ROBOT, Robot, make_robot
 from grasp_env.sensors.kinect import KINECT_V1
 
-ARM_ACTUATORS = ("x", "y", "z", "yaw", "grip")
 COLLISION_FRICTION = (0.8, 0.01, 0.0001)
 VISUAL_GROUP = 2  # Menagerie's convention: visual geoms in group 2, collision geoms in 3
 COLLISION_GROUP = 3
@@ -56,12 +57,15 @@ class Scene:
     objects: tuple[SceneObject, ...]
     pad_geoms: tuple[int, int]
     actuators: dict
+    """The robot's actuator ids by their names in its MJCF."""
     kinect_camera: int
     overview_camera: int
     home_key: int
     tcp_site: int
     box_mocap: int | None = None
     """The mocap index of the pile box's walls (:func:`build_scene` with ``box=``), or None."""
+    robot: str = DEFAULT_ROBOT
+    """The name of the robot the scene was built with."""
 
     # -- taking objects out of the scene and the pile box in and out --------------------------
     def park(self, data: mujoco.MjData, index: int) -> None:
@@ -115,28 +119,54 @@ def build_scene(
     objects: Sequence[ObjectModel],
     camera: PinholeCamera = KINECT_V1,
     box: tuple[float, float, float] | None = None,
+    robot: Robot | None = None,
 ) -> Scene:
-    """Compile ``scene.xml`` with each of ``objects`` added as a free body.
+    """Compile ``scene.xml`` with ``robot`` (default: the gantry) and each of ``objects``
+    added as a free body.
 
     The ``kinect`` camera renders ``camera`` (its field of view and the offscreen buffer
     are set from it, so the rendered image is the one its intrinsics describe). The bodies
     are named ``object_0``, ``object_1``, ... in the order given. ``box`` (inner half
     sizes x, y and the wall height, metres) adds the walls of a box that objects can be
     dropped into (VGN's pile), on a mocap body that :meth:`Scene.place_box` moves in and
-    out; it starts lifted away.
+    out; it starts lifted away. The robot's home pose is the ``home`` keyframe.
     """
     if not objects:
         raise ValueError("a scene needs at least one object")
+    robot = make_robot(DEFAULT_ROBOT) if robot is None else robot
     spec = mujoco.MjSpec.from_file(str(asset_path("scene.xml")))
     spec.camera("kinect").fovy = camera.fovy_degrees
     spec.visual.global_.offwidth = camera.width
     spec.visual.global_.offheight = camera.height
+    actuators = _add_robot(spec, robot)
     for i, obj in enumerate(objects):
         add_object(spec, obj, body_name=f"object_{i}")
     if box is not None:
         _add_box(spec, box)
     model = spec.compile()
-    return _name_parts(model, [obj.name for obj in objects])
+    return _name_parts(model, [obj.name for obj in objects], robot, actuators)
+
+
+def _add_robot(spec: mujoco.MjSpec, robot: Robot) -> tuple[str, ...]:
+    """Attach ``robot``'s MJCF to the world (its parts named ``"<name>/<part>"``) and add its
+    home keyframe; returns its actuators' names in its MJCF. Its joints are the scene's
+    first (the world has none and the objects come after), so the keyframe lists them."""
+    child = mujoco.MjSpec.from_file(str(robot.mjcf))
+    child.compiler.degree = False  # included or attached, angles are radians (scene.xml's)
+    joints = [joint.name for joint in child.joints]
+    actuators = tuple(actuator.name for actuator in child.actuators)
+    qpos, ctrl = robot.home()
+    for what, values, names in (("joint", qpos, joints), ("actuator", ctrl, actuators)):
+        if set(values) != set(names):
+            raise ValueError(f"robot {robot.name!r}: home() must give every {what} of "
+                             f"{robot.mjcf.name} ({sorted(names)}), got {sorted(values)}")
+    if any(joint.type in (mujoco.mjtJoint.mjJNT_FREE, mujoco.mjtJoint.mjJNT_BALL)
+           for joint in child.joints):
+        raise ValueError(f"robot {robot.name!r}: only hinge and slide joints are supported")
+    spec.attach(child, prefix=robot.part(""), frame=spec.worldbody.add_frame())
+    spec.add_key(name="home", qpos=[qpos[name] for name in joints],
+                 ctrl=[ctrl[name] for name in actuators])
+    return actuators
 
 
 def parking_spot(index: int) -> tuple[float, float, float]:
@@ -277,24 +307,24 @@ def _scene_object(model: mujoco.MjModel, index: int, name: str) -> SceneObject:
     return SceneObject(name, int(body), slice(qadr, qadr + 7), slice(dadr, dadr + 6), geoms)
 
 
-def _name_parts(model: mujoco.MjModel, names: Sequence[str]) -> Scene:
+def _name_parts(model: mujoco.MjModel, names: Sequence[str], robot: Robot,
+                actuators: Sequence[str]) -> Scene:
     obj_types = mujoco.mjtObj
+    part = robot.part
     table = _id(model, obj_types.mjOBJ_GEOM, "table_top")
     table_z = float(model.body_pos[model.geom_bodyid[table]][2] + model.geom_size[table][2])
     return Scene(
         model=model,
         table_z=table_z,
         objects=tuple(_scene_object(model, i, name) for i, name in enumerate(names)),
-        pad_geoms=(
-            _id(model, obj_types.mjOBJ_GEOM, "left_pad"),
-            _id(model, obj_types.mjOBJ_GEOM, "right_pad"),
-        ),
-        actuators={a: _id(model, obj_types.mjOBJ_ACTUATOR, a) for a in ARM_ACTUATORS},
+        pad_geoms=tuple(_id(model, obj_types.mjOBJ_GEOM, part(pad)) for pad in robot.pad_geoms),
+        actuators={a: _id(model, obj_types.mjOBJ_ACTUATOR, part(a)) for a in actuators},
         kinect_camera=_id(model, obj_types.mjOBJ_CAMERA, "kinect"),
         overview_camera=_id(model, obj_types.mjOBJ_CAMERA, "overview"),
         home_key=_id(model, obj_types.mjOBJ_KEY, "home"),
-        tcp_site=_id(model, obj_types.mjOBJ_SITE, "tcp"),
+        tcp_site=_id(model, obj_types.mjOBJ_SITE, part(robot.tcp_site)),
         box_mocap=_box_mocap(model),
+        robot=robot.name,
     )
 
 

@@ -5,12 +5,18 @@ A vertical parallel-jaw grasp is a position (the point between the pads), a yaw
 image alone, as a real robot would: nothing here knows the simulator.
 """
 
-from dataclasses import dataclass
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from grasp_env.geometry import camera
 from grasp_env.geometry.rectangles import closing_direction, wrap_angle
+
+if TYPE_CHECKING:
+    from grasp_env.robots.base import HandGeometry
 
 # The grasp surface is the top of what lies under the rectangle's central strip: a high
 # percentile of the heights of the deprojected samples is robust to Kinect speckle but still
@@ -33,11 +39,24 @@ class GraspPose:
         position: ``(3,)`` world point on the grasped surface at the rectangle centre (m).
         yaw: closing-axis angle in the world xy plane, wrapped into ``[-pi/2, pi/2)``.
         opening: jaw opening the rectangle asks for (m).
+        tcp: ``(3,)`` where a hand's TCP goes for the grasp (its grasp-height rule applied
+            to ``position``), or None before a hand is chosen (:meth:`for_hand`).
+        half_opening: how far each open pad's inner face stands from the TCP (the hand's
+            opening rule applied to ``opening``), or None before a hand is chosen.
     """
 
     position: np.ndarray
     yaw: float
     opening: float
+    tcp: np.ndarray | None = None
+    half_opening: float | None = None
+
+    def for_hand(self, hand: HandGeometry, table_z: float) -> GraspPose:
+        """This grasp as ``hand`` makes it on a table at height ``table_z``: the TCP at the
+        hand's grasp height under the surface, the jaws opened by its opening rule."""
+        z = float(hand.grasp_height(float(self.position[2]), table_z))
+        return replace(self, tcp=np.array([self.position[0], self.position[1], z]),
+                       half_opening=float(hand.half_opening(self.opening)))
 
     def as_dict(self) -> dict:
         return {
@@ -90,7 +109,8 @@ def _rays_to_height(pixels: np.ndarray, height: float, intrinsics, camera_pose) 
 
 
 def rectangle_to_pose(
-    rectangle, depth: np.ndarray, intrinsics: np.ndarray, camera_pose: np.ndarray
+    rectangle, depth: np.ndarray, intrinsics: np.ndarray, camera_pose: np.ndarray,
+    hand: HandGeometry | None = None, table_z: float = 0.0,
 ) -> GraspPose:
     """Map an image rectangle to a vertical grasp pose.
 
@@ -104,10 +124,15 @@ def rectangle_to_pose(
         depth: ``(H, W)`` planar depth in metres, 0 where there is no reading.
         intrinsics: ``(3, 3)`` pinhole matrix.
         camera_pose: ``(4, 4)`` camera-to-world transform, OpenCV axes.
+        hand: The robot's hand (:class:`grasp_env.robots.base.HandGeometry`): with it the
+            pose carries where the hand's TCP goes and how far its jaws open
+            (:meth:`GraspPose.for_hand`).
+        table_z: The table top's world height (the hand's pad floor stands on it).
 
     Returns:
         The grasp pose: position on the surface under the centre, yaw of the closing axis
-        and the rectangle's width in metres at that height.
+        and the rectangle's width in metres at that height (and the hand's TCP and opening
+        with ``hand``).
 
     Raises:
         NoDepthError: if the rectangle covers no depth reading.
@@ -119,7 +144,8 @@ def rectangle_to_pose(
     world = _rays_to_height(pixels, top, intrinsics, camera_pose)
     axis = world[2, :2] - world[1, :2]
     yaw = float(wrap_angle(np.arctan2(axis[1], axis[0])))
-    return GraspPose(position=world[0], yaw=yaw, opening=float(np.linalg.norm(axis)))
+    pose = GraspPose(position=world[0], yaw=yaw, opening=float(np.linalg.norm(axis)))
+    return pose if hand is None else pose.for_hand(hand, table_z)
 
 
 def pose_to_rectangle(

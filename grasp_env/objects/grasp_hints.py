@@ -3,7 +3,8 @@
 An object's grasps are :class:`GraspHint` s in its own frame. The paper's objects name
 their grasp spots by hand (:func:`grasps_at`); scans and user meshes get them from the
 geometry (:func:`derive_grasps`). Either way :func:`evaluate_grasps` checks a spot against
-the gripper (:func:`grasp_env.gripper.gripper_geometry`) and computes the grasp's height
+the robot's hand (a :class:`grasp_env.robots.base.HandGeometry`: every function here takes
+``hand=``, None meaning the default robot's) and computes the grasp's height
 and opening: pad centres sit :data:`~grasp_env.gripper.GRASP_DEPTH` below the highest
 surface between the jaws, never lower than the gripper's ``pad_floor`` above the table,
 the rule the grasp script follows.
@@ -27,8 +28,8 @@ from scipy.spatial import ConvexHull
 
 from grasp_env.geometry.grasp_pose import CENTRAL_STRIP, SURFACE_PERCENTILE, strip_points
 from grasp_env.geometry.rectangles import wrap_angle
-from grasp_env.gripper import OPENING_MARGIN, gripper_geometry
 from grasp_env.objects.meshes import hull_mesh, mass_properties
+from grasp_env.robots.base import HandGeometry
 
 MIN_CONTACT_HEIGHT = 0.004  # object material the pads must cover vertically
 HINT_POINT_SPACING = 0.004  # surface sampling of the hulls for grasp analysis
@@ -69,23 +70,34 @@ class GraspHint:
     opening: float
 
 
-def max_hint_opening() -> float:
+def _hand(hand: HandGeometry | None) -> HandGeometry:
+    """``hand``, or the default robot's where None."""
+    if hand is None:
+        from grasp_env.robots import default_hand
+
+        return default_hand()
+    return hand
+
+
+def max_hint_opening(hand: HandGeometry | None = None) -> float:
     """The widest object a grasp hint may close on: the jaws' opening less the script's
     margin (it opens the jaws that much wider than the grasp asks)."""
-    return gripper_geometry().max_opening - OPENING_MARGIN
+    hand = _hand(hand)
+    return hand.max_opening - hand.opening_margin
 
 
-def reference_opening(opening):
+def reference_opening(opening, hand: HandGeometry | None = None):
     """Width of the reference rectangle of a grasp on an ``opening`` wide object (m)."""
-    widest = gripper_geometry().max_opening - REFERENCE_OPENING_MARGIN
+    widest = _hand(hand).max_opening - REFERENCE_OPENING_MARGIN
     return np.minimum(np.asarray(opening) + REFERENCE_CLEARANCE, widest)
 
 
-def jaw_half_opening(opening):
+def jaw_half_opening(opening, hand: HandGeometry | None = None):
     """How far each pad's inner face stands from the grasp centre while the script
     descends on that rectangle: its width plus the script's margin, within the jaws."""
-    gripper = gripper_geometry()
-    return np.minimum((reference_opening(opening) + OPENING_MARGIN) / 2, gripper.jaw_clearance)
+    hand = _hand(hand)
+    return np.minimum((reference_opening(opening, hand) + hand.opening_margin) / 2,
+                      hand.jaw_clearance)
 
 
 def footprint_of(hulls) -> shapely.Geometry:
@@ -216,34 +228,37 @@ def _axes(yaw):
     return closing, np.array([-closing[1], closing[0]])
 
 
-def _seen_surface(solid: _Solid, xy, yaw: float, opening: float) -> float:
+def _seen_surface(solid: _Solid, xy, yaw: float, opening: float,
+                  hand: HandGeometry | None = None) -> float:
     """The surface height the grasp script reads under the grasp's reference rectangle:
     the same percentile of the same central strip (see :mod:`grasp_env.geometry.grasp_pose`),
     the camera looking straight down."""
     closing, _ = _axes(yaw)
-    points = strip_points(np.asarray(xy)[:2], closing, float(reference_opening(opening)),
-                          gripper_geometry().pad_length)
+    hand = _hand(hand)
+    points = strip_points(np.asarray(xy)[:2], closing, float(reference_opening(opening, hand)),
+                          hand.pad_length)
     return float(np.percentile(solid.top_heights(points), SURFACE_PERCENTILE))
 
 
-def seen_surface_height(hulls, hint: GraspHint) -> float:
+def seen_surface_height(hulls, hint: GraspHint, hand: HandGeometry | None = None) -> float:
     """Height (object frame) of the surface the grasp script will read under the hint's
     reference rectangle, with the camera straight above: the top the pads are placed
     :data:`~grasp_env.gripper.GRASP_DEPTH` below. A cup's rim grasp sees the rim, a grasp
     across the whole cup sees its inside bottom, not the rim between the jaws."""
-    return seen_surface_heights(hulls, [hint])[0]
+    return seen_surface_heights(hulls, [hint], hand)[0]
 
 
-def seen_surface_heights(hulls, hints) -> tuple[float, ...]:
+def seen_surface_heights(hulls, hints, hand: HandGeometry | None = None) -> tuple[float, ...]:
     """:func:`seen_surface_height` of every hint, the hulls' geometry built once."""
     solid = hulls if isinstance(hulls, _Solid) else _Solid(hulls)
-    return tuple(_seen_surface(solid, h.position[:2], h.yaw, h.opening) for h in hints)
+    return tuple(_seen_surface(solid, h.position[:2], h.yaw, h.opening, hand) for h in hints)
 
 
-def _column_clearance(solid: _Solid, xy, yaw: float, half_open: float, pad_z: float) -> float:
+def _column_clearance(solid: _Solid, xy, yaw: float, half_open: float, pad_z: float,
+                      hand: HandGeometry | None = None) -> float:
     """Horizontal gap between the object and the pads' and palm's columns (from above
     down to their bottoms with the TCP at ``pad_z``); 0 where they meet."""
-    gripper = gripper_geometry()
+    gripper = _hand(hand)
     palm_z, palm_half = gripper.palm_height, np.asarray(gripper.palm_half_size)
     closing, across = _axes(yaw)
     corners = np.array([[0, -1], [1, -1], [1, 1], [0, 1]], dtype=np.float64)
@@ -265,17 +280,17 @@ def _column_clearance(solid: _Solid, xy, yaw: float, half_open: float, pad_z: fl
     return gap
 
 
-def _clearance(solid: _Solid, hint: GraspHint) -> float:
-    gripper = gripper_geometry()
+def _clearance(solid: _Solid, hint: GraspHint, hand: HandGeometry | None = None) -> float:
+    gripper = _hand(hand)
     xy, yaw = hint.position[:2], hint.yaw
-    seen = gripper.grasp_height(_seen_surface(solid, xy, yaw, hint.opening))
-    half_open = float(jaw_half_opening(hint.opening))
+    seen = gripper.grasp_height(_seen_surface(solid, xy, yaw, hint.opening, gripper))
+    half_open = float(jaw_half_opening(hint.opening, gripper))
     # Both heights: the hint's own, and where the script's depth rule will put the pads.
-    return min(_column_clearance(solid, xy, yaw, half_open, z)
+    return min(_column_clearance(solid, xy, yaw, half_open, z, gripper)
                for z in {float(hint.position[2]), float(seen)})
 
 
-def grasp_clearance(hulls, hint: GraspHint) -> float:
+def grasp_clearance(hulls, hint: GraspHint, hand: HandGeometry | None = None) -> float:
     """How far (m, horizontally) the gripper passes from the object on the way down.
 
     The pads stand open as the grasp's reference rectangle opens them (the object's
@@ -286,10 +301,10 @@ def grasp_clearance(hulls, hint: GraspHint) -> float:
     depth rule reads under the rectangle (camera straight above); the smaller clearance
     counts. 0 means they meet.
     """
-    return _clearance(_Solid(hulls), hint)
+    return _clearance(_Solid(hulls), hint, hand)
 
 
-def rank_grasps(hulls, hints) -> tuple[GraspHint, ...]:
+def rank_grasps(hulls, hints, hand: HandGeometry | None = None) -> tuple[GraspHint, ...]:
     """The grasps that clear the object by :data:`COLLISION_MARGIN`, best first.
 
     Best first: grasps clearing the object by at least :data:`SAFE_CLEARANCE` (room for
@@ -299,7 +314,26 @@ def rank_grasps(hulls, hints) -> tuple[GraspHint, ...]:
     least torque about the closing axis. The tighter grasps follow, most clearance first.
     """
     solid = hulls if isinstance(hulls, _Solid) else _Solid(hulls)
-    return _ranked([(hint, _clearance(solid, hint)) for hint in hints])
+    return _ranked([(hint, _clearance(solid, hint, hand)) for hint in hints])
+
+
+def hand_grasps(model, hand: HandGeometry | None = None) -> tuple[GraspHint, ...]:
+    """An object's catalogue grasps (``model.grasps``, planned for the default robot's hand)
+    as ``hand`` can make them: the default hand's are returned as they are; another hand's
+    keeps those that fit its jaws (:func:`max_hint_opening`) and clear the object with its
+    pads and palm, ranked again (:func:`rank_grasps`). Computed once per model and hand."""
+    hand = _hand(hand)
+    from grasp_env.robots import default_hand
+
+    if hand == default_hand():
+        return model.grasps
+    return _hand_grasps(model, hand)
+
+
+@functools.lru_cache(maxsize=256)
+def _hand_grasps(model, hand: HandGeometry) -> tuple[GraspHint, ...]:
+    fitting = [hint for hint in model.grasps if hint.opening < max_hint_opening(hand)]
+    return rank_grasps(model.hulls, fitting, hand)
 
 
 def _ranked(scored) -> tuple[GraspHint, ...]:
@@ -313,7 +347,8 @@ def _ranked(scored) -> tuple[GraspHint, ...]:
     return tuple(hint for _, hint in kept)
 
 
-def evaluate_grasps(points: np.ndarray, centre_xy, yaws) -> list[GraspHint | None]:
+def evaluate_grasps(points: np.ndarray, centre_xy, yaws,
+                    hand: HandGeometry | None = None) -> list[GraspHint | None]:
     """Vertical grasps through ``centre_xy`` with closing directions ``yaws``.
 
     For each yaw: the surface the jaws see is the highest point between the
@@ -323,7 +358,7 @@ def evaluate_grasps(points: np.ndarray, centre_xy, yaws) -> list[GraspHint | Non
     :data:`MIN_CONTACT_HEIGHT` of material; else that yaw gives ``None``. The
     grasp is re-centred between the outermost contacts.
     """
-    gripper = gripper_geometry()
+    gripper = _hand(hand)
     pad_half_length, jaw_clearance = gripper.pad_length / 2, gripper.jaw_clearance
     yaws = np.asarray(yaws, dtype=np.float64)
     closing = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)  # (k, 2)
@@ -345,7 +380,7 @@ def evaluate_grasps(points: np.ndarray, centre_xy, yaws) -> list[GraspHint | Non
     ok = (
         np.isfinite(top)
         & (top - pad_bottom >= MIN_CONTACT_HEIGHT)
-        & (opening < max_hint_opening())
+        & (opening < max_hint_opening(gripper))
         & np.isfinite(opening)
     )
     hints: list[GraspHint | None] = []
@@ -362,7 +397,8 @@ def evaluate_grasps(points: np.ndarray, centre_xy, yaws) -> list[GraspHint | Non
     return hints
 
 
-def derive_grasps(hulls, *, stations: int = 5, yaw_step_deg: float = 10.0) -> tuple[GraspHint, ...]:
+def derive_grasps(hulls, *, stations: int = 5, yaw_step_deg: float = 10.0,
+                  hand: HandGeometry | None = None) -> tuple[GraspHint, ...]:
     """Grasps from the geometry, collision-checked and best first (:func:`rank_grasps`).
 
     Across the whole object: stations lie on the footprint's long (principal) axis
@@ -389,20 +425,20 @@ def derive_grasps(hulls, *, stations: int = 5, yaw_step_deg: float = 10.0) -> tu
         centre = centroid + offset * long_axis
         if not shape.buffer(1e-4).contains(shapely.Point(centre)):
             continue
-        candidates = [h for h in evaluate_grasps(points, centre, yaws) if h is not None]
+        candidates = [h for h in evaluate_grasps(points, centre, yaws, hand) if h is not None]
         for hint in sorted(candidates, key=lambda h: h.opening):  # stable: as before on ties
-            gap = _clearance(solid, hint)
+            gap = _clearance(solid, hint, hand)
             if gap >= COLLISION_MARGIN:
                 scored.append((hint, gap))
                 middle_fits |= offset == offsets[0]  # the station nearest the centre
                 break
     if not middle_fits or all(gap < SAFE_CLEARANCE for _, gap in scored):
-        scored += part_grasps(solid, with_clearance=True)
+        scored += part_grasps(solid, with_clearance=True, hand=hand)
     return _ranked(scored)
 
 
 def part_grasps(hulls, *, yaw_step_deg: float = 15.0, limit: int = PART_GRASPS,
-                with_clearance: bool = False) -> tuple:
+                with_clearance: bool = False, hand: HandGeometry | None = None) -> tuple:
     """Grasps on a part of the object: one wall of a cup's rim, a handle, a flange.
 
     Searched on the object's top-down height map (cell :data:`HEIGHTMAP_SPACING`): a
@@ -422,7 +458,7 @@ def part_grasps(hulls, *, yaw_step_deg: float = 15.0, limit: int = PART_GRASPS,
     ``(hint, clearance)`` pairs.
     """
     solid = hulls if isinstance(hulls, _Solid) else _Solid(hulls)
-    gripper = gripper_geometry()
+    gripper = _hand(hand)
     step = HEIGHTMAP_SPACING
     low = solid.vertices[:, :2].min(axis=0)
     shape = np.ceil((solid.vertices[:, :2].max(axis=0) - low) / step).astype(int) + 1
@@ -468,8 +504,8 @@ def part_grasps(hulls, *, yaw_step_deg: float = 15.0, limit: int = PART_GRASPS,
             lo = u[np.clip(left + 1, 0, len(u) - 1)] - step / 2
             hi = u[np.clip(right - 1, 0, len(u) - 1)] + step / 2
             opening, shift = hi - lo, (lo + hi) / 2
-            strip = np.abs(u - shift[:, None]) <= reference_opening(opening)[:, None] * (
-                CENTRAL_STRIP[0] / 2)
+            widths = reference_opening(opening, gripper)
+            strip = np.abs(u - shift[:, None]) <= widths[:, None] * (CENTRAL_STRIP[0] / 2)
             top = _masked_percentile(samples.reshape(k, -1),
                                      (strip[:, :, None] & in_strip_v).reshape(k, -1))
         # The part's outline as each pad sees it: per row across the pads, the column
@@ -480,14 +516,14 @@ def part_grasps(hulls, *, yaw_step_deg: float = 15.0, limit: int = PART_GRASPS,
         last = np.where(touching, columns[:, None], -1).max(axis=1)
         slope = np.maximum(_face_slope(first, first < len(u)),
                            _face_slope(-last, last >= 0))
-        half_open = jaw_half_opening(opening)
+        half_open = jaw_half_opening(opening, gripper)
         off = np.abs(u - shift[:, None])
         in_pads = ((off >= (half_open - COLLISION_MARGIN)[:, None])
                    & (off <= (half_open + gripper.pad_thickness + COLLISION_MARGIN)[:, None]))
         fits = (
             material[:, middle] & (left >= 0) & (right < len(u))
             & (np.abs(shift) + half_open + gripper.pad_thickness + COLLISION_MARGIN < u[-1])
-            & (opening < max_hint_opening())
+            & (opening < max_hint_opening(gripper))
             & (np.abs(top - used) <= step)  # the script will read the height it was cut at
             & (used - bottom >= MIN_CONTACT_HEIGHT)
             & (slope <= PART_FACE_SLOPE)
@@ -513,7 +549,7 @@ def part_grasps(hulls, *, yaw_step_deg: float = 15.0, limit: int = PART_GRASPS,
         z = float(gripper.grasp_height(best["top"][found][i]))
         hint = GraspHint(np.array([*centres[i], z]), float(wrap_angle(best["yaw"][found][i])),
                          float(best["opening"][found][i]))
-        gap = _clearance(solid, hint)
+        gap = _clearance(solid, hint, gripper)
         if gap >= COLLISION_MARGIN:
             kept.append((hint, gap))
     return tuple(kept) if with_clearance else tuple(hint for hint, _ in kept)
@@ -546,17 +582,17 @@ def _face_slope(outline: np.ndarray, present: np.ndarray) -> np.ndarray:
     return slope
 
 
-def grasps_at(hulls, spots) -> tuple[GraspHint, ...]:
+def grasps_at(hulls, spots, hand: HandGeometry | None = None) -> tuple[GraspHint, ...]:
     """Hand-picked ``(x, y, yaw)`` grasp spots, with heights and openings from the
     geometry, checked against collision and ranked (:func:`rank_grasps`)."""
     points = surface_points(hulls)
     hints = []
     for x, y, yaw in spots:
-        (hint,) = evaluate_grasps(points, (x, y), [yaw])
+        (hint,) = evaluate_grasps(points, (x, y), [yaw], hand)
         if hint is None:
             raise RuntimeError(f"hand-designed grasp at ({x}, {y}, {yaw}) does not fit")
         hints.append(hint)
-    ranked = rank_grasps(hulls, hints)
+    ranked = rank_grasps(hulls, hints, hand)
     if len(ranked) < len(hints):
         raise RuntimeError(f"a hand-designed grasp of {spots} meets the object on the way down")
     return ranked
@@ -574,13 +610,14 @@ class PlacedObjects:
     from the *other* objects (:func:`grasp_clearance` checks a grasp against its own).
     """
 
-    def __init__(self, placed_hulls):
+    def __init__(self, placed_hulls, hand: HandGeometry | None = None):
+        self._hand = _hand(hand)
         self._placed = [tuple(hulls) for hulls in placed_hulls]
         self._everything = _Solid([h for hulls in self._placed for h in hulls])
         self._others: dict[int, _Solid | None] = {}
 
     def seen_surface(self, xy, yaw: float, opening: float) -> float:
-        return _seen_surface(self._everything, xy, yaw, opening)
+        return _seen_surface(self._everything, xy, yaw, opening, self._hand)
 
     def neighbour_clearance(self, index: int, xy, yaw: float, opening: float,
                             pad_z: float) -> float:
@@ -592,4 +629,5 @@ class PlacedObjects:
         solid = self._others[index]
         if solid is None:
             return np.inf
-        return _column_clearance(solid, xy, yaw, float(jaw_half_opening(opening)), pad_z)
+        return _column_clearance(solid, xy, yaw, float(jaw_half_opening(opening, self._hand)),
+                                 pad_z, self._hand)

@@ -7,8 +7,9 @@ one into a box over the table centre, then the box is taken away and they settle
 grasp attempt; a lifted object is taken out, the others stay where the attempt left them.
 The round ends when the table is clear (``terminated``) or is cut short (``truncated``)
 after ``max_attempts`` attempts or ``max_consecutive_failures`` failures in a row. Objects
-that leave the workspace (off the table, out of the camera's view or the gantry's reach)
-are taken out and counted as fallen.
+that leave the workspace (off the table, out of the camera's view or the robot's reach)
+are taken out and counted as fallen. The round's counts live in the task
+(:class:`ClutterTask`, a :class:`~grasp_env.tasks.base.Task`).
 
 The scene holds every object an episode may draw (each once, or as often as one episode
 could need it), compiled once; objects not in the round float at rest far from the table
@@ -26,24 +27,33 @@ import numpy as np
 import shapely
 from shapely import affinity
 
-from grasp_env.execution import SimulationUnstable, warning_summary
+from grasp_env.execution import SimulationUnstable, check_duration, warning_summary
 from grasp_env.geometry.grasp_pose import pose_to_rectangle
-from grasp_env.gripper import gripper_geometry
-from grasp_env.objects import PAPER_OBJECTS, YCB_OBJECTS, YCB_PREFIX, ObjectModel
+from grasp_env.objects import ObjectModel
 from grasp_env.objects.grasp_hints import (
     COLLISION_MARGIN,
     SAFE_CLEARANCE,
     PlacedObjects,
     derive_grasps,
     footprint_of,
+    hand_grasps,
     reference_opening,
 )
 from grasp_env.objects.meshes import total_volume
+from grasp_env.objects.splits import resolve_objects
+from grasp_env.robots.base import HandGeometry
 from grasp_env.scene import Scene
-from grasp_env.task import judge
+from grasp_env.tasks.base import (
+    AfterAttempt,
+    EpisodeRecord,
+    Failure,
+    Outcome,
+    Simulation,
+    judge,
+)
 
 LAYOUTS = ("pile", "packed")
-OBJECT_SETS = ("catalogue", "paper", "ycb")
+LAYOUT_DRAWS = 20  # object sets drawn before a reset gives up on a layout
 
 # The pile: a box of 26 x 26 cm inside, 12 cm walls, at the table centre (VGN's workspace is
 # a 30 cm cube); objects are dropped over its central third, each with its lowest point this
@@ -73,6 +83,7 @@ REST_SPIN = 0.1  # rad/s
 SETTLE_CHUNK_S = 0.05
 DROP_SETTLE_S = 0.6
 SETTLE_S = 2.0
+MAX_SETTLE_S = 10 * SETTLE_S  # a longer settle is refused: MuJoCo's C loop cannot be stopped
 # An object whose up axis is tilted more than this from the vertical no longer rests in the
 # pose its catalogue grasps were made for: its reference grasps are derived where it lies.
 UPRIGHT_TILT = np.radians(8.0)
@@ -83,28 +94,11 @@ class LayoutError(RuntimeError):
 
 
 def object_choices(objects) -> tuple[str, ...]:
-    """The names an episode draws from: ``"catalogue"`` (every built-in object), ``"paper"``,
-    ``"ycb"``, or the given names and mesh paths."""
-    if isinstance(objects, str):
-        if objects == "catalogue":
-            return PAPER_OBJECTS + tuple(YCB_PREFIX + name for name in YCB_OBJECTS)
-        if objects == "paper":
-            return PAPER_OBJECTS
-        if objects == "ycb":
-            return tuple(YCB_PREFIX + name for name in YCB_OBJECTS)
-        raise ValueError(f"objects must be one of {OBJECT_SETS} or a list of names and mesh "
-                         f"paths, got {objects!r}")
-    try:
-        names = tuple(objects)
-    except TypeError:
-        raise ValueError(f"objects must be one of {OBJECT_SETS} or a list of names and mesh "
-                         f"paths, got {objects!r}") from None
-    if not names:
-        raise ValueError("objects must name at least one object")
-    for name in names:
-        if not isinstance(name, str) or not name.strip():
-            raise ValueError(f"objects must be names or mesh paths, got {name!r}")
-    return names
+    """The names a round draws from: a spec of
+    :func:`~grasp_env.objects.splits.resolve_objects` (``"catalogue"``: every built-in
+    object, ``"paper"``, ``"ycb"``, ``"train"``, ``"test"``, ``"gen:<seed>"``, names and
+    mesh paths, or a list of them)."""
+    return tuple(resolve_objects(objects))
 
 
 class ClutterTask:
@@ -136,18 +130,22 @@ class ClutterTask:
         self.max_attempts = int(n_objects + 2 if max_attempts is None else max_attempts)
         self.max_consecutive_failures = int(max_consecutive_failures)
         self.choices = object_choices(objects)
+        self.object_names = self.choices
         copies = math.ceil(self.n_objects / len(self.choices))
-        self.scene_objects = self.choices * copies
+        self.bodies = self.choices * copies
         """The scene's bodies, by name: every choice, as often as one round could need it."""
+        self._round: dict | None = None
 
     @property
-    def box(self) -> tuple[float, float, float] | None:
+    def scene_box(self) -> tuple[float, float, float] | None:
         """The pile box the scene needs (:func:`grasp_env.scene.build_scene`), or None."""
         return PILE_BOX if self.layout == "pile" else None
 
+    box = scene_box
+
     def check_fits(self, models: Sequence[ObjectModel]) -> None:
         """Raise ValueError if no round of this task fits its layout; ``models`` are those of
-        :attr:`scene_objects`. Checked before any simulation."""
+        :attr:`bodies`. Checked before any simulation."""
         n = self.n_objects
         if self.layout == "pile":
             sizes = sorted(_hull_volume(model) for model in models)
@@ -155,7 +153,7 @@ class ClutterTask:
             what = "hull volume", "m^3", f"the {2 * PILE_BOX[0]:.2f} x {2 * PILE_BOX[1]:.2f} x " \
                 f"{PILE_BOX[2]:.2f} m pile box"
         else:
-            for name, model in zip(self.scene_objects, models, strict=True):
+            for name, model in zip(self.bodies, models, strict=True):
                 if not _fits_area(model):
                     raise ValueError(
                         f"object {name!r} does not fit the packed layout's "
@@ -173,10 +171,44 @@ class ClutterTask:
                 f"most {room:.3g} ({CAPACITY[self.layout]:.0%}); ask for fewer objects")
 
     # -- the round's scene --------------------------------------------------------------------
+    def scene_objects(self, rng: np.random.Generator) -> tuple[str, ...]:
+        """Every round's scene: all of :attr:`bodies` (compiled once)."""
+        del rng
+        return self.bodies
+
     def episode_objects(self, rng: np.random.Generator) -> tuple[int, ...]:
         """The scene bodies of a new round, in the order they are placed."""
-        chosen = rng.choice(len(self.scene_objects), size=self.n_objects, replace=False)
+        chosen = rng.choice(len(self.bodies), size=self.n_objects, replace=False)
         return tuple(int(i) for i in chosen)
+
+    def initialize_episode(self, sim: Simulation, rng: np.random.Generator) -> dict:
+        """Draw the round's objects and lay them out (others where no layout fits, up to
+        :data:`LAYOUT_DRAWS` draws); those that fall off while they settle are taken out."""
+        scene, data = sim.scene, sim.data
+        for _ in range(LAYOUT_DRAWS):
+            chosen = self.episode_objects(rng)
+            try:
+                self.spawn(scene, data, rng, chosen)
+                break
+            except LayoutError:  # these do not fit together (the packed area): draw others
+                continue
+            except SimulationUnstable as error:
+                names = [scene.objects[i].name for i in chosen]
+                raise RuntimeError(f"objects {names} did not settle: {error}") from None
+        else:
+            raise RuntimeError(f"no {LAYOUT_DRAWS} draws of {self.n_objects} objects fit "
+                               f"the {self.layout} layout; ask for fewer or smaller objects")
+        on_table = list(chosen)
+        fallen = self._take_out_fallen(scene, data, on_table)
+        self._round = {"chosen": list(chosen), "on_table": on_table, "fallen": fallen,
+                       "at_start": len(on_table), "attempts": 0, "successes": 0, "removed": 0,
+                       "failures_in_row": 0}
+        return {
+            "objects": [scene.objects[i].name for i in chosen],
+            "objects_remaining": len(on_table),
+            "objects_fallen": fallen,
+            "settled": at_rest(scene, data, on_table),
+        }
 
     def spawn(self, scene: Scene, data: mujoco.MjData, rng: np.random.Generator,
               chosen: Sequence[int]) -> int:
@@ -250,82 +282,179 @@ class ClutterTask:
                 out.append(index)
         return out
 
+    def _take_out_fallen(self, scene: Scene, data: mujoco.MjData, on_table: list[int]) -> int:
+        """Park the objects of ``on_table`` that left the workspace; returns how many."""
+        fallen = self.fallen(scene, data, on_table)
+        for index in fallen:
+            scene.park(data, index)
+            on_table.remove(index)
+        if fallen:
+            mujoco.mj_forward(scene.model, data)
+        return len(fallen)
+
     # -- the rules ----------------------------------------------------------------------------
-    outcome = staticmethod(judge)
+    judge = staticmethod(judge)
+    outcome = judge  # the name of the earlier API
 
-    @staticmethod
-    def reward(success: bool) -> float:
-        """1 for every object lifted, else 0."""
-        return 1.0 if success else 0.0
+    def attempt_info(self, info: dict, outcome: Outcome | None, sim: Simulation) -> dict:
+        """``info`` with ``grasped_object``: the name of the object both pads closed on."""
+        del sim
+        info = dict(info)
+        grasped = None if outcome is None else outcome.grasped_object
+        info["grasped_object"] = None if grasped is None else self.bodies[grasped]
+        return info
 
-    def episode_end(self, remaining: int, attempts: int,
-                    consecutive_failures: int) -> tuple[bool, bool]:
+    def after_attempt(self, sim: Simulation, outcome: Outcome | None,
+                      info: dict) -> AfterAttempt:
+        """A lifted object is taken out; the robot clears the way (open, rise, home) and
+        what is left settles, for at most :data:`SETTLE_S`; objects that left the workspace
+        are taken out. A scene that blows up goes back to the frame's state (less the object
+        lifted out) and the round is cut short."""
+        rnd = self._state()
+        scene, data = sim.scene, sim.data
+        rnd["attempts"] += 1
+        steps = 0
+        if outcome is None or outcome.failure == Failure.SIM_UNSTABLE:
+            sim.restore()  # nothing moved (or the state broke): go on from the frame's state
+        cut_short = False
+        try:
+            if outcome is not None and outcome.success:
+                index = outcome.grasped_object  # a scene body index, as the motion reports
+                scene.park(data, index)  # taken out of the hand and the scene
+                rnd["on_table"].remove(index)
+                rnd["removed"] += 1
+            if outcome is not None and outcome.failure != Failure.SIM_UNSTABLE:
+                steps += sim.motion.retreat(data)
+                steps += settle(scene, data, rnd["on_table"], max_seconds=SETTLE_S)
+        except SimulationUnstable as error:
+            # The scene after the attempt blew up: the round cannot go on from it. Back to
+            # the frame's state, less the object already lifted out (the counts hold it).
+            sim.restore()
+            if outcome is not None and outcome.success:
+                scene.park(data, outcome.grasped_object)
+                mujoco.mj_forward(scene.model, data)
+            cut_short = True
+            info["failure"] = info["failure"] or Failure.SIM_UNSTABLE
+            info["warning"] = str(error) or warning_summary(data)
+        success = bool(info["success"])
+        rnd["successes"] += success
+        rnd["failures_in_row"] = 0 if success else rnd["failures_in_row"] + 1
+        rnd["fallen"] += self._take_out_fallen(scene, data, rnd["on_table"])
+        return AfterAttempt(new_frame=True, sim_steps=steps, cut_short=cut_short)
+
+    def episode_end(self) -> tuple[bool, bool]:
         """``(terminated, truncated)``: terminated when the table is clear; truncated after
         :attr:`max_attempts` attempts or :attr:`max_consecutive_failures` failures in a row."""
-        if remaining == 0:
+        rnd = self._state()
+        if not rnd["on_table"]:
             return True, False
-        return False, (attempts >= self.max_attempts
-                       or consecutive_failures >= self.max_consecutive_failures)
+        return False, (rnd["attempts"] >= self.max_attempts
+                       or rnd["failures_in_row"] >= self.max_consecutive_failures)
+
+    def step_info(self, sim: Simulation, over: bool) -> dict:
+        """The round's counts; at its end also ``grasp_success_rate`` and
+        ``declutter_rate``."""
+        rnd = self._state()
+        info = {
+            "objects_remaining": len(rnd["on_table"]),
+            "objects_fallen": rnd["fallen"],
+            "attempts": rnd["attempts"],
+            "settled": at_rest(sim.scene, sim.data, rnd["on_table"]),
+        }
+        if over:
+            info["grasp_success_rate"] = rnd["successes"] / rnd["attempts"]
+            info["declutter_rate"] = rnd["removed"] / max(rnd["at_start"], 1)
+        return info
+
+    @staticmethod
+    def reward(outcome: Outcome | None) -> float:
+        """1 for every object lifted, else 0."""
+        return 1.0 if outcome is not None and outcome.success else 0.0
+
+    def _state(self) -> dict:
+        if self._round is None:
+            raise RuntimeError("the clutter task has no round: initialize_episode() first")
+        return self._round
 
     # -- ground truth -------------------------------------------------------------------------
-    @staticmethod
-    def reference_rectangles(
-        models: Sequence[ObjectModel],
-        poses: Sequence[tuple[np.ndarray, np.ndarray]],
-        table_z: float,
-        intrinsics: np.ndarray,
-        camera_pose: np.ndarray,
-        image_size: tuple[int, int],
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Image rectangles of grasps known to be good where the objects lie, best first.
+    def reference_rectangles(self, sim: Simulation,
+                             record: EpisodeRecord) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`reference_rectangles` of the objects still on the table at the frame; the
+        owners index the round's objects (``reset``'s ``info["objects"]``)."""
+        rnd = self._state()
+        on_table = rnd["on_table"]
+        depth = record.obs["depth"]
+        rects, owners = reference_rectangles(
+            [sim.model_of(record.objects[i]) for i in on_table],
+            [record.object_poses[i] for i in on_table],
+            sim.scene.table_z, record.obs["intrinsics"], record.camera_pose,
+            (depth.shape[1], depth.shape[0]), sim.hand)
+        episode_index = np.array([rnd["chosen"].index(i) for i in on_table], np.int64)
+        return rects, (episode_index[owners] if len(owners) else owners)
 
-        An object resting as in its catalogue frame (tilted by at most
-        :data:`UPRIGHT_TILT`) keeps its catalogue grasps; one lying otherwise gets grasps
-        derived for the pose it is in (:func:`~grasp_env.objects.grasp_hints.derive_grasps`).
-        A grasp is kept if the gripper, descending to where the script's depth rule puts it
-        (which reads whatever object lies under the rectangle), clears every neighbour by
-        :data:`~grasp_env.objects.grasp_hints.COLLISION_MARGIN`. Best first: grasps
-        clearing the neighbours by
-        :data:`~grasp_env.objects.grasp_hints.SAFE_CLEARANCE`, the highest object first
-        (the top of a pile before what it rests on), each object's grasps in its own order;
-        then the tighter ones, most clearance first.
 
-        Returns:
-            ``(N, 5)`` float32 rectangles and the ``(N,)`` index (into ``models``) of the
-            object of each.
-        """
-        gripper = gripper_geometry()
-        width, height = image_size
-        placed = [_in_table_frame(model, pos, rot, table_z)
-                  for model, (pos, rot) in zip(models, poses, strict=True)]
-        scene = PlacedObjects(placed)
-        ranked = []
-        for index, (model, (pos, rot), hulls) in enumerate(zip(models, poses, placed,
-                                                                strict=True)):
-            top = max(float(h[:, 2].max()) for h in hulls)
-            for rank, (xy, yaw, opening) in enumerate(_grasps_where_lying(model, pos, rot,
-                                                                          hulls)):
-                seen = scene.seen_surface(xy, yaw, opening)
-                pad_z = float(gripper.grasp_height(seen))
-                gap = scene.neighbour_clearance(index, xy, yaw, opening, pad_z)
-                if gap < COLLISION_MARGIN:
-                    continue
-                rect = pose_to_rectangle(
-                    np.array([xy[0], xy[1], seen + table_z]), yaw,
-                    float(reference_opening(opening)), gripper.pad_length, intrinsics,
-                    camera_pose)
-                if 0 <= rect[0] < width and 0 <= rect[1] < height:
-                    tight = gap < SAFE_CLEARANCE
-                    key = (tight, -gap if tight else -top, rank)
-                    ranked.append((key, rect, index))
-        ranked.sort(key=lambda entry: entry[0])
-        return (np.array([r for _, r, _ in ranked], dtype=np.float32).reshape(-1, 5),
-                np.array([i for _, _, i in ranked], dtype=np.int64))
+def reference_rectangles(
+    models: Sequence[ObjectModel],
+    poses: Sequence[tuple[np.ndarray, np.ndarray]],
+    table_z: float,
+    intrinsics: np.ndarray,
+    camera_pose: np.ndarray,
+    image_size: tuple[int, int],
+    hand: HandGeometry | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Image rectangles of grasps known to be good where the objects lie, best first.
+
+    An object resting as in its catalogue frame (tilted by at most
+    :data:`UPRIGHT_TILT`) keeps its catalogue grasps; one lying otherwise gets grasps
+    derived for the pose it is in (:func:`~grasp_env.objects.grasp_hints.derive_grasps`).
+    A grasp is kept if the gripper, descending to where the script's depth rule puts it
+    (which reads whatever object lies under the rectangle), clears every neighbour by
+    :data:`~grasp_env.objects.grasp_hints.COLLISION_MARGIN`. Best first: grasps
+    clearing the neighbours by
+    :data:`~grasp_env.objects.grasp_hints.SAFE_CLEARANCE`, the highest object first
+    (the top of a pile before what it rests on), each object's grasps in its own order;
+    then the tighter ones, most clearance first.
+
+    Returns:
+        ``(N, 5)`` float32 rectangles and the ``(N,)`` index (into ``models``) of the
+        object of each.
+    """
+    from grasp_env.robots import default_hand
+
+    hand = default_hand() if hand is None else hand
+    width, height = image_size
+    placed = [_in_table_frame(model, pos, rot, table_z)
+              for model, (pos, rot) in zip(models, poses, strict=True)]
+    scene = PlacedObjects(placed, hand)
+    ranked = []
+    for index, (model, (pos, rot), hulls) in enumerate(zip(models, poses, placed,
+                                                            strict=True)):
+        top = max(float(h[:, 2].max()) for h in hulls)
+        for rank, (xy, yaw, opening) in enumerate(_grasps_where_lying(model, pos, rot,
+                                                                      hulls, hand)):
+            seen = scene.seen_surface(xy, yaw, opening)
+            pad_z = float(hand.grasp_height(seen))
+            gap = scene.neighbour_clearance(index, xy, yaw, opening, pad_z)
+            if gap < COLLISION_MARGIN:
+                continue
+            rect = pose_to_rectangle(
+                np.array([xy[0], xy[1], seen + table_z]), yaw,
+                float(reference_opening(opening, hand)), hand.pad_length, intrinsics,
+                camera_pose)
+            if 0 <= rect[0] < width and 0 <= rect[1] < height:
+                tight = gap < SAFE_CLEARANCE
+                key = (tight, -gap if tight else -top, rank)
+                ranked.append((key, rect, index))
+    ranked.sort(key=lambda entry: entry[0])
+    return (np.array([r for _, r, _ in ranked], dtype=np.float32).reshape(-1, 5),
+            np.array([i for _, _, i in ranked], dtype=np.int64))
 
 
 def settle(scene: Scene, data: mujoco.MjData, indices: Sequence[int], max_seconds: float) -> int:
     """Step until the objects ``indices`` are at rest, for at most ``max_seconds``; returns
-    the steps run. Raises :class:`~grasp_env.execution.SimulationUnstable`."""
+    the steps run. Raises :class:`~grasp_env.execution.SimulationUnstable`, and ValueError
+    for a ``max_seconds`` beyond :data:`MAX_SETTLE_S`."""
+    check_duration("max_seconds", max_seconds, MAX_SETTLE_S)
     model = scene.model
     chunk = max(1, round(SETTLE_CHUNK_S / model.opt.timestep))
     limit = max(chunk, round(max_seconds / model.opt.timestep))
@@ -403,26 +532,26 @@ def _in_table_frame(model: ObjectModel, pos, rot, table_z: float) -> list[np.nda
     return [shift + np.asarray(h) @ np.asarray(rot).T for h in model.hulls]
 
 
-def _grasps_where_lying(model: ObjectModel, pos, rot, hulls) -> list[tuple]:
-    """``(xy, yaw, opening)`` (table frame) of the object's grasps as it lies."""
+def _grasps_where_lying(model: ObjectModel, pos, rot, hulls, hand: HandGeometry) -> list[tuple]:
+    """``(xy, yaw, opening)`` (table frame) of the object's grasps for ``hand`` as it lies."""
     rot = np.asarray(rot)
     if rot[2, 2] >= np.cos(UPRIGHT_TILT):
         grasps = []
-        for hint in model.grasps:
+        for hint in hand_grasps(model, hand):
             centre = np.asarray(pos) + rot @ hint.position
             axis = rot @ np.array([np.cos(hint.yaw), np.sin(hint.yaw), 0.0])
             grasps.append((centre[:2], float(np.arctan2(axis[1], axis[0])), hint.opening))
         return grasps
-    return [(h.position[:2], h.yaw, h.opening) for h in _derived(model.name, hulls)]
+    return [(h.position[:2], h.yaw, h.opening) for h in _derived(model.name, hulls, hand)]
 
 
-def _derived(name: str, hulls) -> tuple:
-    key = (name, b"".join(np.round(h, 6).tobytes() for h in hulls))
+def _derived(name: str, hulls, hand: HandGeometry) -> tuple:
+    key = (name, b"".join(np.round(h, 6).tobytes() for h in hulls), hand)
     if key not in _DERIVED:
         if len(_DERIVED) >= 256:
             _DERIVED.pop(next(iter(_DERIVED)))
-        _DERIVED[key] = derive_grasps(hulls)
+        _DERIVED[key] = derive_grasps(hulls, hand=hand)
     return _DERIVED[key]
 
 
-_DERIVED: dict = {}  # grasps derived for an object as it lies, by its placed hulls
+_DERIVED: dict = {}  # grasps derived for an object as it lies, by its placed hulls and hand

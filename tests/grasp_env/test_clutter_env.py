@@ -6,11 +6,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import grasp_env  # noqa: F401  (registers the envs)
-from grasp_env.clutter import WORKSPACE_HALF, ClutterTask
 from grasp_env.clutter_env import PyramidGraspClutterEnv
 from grasp_env.env import FAILURE_REASONS
 from grasp_env.objects import PAPER_OBJECTS, load_object
 from grasp_env.scene import build_scene, parking_spot
+from grasp_env.tasks.clutter import WORKSPACE_HALF, ClutterTask
 
 FAILURES = {None, *FAILURE_REASONS}
 # A rectangle on bare table 27 cm right of the centre, beyond the packed area and the
@@ -131,7 +131,7 @@ def test_consecutive_failures_and_attempt_limit_truncate():
 
 def test_fallen_objects_are_parked_and_the_rest_stay():
     task = ClutterTask(layout="packed", n_objects=2, objects=["comb", "cosmetic"])
-    scene = build_scene([load_object(name) for name in task.scene_objects])
+    scene = build_scene([load_object(name) for name in task.bodies])
     import mujoco
 
     data = mujoco.MjData(scene.model)
@@ -163,7 +163,7 @@ def test_reset_counts_every_object_on_the_table_or_fallen(paper_pile):
         ({"n_objects": 2.5}, "n_objects must be a whole number"),
         ({"max_attempts": 0}, "max_attempts must be"),
         ({"max_consecutive_failures": True}, "max_consecutive_failures must be"),
-        ({"objects": "everything"}, "objects must be one of"),
+        ({"objects": "everything"}, "unknown object 'everything'"),
         ({"objects": []}, "at least one object"),
         ({"objects": ["flashlight", "no_such_thing"]}, "unknown object 'no_such_thing'"),
         ({"objects": ["/no/such/mesh.obj"]}, "not found"),

@@ -95,7 +95,7 @@ def test_refused_rectangles(flashlight, rect, failure):
 
 def test_no_depth_under_rectangle(flashlight):
     flashlight.reset(seed=2)
-    flashlight._episode["obs"]["depth"][200:280, 280:360] = 0.0  # a sensor hole
+    flashlight.episode.obs["depth"][200:280, 280:360] = 0.0  # a sensor hole
     info = flashlight.execute_rectangle([319.5, 239.5, 0.0, 40.0, 30.0])
     assert info["failure"] == "no_depth"
 
@@ -129,7 +129,7 @@ def test_malformed_action_raises_and_env_stays_usable(flashlight, action, messag
 def test_unstable_simulation_is_reported_and_reset_recovers(flashlight):
     flashlight.reset(seed=5)
     slot = flashlight._slot
-    state = flashlight._episode["state"]
+    state = flashlight.episode.state
     # Corrupt the saved state with an absurd object velocity.
     nq = slot.scene.model.nq
     state[1 + nq + slot.scene.objects[0].qvel.start] = 1e12

@@ -100,7 +100,7 @@ def test_nothing_found_cannot_be_executed():
 
     env = PyramidGraspEnv(object="comb")
     env.reset(seed=0)
-    empty = make("global").search({**env.unwrapped._episode["obs"],
+    empty = make("global").search({**env.unwrapped.episode.obs,
                                    "depth": np.zeros((480, 640), np.float32)})
     with pytest.raises(ValueError, match="finite"):
         env.step(empty.rectangle)

@@ -1,4 +1,5 @@
-"""grasp_env.task: the single-object task's spawning, success rule, reward and references."""
+"""grasp_env.tasks.single: the single-object task's spawning, success rule, reward and
+references."""
 
 import mujoco
 import numpy as np
@@ -10,7 +11,8 @@ from grasp_env.execution import ExecutionResult
 from grasp_env.objects import catalogue, load_object
 from grasp_env.objects.grasp_hints import reference_opening
 from grasp_env.scene import build_scene
-from grasp_env.task import SUCCESS_LIFT, SingleObjectTask
+from grasp_env.tasks.base import SUCCESS_LIFT
+from grasp_env.tasks.single import SingleObjectTask, reference_rectangles
 
 
 @pytest.mark.parametrize("result, success, failure", [
@@ -23,10 +25,10 @@ from grasp_env.task import SUCCESS_LIFT, SingleObjectTask
 ])
 def test_success_rule(result, success, failure):
     task = SingleObjectTask(["comb"])
-    outcome = task.outcome(result)
+    outcome = task.judge(result)
     assert (outcome.success, outcome.failure) == (success, failure)
-    assert task.reward(outcome.success) == (1.0 if success else 0.0)
-    assert task.terminated(outcome.success)
+    assert task.reward(outcome) == (1.0 if success else 0.0)
+    assert task.episode_end() == (True, False)
 
 
 def test_spawn_places_the_object_in_its_box_and_is_seeded():
@@ -58,7 +60,7 @@ def test_reference_rectangles_name_their_object():
     camera = np.eye(4)
     camera[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking straight down
     camera[:3, 3] = [0.0, 0.0, 1.55]
-    rects, owners = SingleObjectTask.reference_rectangles(models, poses, k, camera, (640, 480))
+    rects, owners = reference_rectangles(models, poses, k, camera, (640, 480))
     assert rects.shape == (len(owners), 5) and rects.dtype == np.float32
     assert list(owners) == [0] * len(models[0].grasps) + [1] * len(models[1].grasps)
     assert np.all(rects[owners == 0, 0] < 319.5) and np.all(rects[owners == 1, 0] > 319.5)
