@@ -12,7 +12,8 @@ one pixel only, so the loss is read there (VGN's trick; positives and negatives 
 binary cross-entropy of the quality at the trial's centre against its label, and, on
 successful trials only, the squared errors of ``cos 2 theta``, ``sin 2 theta`` and the
 opening against the trial's rectangle. Each training image is rotated by a random angle
-(the trials' angles turn with it), flipped half the time and shifted a few pixels.
+(the trials' angles turn with it), flipped half the time and cropped (``--crop``) around a
+random trial.
 
 Scenes are split, never their trials: a share of them is held out for the report (held-out
 scenes), another share steers early stopping (the best epoch by ROC AUC of the quality at
@@ -141,26 +142,40 @@ def load_scenes(directory, colour: bool, canvas: bool, progress: bool = True) ->
     return out
 
 
-def augment(image: np.ndarray, trials: np.ndarray, rng: np.random.Generator):
-    """A random rotation, flip and shift of a canvas into an :data:`INPUT_SIZE` input, and
-    its trials mapped alike (those that leave the input dropped)."""
+def augment(image: np.ndarray, trials: np.ndarray, rng: np.random.Generator,
+            size: int = INPUT_SIZE):
+    """A random rotation, flip and placement of a canvas into a ``size`` input, and its trials
+    mapped alike (those that leave the input dropped).
+
+    The input is placed around a random trial (at a random spot of its middle half), as far
+    from the canvas's centre as keeps the whole input inside the canvas's inscribed circle:
+    with ``size`` = :data:`INPUT_SIZE` that is :data:`SHIFT` pixels, the agent's view shifted;
+    smaller inputs (training crops) reach further out.
+    """
     side = image.shape[0]
     turn = rng.uniform(0.0, 360.0)
     flip = rng.random() < 0.5
-    shift = rng.uniform(-SHIFT, SHIFT, 2)
     rotation = np.vstack([cv2.getRotationMatrix2D((side / 2, side / 2), turn, 1.0), [0, 0, 1]])
     mirror = np.array([[-1.0, 0, side], [0, 1, 0], [0, 0, 1]]) if flip else np.eye(3)
-    offset = (INPUT_SIZE - side) / 2
-    place = np.array([[1.0, 0, offset + shift[0]], [0, 1, offset + shift[1]], [0, 0, 1]])
-    matrix = (place @ rotation @ mirror)[:2]
-    warped = cv2.warpAffine(image.astype(np.float32), matrix, (INPUT_SIZE, INPUT_SIZE),
+    offset = (size - side) / 2  # the canvas's centre to the input's
+    centred = np.array([[1.0, 0, offset], [0, 1, offset], [0, 0, 1]]) @ rotation @ mirror
+    shift = rng.uniform(-SHIFT, SHIFT, 2)
+    if len(trials):
+        target = trials[rng.integers(len(trials)), :2] @ centred[:2, :2].T + centred[:2, 2]
+        shift = rng.uniform(size / 4, 3 * size / 4, 2) - target
+    reach = max(side / 2 - size / np.sqrt(2), 0.0)
+    length = float(np.hypot(*shift))
+    if length > reach:
+        shift *= reach / length
+    matrix = (np.array([[1.0, 0, shift[0]], [0, 1, shift[1]], [0, 0, 1]]) @ centred)[:2]
+    warped = cv2.warpAffine(image.astype(np.float32), matrix, (size, size),
                             flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                             borderValue=0)
-    warped = warped.reshape(INPUT_SIZE, INPUT_SIZE, -1)
+    warped = warped.reshape(size, size, -1)
     centres = trials[:, :2] @ matrix[:, :2].T + matrix[:, 2]
     angles, widths = transformed_angles(matrix[:, :2], trials[:, 2], trials[:, 3])
     moved = np.column_stack([centres, angles, widths, trials[:, 4]]).astype(np.float32)
-    inside = np.all((centres >= 0) & (centres < INPUT_SIZE), axis=1)
+    inside = np.all((centres >= 0) & (centres < size), axis=1)
     return np.moveaxis(warped, 2, 0), moved[inside]
 
 
@@ -279,6 +294,9 @@ class DenseTrainConfig:
     """Feed the colour too (the height and reading-mask channels always)."""
     channels: tuple[int, int, int] = DEFAULT_CHANNELS
     """Feature channels of the network (first, second, deep)."""
+    crop: int = 112
+    """Side of the training inputs (multiple of 4, at most the agent's 160): crops around
+    the trials, half the pixels of the whole view for the same supervision."""
     epochs: int = 40
     batch_size: int = 16
     """Scenes per batch (each with all its trials)."""
@@ -318,6 +336,9 @@ class DenseTrainConfig:
                 and self.test_fraction + self.validation_fraction < 1):
             raise ValueError("--test-fraction and --validation-fraction must be in (0, 1) "
                              "and sum to less than 1")
+        if not (16 <= self.crop <= INPUT_SIZE and self.crop % 4 == 0):
+            raise ValueError(f"--crop must be a multiple of 4 in [16, {INPUT_SIZE}], got "
+                             f"{self.crop}")
         if len(self.channels) != 3 or min(self.channels) < 1:
             raise ValueError(f"--channels must be three positive counts, got {self.channels}")
         if self.lr <= 0 or self.weight_decay < 0 or self.time_limit < 0:
@@ -408,10 +429,10 @@ def train(config: DenseTrainConfig) -> dict[str, Any]:
         batches = range(0, len(order), config.batch_size)
         for start in tqdm(batches, desc=f"epoch {epoch}", unit="batch",
                           disable=not config.progress, leave=False):
-            pairs = [augment(fit_scenes.images[i], fit_scenes.trials[i], rng)
+            pairs = [augment(fit_scenes.images[i], fit_scenes.trials[i], rng, config.crop)
                      for i in order[start : start + config.batch_size]]
             x, trials, mask = batch_tensors(*zip(*pairs, strict=True))
-            losses = trial_losses(net(x), trials, mask, INPUT_SIZE, positive_weight)
+            losses = trial_losses(net(x), trials, mask, config.crop, positive_weight)
             loss = losses["quality"] + losses["angle"] + losses["width"]
             optimiser.zero_grad()
             loss.backward()

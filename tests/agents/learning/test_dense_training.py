@@ -43,7 +43,9 @@ def bar_canvas(x, y, angle, length=30):
     """A canvas (height channel) with a bar of ``length`` along ``angle`` through (x, y)."""
     image = np.zeros((CANVAS, CANVAS, 2), np.float16)
     for t in np.linspace(-length / 2, length / 2, 4 * length):
-        image[int(round(y - t * np.sin(angle))), int(round(x + t * np.cos(angle))), 0] = 1
+        for w in (-1.0, 0.0, 1.0):  # 3 pixels thick: it survives bilinear resampling
+            row = int(round(y - t * np.sin(angle) + w * np.cos(angle)))
+            image[row, int(round(x + t * np.cos(angle) + w * np.sin(angle))), 0] = 1
     return image
 
 
@@ -62,7 +64,16 @@ def test_augmentation_moves_the_trials_with_the_image():
                  for t in (-10, -5, 5, 10)]
         across = [image[0, int(round(my - t * np.cos(mangle))), int(round(mx - t * np.sin(mangle)))]
                   for t in (-10, 10)]
-        assert min(along) > 0.2 and max(across) < 0.05
+        assert min(along) > 0.5 and max(across) < 0.05
+
+
+def test_training_crops_lie_around_a_trial():
+    rng = np.random.default_rng(5)
+    trials = np.array([[60.0, 180.0, 0.3, 20.0, 1.0]], np.float32)  # far off the centre
+    for _ in range(5):
+        image, moved = augment(bar_canvas(60, 180, 0.3), trials, rng, size=64)
+        assert image.shape == (2, 64, 64) and len(moved) == 1
+        assert np.all((moved[0, :2] >= 16) & (moved[0, :2] <= 48))
 
 
 def test_trials_outside_the_input_are_dropped():
