@@ -28,6 +28,8 @@ from __future__ import annotations
 import functools
 import json
 import os
+import warnings
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +46,7 @@ from grasp_env.objects.meshes import (
     geometry_hash,
     load_hulls,
     load_mesh_file,
+    open_volume,
     total_volume,
 )
 from grasp_env.objects.paper import PAPER_CATALOGUE, build_paper_object
@@ -215,8 +218,7 @@ def _load_user_mesh(
     pieces = convex_pieces(mesh, budget=DECOMPOSE_BUDGET, source=path)
     hulls = flatten_base(pieces, FLAT_BASE_TOLERANCE)
     if mass is None:
-        volume = abs(float(mesh.volume)) if mesh.is_watertight else total_volume(hulls)
-        mass = (density or DEFAULT_DENSITY) * volume
+        mass = (density or DEFAULT_DENSITY) * _mesh_volume(mesh, path)
     textured = textured_obj_visual(path, shift, len(mesh.faces))
     if textured is not None:
         visual = textured
@@ -230,6 +232,22 @@ def _load_user_mesh(
     )
 
 
+def _mesh_volume(mesh, path: str) -> float:
+    """A user mesh's volume (m^3): its own if it is closed, else (with a warning naming the
+    file) the one :func:`~grasp_env.objects.meshes.open_volume` finds."""
+    if mesh.is_watertight:
+        return abs(float(mesh.volume))
+    volume, how = open_volume(mesh)
+    source = "with its holes closed" if how == "closed" else "of its convex hull"
+    warnings.warn(
+        f"{path}: the mesh is not closed (not watertight), so it encloses no definite volume; "
+        f"its mass is taken from the volume {source}, {volume * 1e6:.4g} cm^3 (pass mass= to "
+        "set it)",
+        stacklevel=4,
+    )
+    return volume
+
+
 def _read_ycb(name: str):
     short = name[len(YCB_PREFIX) :]
     if short not in YCB_OBJECTS:
@@ -237,21 +255,35 @@ def _read_ycb(name: str):
     folder = asset_path("objects", "ycb", short)
     if not (folder / "meta.json").is_file():
         raise ObjectLoadError(f"{folder}: YCB assets missing; run tools/prepare_ycb.py")
-    meta = json.loads((folder / "meta.json").read_text())
+    # A damaged asset (a truncated download, an edit) names its file: prepare_ycb remakes it.
+    redo = "; run tools/prepare_ycb.py"
+    try:
+        meta = json.loads((folder / "meta.json").read_text())
+        rgba, mass = tuple(meta["rgba"]), float(meta["mass"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise ObjectLoadError(f"{folder / 'meta.json'}: unreadable ({error}){redo}") from error
     if "texture_px" not in meta:
-        raise ObjectLoadError(f"{folder}: YCB assets without a texture; run tools/prepare_ycb.py")
-    with np.load(folder / "visual.npz") as data:
-        visual = VisualMesh(
-            vertices=data["vertices"],
-            faces=data["faces"],
-            material=Material(
-                specular=0.15, shininess=0.2, texture=_read_png(folder / "texture.png")
-            ),
-            texcoords=data["texcoords"],
-            face_texcoords=data["face_texcoords"],
-        )
-    hulls = flatten_base(load_hulls(folder / "hulls.npz"), FLAT_BASE_TOLERANCE)
-    return hulls, (visual,), tuple(meta["rgba"]), float(meta["mass"])
+        raise ObjectLoadError(f"{folder}: YCB assets without a texture{redo}")
+    try:
+        with np.load(folder / "visual.npz", allow_pickle=False) as data:
+            visual = VisualMesh(
+                vertices=data["vertices"],
+                faces=data["faces"],
+                material=Material(
+                    specular=0.15, shininess=0.2, texture=_read_png(folder / "texture.png")
+                ),
+                texcoords=data["texcoords"],
+                face_texcoords=data["face_texcoords"],
+            )
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as error:
+        if isinstance(error, ObjectLoadError):
+            raise
+        raise ObjectLoadError(f"{folder / 'visual.npz'}: unreadable ({error}){redo}") from error
+    try:
+        hulls = load_hulls(folder / "hulls.npz")
+    except ObjectLoadError as error:
+        raise ObjectLoadError(f"{error}{redo}") from error
+    return flatten_base(hulls, FLAT_BASE_TOLERANCE), (visual,), rgba, mass
 
 
 def _read_png(path: Path) -> np.ndarray:

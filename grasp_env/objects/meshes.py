@@ -35,12 +35,14 @@ from scipy.spatial import ConvexHull, QhullError
 from grasp_env.files import write_atomically
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply")
-MIN_EXTENT = 0.005  # m: anything smaller cannot be grasped or seen
+# m: a mesh must be this wide somewhere: a smaller one cannot be grasped or seen
+MIN_EXTENT = 0.01
 MAX_EXTENT = 1.0  # m: a bigger "object" is almost surely in millimetres
 CONVEX_VOLUME_RATIO = 0.97  # volume / hull volume above this counts as convex
 MIN_HULL_VOLUME = 1e-9  # m^3 (1 mm^3): smaller CoACD fragments are dropped
 DEFAULT_THRESHOLD = 0.06  # CoACD concavity threshold
 DEFAULT_MAX_HULLS = 24
+SMALL_HOLES = 0.05  # holes closed on loading add at most this fraction to the mesh's area
 MAX_FACES = 50_000  # loaded meshes above this are simplified (visual quality is still ample)
 DECOMPOSE_BUDGET = 25.0  # s for the full CoACD run of a user mesh (decompose's default: none)
 COARSE_BUDGET = 10.0  # s for the coarse retry after the full run ran out of time
@@ -95,15 +97,80 @@ def load_mesh_file(path: str | os.PathLike, max_faces: int = MAX_FACES) -> trime
         raise ObjectLoadError(f"{path}: unreadable mesh file ({error})") from error
     if not isinstance(loaded, trimesh.Trimesh):
         raise ObjectLoadError(f"{path}: file holds no triangle mesh")
-    if not loaded.is_watertight and len(loaded.faces):
+    _check_extent(loaded, str(path))  # before any repair: a tiny or huge mesh says so first
+    if not loaded.is_watertight:
         # STL stores every triangle's corners separately: merged, a closed surface shows.
         merged = trimesh.Trimesh(loaded.vertices, loaded.faces, process=True)
         if merged.is_watertight or len(merged.faces) > max_faces:  # decimation needs it too
             loaded = merged
-    if len(loaded.faces) > max_faces and np.all(np.isfinite(loaded.vertices)):
+        else:
+            loaded = _filled(loaded, merged, str(path))
+    if len(loaded.faces) > max_faces:
         loaded = simplify(loaded, max_faces, str(path))  # before validate_mesh's hull
     validate_mesh(loaded, str(path))
-    return loaded
+    return orient_outward(loaded, str(path))
+
+
+def _filled(mesh: trimesh.Trimesh, merged: trimesh.Trimesh, source: str) -> trimesh.Trimesh:
+    """``mesh`` with its holes closed (warning naming ``source``) when a few small ones
+    (:data:`SMALL_HOLES` of its surface at most) are all that keep it open: a lost triangle
+    is a defect, a missing lid a shape (an open box, a bowl's shell), kept as it is."""
+    filled = _closed(merged)
+    if filled is None or filled.area - merged.area > SMALL_HOLES * merged.area:
+        return mesh
+    warnings.warn(
+        f"{source}: the mesh had holes; closed them with {len(filled.faces) - len(merged.faces)} "
+        "faces",
+        stacklevel=3,
+    )
+    return filled
+
+
+def _closed(mesh: trimesh.Trimesh) -> trimesh.Trimesh | None:
+    """``mesh`` (vertices merged) with its triangle and quad holes filled, if that closes
+    it; else None."""
+    filled = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)
+    trimesh.repair.fill_holes(filled)
+    return filled if filled.is_watertight else None
+
+
+def open_volume(mesh: trimesh.Trimesh) -> tuple[float, str]:
+    """The volume (m^3) of a mesh that is not closed, and how it was found: ``"closed"``,
+    its volume with its holes filled where that closes it, else ``"hull"``, its convex
+    hull's (an upper bound: an open surface encloses no definite volume)."""
+    filled = _closed(mesh)
+    if filled is not None:
+        return abs(float(filled.volume)), "closed"
+    return hull_volume(mesh.vertices), "hull"
+
+
+def signed_volume(mesh: trimesh.Trimesh) -> float:
+    """The volume the faces enclose, negative when they face inwards (m^3; for an open mesh
+    the same sum taken about its centroid, whose sign still tells in from out)."""
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    a, b, c = (vertices[np.asarray(mesh.faces)[:, i]] for i in range(3))
+    centre = vertices.mean(axis=0)
+    return float(np.einsum("ij,ij->", np.cross(b - a, c - a), (a + b + c) / 3 - centre) / 6)
+
+
+def orient_outward(mesh: trimesh.Trimesh, source: str, warn: bool = True) -> trimesh.Trimesh:
+    """``mesh`` with its faces wound consistently and facing outwards.
+
+    An inside-out mesh renders see-through (faces are drawn from the front only) and
+    collides wrongly, so it is turned (in place) with a warning naming ``source`` unless
+    ``warn`` is False; so are faces wound against their neighbours.
+    """
+    if not mesh.is_winding_consistent:
+        trimesh.repair.fix_winding(mesh)
+        if warn and mesh.is_winding_consistent:
+            warnings.warn(f"{source}: some faces were wound against their neighbours; "
+                          "re-wound them", stacklevel=2)
+    if signed_volume(mesh) < 0:
+        mesh.invert()
+        if warn:
+            warnings.warn(f"{source}: the mesh was inside out (its faces pointed inwards); "
+                          "turned it outwards", stacklevel=2)
+    return mesh
 
 
 def simplify(
@@ -132,9 +199,19 @@ def simplify(
 
 def validate_mesh(mesh: trimesh.Trimesh, source: str) -> None:
     """Raise :class:`ObjectLoadError` naming ``source`` if ``mesh`` is unusable."""
+    extent = _check_extent(mesh, source)
+    if extent.min() <= 0.0 or mesh.area <= 0.0:
+        raise ObjectLoadError(f"{source}: mesh is flat (zero extent along one axis)")
+    if hull_volume(mesh.vertices) <= MIN_HULL_VOLUME:
+        raise ObjectLoadError(f"{source}: mesh encloses no volume")
+
+
+def _check_extent(mesh: trimesh.Trimesh, source: str) -> np.ndarray:
+    """The mesh's bounding-box extent, or :class:`ObjectLoadError` naming ``source`` and the
+    limit if it has no faces or vertices that are not finite, or it is too small or too big
+    (:data:`MIN_EXTENT`, :data:`MAX_EXTENT`)."""
     vertices = np.asarray(mesh.vertices)
-    faces = np.asarray(mesh.faces)
-    if len(vertices) == 0 or len(faces) == 0:
+    if len(vertices) == 0 or len(mesh.faces) == 0:
         raise ObjectLoadError(f"{source}: mesh has no faces")
     if not np.all(np.isfinite(vertices)):
         raise ObjectLoadError(f"{source}: mesh has non-finite vertices")
@@ -145,11 +222,12 @@ def validate_mesh(mesh: trimesh.Trimesh, source: str) -> None:
             "meshes must be in metres"
         )
     if extent.max() < MIN_EXTENT:
-        raise ObjectLoadError(f"{source}: mesh is {extent.max():.3g} m across (< {MIN_EXTENT} m)")
-    if extent.min() <= 0.0 or mesh.area <= 0.0:
-        raise ObjectLoadError(f"{source}: mesh is flat (zero extent along one axis)")
-    if hull_volume(vertices) <= MIN_HULL_VOLUME:
-        raise ObjectLoadError(f"{source}: mesh encloses no volume")
+        raise ObjectLoadError(
+            f"{source}: mesh is {1000 * extent.max():.3g} mm across at most; an object must be "
+            f"at least {1000 * MIN_EXTENT:g} mm across (smaller ones cannot be grasped or "
+            "seen); meshes must be in metres"
+        )
+    return extent
 
 
 def hull_volume(vertices: np.ndarray) -> float:
@@ -345,15 +423,18 @@ def convex_pieces(
     key = geometry_hash(mesh, "coacd", threshold, max_hulls, budget, fallback)
     cache_file = cache_dir() / f"hulls-{key}.npz"
     if use_cache and cache_file.is_file():
-        with np.load(cache_file) as data:
-            method = str(data["method"]) if "method" in data.files else "coacd"
-        if method != "coacd":
-            warnings.warn(
-                f"{source}: using the cached {method!r} fallback decomposition (the full CoACD "
-                f"run did not finish when it was made); delete {cache_file} to retry",
-                stacklevel=2,
-            )
-        return load_hulls(cache_file)
+        try:
+            hulls, method = read_hull_file(cache_file)
+        except ObjectLoadError as error:  # truncated by a full disk, edited, not ours ...
+            warnings.warn(f"{error}; decomposing {source} again", stacklevel=2)
+        else:
+            if method != "coacd":
+                warnings.warn(
+                    f"{source}: using the cached {method!r} fallback decomposition (the full "
+                    f"CoACD run did not finish when it was made); delete {cache_file} to retry",
+                    stacklevel=2,
+                )
+            return hulls
     hulls, method = decompose(
         mesh, threshold=threshold, max_hulls=max_hulls, budget=budget, source=source
     )
@@ -371,9 +452,31 @@ def save_hulls(path: Path, hulls: tuple[np.ndarray, ...], method: str | None = N
 
 
 def load_hulls(path: Path) -> tuple[np.ndarray, ...]:
-    """Read hull vertex arrays written by :func:`save_hulls`, in order."""
-    with np.load(path) as data:
-        return tuple(data[key] for key in sorted(data.files) if key.startswith("hull_"))
+    """Read hull vertex arrays written by :func:`save_hulls`, in order.
+
+    Raises :class:`ObjectLoadError` naming the file if it is unreadable (truncated, not a
+    hull file) or holds no usable hulls.
+    """
+    return read_hull_file(path)[0]
+
+
+def read_hull_file(path: Path) -> tuple[tuple[np.ndarray, ...], str]:
+    """The hulls and the :func:`decompose` method (``"coacd"`` if not recorded) of a file
+    written by :func:`save_hulls`; :class:`ObjectLoadError` naming it if it is unusable."""
+    import zipfile
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            keys = sorted(key for key in data.files if key.startswith("hull_"))
+            hulls = tuple(np.asarray(data[key], dtype=np.float64) for key in keys)
+            method = str(data["method"]) if "method" in data.files else "coacd"
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as error:
+        raise ObjectLoadError(f"{path}: unreadable hull file ({type(error).__name__}: "
+                              f"{error})") from error
+    if not hulls or any(h.ndim != 2 or h.shape[1] != 3 or len(h) < 4
+                        or not np.all(np.isfinite(h)) for h in hulls):
+        raise ObjectLoadError(f"{path}: hull file without usable hulls")
+    return hulls, method
 
 
 def mass_properties(

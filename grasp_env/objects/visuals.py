@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from grasp_env.objects.meshes import orient_outward
+
 MAX_TEXTURE_PX = 1024  # a user mesh's texture is downscaled to this (software rendering cost)
 
 
@@ -202,21 +204,60 @@ def fit_texture(image: np.ndarray, max_px: int = MAX_TEXTURE_PX) -> np.ndarray:
     return image
 
 
+def obj_texture_problem(path: str | Path) -> str | None:
+    """Why the OBJ at ``path`` cannot show the texture its material library asks for (a
+    missing MTL, a missing or unreadable image: each named), or None if nothing is amiss
+    (or it asks for no texture)."""
+    import cv2
+
+    path = Path(path)
+    with open(path, errors="replace") as handle:
+        libraries = [line.split(None, 1)[1].strip() for line in handle
+                     if line.startswith("mtllib") and len(line.split(None, 1)) == 2]
+    for library in libraries:
+        mtl = path.parent / library
+        if not mtl.is_file():
+            return f"{path}: its material library {mtl} is missing"
+        for line in mtl.read_text(errors="replace").splitlines():
+            words = line.split()
+            if len(words) < 2 or words[0].lower() != "map_kd":
+                continue
+            image = mtl.parent / words[-1]  # options (-s, -o ...) come before the file name
+            if not image.is_file():
+                return f"{mtl}: its texture image {image} is missing"
+            if cv2.imread(str(image), cv2.IMREAD_UNCHANGED) is None:
+                return f"{image}: unreadable texture image (corrupt or not an image)"
+    return None
+
+
 def textured_obj_visual(path: str, shift: np.ndarray, n_faces: int) -> VisualMesh | None:
     """The textured visual of an OBJ with an MTL and an image, moved by ``shift``; None if
     the file has no texture. ``n_faces`` is the face count of the collision mesh: a textured
-    mesh that was simplified for loading keeps its full detail only up to that count."""
+    mesh that was simplified for loading keeps its full detail only up to that count.
+
+    An OBJ whose MTL or image is missing or unreadable gets None and a warning naming the
+    file (it renders in one colour), as does one whose faces are wound inwards, turned
+    outwards here as the collision mesh was
+    (:func:`~grasp_env.objects.meshes.orient_outward`).
+    """
     if Path(path).suffix.lower() != ".obj":
+        return None
+    problem = obj_texture_problem(path)
+    if problem is not None:
+        warnings.warn(f"{problem}; rendered in one colour instead", stacklevel=2)
         return None
     try:
         textured = trimesh.load(path, force="mesh", process=False)
-    except Exception:  # the geometry loaded already; a broken MTL only loses the texture
+    except Exception as error:  # the geometry loaded already: only the texture is lost
+        warnings.warn(f"{path}: cannot read its texture ({error}); rendered in one colour "
+                      "instead", stacklevel=2)
         return None
     visual = getattr(textured, "visual", None)
     image = getattr(getattr(visual, "material", None), "image", None)
     uv = getattr(visual, "uv", None)
     if image is None or uv is None or len(uv) != len(textured.vertices):
         return None
+    textured = orient_outward(textured, path, warn=False)
     if len(textured.faces) > n_faces:
         warnings.warn(
             f"{path}: {len(textured.faces)} faces is more than the {n_faces} it was simplified "

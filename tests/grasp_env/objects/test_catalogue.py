@@ -289,3 +289,89 @@ def test_compiled_meshes_sit_where_the_model_puts_them():
         world = local @ data.geom_xmat[geom].reshape(3, 3).T + data.geom_xpos[geom]
         np.testing.assert_allclose(world.min(axis=0), vertices.min(axis=0), atol=1e-6)
         np.testing.assert_allclose(world.max(axis=0), vertices.max(axis=0), atol=1e-6)
+
+
+# -- damaged and unusual user meshes (each a probe of issue 26) -----------------------------
+
+
+def test_a_holed_box_keeps_its_mass_with_a_warning(tmp_path, cache_dir, monkeypatch):
+    # The probe: a 4 x 4 x 4.5 cm box missing a triangle weighed 0.015 kg, not 0.036.
+    box = trimesh.creation.box((0.04, 0.04, 0.045))
+    path = tmp_path / "holed.stl"
+    trimesh.Trimesh(box.vertices, box.faces[1:], process=False).export(path)
+    monkeypatch.setattr(catalogue, "DECOMPOSE_BUDGET", 0.01)  # an open mesh: CoACD is slow
+    monkeypatch.setattr(objects.meshes, "COARSE_BUDGET", 0.01)
+    with pytest.warns(UserWarning) as record:
+        model = load_object(str(path))
+    assert any(re.search(r"holed.stl: the mesh is not closed.*holes closed.*72 cm\^3",
+                         str(w.message)) for w in record)
+    assert model.mass == pytest.approx(DEFAULT_DENSITY * 0.04 * 0.04 * 0.045, rel=1e-4)
+
+
+def test_an_open_surface_weighs_its_hull_with_a_warning():
+    # Two adjacent faces gone: no small hole to close, the volume is the hull's.
+    box = trimesh.creation.box((0.04, 0.04, 0.045))
+    keep = (box.face_normals[:, 2] < 0.9) & (box.face_normals[:, 0] < 0.9)
+    shell = trimesh.Trimesh(box.vertices, box.faces[keep])
+    assert not shell.is_watertight
+    with pytest.warns(UserWarning, match="shell.obj: the mesh is not closed.*convex hull.*mass="):
+        volume = catalogue._mesh_volume(shell, "shell.obj")
+    assert volume == pytest.approx(0.04 * 0.04 * 0.045)
+
+
+def test_an_inside_out_mesh_loads_outwards(tmp_path, cache_dir):
+    box = trimesh.creation.box((0.06, 0.04, 0.03))
+    box.invert()
+    path = tmp_path / "inverted.obj"
+    box.export(path)
+    with pytest.warns(UserWarning, match="inverted.obj: the mesh was inside out"):
+        model = load_object(str(path))
+    (visual,) = model.visual
+    rendered = trimesh.Trimesh(visual.vertices, visual.faces)
+    assert rendered.volume == pytest.approx(0.06 * 0.04 * 0.03)  # faces outward: not see-through
+    assert model.mass == pytest.approx(DEFAULT_DENSITY * 0.06 * 0.04 * 0.03)
+
+
+@pytest.mark.parametrize("size", [0.005, 0.0099])
+def test_a_tiny_mesh_is_refused_naming_the_limit(tmp_path, cache_dir, size):
+    path = tmp_path / "tiny.obj"
+    trimesh.creation.box((size, size, size)).export(path)
+    with pytest.raises(ObjectLoadError, match="tiny.obj: .*at least 10 mm across"):
+        load_object(str(path))
+
+
+def test_a_low_plate_loads_without_grasps_instead_of_crashing(tmp_path, cache_dir):
+    path = tmp_path / "plate.obj"
+    trimesh.creation.box((0.03, 0.03, 0.004)).export(path)  # lower than the pads can hold
+    assert load_object(str(path)).grasps == ()
+
+
+def test_a_truncated_decomposition_cache_is_rebuilt_with_a_warning(tmp_path, cache_dir):
+    path = tmp_path / "ell.obj"
+    l_shape().export(path)
+    model = load_object(str(path))
+    (cached,) = cache_dir.glob("hulls-*.npz")
+    cached.write_bytes(cached.read_bytes()[:100])
+    catalogue._load_user_mesh.cache_clear()
+    with pytest.warns(UserWarning, match=rf"{cached.name}: unreadable hull file.*again"):
+        again = load_object(str(path))
+    assert len(again.hulls) == len(model.hulls)
+    assert len(objects.meshes.load_hulls(cached)) == len(model.hulls)  # rewritten whole
+
+
+def test_a_damaged_ycb_asset_names_its_file(tmp_path, monkeypatch):
+    import shutil
+
+    folder = tmp_path / "objects" / "ycb" / "077_rubiks_cube"
+    shutil.copytree(asset_path("objects", "ycb", "077_rubiks_cube"), folder)
+    (folder / "hulls.npz").write_bytes((folder / "hulls.npz").read_bytes()[:50])
+    monkeypatch.setattr(catalogue, "asset_path", lambda *parts: tmp_path.joinpath(*parts))
+    catalogue._load_catalogue.cache_clear()
+    try:
+        with pytest.raises(ObjectLoadError, match="hulls.npz: unreadable.*prepare_ycb"):
+            load_object("ycb:077_rubiks_cube")
+        (folder / "visual.npz").write_bytes(b"")
+        with pytest.raises(ObjectLoadError, match="visual.npz: unreadable.*prepare_ycb"):
+            load_object("ycb:077_rubiks_cube")
+    finally:
+        catalogue._load_catalogue.cache_clear()

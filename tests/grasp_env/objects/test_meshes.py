@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from grasp_env.objects import meshes
 from grasp_env.objects.meshes import (
     ObjectLoadError,
     flatten_base,
@@ -87,7 +88,7 @@ def _extrude_l():
     [
         (np.zeros((0, 3)), np.zeros((0, 3), dtype=int), "no faces"),
         (np.array([[0, 0, 0], [np.nan, 0, 0], [0, 1, 0.0]]) * 0.05, [[0, 1, 2]], "non-finite"),
-        (box_points([0, 0, 0], [0.002, 0.002, 0.002]), [[0, 1, 2]], "< 0.005"),
+        (box_points([0, 0, 0], [0.002, 0.002, 0.002]), [[0, 1, 2]], "at least 10 mm"),
         (box_points([0, 0, 0], [0.05, 0.05, 0.0]), [[0, 1, 2]], "flat"),
     ],
 )
@@ -139,3 +140,90 @@ def test_hull_files_keep_the_decomposition_method_apart_from_the_hulls(tmp_path)
     np.testing.assert_array_equal(loaded, hulls[0])
     with np.load(tmp_path / "hulls.npz") as data:
         assert str(data["method"]) == "coarse"
+
+
+# -- repairs and refusals of user meshes (each a probe of issue 26) -------------------------
+
+
+def test_an_inside_out_mesh_is_turned_outwards_with_a_warning(tmp_path):
+    box = trimesh.creation.box((0.06, 0.04, 0.03))
+    box.invert()
+    path = tmp_path / "inverted.obj"
+    box.export(path)
+    with pytest.warns(UserWarning, match="inverted.obj: the mesh was inside out"):
+        mesh = load_mesh_file(path)
+    assert mesh.volume == pytest.approx(0.06 * 0.04 * 0.03)
+    top = mesh.triangles_center[:, 2] > 0.0149
+    assert np.all(mesh.face_normals[top, 2] > 0.99)
+
+
+def test_faces_wound_against_their_neighbours_are_rewound(tmp_path):
+    box = trimesh.creation.box((0.06, 0.04, 0.03))
+    faces = box.faces.copy()
+    faces[:3] = faces[:3, ::-1]
+    path = tmp_path / "mixed.obj"
+    trimesh.Trimesh(box.vertices, faces, process=False).export(path)
+    with pytest.warns(UserWarning, match="mixed.obj: some faces were wound against"):
+        mesh = load_mesh_file(path)
+    assert mesh.is_winding_consistent and mesh.volume == pytest.approx(0.06 * 0.04 * 0.03)
+
+
+def test_a_closed_outward_mesh_is_left_as_it_is(tmp_path, recwarn):
+    box = trimesh.creation.box((0.06, 0.04, 0.03))
+    path = tmp_path / "box.obj"
+    box.export(path)
+    mesh = load_mesh_file(path)
+    np.testing.assert_array_equal(mesh.faces, box.faces)
+    assert not recwarn.list
+
+
+def fine_box(missing: int) -> trimesh.Trimesh:
+    """A 4 x 4 x 4.5 cm box of 192 faces, its first ``missing`` faces gone."""
+    box = trimesh.creation.box((0.04, 0.04, 0.045)).subdivide().subdivide()
+    return trimesh.Trimesh(box.vertices, box.faces[missing:], process=False)
+
+
+@pytest.mark.parametrize("missing", [1, 2])
+def test_small_holes_are_closed_with_a_warning(tmp_path, missing):
+    path = tmp_path / "holed.stl"
+    fine_box(missing).export(path)
+    with pytest.warns(UserWarning, match="holed.stl: the mesh had holes"):
+        mesh = load_mesh_file(path)
+    assert mesh.is_watertight and mesh.volume == pytest.approx(0.04 * 0.04 * 0.045)
+
+
+def test_a_missing_lid_is_a_shape_not_a_hole(tmp_path, recwarn):
+    box = trimesh.creation.box((0.06, 0.05, 0.04))
+    path = tmp_path / "tray.stl"
+    trimesh.Trimesh(box.vertices, box.faces[box.face_normals[:, 2] < 0.5]).export(path)
+    mesh = load_mesh_file(path)
+    assert not mesh.is_watertight and len(mesh.faces) == 10
+    assert not recwarn.list
+    assert meshes.open_volume(mesh) == (pytest.approx(0.06 * 0.05 * 0.04), "closed")
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".stl"])
+def test_a_5_mm_cube_is_refused_naming_the_size_limit(tmp_path, suffix):
+    path = tmp_path / f"tiny{suffix}"
+    trimesh.creation.box((0.005, 0.005, 0.005)).export(path)
+    with pytest.raises(ObjectLoadError, match=rf"tiny\{suffix}: mesh is 5 mm .*at least 10 mm"):
+        load_mesh_file(path)
+
+
+@pytest.mark.parametrize("damage", ["truncated", "garbage", "empty", "no hulls", "bad shape"])
+def test_a_damaged_hull_file_is_refused_naming_it(tmp_path, damage):
+    path = tmp_path / "hulls.npz"
+    save_hulls(path, (box_points([0, 0, 0], [0.02, 0.02, 0.02]),), method="coacd")
+    data = path.read_bytes()
+    if damage == "truncated":
+        path.write_bytes(data[: len(data) // 2])
+    elif damage == "garbage":
+        path.write_bytes(b"not a zip file at all" * 10)
+    elif damage == "empty":
+        path.write_bytes(b"")
+    elif damage == "no hulls":
+        np.savez(path, method=np.array("coacd"))
+    else:
+        np.savez(path, hull_000=np.zeros((3, 2)))
+    with pytest.raises(ObjectLoadError, match="hulls.npz"):
+        load_hulls(path)

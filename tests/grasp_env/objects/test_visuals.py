@@ -156,3 +156,33 @@ def test_every_catalogue_object_is_lifted_by_its_reference_grasp(name):
         lifted.append(info["failure"] or "lifted")
     env.close()
     assert lifted.count("lifted") >= 2, f"{name}: {lifted}"
+
+
+@pytest.mark.parametrize("damage", ["missing image", "corrupt image", "missing mtl"])
+def test_a_broken_texture_warns_naming_the_file(tmp_path, cache_dir, damage):
+    path = textured_box(tmp_path, np.full((16, 16, 3), (220, 30, 30), np.uint8))
+    if damage == "missing image":
+        (tmp_path / "skin.png").unlink()
+        named = r"box.mtl: its texture image .*skin.png is missing"
+    elif damage == "corrupt image":
+        (tmp_path / "skin.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"garbage" * 20)
+        named = r"skin.png: unreadable texture image"
+    else:
+        (tmp_path / "box.mtl").unlink()
+        named = r"box.obj: its material library .*box.mtl is missing"
+    with pytest.warns(UserWarning, match=named + ".*one colour"):
+        model = load_object(str(path))
+    (visual,) = model.visual
+    # Not a silent grey stand-in texture (trimesh's for a missing MTL): the seeded colour.
+    assert visual.material.texture is None and visual.material.rgba == model.rgba
+
+
+def test_an_inside_out_mesh_is_seen(tmp_path, cache_dir):
+    box = trimesh.creation.box((0.06, 0.04, 0.03))
+    box.invert()
+    box.export(tmp_path / "inverted.obj")
+    with pytest.warns(UserWarning, match="inside out"):
+        model = load_object(str(tmp_path / "inverted.obj"))
+    rgb, mask = top_view(model)
+    lit = np.abs(rgb[mask] - np.asarray(model.rgba[:3]) * 255).max(axis=1) < 80
+    assert mask.sum() > 500 and lit.mean() > 0.9  # its top face, in its colour
