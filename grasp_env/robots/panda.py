@@ -376,6 +376,26 @@ def _seed_table(mjcf: str) -> np.ndarray:
     return table
 
 
+def plan_grasp(kinematics: PandaKinematics, tcp, yaw: float) -> dict | None:
+    """The joint waypoints of a top-down grasp with the TCP at ``tcp`` and the jaws along
+    ``yaw``: ``above`` (:data:`PRE_GRASP_CLEARANCE` higher), ``descent`` (from there straight
+    down to the grasp, :data:`DESCENT_WAYPOINTS` steps) and ``lift`` (straight up by
+    :data:`LIFT`), each solved from the one before; None where one is out of reach."""
+    tcp = np.asarray(tcp, dtype=np.float64)
+    offsets = {"descent": np.linspace(PRE_GRASP_CLEARANCE, 0.0, DESCENT_WAYPOINTS + 1),
+               "lift": np.linspace(0.0, LIFT, DESCENT_WAYPOINTS + 1)[1:]}
+    plan = {"descent": [], "lift": []}
+    q = None
+    for name, heights in offsets.items():
+        for dz in heights:
+            q, reached = kinematics.solve(tcp + [0.0, 0.0, dz], yaw, seed=q)
+            if not reached:
+                return None
+            plan[name].append(q)
+    plan["above"] = plan["descent"][0]
+    return plan
+
+
 def _fk(model, data, qadr, site, q):
     data.qpos[qadr] = q
     mujoco.mj_kinematics(model, data)
@@ -426,28 +446,14 @@ class PandaMotion(PhaseRunner):
 
     # -- planning (no simulation) ---------------------------------------------------------
     def plan(self, pose: GraspPose) -> dict | None:
-        """The joint waypoints of ``pose``'s grasp (``above``, ``descent`` down to the grasp,
-        ``lift`` up from it), or None where a pose of it is out of the arm's reach."""
+        """:func:`plan_grasp` of ``pose`` (its TCP by this hand's grasp rule), remembered
+        for the last pose (``refusal`` plans, ``run`` executes the same plan)."""
         if pose.tcp is None:
             pose = pose.for_hand(self.hand, self.scene.table_z)
         key = (tuple(np.round(pose.tcp, 9)), round(float(pose.yaw), 9))
-        if key == self._plan_key:
-            return self._plan
-        tcp = np.asarray(pose.tcp, dtype=np.float64)
-        heights = np.linspace(PRE_GRASP_CLEARANCE, 0.0, DESCENT_WAYPOINTS + 1)
-        lifts = np.linspace(0.0, LIFT, DESCENT_WAYPOINTS + 1)[1:]
-        plan = {"descent": [], "lift": []}
-        q = None
-        for name, offsets in (("descent", heights), ("lift", lifts)):
-            for dz in offsets:
-                q, reached = self.kinematics.solve(tcp + [0.0, 0.0, dz], pose.yaw, seed=q)
-                if not reached:
-                    self._plan_key, self._plan = key, None
-                    return None
-                plan[name].append(q)
-        plan["above"] = plan["descent"][0]
-        self._plan_key, self._plan = key, plan
-        return plan
+        if key != self._plan_key:
+            self._plan_key, self._plan = key, plan_grasp(self.kinematics, pose.tcp, pose.yaw)
+        return self._plan
 
     def refusal(self, pose: GraspPose) -> Failure | None:
         """``unreachable`` where inverse kinematics finds no joint configuration (within

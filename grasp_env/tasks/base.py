@@ -75,7 +75,10 @@ class Outcome:
 def judge(execution: ExecutionResult) -> Outcome:
     """The success rule of the built-in tasks: an object grasped (both pads on it), lifted
     by :data:`SUCCESS_LIFT` above its settled height and still held after the hold. A
-    descent stopped short (by the object or a neighbour) is a ``collision``."""
+    descent stopped short (by the object or a neighbour) is a ``collision``; an arm's link
+    (not its fingers) touching the table or an object is an ``arm_collision``."""
+    if execution.arm_collision:
+        return Outcome(False, Failure.ARM_COLLISION, None)
     if execution.blocked:
         return Outcome(False, Failure.COLLISION, None)
     if not execution.grasped:
