@@ -124,7 +124,7 @@ def comparison_rate(args: Config, backend: str, workers: int, folder: Path) -> R
         runs.extend(outcome[0])
         write_atomically(folder / "results.json", json.dumps({"runs": runs}, indent=1))
 
-    payloads = [(config, scene, folder, False) for scene in scenes]
+    payloads = [(config, scene, folder, False, config.agents) for scene in scenes]
     return measure(single_object.scene_task, payloads, backend, workers, lambda i: 1, write)
 
 

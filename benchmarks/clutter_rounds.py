@@ -88,16 +88,20 @@ _WORKER_STATE: dict = {}
 
 
 def clutter_objects(objects):
-    """``--objects`` as the clutter env takes it: a set's name, or the names and paths."""
+    """``--objects`` as the clutter env takes it: a set's name it knows, or the names and
+    paths (splits such as ``test`` and ``gen:A..B`` spelled out)."""
+    from grasp_env.objects.splits import resolve_objects
+
     if len(objects) == 1 and objects[0] in ("catalogue", "paper", "ycb"):
         return objects[0]
-    return list(objects)
+    return resolve_objects(list(objects))
 
 
 def clutter_task(payload):
-    """Every agent's clear-the-table round on one seed's scene: the worker entry point.
-    ``payload`` is ``(config, (scene, seed), out, video)`` with a compare_search ``Config``."""
-    config, (scene, seed), out, video = payload
+    """Agents' clear-the-table rounds on one seed's scene: the worker entry point. ``payload``
+    is ``(config, (scene, seed), out, video, specs)``: a compare_search ``Config`` and the
+    agent specs (of ``config.agents``) the scene lacks rounds of."""
+    config, (scene, seed), out, video, specs = payload
     from grasp_env.clutter_env import PyramidGraspClutterEnv
 
     key = ("clutter", config.depth_noise, config.randomize, scene, config.n_objects,
@@ -109,40 +113,39 @@ def clutter_task(payload):
             depth_noise=config.depth_noise, randomize=config.randomize,
             render_mode="rgb_array_list" if video else None)
     env = _WORKER_STATE[key]
-    agents = build_agents(config.agents, config.evaluator)
+    agents = build_agents(specs, config.evaluator)
     for agent in agents.values():
         agent.load()
-    runs, first, frame = [], {}, None
+    runs, frame = [], None
     for spec, agent in agents.items():
-        record, rect, frame = play_round(env, agent, seed, episode_seed(scene, seed))
+        record, _, frame = play_round(env, agent, seed, episode_seed(scene, seed))
         runs.append(sealed({"scene": scene, "agent": spec, "seed": seed} | record))
-        if rect is not None:
-            first[spec] = rect
     # The figure shows the first seed only: other seeds send no image back.
-    return runs, ({"rgb": frame["rgb"], "rectangles": first} if seed == config.seed_range[0]
-                  else None)
+    return runs, {"rgb": frame["rgb"]} if seed == config.seed_range[0] else None
 
 
-def first_frame(scene: str, seed: int, runs: list[dict], agents, objects, n_objects: int,
-                depth_noise: str, randomize: str) -> dict | None:
-    """Scene ``seed``'s initial frame and every agent's first rectangle there, re-rendered
-    (no search) for a resumed run that did not play that round itself."""
+def first_frame(scene: str, seed: int, objects, n_objects: int, depth_noise: str,
+                randomize: str) -> np.ndarray:
+    """Round ``seed``'s initial colour image re-rendered (no search), for a resumed run that
+    did not play that round itself."""
     from grasp_env.clutter_env import PyramidGraspClutterEnv
 
-    rounds = [r for r in runs if r["seed"] == seed and r["agent"] in agents]
-    if not rounds:
-        return None
-    rects = {}
-    for r in rounds:
-        executed = [a for a in r["attempts"] if a["rectangle"] is not None]
-        if executed:
-            rects[r["agent"]] = np.array(executed[0]["rectangle"])
     env = PyramidGraspClutterEnv(layout=scene, n_objects=n_objects,
                                  objects=clutter_objects(objects), depth_noise=depth_noise,
                                  randomize=randomize)
     obs, _ = env.reset(seed=seed)
     env.close()
-    return {"rgb": obs["rgb"], "rectangles": rects}
+    return obs["rgb"]
+
+
+def first_rectangles(runs: list[dict], seed: int, agents) -> dict:
+    """``{agent: its first executed rectangle}`` in round ``seed``."""
+    rects = {}
+    for r in runs:
+        executed = [a for a in r["attempts"] if a["rectangle"] is not None]
+        if r["seed"] == seed and r["agent"] in agents and executed:
+            rects[r["agent"]] = np.array(executed[0]["rectangle"])
+    return rects
 
 
 def summarize(runs: list[dict]) -> dict:

@@ -24,7 +24,8 @@ the evaluation ratio (global's evaluations over the agent's): for the pyramids t
 the speed-up a search would reach if the network were all that cost anything (the plot draws
 none for the cascade, whose evaluations are mostly its cheap first stage's). Prints a
 markdown table, writes ``evaluator_cost.json`` and the plot (``--plot``, default
-``docs/evaluator_cost.png``).
+``results/evaluator_cost/evaluator_cost.png``; the committed figure is made with
+``--plot docs/evaluator_cost.png``).
 
 The searches take turns (scene by scene, every evaluator and agent per round, the order
 rotated every round), so a slow spell on this shared machine hits them all alike.
@@ -48,13 +49,14 @@ from agents.perception.patches import warm_up
 from agents.perception.spec import FEATURE_CHANNELS, FEATURE_DIM, PATCH_SIZE
 from agents.threads import single_threaded_torch
 from benchmarks.compare_search import DEFAULT_AGENTS, DEFAULT_OBJECTS
+from benchmarks.plots import log_ticks
 from benchmarks.search_speed import Clock, build
 from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
 
 WIDE_HIDDEN = (1000, 500)
 QUICK = {"objects": ("cosmetic",), "seeds": 1, "repeats": 1}
-DEFAULT_PLOT = Path("docs/evaluator_cost.png")
+DEFAULT_PLOT = Path("results/evaluator_cost/evaluator_cost.png")  # never a tracked file
 
 
 class PatchCNN:
@@ -233,11 +235,12 @@ def plot(results: dict, path: Path, title: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullLocator
 
     ordered = sorted(results.items(), key=lambda item: item[1]["us_per_candidate"])
     cost = [r["us_per_candidate"] for _, r in ordered]
     agents = [a for a in next(iter(results.values()))["agents"] if a != "global"]
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    fig, ax = plt.subplots(figsize=(9.8, 4.8))
     for colour, a in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], agents,
                          strict=False):
         ax.plot(cost, [r["agents"][a]["speedup"] for _, r in ordered], "o-", color=colour,
@@ -245,16 +248,22 @@ def plot(results: dict, path: Path, title: str) -> None:
         if a != "cascade":  # its evaluations are mostly the cheap first stage's: no ceiling
             ax.plot(cost, [r["agents"][a]["evaluation_ratio"] for _, r in ordered], "--",
                     color=colour, alpha=0.7, label=f"{a}: evaluation ratio (ceiling)")
-    for (name, _), x in zip(ordered, cost, strict=True):
-        ax.annotate(name, (x, 1.0), textcoords="offset points", xytext=(0, -14), ha="center",
-                    fontsize=8)
     ax.axhline(1.0, color="grey", lw=0.8)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    # One labelled tick per evaluator (its name and cost), none of matplotlib's log labels
+    # (those of a short log range overlap); a label close to the one before drops two lines.
+    labels, low = [], False
+    for i, ((name, _), us) in enumerate(zip(ordered, cost, strict=True)):
+        low = i > 0 and not low and np.log10(us / cost[i - 1]) < 0.15
+        labels.append(("\n\n" if low else "") + f"{name}\n{us:.1f} us")
+    ax.set_xticks(cost, labels)
+    ax.xaxis.set_minor_locator(NullLocator())
+    log_ticks(ax.yaxis)
     ax.set_xlabel("evaluator cost per candidate (us, measured in global search)")
     ax.set_ylabel("x faster than global search")
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -41,6 +41,16 @@ def _pyplot():
     return plt
 
 
+def log_ticks(axis) -> None:
+    """Plain major labels on a log axis (1, 0.1, 0.02...), no minor labels: matplotlib's own
+    minor labels of a short log range overlap each other."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
 def bar_figure(path: Path, values: dict, groups: list[str], agents: list[str], ylabel: str,
                log: bool = False) -> None:
     """Grouped bars, one group per ``groups`` item, one bar per agent (``values[agent][group]``,
@@ -58,35 +68,48 @@ def bar_figure(path: Path, values: dict, groups: list[str], agents: list[str], y
     ax.set_ylabel(ylabel)
     if log:
         ax.set_yscale("log")
+        log_ticks(ax.yaxis)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def speed_success_figure(path: Path, points: list[dict], title: str) -> None:
-    """One point per agent: median search seconds (log x) against lift success (y), with the
-    success interval as a vertical bar and the time's IQR as a horizontal one.
+def speed_success_figure(path: Path, panels: dict[str, list[dict]], title: str) -> None:
+    """One panel per suite, one point per agent: median search seconds (log x, its IQR as a
+    horizontal bar) against success (y, its Wilson interval as a vertical bar).
 
-    ``points``: dicts with ``agent``, ``seconds`` (median, q1, q3) and ``success``
-    (rate, low, high).
+    ``panels``: ``{panel title: points}``, a point a dict with ``agent``, ``seconds``
+    (median, q1, q3) and ``success`` (rate, low, high) and ``label`` (the y axis).
     """
     plt = _pyplot()
-    agents = [p["agent"] for p in points]
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    for p in points:
-        (t, t1, t3), (s, lo, hi) = p["seconds"], p["success"]
-        rgb = np.array(colour(p["agent"], agents)) / 255
-        ax.errorbar([t], [s], xerr=[[t - t1], [t3 - t]], yerr=[[s - lo], [hi - s]], fmt="o",
-                    color=rgb, markeredgecolor="black", ecolor=rgb, capsize=3, label=p["agent"])
-    ax.set_xscale("log")
-    ax.set_xlabel("search time per grasp (s, median and IQR, log scale)")
-    ax.set_ylabel("lift success (Wilson 95%)")
-    ax.set_ylim(max(0.0, min(p["success"][1] for p in points) - 0.05), 1.0)
-    ax.set_title(title, fontsize=9)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
-    fig.tight_layout()
+    agents = list(dict.fromkeys(p["agent"] for points in panels.values() for p in points))
+    columns = min(2, len(panels))
+    rows = -(-len(panels) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns + 1.8, 3.3 * rows),
+                             squeeze=False)
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    for ax, (name, points) in zip(axes.flat, panels.items(), strict=False):
+        for p in points:
+            (t, t1, t3), (s, lo, hi) = p["seconds"], p["success"]
+            rgb = np.array(colour(p["agent"], agents)) / 255
+            ax.errorbar([t], [s], xerr=[[t - t1], [t3 - t]], yerr=[[s - lo], [hi - s]],
+                        fmt="o", color=rgb, markeredgecolor="black", ecolor=rgb, capsize=3,
+                        label=p["agent"])
+        ax.set_xscale("log")
+        log_ticks(ax.xaxis)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("search s (median, IQR)", fontsize=8)
+        ax.set_ylabel(points[0]["label"] if points else "", fontsize=8)
+        low = min((p["success"][1] for p in points), default=0.0)
+        ax.set_ylim(max(0.0, low - 0.05), 1.02)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.tick_params(labelsize=7)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=8, loc="center right", borderaxespad=0.5)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1 - 1.6 / fig.get_figwidth(), 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)

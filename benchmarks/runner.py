@@ -40,17 +40,25 @@ class Protocol:
 
 def _single_report(out, config, inv, summary, runs, images, scenes, cfg):
     first = cfg.seed_range[0]
+    frames = {}
     for obj in cfg.objects:
-        if obj not in images:
-            images[obj] = single_object.first_frame(obj, first, runs, cfg.agents,
-                                                    cfg.depth_noise, cfg.randomize)
-    single_object.write_report(out, config, inv, summary, images, scenes)
+        rgb = images.get(obj)
+        if rgb is None and any(r.get("object") == obj and r["seed"] == first for r in runs):
+            rgb = single_object.first_frame(obj, first, cfg.depth_noise, cfg.randomize)
+        if rgb is not None:
+            frames[obj] = {"rgb": rgb, "rectangles": single_object.rectangles_at(
+                runs, obj, first, cfg.agents)}
+    single_object.write_report(out, config, inv, summary, frames, scenes)
 
 
 def _clutter_report(out, config, inv, summary, runs, images, scenes, cfg):
-    image = images.get(cfg.scene) or clutter_rounds.first_frame(
-        cfg.scene, cfg.seed_range[0], runs, cfg.agents, cfg.objects, cfg.n_objects,
-        cfg.depth_noise, cfg.randomize)
+    first = cfg.seed_range[0]
+    rgb = images.get(cfg.scene)
+    if rgb is None and any(r["seed"] == first for r in runs):
+        rgb = clutter_rounds.first_frame(cfg.scene, first, cfg.objects, cfg.n_objects,
+                                         cfg.depth_noise, cfg.randomize)
+    image = None if rgb is None else {
+        "rgb": rgb, "rectangles": clutter_rounds.first_rectangles(runs, first, cfg.agents)}
     clutter_rounds.write_report(out, config, inv, summary, image, scenes)
 
 
@@ -130,9 +138,10 @@ def prepare(cfg) -> None:
     build_agents(cfg.agents, cfg.evaluator)
 
 
-def run(cfg, argv: list[str] | None = None) -> int:
+def run(cfg, argv: list[str] | None = None, module: str = "benchmarks.compare_search") -> int:
     """Run ``cfg`` (a compare_search ``Config``) into ``cfg.out``; 0 on success, 2 on a
-    refused configuration (one ``error:`` line), 130 when interrupted."""
+    refused configuration (one ``error:`` line), 130 when interrupted. ``argv`` and
+    ``module``: the command recorded, when called from Python (default: this process's)."""
     out = Path(cfg.out)
     with ExitStack() as held:
         try:
@@ -148,7 +157,7 @@ def run(cfg, argv: list[str] | None = None) -> int:
         except ValueError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
-        this = invocation("benchmarks.compare_search", argv)
+        this = invocation(module, argv)
         return _run(cfg, out, config, [*invocations, this], runs)
 
 
@@ -163,8 +172,10 @@ def _run(cfg, out: Path, config: dict, invocations: list[dict], runs: list[dict]
     def key(scene, agent, seed):  # as benchmarks.results.record_key
         return cfg.scene, None if cfg.clutter else scene, agent, seed
 
-    todo = [(s, seed) for s in scene_keys for seed in seeds
-            if any(key(s, a, seed) not in done for a in cfg.agents)]
+    # Per scene only the agents it lacks runs of (every agent's scene is reset from its
+    # seeds, so what one records does not depend on which others ran beside it).
+    todo = [((s, seed), missing) for s in scene_keys for seed in seeds
+            if (missing := tuple(a for a in cfg.agents if key(s, a, seed) not in done))]
     images: dict = {}
 
     def reported() -> tuple[list[dict], int]:
@@ -178,9 +189,10 @@ def _run(cfg, out: Path, config: dict, invocations: list[dict], runs: list[dict]
 
     t0 = time.perf_counter()
     bar = tqdm(total=len(todo), desc="scenes", unit="scene")
-    # One task per scene, every agent inside it (side by side on one core), results in the
+    # One task per scene, its agents inside it (side by side on one core), results in the
     # order scenes finish; a scene retried after a lost worker is recorded once (`done`).
-    outcomes = run_tasks(protocol.task, [(cfg, scene, out, cfg.video) for scene in todo],
+    outcomes = run_tasks(protocol.task, [(cfg, scene, out, cfg.video, missing)
+                                         for scene, missing in todo],
                          cfg.backend, cfg.workers, cfg.address)
     try:
         for _, (scene_runs, image) in outcomes:
@@ -188,7 +200,7 @@ def _run(cfg, out: Path, config: dict, invocations: list[dict], runs: list[dict]
             runs.extend(fresh)
             done.update(record_key(r) for r in fresh)
             if scene_runs[0]["seed"] == cfg.seed_range[0] and image is not None:
-                images.setdefault(scene_of(scene_runs[0]), image)  # the first seed's frame
+                images.setdefault(scene_of(scene_runs[0]), image["rgb"])  # the first seed's
             save()
             bar.update()
     except KeyboardInterrupt:

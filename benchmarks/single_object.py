@@ -105,9 +105,10 @@ _WORKER_STATE: dict = {}
 
 
 def scene_task(payload):
-    """Run every agent on one (object, seed) scene: the worker entry point. ``payload`` is
-    ``(config, (object, seed), out, video)`` with a compare_search ``Config``."""
-    config, (obj, seed), out, video = payload
+    """Run agents on one (object, seed) scene: the worker entry point. ``payload`` is
+    ``(config, (object, seed), out, video, specs)``: a compare_search ``Config`` and the agent
+    specs (of ``config.agents``) the scene lacks runs of."""
+    config, (obj, seed), out, video, specs = payload
     from grasp_env.env import PyramidGraspEnv
 
     key = (config.depth_noise, config.randomize, video)
@@ -115,7 +116,7 @@ def scene_task(payload):
         _WORKER_STATE.clear()
         _WORKER_STATE[key] = {}
     envs = _WORKER_STATE[key]
-    agents = build_agents(config.agents, config.evaluator)
+    agents = build_agents(specs, config.evaluator)
     for agent in agents.values():
         agent.load()  # weights and compiled kernels, before any clock starts
     if obj not in envs:
@@ -125,19 +126,23 @@ def scene_task(payload):
     return run_scene(envs[obj], agents, obj, seed, config.execute, Path(out), video)
 
 
-def first_frame(obj: str, seed: int, runs: list[dict], agents, depth_noise: str,
-                randomize: str) -> dict:
-    """Scene ``(obj, seed)``'s frame re-rendered (no search) with the rectangles ``runs``
-    recorded there, for a resumed run that did not play that scene itself."""
+def first_frame(obj: str, seed: int, depth_noise: str, randomize: str) -> np.ndarray:
+    """Scene ``(obj, seed)``'s colour image re-rendered (no search), for a resumed run that
+    did not play that scene itself."""
     from grasp_env.env import PyramidGraspEnv
 
-    rects = {r["agent"]: np.array(r["rectangle"]) for r in runs
-             if r["object"] == obj and r["seed"] == seed and r["agent"] in agents
-             and r["rectangle"] is not None}  # a search that found nothing drew nothing
     env = PyramidGraspEnv(object=obj, depth_noise=depth_noise, randomize=randomize)
     obs, _ = env.reset(seed=seed)
     env.close()
-    return {"rgb": obs["rgb"], "rectangles": rects}
+    return obs["rgb"]
+
+
+def rectangles_at(runs: list[dict], obj: str, seed: int, agents) -> dict:
+    """``{agent: rectangle}`` recorded on scene ``(obj, seed)`` (a search that found nothing
+    drew nothing)."""
+    return {r["agent"]: np.array(r["rectangle"]) for r in runs
+            if r["object"] == obj and r["seed"] == seed and r["agent"] in agents
+            and r["rectangle"] is not None}
 
 
 # -- figures -------------------------------------------------------------------------------

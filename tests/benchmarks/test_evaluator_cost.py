@@ -49,3 +49,15 @@ def test_bad_options_are_refused(capsys):
     with pytest.raises(SystemExit) as stop:
         evaluator_cost.main(["--repeats", "0"])
     assert stop.value.code == 2 and "--repeats must be >= 1" in capsys.readouterr().err
+
+
+def test_the_default_figure_is_no_tracked_file():
+    import subprocess
+    from pathlib import Path
+
+    plot = evaluator_cost.Config().plot
+    assert plot.parts[0] == "results"  # git-ignored
+    root = Path(evaluator_cost.__file__).resolve().parents[1]
+    tracked = subprocess.run(["git", "ls-files", str(plot), str(plot.with_name(
+        "evaluator_cost.json"))], cwd=root, capture_output=True, text=True).stdout
+    assert tracked == ""
