@@ -216,9 +216,11 @@ def _wall(r_in, r_out, z0, z1, sections, flare=0.0):
 def _bowl(rng, grip):
     del grip  # held by its wall, whatever its diameter
     radius = rng.uniform(0.04, 0.08)
-    height = rng.uniform(0.035, 0.07)
+    height = rng.uniform(0.042, 0.07)  # the pads reach into a shallower one's flaring wall
     wall = rng.uniform(0.004, 0.007)
-    base_r = radius * rng.uniform(0.55, 0.8)
+    # The wall flares out by at most 0.4 of its height (22 deg): the pad inside must clear
+    # it on the way down.
+    base_r = max(radius * rng.uniform(0.55, 0.8), radius - wall - 0.4 * height)
     base_t = rng.uniform(0.004, 0.007)
     sections = int(rng.choice([16, 20, 24]))
     pieces = [frustum_z(0.0, base_t, base_r, base_r + wall, sections)]

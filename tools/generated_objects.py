@@ -1,0 +1,83 @@
+"""Check generated objects: how long each takes to load and whether its reference grasp lifts it.
+
+For each seed of ``--objects`` (a ``gen:<a>..<b>`` spec, default ``gen:0..40``) the object
+is built from scratch (in-process cache cleared) and timed, then ``PyramidGrasp-v0`` with it
+plays ``--episodes`` episodes (reset seeds 0, 1, ...), each one step on the env's first
+reference rectangle. Prints one line per object, then the lift rate (with its Wilson 95%
+interval), the rate per family and the load times (median, max)::
+
+    python tools/generated_objects.py [--objects gen:0..40] [--episodes 1]
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from grasp_env.cli import parse
+from grasp_env.env import PyramidGraspEnv
+from grasp_env.objects import catalogue, resolve_objects
+from grasp_env.objects.generated import family_of, seed_of
+
+
+@dataclass
+class Config:
+    """Load time and reference-grasp lift rate of generated objects."""
+
+    objects: str = "gen:0..40"
+    """Generated objects, gen:<seed> or gen:<a>..<b>."""
+    episodes: int = 1
+    """Episodes per object (reset seeds 0 to episodes - 1)."""
+
+    def check(self) -> None:
+        names = resolve_objects(self.objects)
+        if any(seed_of(name) is None for name in names):
+            raise ValueError(f"--objects must name generated objects (gen:...), got "
+                             f"{self.objects!r}")
+        if not 1 <= self.episodes <= 100:
+            raise ValueError(f"--episodes must be 1-100, got {self.episodes}")
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a success rate."""
+    centre = (successes + z * z / 2) / (n + z * z)
+    half = z * np.sqrt(successes * (n - successes) / n + z * z / 4) / (n + z * z)
+    return centre - half, centre + half
+
+
+def main(argv=None) -> dict:
+    args = parse(Config, argv)
+    loads, outcomes = [], defaultdict(list)
+    for name in tqdm(resolve_objects(args.objects), desc="generated objects"):
+        catalogue._load_catalogue.cache_clear()  # time the build itself
+        start = time.perf_counter()
+        catalogue.load_object(name)
+        loads.append(time.perf_counter() - start)
+        env = PyramidGraspEnv(object=name)
+        results = []
+        for episode in range(args.episodes):
+            env.reset(seed=episode)
+            _, _, _, _, info = env.step(env.reference_rectangles()[0])
+            results.append(info["failure"] or "lifted")
+        env.close()
+        family = family_of(seed_of(name))
+        outcomes[family] += results
+        tqdm.write(f"{name:>8} {family:<10} load {loads[-1]:.2f} s  {' '.join(results)}")
+    n = sum(len(v) for v in outcomes.values())
+    lifted = sum(v.count("lifted") for v in outcomes.values())
+    low, high = wilson(lifted, n)
+    print(f"lifted by the reference grasp: {lifted}/{n} = {lifted / n:.0%} "
+          f"[{low:.0%}, {high:.0%}]")
+    for family, results in sorted(outcomes.items()):
+        print(f"  {family:<10} {results.count('lifted')}/{len(results)}")
+    print(f"load time: median {np.median(loads):.2f} s, max {max(loads):.2f} s "
+          f"({len(loads)} objects)")
+    return {"lifted": lifted, "episodes": n, "load_s": loads}
+
+
+if __name__ == "__main__":
+    main()
