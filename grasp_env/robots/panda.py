@@ -137,7 +137,8 @@ def table_edge(scene_xml: str) -> tuple[np.ndarray, float]:
 def mounted_mjcf(scene_xml: str) -> Path:
     """The Panda's MJCF with its base at the near edge of ``scene_xml``'s table (the axis
     :data:`BASE_SETBACK` beyond it, facing +y) on a stand from the floor to the table top,
-    written once per process to a temporary folder (the robot seam attaches an MJCF file)."""
+    written once per process to a temporary folder (the robot seam attaches an MJCF file,
+    and the mount is computed from the scene, not copied into the file)."""
     edge, top = table_edge(scene_xml)
     spec = mujoco.MjSpec.from_file(str(SOURCE_MJCF))
     spec.meshdir = str(SOURCE_MJCF.parent / "meshes")
@@ -150,10 +151,15 @@ def mounted_mjcf(scene_xml: str) -> Path:
         size=[STAND_HALF_SIZE[1], STAND_HALF_SIZE[0], top / 2], rgba=STAND_RGBA,
         contype=0, conaffinity=0,
     )  # fmt: skip
-    folder = Path(tempfile.mkdtemp(prefix="pyramid_grasp_panda_"))
-    path = folder / "panda_mounted.xml"
+    # Kept for the process's lifetime; the folder is removed when the interpreter exits.
+    folder = tempfile.TemporaryDirectory(prefix="pyramid_grasp_panda_")
+    _MOUNTED_FOLDERS.append(folder)
+    path = Path(folder.name) / "panda_mounted.xml"
     path.write_text(spec.to_xml())
     return path
+
+
+_MOUNTED_FOLDERS: list[tempfile.TemporaryDirectory] = []
 
 
 @functools.cache

@@ -21,6 +21,7 @@ from grasp_env.robots.panda import (
     BASE_SETBACK,
     IK_ANGLE_TOLERANCE,
     IK_POSITION_TOLERANCE,
+    VELOCITY_LIMITS,
     PandaKinematics,
     PandaMotion,
     plan_grasp,
@@ -190,6 +191,34 @@ def test_a_grasp_that_drives_the_hand_into_the_table_is_an_arm_collision(robot, 
     data = _settled_data(scene, xy=(-0.2, 0.1))
     result = motion.run(data, pose, np.array([scene.object_position(data)[2]]))
     assert not result.arm_collision and not result.blocked and not result.grasped
+
+
+def test_a_grasp_moves_the_joints_within_their_ranges_and_velocity_limits(robot, scene):
+    """Every physics step of a whole grasp (approach from home, descent, close, lift,
+    hold) and of the retreat: joint positions within range, speeds within Franka's."""
+    model = scene.model
+    joints = [model.joint(robot.part(name)) for name in ARM_JOINTS]
+    dofs = [int(j.dofadr[0]) for j in joints]
+    qadr = [int(j.qposadr[0]) for j in joints]
+    lower, upper = np.array([j.range for j in joints]).T
+    speeds, positions = [], []
+
+    def record(data):
+        speeds.append(np.abs(data.qvel[dofs]))
+        positions.append(data.qpos[qadr].copy())
+
+    motion = robot.motion(scene, frame_callback=record, frame_every=1)
+    data = _settled_data(scene)
+    tcp = scene.object_position(data)
+    tcp[2] = scene.table_z + robot.hand.pad_floor
+    pose = GraspPose(position=tcp.copy(), yaw=0.3, opening=0.03, tcp=tcp, half_opening=0.02)
+    motion.run(data, pose, np.array([scene.object_position(data)[2]]))
+    motion.retreat(data)
+    speeds, positions = np.array(speeds), np.array(positions)
+    assert len(speeds) > 300  # sampled at every ramp update (8 ms) and hold chunk
+    assert np.all(speeds.max(axis=0) <= VELOCITY_LIMITS)
+    assert speeds.max() > 0.3 * VELOCITY_LIMITS.min()  # it does move
+    assert np.all(positions >= lower - 1e-3) and np.all(positions <= upper + 1e-3)
 
 
 def test_the_arm_is_out_of_the_kinects_view_at_capture(robot, scene):
