@@ -8,6 +8,9 @@
 
 ``--size`` (``paper``, the default, or ``small``) and ``--stage`` pick the layer sizes
 (:data:`agents.evaluators.sae.EVALUATOR_SIZES`); ``--hidden H1 H2`` overrides them.
+``--model cnn`` trains the CNN evaluator on the dataset's frames instead
+(:mod:`agents.learning.cnn_training`). Every trained evaluator records its calibrated
+"nothing graspable" threshold (:mod:`agents.learning.calibration`) in its weight file.
 
 Steps:
 
@@ -19,9 +22,11 @@ Steps:
    evaluator file.
 3. With two or more objects, train a second model with some objects left out entirely
    and report it too (how the evaluator does on objects it never saw); not saved.
-4. Write ``report.json``, ``report.md`` and ``training_curves.png`` to ``--report`` and
-   print the markdown, including whether the goals (held-out-scene ROC AUC >= 0.90,
-   accuracy >= 85 %) are met.
+4. Calibrate the threshold on the early-stopping scenes (never the held-out ones) and
+   save it with the model.
+5. Write ``report.json``, ``report.md`` and ``training_curves.png`` to ``--report`` and
+   print the markdown, including whether the goals (held-out-scene ROC AUC >= 0.95,
+   accuracy >= 85 %, held-out objects >= 0.92) are met.
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import torch
@@ -43,6 +48,7 @@ from agents.evaluators.sae import (
     GraspEvaluator,
     StackedSparseAutoencoder,
 )
+from agents.learning.calibration import calibrate_threshold
 from agents.learning.sae_training import (
     FinetuneConfig,
     PretrainConfig,
@@ -246,6 +252,8 @@ def run_split(
     evaluator = GraspEvaluator(model)
     result = {
         "split": name,
+        "threshold": calibrate_threshold(evaluator.score(features[stop_rows]),
+                                         labels[stop_rows]),
         **(extra or {}),
         "train_records": int(train_rows.size),
         "stopping_records": int(stop_rows.size),
@@ -375,6 +383,11 @@ def markdown(report: dict[str, Any]) -> str:
         for kind, h in by_kind.items():
             lines.append(f"| {kind} | {h['records']} | {h['positive_rate']:.1%} "
                          f"| {h['roc_auc']:.3f} | {h['accuracy']:.1%} |")
+    threshold = report["splits"][0].get("threshold")
+    if threshold is not None:
+        score = "none reached" if threshold["score"] is None else f"{threshold['score']:.3f}"
+        lines += ["", f"Calibrated threshold (saved with the model): {score} "
+                  f"({threshold['rule']}; {threshold['validation_trials']} validation trials)"]
     lines += ["", "Goals:"]
     for goal, met in report["goals"].items():
         lines.append(f"- {goal}: {'MET' if met else 'NOT MET'}")
@@ -401,7 +414,7 @@ class TrainConfig:
     """Train the SAE grasp evaluator (python -m agents.train)."""
 
     data: Path
-    """Dataset directory (shards)."""
+    """Dataset directory (shards; with --model cnn, their frames too)."""
     out: Path
     """Evaluator file to write (.pt)."""
     size: str = DEFAULT_SIZE
@@ -426,8 +439,19 @@ class TrainConfig:
     """Adam(W) learning rate."""
     weight_decay: float = FinetuneConfig.weight_decay
     patience: int = FinetuneConfig.patience
-    """Fine-tuning stops after this many epochs without a better loss on 10% of the
-    training scenes kept out of fitting, and keeps the best epoch."""
+    """Training stops after this many epochs without a better ROC AUC on 10% of the
+    training scenes kept out of fitting, and keeps the best epoch (cnn: 4 by default)."""
+    model: Literal["sae", "cnn"] = "sae"
+    """Which evaluator: sae (the paper's auto-encoder, --size and --stage) or cnn (the
+    grasp-aligned crop network)."""
+    epochs_cnn: int = 30
+    """Most epochs of the CNN (--model cnn)."""
+    colour: bool = True
+    """The CNN's crops have colour channels (--model cnn; --no-colour: height and validity
+    only)."""
+    test_data: tuple[Path, ...] = ()
+    """Datasets of objects the network never saw (--model cnn: the test split, gen:
+    objects), each reported as held-out objects."""
     test_fraction: float = 0.2
     """Share of scenes (and of objects) held out."""
     seed: int = 0
@@ -450,7 +474,25 @@ class TrainConfig:
             self.report = self.out.with_name(f"{self.out.stem}_report")
 
     def check(self) -> None:
-        """Raise ValueError on options no training could use."""
+        """Raise ValueError on options no training could use (before any work)."""
+        check_output(self.out, "--out")
+        if self.report is not None:
+            check_output(self.report, "--report", directory=True)
+        if not Path(self.data).is_dir():
+            raise ValueError(f"--data {self.data}: no such dataset directory")
+        for path in self.test_data:
+            if not Path(path).is_dir():
+                raise ValueError(f"--test-data {path}: no such dataset directory")
+        if self.model not in ("sae", "cnn"):
+            raise ValueError(f"--model must be sae or cnn, got {self.model!r}")
+        if self.test_data and self.model != "cnn":
+            raise ValueError("--test-data is read by --model cnn only")
+        if self.model == "cnn":
+            if int(self.epochs_cnn) < 1 or int(self.patience) < 1 or int(self.batch_size) < 1:
+                raise ValueError("--epochs-cnn, --patience and --batch-size must be >= 1")
+            if not 0 < self.test_fraction < 1:
+                raise ValueError("--test-fraction must be in (0, 1)")
+            return
         if self.size not in EVALUATOR_SIZES:
             raise ValueError(f"--size must be one of {list(EVALUATOR_SIZES)}, got {self.size!r}")
         if self.stage not in STAGES:
@@ -461,8 +503,30 @@ class TrainConfig:
             raise ValueError("--test-fraction must be in (0, 1)")
 
 
+def check_output(path: Path, option: str, directory: bool = False) -> None:
+    """ValueError unless ``path`` can be written as a file (``directory``: made as a folder):
+    it is no existing directory (a file), and no folder above it is a file."""
+    path = Path(path)
+    if not str(path).strip():
+        raise ValueError(f"{option} must name a path, got {str(path)!r}")
+    if directory and path.exists() and not path.is_dir():
+        raise ValueError(f"{option} {path}: exists and is not a directory")
+    if not directory and path.is_dir():
+        raise ValueError(f"{option} {path}: is a directory; name the weight file to write")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(f"{option} {path}: {parent} is a file, not a directory")
+            break
+
+
 def train(config: TrainConfig) -> dict[str, Any]:
     """Run the whole training and reporting; returns the report dict."""
+    config.check()
+    if config.model == "cnn":
+        from agents.learning.cnn_training import train_cnn
+
+        return train_cnn(config)
     torch.set_num_threads(config.threads)
     data = load_dataset(config.data)
     if data["features"].shape[1] != FEATURE_DIM:
@@ -514,7 +578,7 @@ def train(config: TrainConfig) -> dict[str, Any]:
     }
     evaluator.summary = _json_ready(
         {k: v for k, v in report.items() if k not in ("splits", "model", "curves")}
-        | {"held_out_scenes": scene_result["held_out"]}
+        | {"held_out_scenes": scene_result["held_out"], "threshold": scene_result["threshold"]}
     )
     evaluator.save(config.out)
     (config.report / "report.json").write_text(json.dumps(_json_ready(report), indent=2))

@@ -79,6 +79,7 @@ def synthetic_data(n_scenes: int, per_scene: int, seed: int) -> dict[str, np.nda
         "object": np.where(scene % 3 == 0, "mug", np.where(scene % 3 == 1, "box", "can")),
         "scene": np.where(scene % 2 == 0, "single", "pile"),
         "randomize": np.where(scene % 4 < 2, "none", "full"),
+        "failure": np.where(latent[:, 0] > 0.3, "", "missed"),
     }
 
 
@@ -156,13 +157,18 @@ def test_cli_trains_end_to_end_and_writes_model_report_and_curves(tmp_path, caps
     evaluator = GraspEvaluator.load(out)
     assert evaluator.hidden == (16, 8)
     assert evaluator.summary["held_out_scenes"]["roc_auc"] == pytest.approx(scene["roc_auc"])
+    # The calibrated threshold, from the stopping scenes, travels in the weight file.
+    threshold = evaluator.summary["threshold"]
+    assert threshold == report["splits"][0]["threshold"] and "precision" in threshold["rule"]
+    assert threshold["validation_trials"] == report["splits"][0]["stopping_records"]
+    assert evaluator.threshold == threshold["score"]
 
 
 def test_cli_reports_bad_dataset_as_error(tmp_path, capsys):
-    status = main(
-        ["--data", str(tmp_path / "missing"), "--out", str(tmp_path / "m.pt"), "--no-progress"]
-    )
-    assert status == 2
+    with pytest.raises(SystemExit) as exit_info:  # checked before any work
+        main(["--data", str(tmp_path / "missing"), "--out", str(tmp_path / "m.pt"),
+              "--no-progress"])
+    assert exit_info.value.code == 2
     assert "missing" in capsys.readouterr().err
 
 
