@@ -19,7 +19,10 @@ the attempt as an ``arm_collision``.
 
 from __future__ import annotations
 
+import atexit
 import functools
+import os
+import shutil
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -151,15 +154,17 @@ def mounted_mjcf(scene_xml: str) -> Path:
         size=[STAND_HALF_SIZE[1], STAND_HALF_SIZE[0], top / 2], rgba=STAND_RGBA,
         contype=0, conaffinity=0,
     )  # fmt: skip
-    # Kept for the process's lifetime; the folder is removed when the interpreter exits.
-    folder = tempfile.TemporaryDirectory(prefix="pyramid_grasp_panda_")
-    _MOUNTED_FOLDERS.append(folder)
-    path = Path(folder.name) / "panda_mounted.xml"
+    folder = Path(tempfile.mkdtemp(prefix="pyramid_grasp_panda_"))
+    # Removed when the process that wrote it exits (not a forked worker that inherited it).
+    atexit.register(_remove_folder, folder, os.getpid())
+    path = folder / "panda_mounted.xml"
     path.write_text(spec.to_xml())
     return path
 
 
-_MOUNTED_FOLDERS: list[tempfile.TemporaryDirectory] = []
+def _remove_folder(folder: Path, owner: int) -> None:
+    if os.getpid() == owner:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 @functools.cache
