@@ -95,6 +95,7 @@ TEST_OBJECTS = PAPER_OBJECTS + tuple(
 """Objects held out of training (but the paper's six): 9 YCB scans; ``gen:*`` too."""
 
 SPLITS = ("train", "test", "paper", "ycb", "catalogue")
+MAX_GENERATED = 1_000_000  # seeds one gen:<a>..<b> range may name (each is a list entry)
 _GEN_RANGE = re.compile(r"gen:([0-9]+)\.\.([0-9]+)")
 
 
@@ -160,6 +161,9 @@ def _resolve_item(item: str, known: set[str]) -> list[str]:
             first, stop = int(span.group(1)), int(span.group(2))
             if stop <= first:
                 raise ValueError(f"objects: {item!r} names no seed (write gen:<a>..<b>, a < b)")
+            if stop - first > MAX_GENERATED:
+                raise ValueError(f"objects: {item!r} names {stop - first} seeds; at most "
+                                 f"{MAX_GENERATED} in one range")
             return [f"{GENERATED_PREFIX}{seed}" for seed in range(first, stop)]
         try:
             seed = generated_seed(item)

@@ -70,7 +70,7 @@ def test_resolve_mesh_paths(tmp_path):
 @pytest.mark.parametrize("bad, named", [
     ("tain", "'tain'"), (["paper", "gen:5..5"], "gen:5..5"), ("gen:-3", "gen:-3"),
     ("gen:1.5", "gen:1.5"), ([], "at least one"), ([""], "''"), ([None], "None"),
-    (5, "5"), ("ycb:000_nothing", "ycb:000_nothing"),
+    (5, "5"), ("ycb:000_nothing", "ycb:000_nothing"), ("gen:0..100000000000", "at most"),
 ])
 def test_resolve_refuses_naming_the_item(bad, named):
     with pytest.raises(ValueError, match=named.replace(".", r"\.")):
