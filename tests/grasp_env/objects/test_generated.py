@@ -52,6 +52,10 @@ def test_same_seed_same_bytes_in_another_process():
     assert other == [digest(generate(9)), digest(generate(16))]
     assert digest(generate(9)) != digest(generate(10))
     assert all(generate(seed).family == family_of(seed) for seed in (9, 16))
+    mesh = generated.generated_mesh(16)  # the pieces as one mesh, to export
+    points = np.vstack(generate(16).hulls)
+    np.testing.assert_allclose(mesh.bounds, [points.min(axis=0), points.max(axis=0)])
+    assert mesh.is_watertight  # every piece closed
 
 
 def test_variety_sizes_masses_and_grasps(objects):
