@@ -1,6 +1,8 @@
 """robot="panda": mount, hand, inverse kinematics, reach, refusals, arm collisions, the
 Kinect's view and the envs, all on real MuJoCo."""
 
+import warnings
+
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -8,6 +10,7 @@ import pytest
 import shapely
 import shapely.affinity
 from gymnasium.utils.env_checker import check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import grasp_env  # noqa: F401 - registers the envs
 from grasp_env.env import CAMERA_JITTER
@@ -277,7 +280,10 @@ def test_the_home_pose_names_every_joint_and_actuator_of_the_mjcf(robot):
 
 
 @pytest.mark.parametrize("env_id", ["PyramidGrasp-v0", "PyramidGraspClutter-v0"])
-def test_gymnasium_check_env_passes_with_the_panda(env_id):
+def test_gymnasium_and_sb3_check_env_pass_with_the_panda(env_id):
     env = gym.make(env_id, robot="panda", depth_noise="none")
     check_env(env.unwrapped, skip_render_check=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # its style advice (see tests/grasp_env/test_sb3_compat)
+        sb3_check_env(env.unwrapped, warn=False)
     env.close()
