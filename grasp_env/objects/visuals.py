@@ -204,30 +204,35 @@ def fit_texture(image: np.ndarray, max_px: int = MAX_TEXTURE_PX) -> np.ndarray:
     return image
 
 
-def obj_texture_problem(path: str | Path) -> str | None:
+def obj_texture_problem(path: str | Path) -> tuple[str | None, bool]:
     """Why the OBJ at ``path`` cannot show the texture its material library asks for (a
-    missing MTL, a missing or unreadable image: each named), or None if nothing is amiss
-    (or it asks for no texture)."""
+    missing MTL, a missing or unreadable image: each named) or None, and whether it asks
+    for one at all."""
     import cv2
 
     path = Path(path)
     with open(path, errors="replace") as handle:
-        libraries = [line.split(None, 1)[1].strip() for line in handle
-                     if line.startswith("mtllib") and len(line.split(None, 1)) == 2]
-    for library in libraries:
-        mtl = path.parent / library
+        statements = [line.split(None, 1)[1].strip() for line in handle
+                      if line.startswith("mtllib") and len(line.split(None, 1)) == 2]
+    libraries = []
+    for statement in statements:  # one file name, or several separated by spaces
+        whole = path.parent / statement
+        libraries += [whole] if whole.is_file() else [path.parent / n for n in statement.split()]
+    wants_texture = False
+    for mtl in libraries:
         if not mtl.is_file():
-            return f"{path}: its material library {mtl} is missing"
+            return f"{path}: its material library {mtl} is missing", True
         for line in mtl.read_text(errors="replace").splitlines():
             words = line.split()
             if len(words) < 2 or words[0].lower() != "map_kd":
                 continue
+            wants_texture = True
             image = mtl.parent / words[-1]  # options (-s, -o ...) come before the file name
             if not image.is_file():
-                return f"{mtl}: its texture image {image} is missing"
+                return f"{mtl}: its texture image {image} is missing", True
             if cv2.imread(str(image), cv2.IMREAD_UNCHANGED) is None:
-                return f"{image}: unreadable texture image (corrupt or not an image)"
-    return None
+                return f"{image}: unreadable texture image (corrupt or not an image)", True
+    return None, wants_texture
 
 
 def textured_obj_visual(path: str, shift: np.ndarray, n_faces: int) -> VisualMesh | None:
@@ -242,7 +247,7 @@ def textured_obj_visual(path: str, shift: np.ndarray, n_faces: int) -> VisualMes
     """
     if Path(path).suffix.lower() != ".obj":
         return None
-    problem = obj_texture_problem(path)
+    problem, wants_texture = obj_texture_problem(path)
     if problem is not None:
         warnings.warn(f"{problem}; rendered in one colour instead", stacklevel=2)
         return None
@@ -256,6 +261,10 @@ def textured_obj_visual(path: str, shift: np.ndarray, n_faces: int) -> VisualMes
     image = getattr(getattr(visual, "material", None), "image", None)
     uv = getattr(visual, "uv", None)
     if image is None or uv is None or len(uv) != len(textured.vertices):
+        if wants_texture:
+            warnings.warn(f"{path}: its texture could not be applied (no texture coordinates "
+                          "for every vertex, or an image trimesh cannot read); rendered in "
+                          "one colour instead", stacklevel=2)
         return None
     textured = orient_outward(textured, path, warn=False)
     if len(textured.faces) > n_faces:

@@ -186,3 +186,25 @@ def test_an_inside_out_mesh_is_seen(tmp_path, cache_dir):
     rgb, mask = top_view(model)
     lit = np.abs(rgb[mask] - np.asarray(model.rgba[:3]) * 255).max(axis=1) < 80
     assert mask.sum() > 500 and lit.mean() > 0.9  # its top face, in its colour
+
+
+def test_several_material_libraries_on_one_line(tmp_path, cache_dir, recwarn):
+    path = textured_box(tmp_path, np.full((16, 16, 3), (220, 30, 30), np.uint8))
+    (tmp_path / "extra.mtl").write_text("newmtl other\nKd 0.5 0.5 0.5\n")
+    path.write_text(path.read_text().replace("mtllib box.mtl", "mtllib extra.mtl box.mtl"))
+    (visual,) = load_object(str(path)).visual
+    assert visual.material.texture is not None
+    assert not [w for w in recwarn.list if "box.obj" in str(w.message)]
+
+
+def test_a_texture_without_texture_coordinates_warns(tmp_path, cache_dir):
+    box = trimesh.creation.box((0.06, 0.04, 0.03))
+    lines = ["mtllib box.mtl", "usemtl skin"]
+    lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in box.vertices]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in box.faces]
+    (tmp_path / "box.obj").write_text("\n".join(lines) + "\n")
+    (tmp_path / "box.mtl").write_text("newmtl skin\nmap_Kd skin.png\n")
+    Image.fromarray(np.full((16, 16, 3), 200, np.uint8)).save(tmp_path / "skin.png")
+    with pytest.warns(UserWarning, match="box.obj: its texture could not be applied"):
+        (visual,) = load_object(str(tmp_path / "box.obj")).visual
+    assert visual.material.texture is None
