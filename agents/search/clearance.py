@@ -3,16 +3,17 @@
 An evaluator scores the 24 x 24 patch inside a rectangle; it never sees the ground
 where the open pads come down beside it. In clutter that ground is often a neighbour,
 and the descent stops on it. Grasp planners check this before they score (Dex-Net's and
-VGN's collision checks); this is that check on the depth image alone, with the gripper's
-own sizes (:func:`grasp_env.gripper.gripper_geometry`, read from its model).
+VGN's collision checks); this is that check on the depth image alone, with the robot's
+hand (a :class:`grasp_env.robots.base.HandGeometry`: the default robot's, or
+``FingerClearance(hand)`` / :meth:`FingerClearance.for_robot` for another).
 
 For a rectangle it predicts what the grasp script will do: the surface height is read
 from the rectangle's central strip (the samples, rounding and percentile of
 :func:`grasp_env.geometry.grasp_pose.surface_height`: fewer samples move that percentile
 by centimetres where the strip straddles an edge), the grasp is placed where the
-rectangle's rays meet that height, the pads go :data:`~grasp_env.gripper.GRASP_DEPTH`
-below it (never below the pad floor), and the jaws open as
-:meth:`~grasp_env.gripper.GripperGeometry.half_opening` says. The rectangle is clear when
+rectangle's rays meet that height, the pads go the hand's ``grasp_depth`` below it
+(never below its pad floor), and the jaws open as
+:meth:`~grasp_env.robots.base.HandGeometry.half_opening` says. The rectangle is clear when
 no more than one sample of either pad's footprint, nor of the palm's, lies under a
 surface above that pad's (palm's) bottom.
 
@@ -28,12 +29,14 @@ grasp (the env could not place it), and neither is a rectangle wider than the ja
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from grasp_env.geometry.grasp_pose import CENTRAL_STRIP, SAMPLES, SURFACE_PERCENTILE
-from grasp_env.gripper import GRASP_DEPTH, OPENING_MARGIN, GripperGeometry, gripper_geometry
+from grasp_env.gripper import gripper_geometry
+from grasp_env.robots.base import HandGeometry
 
 # Footprint sample spacing (metres): a pad's grid finds a 1 cm scissor blade, the palm's
 # (which only tall neighbours reach) anything 1.5 cm wide.
@@ -52,12 +55,47 @@ NEIGHBOUR_HEIGHT = 0.3
 PARALLEL_MIN_RECTANGLES = 512
 
 
+class ClearanceParameters(NamedTuple):
+    """The numbers the kernels read (:meth:`FingerClearance.parameters`), by name: a numba
+    named tuple of floats (metres but ``min_hits`` and the fractions)."""
+
+    grasp_depth: float
+    pad_floor: float
+    pad_half_height: float
+    max_opening: float
+    opening_margin: float
+    pad_thickness: float
+    pad_length: float
+    palm_height: float
+    palm_half_x: float
+    palm_half_y: float
+    palm_half_z: float
+    tolerance: float
+    min_hits: float
+    strip_fraction_along: float
+    strip_fraction_across: float
+    quantile: float
+
+
+class SampleCounts(NamedTuple):
+    """Sample grids (along, across the closing axis) of the surface strip, a pad's
+    footprint and the palm's (:meth:`FingerClearance.sample_counts`)."""
+
+    strip_along: int
+    strip_across: int
+    pad_along: int
+    pad_across: int
+    palm_along: int
+    palm_across: int
+
+
 @dataclass(frozen=True)
 class FingerClearance:
-    """The clearance rule for one gripper.
+    """The clearance rule for one hand.
 
     Attributes:
-        gripper: The gripper's sizes; None = the simulated one's (read on first use).
+        gripper: The hand (:class:`~grasp_env.robots.base.HandGeometry`); None = the
+            default robot's (read on first use).
         tolerance: Heights up to this far above a pad's (or the palm's) bottom count as
             clear: Kinect depth noise at 0.8 m is ~2 mm. (The grasp script calls a descent
             blocked when it stops 8 mm short; a surface that far up would already stop
@@ -66,7 +104,7 @@ class FingerClearance:
             surface too high, so that one speckle does not veto a grasp.
     """
 
-    gripper: GripperGeometry | None = None
+    gripper: HandGeometry | None = None
     tolerance: float = 0.004
     min_hits: int = 2
 
@@ -77,33 +115,46 @@ class FingerClearance:
         if isinstance(self.min_hits, bool) or not isinstance(self.min_hits, int | float) \
                 or int(self.min_hits) != self.min_hits or self.min_hits < 1:
             raise ValueError(f"clearance min_hits must be an integer >= 1, got {self.min_hits!r}")
-        if self.gripper is not None and not isinstance(self.gripper, GripperGeometry):
-            raise ValueError(f"clearance gripper must be a GripperGeometry, got {self.gripper!r}")
+        if self.gripper is not None and not isinstance(self.gripper, HandGeometry):
+            raise ValueError(f"clearance gripper must be a HandGeometry, got {self.gripper!r}")
 
-    def geometry(self) -> GripperGeometry:
-        """The gripper's sizes."""
+    @classmethod
+    def for_robot(cls, robot: str, **kwargs) -> FingerClearance:
+        """The rule for the hand of the robot registered as ``robot``
+        (:func:`grasp_env.robots.make_robot`; loads its model)."""
+        from grasp_env.robots import make_robot
+
+        return cls(make_robot(robot).hand, **kwargs)
+
+    def geometry(self) -> HandGeometry:
+        """The hand's sizes and grasp rule."""
         return self.gripper if self.gripper is not None else gripper_geometry()
 
-    def parameters(self) -> np.ndarray:
-        """The numbers :func:`_check` reads, in its order."""
+    def parameters(self) -> ClearanceParameters:
+        """The numbers :func:`_check` reads."""
         g = self.geometry()
-        return np.array([
-            GRASP_DEPTH, g.pad_floor, g.pad_height / 2, g.max_opening, OPENING_MARGIN,
-            g.pad_thickness, g.pad_length, g.palm_height, *g.palm_half_size,
-            self.tolerance, self.min_hits, *CENTRAL_STRIP, SURFACE_PERCENTILE / 100.0,
-        ], dtype=np.float64)
+        return ClearanceParameters(
+            grasp_depth=float(g.grasp_depth), pad_floor=float(g.pad_floor),
+            pad_half_height=float(g.pad_height / 2), max_opening=float(g.max_opening),
+            opening_margin=float(g.opening_margin), pad_thickness=float(g.pad_thickness),
+            pad_length=float(g.pad_length), palm_height=float(g.palm_height),
+            palm_half_x=float(g.palm_half_size[0]), palm_half_y=float(g.palm_half_size[1]),
+            palm_half_z=float(g.palm_half_size[2]), tolerance=float(self.tolerance),
+            min_hits=float(self.min_hits), strip_fraction_along=float(CENTRAL_STRIP[0]),
+            strip_fraction_across=float(CENTRAL_STRIP[1]),
+            quantile=float(SURFACE_PERCENTILE / 100.0))
 
-    def sample_counts(self) -> np.ndarray:
-        """Sample grids (along, across) of the strip, a pad's footprint and the palm's, as
-        one int64 array of six; the footprints' samples at most their spacing apart."""
+    def sample_counts(self) -> SampleCounts:
+        """Sample grids (along, across) of the strip, a pad's footprint and the palm's; the
+        footprints' samples at most their spacing apart."""
         g = self.geometry()
 
         def grid(a, b, spacing):
             return [int(np.ceil(a / spacing)) + 1, int(np.ceil(b / spacing)) + 1]
 
-        return np.array([*SAMPLES, *grid(g.pad_thickness, g.pad_length, PAD_SPACING),
-                         *grid(2 * g.palm_half_size[0], 2 * g.palm_half_size[1],
-                               PALM_SPACING)], np.int64)
+        return SampleCounts(*(int(n) for n in (
+            *SAMPLES, *grid(g.pad_thickness, g.pad_length, PAD_SPACING),
+            *grid(2 * g.palm_half_size[0], 2 * g.palm_half_size[1], PALM_SPACING))))
 
     def lowest_limit(self) -> float:
         """The lowest height (metres) a footprint is held to: a pad at the floor's bottom,
@@ -113,9 +164,7 @@ class FingerClearance:
 
     def reach(self) -> float:
         """How far (metres, on the table) a footprint reaches from a grasp's centre."""
-        g = self.geometry()
-        return float(max(np.hypot(g.max_opening / 2 + g.pad_thickness, g.pad_length / 2),
-                         np.hypot(*g.palm_half_size[:2])))
+        return self.geometry().footprint_reach
 
     def view(self, depth: np.ndarray, intrinsics: np.ndarray, plane,
              bounds=None) -> ClearanceView | None:
@@ -345,7 +394,8 @@ def _linspace_half(i, n):
 
 
 @numba.njit(cache=True, inline="always")
-def _surface_height(heights, rectangle, samples, strip_along, strip_across, quantile, buffer):
+def _surface_height(heights, rectangle, rows, columns, strip_along, strip_across, quantile,
+                    buffer):
     """The surface the jaws close around, as the env reads it: the high percentile of the
     heights under the rectangle's central strip; NaN where none of it has a reading."""
     cx, cy, angle, width, height = rectangle
@@ -353,10 +403,10 @@ def _surface_height(heights, rectangle, samples, strip_along, strip_across, quan
     count = 0
     # The points in the env's own float operations (np.linspace, then s along + t across,
     # then the centre), so that they round to the same pixels at .5 ties.
-    for i in range(samples[0]):
-        s = _linspace_half(i, samples[0]) * width * strip_along
-        for j in range(samples[1]):
-            t = _linspace_half(j, samples[1]) * height * strip_across
+    for i in range(rows):
+        s = _linspace_half(i, rows) * width * strip_along
+        for j in range(columns):
+            t = _linspace_half(j, columns) * height * strip_across
             h = _height_at(heights, (s * ax + t * -ay) + cx, (s * ay + t * ax) + cy)
             if h == h:
                 buffer[count] = h
@@ -370,9 +420,11 @@ def _surface_height(heights, rectangle, samples, strip_along, strip_across, quan
 def _surface_heights(heights, rectangles, p, samples):
     """:func:`_surface_height` of every rectangle."""
     out = np.empty(len(rectangles))
-    buffer = np.empty(samples[0] * samples[1])
+    buffer = np.empty(samples.strip_along * samples.strip_across)
     for k in range(len(rectangles)):
-        out[k] = _surface_height(heights, rectangles[k], samples, p[13], p[14], p[15], buffer)
+        out[k] = _surface_height(heights, rectangles[k], samples.strip_along,
+                                 samples.strip_across, p.strip_fraction_along,
+                                 p.strip_fraction_across, p.quantile, buffer)
     return out
 
 
@@ -401,13 +453,12 @@ def _blocked(top, frame, centre_x, centre_y, axis_x, axis_y, extent_a, extent_b,
 
 @numba.njit(cache=True, inline="always")
 def _check(heights, top, frame, camera, plane, basis, rectangle, p, samples, buffer):
-    """Whether one rectangle is clear (see the module docstring; ``p`` =
-    :meth:`FingerClearance.parameters`, ``samples`` = :meth:`FingerClearance.sample_counts`)."""
-    grasp_depth, pad_floor, pad_half_height, max_opening, opening_margin = p[0:5]
-    pad_thickness, pad_length, palm_height, palm_half_x, palm_half_y = p[5:10]
-    palm_half_z, tolerance, enough, strip_along, strip_across, quantile = p[10:16]
-    surface = _surface_height(heights, rectangle, samples, strip_along, strip_across,
-                              quantile, buffer)
+    """Whether one rectangle is clear (see the module docstring; ``p``: a
+    :class:`ClearanceParameters`, ``samples``: a :class:`SampleCounts`)."""
+    max_opening, pad_thickness, tolerance = p.max_opening, p.pad_thickness, p.tolerance
+    surface = _surface_height(heights, rectangle, samples.strip_along, samples.strip_across,
+                              p.strip_fraction_along, p.strip_fraction_across, p.quantile,
+                              buffer)
     if not surface == surface:
         return False  # nothing under the rectangle: the env cannot place this grasp
     cx, cy, angle, width = rectangle[0], rectangle[1], rectangle[2], rectangle[3]
@@ -426,27 +477,27 @@ def _check(heights, top, frame, camera, plane, basis, rectangle, p, samples, buf
     if not 0 < opening <= max_opening:
         return False  # the env refuses a grasp wider than the jaws open (too_wide)
     axis_x, axis_y = along_x / opening, along_y / opening
-    pad_centre = max(surface - grasp_depth, pad_floor)
-    pad_bottom = pad_centre - pad_half_height
-    # GripperGeometry.half_opening: the inner faces this far out, the pad centres half a
-    # pad further.
-    reach = min(0.5 * (opening + opening_margin), 0.5 * max_opening) + 0.5 * pad_thickness
+    pad_centre = max(surface - p.grasp_depth, p.pad_floor)  # HandGeometry.grasp_height
+    pad_bottom = pad_centre - p.pad_half_height
+    # HandGeometry.half_opening: the inner faces this far out, the pad centres half a pad
+    # further.
+    reach = min(0.5 * (opening + p.opening_margin), 0.5 * max_opening) + 0.5 * pad_thickness
     for side in (-1.0, 1.0):
         if _blocked(top, frame, centre_x + side * reach * axis_x, centre_y + side * reach * axis_y,
-                    axis_x, axis_y, pad_thickness, pad_length, samples[2], samples[3],
-                    pad_bottom + tolerance, enough):
+                    axis_x, axis_y, pad_thickness, p.pad_length, samples.pad_along,
+                    samples.pad_across, pad_bottom + tolerance, p.min_hits):
             return False
-    palm_bottom = pad_centre + palm_height - palm_half_z
-    return not _blocked(top, frame, centre_x, centre_y, axis_x, axis_y, 2 * palm_half_x,
-                        2 * palm_half_y, samples[4], samples[5], palm_bottom + tolerance,
-                        enough)
+    palm_bottom = pad_centre + p.palm_height - p.palm_half_z
+    return not _blocked(top, frame, centre_x, centre_y, axis_x, axis_y, 2 * p.palm_half_x,
+                        2 * p.palm_half_y, samples.palm_along, samples.palm_across,
+                        palm_bottom + tolerance, p.min_hits)
 
 
 @numba.njit(cache=True)
 def _clear(heights, top, frame, camera, plane, basis, rectangles, p, samples):
     """:func:`_check` of every rectangle."""
     out = np.zeros(len(rectangles), np.bool_)
-    buffer = np.empty(samples[0] * samples[1])
+    buffer = np.empty(samples.strip_along * samples.strip_across)
     for k in range(len(rectangles)):
         out[k] = _check(heights, top, frame, camera, plane, basis, rectangles[k], p, samples,
                         buffer)
@@ -459,7 +510,7 @@ def _clear_parallel(heights, top, frame, camera, plane, basis, rectangles, p, sa
     n = len(rectangles)
     out = np.zeros(n, np.bool_)
     for chunk in numba.prange(chunks):
-        buffer = np.empty(samples[0] * samples[1])
+        buffer = np.empty(samples.strip_along * samples.strip_across)
         for k in range(chunk * n // chunks, (chunk + 1) * n // chunks):
             out[k] = _check(heights, top, frame, camera, plane, basis, rectangles[k], p,
                             samples, buffer)

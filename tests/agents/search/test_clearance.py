@@ -358,3 +358,32 @@ def test_blocked_grasps_collide_in_the_simulator_and_clear_ones_do_not():
     assert outcomes[False].count("collision") >= 6, outcomes
     assert outcomes[True].count("collision") <= 1, outcomes
     assert outcomes[True].count("success") >= 8, outcomes
+
+
+def test_the_check_follows_the_robots_hand():
+    """A toy robot with 6 cm pads (grasp_env.robots.template) is blocked by a neighbour that
+    the gantry's 4 cm pads pass beside; the rule reads the hand by name, not array slots."""
+    from grasp_env.robots import base, make_robot, register_robot
+    from grasp_env.robots.template import TemplateRobot
+
+    registry = dict(base._REGISTRY)
+    register_robot("toy_clearance", lambda: TemplateRobot("toy_clearance", 0.06, 0.05))
+    try:
+        toy = FingerClearance.for_robot("toy_clearance")
+        assert toy.geometry() == make_robot("toy_clearance").hand
+        assert toy.parameters().pad_length == pytest.approx(0.06)
+        assert toy.sample_counts().pad_across > FingerClearance().sample_counts().pad_across
+    finally:
+        base._REGISTRY.clear()
+        base._REGISTRY.update(registry)
+        make_robot.cache_clear()
+    low = (310, 230, 330, 250, 0.01)
+    pad_centre = inner_face(40, 0.01) + 0.5 * gripper_geometry().pad_thickness
+    # A 2 cm tall block over the right pad's column, from 2.4 to 4 cm across the closing
+    # axis: beyond the gantry's pad (2 cm) and under the toy's (3 cm).
+    y0, y1 = (int(CY + d * FX / (0.8 - 0.02)) for d in (0.024, 0.04))
+    x0, x1 = int(column(pad_centre - 0.004, 0.02)), int(column(pad_centre + 0.004, 0.02))
+    depth = scene(low, (x0, y0, x1, y1, 0.02))
+    rect = [CX, CY, 0.0, 40, 28]
+    assert clear(depth, rect)[0]
+    assert not clear(depth, rect, rule=toy)[0]
