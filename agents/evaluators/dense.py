@@ -1,11 +1,16 @@
-"""The dense grasp network (GG-CNN's representation), its input view and its weight file.
+"""The dense grasp network, its input view and its weight file.
 
 One pass of a small fully convolutional network over the search area's image gives, for
-every output pixel, a grasp quality (a logit; its sigmoid is the probability that a grasp
-centred there lifts), ``cos 2 theta`` and ``sin 2 theta`` of the closing angle and the
-opening (in input pixels over :data:`WIDTH_SCALE`), as GG-CNN (Morrison et al. 2018) does.
-The agent that decodes these maps into one rectangle is :mod:`agents.search.dense`; the
-training is :mod:`agents.learning.dense_training`.
+every output pixel and each of :data:`ANGLE_BINS` closing angles, a grasp quality (a logit;
+its sigmoid is the probability that a grasp centred there, closing at that angle, lifts) and
+the opening (in input pixels over :data:`WIDTH_SCALE`). That is GG-CNN's representation
+(Morrison et al. 2018: per-pixel quality, angle and opening) with the quality split by angle,
+as the fully convolutional GQ-CNN (Satish et al. 2019) does: the simulator's trials at one
+pixel differ by angle and opening, and a quality of the pixel alone cannot tell them apart
+(the labels of the trials within 3-6 px of a trial, any angle, rank it with ROC AUC 0.70-0.74
+on our data; those within 15-20 degrees too, 0.78-0.89). The closing angle of a peak is its
+best bin's, refined between the neighbouring bins. The agent that decodes the maps into one
+rectangle is :mod:`agents.search.dense`; the training is :mod:`agents.learning.dense_training`.
 
 The input (:func:`network_input`) is a square view of the image around the search area's
 centre, resampled so that one input pixel spans :data:`INPUT_METRES` of the table whatever
@@ -16,7 +21,8 @@ colour. The view is :data:`INPUT_SIZE` pixels a side, more (in steps of
 :data:`SIZE_STEP`) when the search area does not fit.
 
 Weight file (``torch.save`` of a dict, validated by :meth:`DenseGraspModel.load`):
-``format``, ``format_version``, ``config`` (``colour``, ``channels``), ``state_dict``,
+``format``, ``format_version``, ``config`` (``colour``, ``channels``, ``angle_bins``),
+``state_dict``,
 ``threshold`` (the calibrated quality below which there is nothing graspable, a probability,
 or None) and ``summary`` (how it was trained). Shipped as ``assets/weights/dense.pt``.
 """
@@ -53,11 +59,19 @@ WIDTH_SCALE = 32.0
 OUTPUT_STRIDE = 2
 """Input pixels per output pixel."""
 DEFAULT_CHANNELS = (16, 32, 48)
+ANGLE_BINS = 12
+"""Closing-angle bins of the quality and opening maps (15 degrees each, the grid agents'
+angle step); bin ``k`` is centred on :func:`bin_angles`'s ``k``-th angle."""
 _REQUIRED_KEYS = ("format", "format_version", "config", "state_dict", "threshold", "summary")
 
 
 class DenseFileError(ValueError):
     """A dense-network weight file is missing, unreadable or not what it should be."""
+
+
+def bin_angles(bins: int = ANGLE_BINS) -> np.ndarray:
+    """The closing angle (radians, in ``[-pi/2, pi/2)``) at the centre of each angle bin."""
+    return -np.pi / 2 + (np.arange(bins) + 0.5) * np.pi / bins
 
 
 def input_channels(colour: bool) -> int:
@@ -66,27 +80,32 @@ def input_channels(colour: bool) -> int:
 
 
 class DenseGraspNet(nn.Module):
-    """Fully convolutional grasp network: ``(N, C, S, S)`` in, ``(N, 4, S/2, S/2)`` out.
+    """Fully convolutional grasp network: ``(N, C, S, S)`` in, ``(N, 2 B, S/2, S/2)`` out.
 
     Two strided convolutions down to a quarter of the input, three dilated ones there
     (dilation 1, 2, 4: a receptive field of about 60 input pixels, 18 cm of table), then
-    up (nearest) to half the input, joined with the first layer's features, and four 1x1 heads:
-    quality logit, cos 2 theta, sin 2 theta, opening / :data:`WIDTH_SCALE`.
+    up (nearest) to half the input, joined with the first layer's features, and 1x1 heads:
+    per angle bin, the quality logit (channels ``0..B-1``) and the opening over
+    :data:`WIDTH_SCALE` (``B..2B-1``).
 
     Args:
         colour: Whether the input has the three colour channels.
         channels: Feature channels ``(first, second, deep)``.
+        angle_bins: ``B``, the closing-angle bins.
         generator: Source of the initial weights (None: a fixed seed of 0).
     """
 
     def __init__(self, colour: bool = False, channels: Sequence[int] = DEFAULT_CHANNELS,
-                 generator: torch.Generator | None = None):
+                 angle_bins: int = ANGLE_BINS, generator: torch.Generator | None = None):
         super().__init__()
         channels = tuple(int(c) for c in channels)
         if len(channels) != 3 or min(channels) < 1:
             raise ValueError(f"channels must be three positive counts, got {channels}")
+        if isinstance(angle_bins, bool) or int(angle_bins) != angle_bins or angle_bins < 2:
+            raise ValueError(f"angle_bins must be an integer >= 2, got {angle_bins!r}")
         self.colour = bool(colour)
         self.channels = channels
+        self.angle_bins = int(angle_bins)
         first, second, deep = channels
         relu = nn.ReLU(inplace=True)
         self.down = nn.Sequential(nn.Conv2d(input_channels(colour), first, 5, 2, 2), relu)
@@ -99,7 +118,7 @@ class DenseGraspNet(nn.Module):
         self.up = nn.Upsample(scale_factor=2, mode="nearest")  # bilinear: 4x dearer
         self.join = nn.Sequential(nn.Conv2d(first + deep, first, 1), relu,
                                   nn.Conv2d(first, first, 3, 1, 1), relu)
-        self.heads = nn.Conv2d(first, 4, 1)
+        self.heads = nn.Conv2d(first, 2 * self.angle_bins, 1)
         generator = generator if generator is not None else torch.Generator().manual_seed(0)
         with torch.no_grad():
             for module in self.modules():
@@ -228,13 +247,14 @@ class DenseGraspModel:
         return self.net.colour
 
     def maps(self, network_input: np.ndarray) -> np.ndarray:
-        """``(4, S/2, S/2)`` float32: quality (probability), cos 2 theta, sin 2 theta and
-        the opening in input pixels, of one ``(C, S, S)`` input."""
+        """``(2 B, S/2, S/2)`` float32 maps of one ``(C, S, S)`` input: per angle bin the
+        quality (a probability), then per bin the opening in input pixels."""
         x = torch.from_numpy(np.ascontiguousarray(network_input, np.float32))[None]
+        bins = self.net.angle_bins
         with torch.inference_mode():
             out = self.net(x)[0]
-            out[0] = torch.sigmoid(out[0])
-            out[3] = out[3] * WIDTH_SCALE
+            out[:bins] = torch.sigmoid(out[:bins])
+            out[bins:] = out[bins:] * WIDTH_SCALE
         return out.numpy()
 
     def save(self, path: str | os.PathLike) -> Path:
@@ -244,7 +264,8 @@ class DenseGraspModel:
         payload = {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
-            "config": {"colour": self.net.colour, "channels": list(self.net.channels)},
+            "config": {"colour": self.net.colour, "channels": list(self.net.channels),
+                       "angle_bins": self.net.angle_bins},
             "state_dict": self.net.state_dict(),
             "threshold": self.threshold,
             "summary": self.summary,
@@ -283,7 +304,8 @@ class DenseGraspModel:
                 f"expected {FORMAT!r} version {FORMAT_VERSION}")
         config = payload["config"]
         try:
-            net = DenseGraspNet(bool(config["colour"]), tuple(config["channels"]))
+            net = DenseGraspNet(bool(config["colour"]), tuple(config["channels"]),
+                                int(config["angle_bins"]))
         except (KeyError, TypeError, ValueError) as error:
             raise DenseFileError(f"{path}: malformed config {config!r} ({error})") from None
         state = payload["state_dict"]

@@ -8,18 +8,18 @@ Every scene of the dataset (its frame and its trials: :func:`agents.learning.sha
 iter_scenes`) becomes one input image of the network (the view of
 :func:`agents.evaluators.dense.view_of` around the search area :mod:`agents.search.area`
 finds, as the agent sees it). The network predicts maps, but a trial says something about
-one pixel only, so the loss is read there (VGN's trick; positives and negatives both count):
-binary cross-entropy of the quality at the trial's centre against its label, and, on
-successful trials only, the squared errors of ``cos 2 theta``, ``sin 2 theta`` and the
-opening against the trial's rectangle. Each training image is rotated by a random angle
-(the trials' angles turn with it), flipped half the time and cropped (``--crop``) around a
-random trial.
+one pixel and one angle only, so the loss is read there (VGN's trick; positives and
+negatives both count): binary cross-entropy of the quality at the trial's centre, between
+the two angle bins around its closing angle, against its label, and, on successful trials
+only, the squared error of the opening there against the trial's. Each training image is
+rotated by a random angle (the trials' angles turn with it), flipped half the time and
+cropped (``--crop``) around a random trial.
 
 Scenes are split, never their trials: a share of them is held out for the report (held-out
 scenes), another share steers early stopping (the best epoch by ROC AUC of the quality at
-the trial pixels is kept) and calibrates the threshold: the quality at which a logistic fit
-of the validation trials' outcomes on the quality's logit crosses one half (a grasp there
-lifts as often as not). ``--test-data`` directories (held-out objects: the test split,
+the trial pixels is kept) and calibrates the threshold, by the project's one rule
+(:mod:`agents.learning.calibration`) on the quality (a probability) at the validation
+trials' pixels. ``--test-data`` directories (held-out objects: the test split,
 ``gen:`` objects) are only ever reported on. Training checkpoints every epoch beside the
 report and resumes from it when rerun with the same options.
 """
@@ -40,6 +40,7 @@ from torch import nn
 from tqdm import tqdm
 
 from agents.evaluators.dense import (
+    ANGLE_BINS,
     DEFAULT_CHANNELS,
     INPUT_SIZE,
     WIDTH_SCALE,
@@ -49,6 +50,7 @@ from agents.evaluators.dense import (
     network_input,
     view_of,
 )
+from agents.learning.calibration import calibrate_threshold
 from agents.learning.sae_training import roc_auc
 from agents.learning.shards import iter_scenes, read_meta
 from agents.search.area import find_search_area
@@ -180,31 +182,47 @@ def augment(image: np.ndarray, trials: np.ndarray, rng: np.random.Generator,
 
 
 def sample_maps(output: torch.Tensor, points: torch.Tensor, size: int) -> torch.Tensor:
-    """``(N, 4, T)``: the network's raw maps read (bilinearly) at ``points`` ``(N, T, 2)``,
+    """``(N, 2 B, T)``: the network's raw maps read (bilinearly) at ``points`` ``(N, T, 2)``,
     input pixels of an input ``size`` a side."""
     grid = points / size * 2 - 1  # align_corners=False: -1 and 1 are the input's outer edges
     return nn.functional.grid_sample(output, grid[:, None], mode="bilinear",
                                      padding_mode="border", align_corners=False)[:, :, 0]
 
 
+def at_trial_angles(sampled: torch.Tensor, angles: torch.Tensor) -> tuple[torch.Tensor,
+                                                                          torch.Tensor]:
+    """The quality logit and opening map ``(N, T)`` at each trial's own closing angle:
+    ``sampled`` (:func:`sample_maps`) interpolated linearly between the two bins whose
+    centres (:func:`~agents.evaluators.dense.bin_angles`) bracket the angle, circularly."""
+    bins = sampled.shape[1] // 2
+    position = (angles + np.pi / 2) / (np.pi / bins) - 0.5  # bin k's centre is at k
+    below = torch.floor(position)
+    fraction = position - below
+    low = below.long() % bins
+    high = (low + 1) % bins
+
+    def read(first):
+        pick = sampled[:, first : first + bins]
+        return ((1 - fraction) * pick.gather(1, low[:, None])[:, 0]
+                + fraction * pick.gather(1, high[:, None])[:, 0])
+
+    return read(0), read(bins)
+
+
 def trial_losses(output: torch.Tensor, trials: torch.Tensor, mask: torch.Tensor, size: int,
                  positive_weight: float) -> dict[str, torch.Tensor]:
-    """The losses at the trial pixels (``trials (N, T, 5)``, ``mask (N, T)``): weighted
-    BCE of the quality, and on positives the squared errors of cos, sin and opening."""
-    sampled = sample_maps(output, trials[..., :2], size)
+    """The losses at the trial pixels and angles (``trials (N, T, 5)``, ``mask (N, T)``):
+    weighted BCE of the quality, and on positives the squared error of the opening."""
+    quality, opening = at_trial_angles(sample_maps(output, trials[..., :2], size),
+                                       trials[..., 2])
     labels = trials[..., 4]
     weights = mask * torch.where(labels > 0.5, positive_weight, 1.0)
-    bce = nn.functional.binary_cross_entropy_with_logits(sampled[:, 0], labels,
-                                                         weight=weights, reduction="sum")
+    bce = nn.functional.binary_cross_entropy_with_logits(quality, labels, weight=weights,
+                                                         reduction="sum")
     bce = bce / weights.sum().clamp_min(1.0)
     positive = mask * (labels > 0.5)
-    count = positive.sum().clamp_min(1.0)
-    angle = trials[..., 2]
-    angle_error = (sampled[:, 1] - torch.cos(2 * angle)) ** 2 \
-        + (sampled[:, 2] - torch.sin(2 * angle)) ** 2
-    width_error = (sampled[:, 3] - trials[..., 3] / WIDTH_SCALE) ** 2
-    return {"quality": bce, "angle": (angle_error * positive).sum() / count,
-            "width": (width_error * positive).sum() / count}
+    width_error = (opening - trials[..., 3] / WIDTH_SCALE) ** 2
+    return {"quality": bce, "width": (width_error * positive).sum() / positive.sum().clamp_min(1)}
 
 
 def batch_tensors(inputs, trials):
@@ -221,34 +239,17 @@ def batch_tensors(inputs, trials):
 
 @torch.no_grad()
 def trial_scores(net: DenseGraspNet, scenes: SceneSet) -> list[np.ndarray]:
-    """Per scene, the quality logit at each trial's pixel, on the agent's own input."""
+    """Per scene, the quality logit at each trial's pixel and angle, on the agent's own
+    input."""
     net.eval()
     scores = []
     for image, trials in zip(scenes.images, scenes.trials, strict=True):
         x = torch.from_numpy(np.moveaxis(image.astype(np.float32), 2, 0)[None].copy())
         output = net(x)
-        points = torch.from_numpy(trials[None, :, :2])
-        scores.append(sample_maps(output, points, image.shape[0])[0, 0].numpy())
+        sampled = sample_maps(output, torch.from_numpy(trials[None, :, :2]), image.shape[0])
+        scores.append(at_trial_angles(sampled, torch.from_numpy(trials[None, :, 2]))[0][0]
+                      .numpy())
     return scores
-
-
-def calibrate(logits: np.ndarray, labels: np.ndarray, steps: int = 50) -> float | None:
-    """The quality (a probability) at which a logistic fit of ``labels`` on ``logits``
-    crosses one half; None when the fit does not rise with the quality."""
-    x = np.asarray(logits, np.float64)
-    y = np.asarray(labels, np.float64)
-    if len(np.unique(y)) < 2:
-        return None
-    a, b = 1.0, 0.0
-    for _ in range(steps):  # Newton's method on the log-likelihood of sigmoid(a x + b)
-        p = 1 / (1 + np.exp(-np.clip(a * x + b, -50, 50)))
-        w = np.maximum(p * (1 - p), 1e-9)
-        gradient = np.array([np.sum((y - p) * x), np.sum(y - p)])
-        hessian = np.array([[np.sum(w * x * x), np.sum(w * x)], [np.sum(w * x), np.sum(w)]])
-        a, b = np.array([a, b]) + np.linalg.solve(hessian + 1e-9 * np.eye(2), gradient)
-    if not a > 0:
-        return None
-    return float(1 / (1 + np.exp(b / a)))  # sigmoid of the logit -b / a
 
 
 def evaluate(scores: list[np.ndarray], scenes: SceneSet, threshold: float | None) -> dict:
@@ -269,7 +270,7 @@ def evaluate(scores: list[np.ndarray], scenes: SceneSet, threshold: float | None
         out = {"trials": int(rows.sum()), "positive_rate": float(labels[rows].mean()),
                "roc_auc": roc_auc(logits[rows], labels[rows])}
         if threshold is not None:
-            predicted = logits[rows] > np.log(threshold / (1 - threshold))
+            predicted = 1 / (1 + np.exp(-logits[rows])) >= threshold  # found: quality >= t
             out["accuracy"] = float((predicted == labels[rows]).mean())
         return out
 
@@ -294,11 +295,13 @@ class DenseTrainConfig:
     """Feed the colour too (the height and reading-mask channels always)."""
     channels: tuple[int, int, int] = DEFAULT_CHANNELS
     """Feature channels of the network (first, second, deep)."""
+    angle_bins: int = ANGLE_BINS
+    """Closing-angle bins of the quality and opening maps."""
     crop: int = 112
     """Side of the training inputs (multiple of 4, at most the agent's 160): crops around
     the trials, half the pixels of the whole view for the same supervision."""
     epochs: int = 40
-    batch_size: int = 16
+    batch_size: int = 8
     """Scenes per batch (each with all its trials)."""
     lr: float = 2e-3
     """Adam learning rate (cosine-decayed over --epochs)."""
@@ -312,8 +315,9 @@ class DenseTrainConfig:
     time_limit: float = 0.0
     """Stop after this many minutes of training (0: none); the best epoch is kept."""
     seed: int = 0
-    threads: int = 2
-    """Torch intra-op threads."""
+    threads: int = 1
+    """Torch intra-op threads. One: on the shared 2-core machine a training step of 16
+    crops took 0.68 s on one thread and 5.1 s on two (measured)."""
     report: Path | None = None
     """Report directory (default: <out without .pt>_report)."""
     progress: bool = True
@@ -339,6 +343,8 @@ class DenseTrainConfig:
         if not (16 <= self.crop <= INPUT_SIZE and self.crop % 4 == 0):
             raise ValueError(f"--crop must be a multiple of 4 in [16, {INPUT_SIZE}], got "
                              f"{self.crop}")
+        if self.angle_bins < 2:
+            raise ValueError(f"--angle-bins must be >= 2, got {self.angle_bins}")
         if len(self.channels) != 3 or min(self.channels) < 1:
             raise ValueError(f"--channels must be three positive counts, got {self.channels}")
         if self.lr <= 0 or self.weight_decay < 0 or self.time_limit < 0:
@@ -400,7 +406,7 @@ def train(config: DenseTrainConfig) -> dict[str, Any]:
         raise ValueError("the training scenes hold only one class of trial outcome")
     positive_weight = float((labels < 0.5).sum() / (labels > 0.5).sum())
 
-    net = DenseGraspNet(config.colour, config.channels,
+    net = DenseGraspNet(config.colour, config.channels, config.angle_bins,
                         torch.Generator().manual_seed(config.seed))
     optimiser = torch.optim.AdamW(net.parameters(), lr=config.lr,
                                   weight_decay=config.weight_decay)
@@ -425,7 +431,7 @@ def train(config: DenseTrainConfig) -> dict[str, Any]:
         rng = np.random.default_rng([config.seed, 11, epoch])  # resumable: one per epoch
         net.train()
         order = rng.permutation(len(fit_scenes))
-        sums = {"quality": 0.0, "angle": 0.0, "width": 0.0}
+        sums = {"quality": 0.0, "width": 0.0}
         batches = range(0, len(order), config.batch_size)
         for start in tqdm(batches, desc=f"epoch {epoch}", unit="batch",
                           disable=not config.progress, leave=False):
@@ -433,7 +439,7 @@ def train(config: DenseTrainConfig) -> dict[str, Any]:
                      for i in order[start : start + config.batch_size]]
             x, trials, mask = batch_tensors(*zip(*pairs, strict=True))
             losses = trial_losses(net(x), trials, mask, config.crop, positive_weight)
-            loss = losses["quality"] + losses["angle"] + losses["width"]
+            loss = losses["quality"] + losses["width"]
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
@@ -447,8 +453,8 @@ def train(config: DenseTrainConfig) -> dict[str, Any]:
         if auc > best["auc"]:
             best = {"auc": auc, "epoch": epoch,
                     "state": {k: v.clone() for k, v in net.state_dict().items()}}
-        print(f"epoch {epoch}: loss quality {sums['quality']:.4f} angle {sums['angle']:.4f} "
-              f"width {sums['width']:.4f}; validation ROC AUC {auc:.4f}"
+        print(f"epoch {epoch}: loss quality {sums['quality']:.4f} width {sums['width']:.4f}; "
+              f"validation ROC AUC {auc:.4f}"
               f" (best {best['auc']:.4f}, epoch {best['epoch']})", flush=True)
         payload = {"config": config.record(), "net": net.state_dict(),
                    "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
@@ -460,7 +466,8 @@ def train(config: DenseTrainConfig) -> dict[str, Any]:
 
     val_logits = np.concatenate(trial_scores(net, val_scenes))
     val_labels = np.concatenate([t[:, 4] for t in val_scenes.trials]) > 0.5
-    threshold = calibrate(val_logits, val_labels)
+    calibration = calibrate_threshold(1 / (1 + np.exp(-val_logits)), val_labels.astype(int))
+    threshold = calibration["score"]
     report: dict[str, Any] = {
         "data": [str(d) for d in config.data],
         "test_data": [str(d) for d in config.test_data],
@@ -472,6 +479,7 @@ def train(config: DenseTrainConfig) -> dict[str, Any]:
         "best_epoch": best["epoch"],
         "history": history,
         "threshold": threshold,
+        "calibration": calibration,
         "validation": evaluate(trial_scores(net, val_scenes), val_scenes, threshold),
         "held_out_scenes": evaluate(trial_scores(net, test_scenes), test_scenes, threshold),
     }

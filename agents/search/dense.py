@@ -1,13 +1,15 @@
 """The dense one-pass agent: one network pass over the search area, its best clear peak.
 
 ``agents.make("dense")``: the network of :mod:`agents.evaluators.dense` maps the search
-area's image to per-pixel grasp quality, closing angle and opening (GG-CNN's
-representation). The quality map is smoothed with a Gaussian (GG-CNN's filter: single-pixel
-spikes are rarely the best grasps), its local peaks inside the search area are ranked, each
-peak's angle and opening are read from the maps at it, and the jaw size (the rectangle's
-height) is the gripper's pad length seen at the table. The best peak whose rectangle passes
+area's image to per-pixel grasp quality and opening for each closing-angle bin (GG-CNN's
+representation, its quality split by angle). Each bin's quality map is smoothed with a
+Gaussian (GG-CNN's filter: single-pixel spikes are rarely the best grasps), the local peaks
+of the best bin's quality inside the search area are ranked, each peak's angle is read from
+its bins and its opening from the maps, and the jaw size (the rectangle's height) is the
+gripper's pad length seen at the table. The best peak whose rectangle passes
 the finger-clearance check (:class:`~agents.search.clearance.FingerClearance`, the grid
-agents' own) becomes the grasp. ``evaluations`` counts the output pixels the network scored.
+agents' own; each peak at its predicted opening, then wider: :data:`OPENING_STEPS`) becomes
+the grasp. ``evaluations`` counts the output pixels the network scored.
 
 With a ``threshold`` the search answers ``found=False`` when that peak's quality (a
 probability) is below it: ``"calibrated"`` takes the weight file's, calibrated on
@@ -32,6 +34,9 @@ DEFAULT_PEAKS = 32
 """Peaks checked for clearance, best first."""
 DEFAULT_SMOOTHING = 1.0
 """Gaussian sigma (output pixels) of the quality map before its peaks are found."""
+OPENING_STEPS = (1.0, 1.25, 1.5)
+"""Each peak's rectangle is tried at its predicted opening, then wider (a pad that comes down
+on the object's rim at the predicted one may clear it at a wider one), before the next peak."""
 
 
 def decode_maps(maps: np.ndarray, view, jaw_height: float, *, bounds=None,
@@ -39,30 +44,39 @@ def decode_maps(maps: np.ndarray, view, jaw_height: float, *, bounds=None,
     """Rectangles of the best local peaks of a network's maps, best first.
 
     Args:
-        maps: ``(4, h, w)`` quality (probability), cos 2 theta, sin 2 theta, opening (input
-            pixels), as :meth:`~agents.evaluators.dense.DenseGraspModel.maps` gives them.
+        maps: ``(2 B, h, w)``: per closing-angle bin the quality (a probability), then per
+            bin the opening (input pixels), as
+            :meth:`~agents.evaluators.dense.DenseGraspModel.maps` gives them.
         view: The :class:`~agents.evaluators.dense.InputView` the maps were made on.
         jaw_height: The rectangles' height (image pixels).
         bounds: Inclusive image box ``(x0, y0, x1, y1)`` the centres must lie in (None:
             anywhere).
-        smoothing: Gaussian sigma (output pixels) applied to the quality; 0: none.
+        smoothing: Gaussian sigma (output pixels) applied to every bin's quality; 0: none.
         peaks: At most this many peaks.
 
     Returns:
         ``(rectangles (K, 5) float32, qualities (K,) float32)``: image-pixel rectangles of
-        the local maxima of the smoothed quality (ties: first in row-major order), by
-        smoothed quality, best first.
+        the local maxima of the smoothed quality (the best bin's at each pixel; ties: first
+        in row-major order), by that quality, best first. A peak's angle is its best bin's
+        centre moved towards the better neighbour bin by the parabola through the three
+        (circularly: the bins span pi), its opening the best bin's.
     """
+    from agents.evaluators.dense import bin_angles  # torch: not at import (see load)
+
     maps = np.asarray(maps, np.float32)
-    if maps.ndim != 3 or maps.shape[0] != 4:
-        raise ValueError(f"maps must be (4, h, w), got {maps.shape}")
+    if maps.ndim != 3 or maps.shape[0] < 4 or maps.shape[0] % 2:
+        raise ValueError(f"maps must be (2 B, h, w) with B >= 2 angle bins, got {maps.shape}")
     if not np.all(np.isfinite(maps)):
         raise ValueError("the dense network's maps hold NaN or infinite values")
-    quality = maps[0]
+    bins = maps.shape[0] // 2
+    quality = np.ascontiguousarray(np.moveaxis(maps[:bins], 0, 2))  # (h, w, B) for OpenCV
     if smoothing > 0:
         quality = cv2.GaussianBlur(quality, (0, 0), smoothing, borderType=cv2.BORDER_REPLICATE)
-    rows, cols = quality.shape
-    peak = quality >= cv2.dilate(quality, np.ones((3, 3), np.uint8))
+    quality = quality.reshape(*maps.shape[1:], bins)
+    best_bin = np.argmax(quality, axis=2)
+    best = np.take_along_axis(quality, best_bin[..., None], axis=2)[..., 0]
+    rows, cols = best.shape
+    peak = best >= cv2.dilate(best, np.ones((3, 3), np.uint8))
     if bounds is not None:
         x0, y0, x1, y1 = bounds
         centres = view.output_to_image(np.arange(rows), np.arange(cols))
@@ -70,14 +84,20 @@ def decode_maps(maps: np.ndarray, view, jaw_height: float, *, bounds=None,
         inside_y = (centres[:, 1] >= y0) & (centres[:, 1] <= y1)
         peak &= inside_y[:, None] & inside_x[None, :]
     index = np.flatnonzero(peak)
-    index = index[np.argsort(-quality.reshape(-1)[index], kind="stable")[:peaks]]
-    r, c = np.unravel_index(index, quality.shape)
+    index = index[np.argsort(-best.reshape(-1)[index], kind="stable")[:peaks]]
+    r, c = np.unravel_index(index, best.shape)
+    b = best_bin[r, c]
+    middle = quality[r, c, b]
+    below, above = quality[r, c, (b - 1) % bins], quality[r, c, (b + 1) % bins]
+    curvature = below - 2 * middle + above
+    with np.errstate(divide="ignore", invalid="ignore"):
+        offset = np.where(curvature < 0, 0.5 * (below - above) / curvature, 0.0)
+    angle = wrap_angle(bin_angles(bins)[b] + np.clip(offset, -0.5, 0.5) * np.pi / bins)
+    width = np.maximum(maps[bins + b, r, c], 0.0) / view.scale
     centre = view.output_to_image(r, c)
-    angle = wrap_angle(0.5 * np.arctan2(maps[2, r, c], maps[1, r, c]))
-    width = np.maximum(maps[3, r, c], 0.0) / view.scale
     rectangles = np.stack([centre[:, 0], centre[:, 1], angle, width,
                            np.full(len(index), jaw_height)], axis=1).astype(np.float32)
-    return rectangles, quality.reshape(-1)[index].astype(np.float32)
+    return rectangles, best.reshape(-1)[index].astype(np.float32)
 
 
 def _check_threshold(threshold):
@@ -191,6 +211,10 @@ class DenseAgent(SearchAgent):
             maps, view, self.jaw_height(intrinsics, float(plane[3])), bounds=area.bounds,
             smoothing=self.smoothing, peaks=self.peaks)
         if self.clearance is not None and len(rectangles):
+            steps = np.asarray(OPENING_STEPS, np.float32)
+            rectangles = np.repeat(rectangles, len(steps), axis=0)
+            rectangles[:, 3] *= np.tile(steps, len(qualities))
+            qualities = np.repeat(qualities, len(steps))
             corners = rectangle_corners(rectangles).reshape(-1, 2)
             box = (*np.floor(corners.min(0)).astype(int), *np.ceil(corners.max(0)).astype(int))
             rows, cols = depth.shape

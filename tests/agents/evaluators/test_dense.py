@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from agents.evaluators.dense import (
+    ANGLE_BINS,
     FORMAT,
     INPUT_METRES,
     INPUT_SIZE,
@@ -13,6 +14,7 @@ from agents.evaluators.dense import (
     DenseGraspModel,
     DenseGraspNet,
     InputView,
+    bin_angles,
     default_weights_path,
     input_channels,
     load_dense,
@@ -38,7 +40,12 @@ def test_network_maps_half_the_input_and_is_gg_cnn_sized(colour):
     assert 60_000 <= sum(p.numel() for p in net.parameters()) <= 200_000
     for side in (INPUT_SIZE, INPUT_SIZE + SIZE_STEP):
         out = net(torch.zeros(2, input_channels(colour), side, side))
-        assert out.shape == (2, 4, side // 2, side // 2)
+        assert out.shape == (2, 2 * ANGLE_BINS, side // 2, side // 2)
+    assert DenseGraspNet(colour, angle_bins=6)(torch.zeros(1, input_channels(colour), 32,
+                                                          32)).shape == (1, 12, 16, 16)
+    with pytest.raises(ValueError, match="angle_bins"):
+        DenseGraspNet(colour, angle_bins=1)
+    np.testing.assert_allclose(np.degrees(bin_angles(4)), [-67.5, -22.5, 22.5, 67.5])
 
 
 def test_view_spans_fixed_table_metres_and_grows_to_hold_the_area():
@@ -85,7 +92,7 @@ def test_input_reads_heights_above_the_table_and_the_reading_mask():
 
 
 def test_saved_model_loads_to_the_same_maps(tmp_path):
-    net = DenseGraspNet(True, (8, 12, 16), torch.Generator().manual_seed(3))
+    net = DenseGraspNet(True, (8, 12, 16), 6, torch.Generator().manual_seed(3))
     model = DenseGraspModel(net, 0.4, {"trained": "here"})
     path = model.save(tmp_path / "dense.pt")
     loaded = DenseGraspModel.load(path)
@@ -93,7 +100,8 @@ def test_saved_model_loads_to_the_same_maps(tmp_path):
     np.testing.assert_array_equal(loaded.maps(x), model.maps(x))
     assert loaded.threshold == 0.4 and loaded.summary == {"trained": "here"} and loaded.colour
     maps = loaded.maps(x)
-    assert maps.shape == (4, 32, 32) and np.all((maps[0] >= 0) & (maps[0] <= 1))
+    assert maps.shape == (12, 32, 32) and np.all((maps[:6] >= 0) & (maps[:6] <= 1))
+    assert loaded.net.angle_bins == 6
 
 
 def _payload(tmp_path):
@@ -108,7 +116,8 @@ def _payload(tmp_path):
     (lambda p: p["config"].update(channels=[8, 12, 24]), "do not fit"),
     (lambda p: p["config"].update(colour=True), "do not fit"),
     (lambda p: p["config"].update(channels=[8, 12]), "malformed config"),
-    (lambda p: p["state_dict"].update({"heads.weight": torch.zeros(4, 9, 1, 1)}), "do not fit"),
+    (lambda p: p["config"].update(angle_bins=6), "do not fit"),
+    (lambda p: p["state_dict"].update({"heads.weight": torch.zeros(24, 9, 1, 1)}), "do not fit"),
     (lambda p: p["state_dict"]["heads.bias"].fill_(float("nan")), "non-finite"),
     (lambda p: p.update(threshold=1.5), "probability"),
 ])

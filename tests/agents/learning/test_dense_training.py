@@ -8,11 +8,12 @@ import torch
 
 from agents.evaluators.dense import INPUT_SIZE, DenseGraspModel, InputView
 from agents.learning import dense_training, shards
+from agents.learning.calibration import RULE
 from agents.learning.dense_training import (
     CANVAS,
     DenseTrainConfig,
+    at_trial_angles,
     augment,
-    calibrate,
     image_trials,
     load_scenes,
     main,
@@ -83,27 +84,30 @@ def test_trials_outside_the_input_are_dropped():
     assert len(moved) == 1 and moved[0, 4] == 1
 
 
-def test_losses_read_the_maps_at_the_trial_pixels():
-    output = torch.zeros(1, 4, INPUT_SIZE // 2, INPUT_SIZE // 2)
-    output[0, 0] = -8.0
-    output[0, 0, 20, 30] = 8.0  # covers input pixels (60-61, 40-41)
-    output[0, 1], output[0, 2], output[0, 3] = 1.0, 0.0, 0.5  # angle 0, width 16 px
-    trials = torch.tensor([[[61.0, 41.0, 0.0, 16.0, 1.0], [10.0, 10.0, 1.0, 50.0, 0.0],
-                            [100.0, 100.0, 0.0, 16.0, 1.0]]])
-    mask = torch.tensor([[1.0, 1.0, 0.0]])  # the third is padding
+def test_losses_read_the_maps_at_the_trial_pixels_and_angles():
+    bins = 4  # centres -67.5, -22.5, 22.5, 67.5 degrees
+    output = torch.full((1, 2 * bins, INPUT_SIZE // 2, INPUT_SIZE // 2), -8.0)
+    output[0, 2, 20, 30] = 8.0  # bin 2 (22.5 degrees) at input pixels (60-61, 40-41)
+    output[0, bins:] = 0.5  # opening 16 px
+    trials = torch.tensor([[[61.0, 41.0, np.radians(22.5), 16.0, 1.0],
+                            [61.0, 41.0, np.radians(-67.5), 16.0, 0.0],  # same pixel
+                            [10.0, 10.0, 1.0, 50.0, 0.0],
+                            [100.0, 100.0, 0.0, 16.0, 1.0]]], dtype=torch.float32)
+    mask = torch.tensor([[1.0, 1.0, 1.0, 0.0]])  # the fourth is padding
     losses = trial_losses(output, trials, mask, INPUT_SIZE, 1.0)
-    assert losses["quality"] < 1e-3 and losses["angle"] < 1e-6 and losses["width"] < 1e-6
-    mask[0, 2] = 1.0  # a positive where the map says no: counted now
+    assert losses["quality"] < 1e-3 and losses["width"] < 1e-6
+    mask[0, 3] = 1.0  # a positive where the map says no: counted now
     assert trial_losses(output, trials, mask, INPUT_SIZE, 1.0)["quality"] > 1.0
 
 
-def test_calibration_finds_the_even_odds_quality():
-    rng = np.random.default_rng(0)
-    logits = rng.normal(0, 2, 20000)
-    labels = rng.random(20000) < 1 / (1 + np.exp(-(2 * logits - 1)))  # even odds at 0.5
-    assert calibrate(logits, labels) == pytest.approx(1 / (1 + np.exp(-0.5)), abs=0.02)
-    assert calibrate(logits, np.ones(20000)) is None
-    assert calibrate(logits, logits < 0) is None  # the fit falls with the quality
+def test_a_trial_angle_reads_between_the_two_nearest_bins_circularly():
+    sampled = torch.tensor([[[0.0], [1.0], [2.0], [3.0], [10.0], [11.0], [12.0], [13.0]]])
+    angles = torch.tensor([[np.radians(v) for v in (-67.5, 0.0, 67.5, 90.0 - 1e-6, -90.0)]],
+                          dtype=torch.float32)
+    quality, opening = at_trial_angles(sampled.expand(1, 8, 5), angles)
+    # -67.5: bin 0; 0: halfway 1-2; 67.5: bin 3; +-90: halfway between bin 3 and bin 0.
+    np.testing.assert_allclose(quality[0], [0.0, 1.5, 3.0, 1.5, 1.5], atol=1e-5)
+    np.testing.assert_allclose(opening[0], [10.0, 11.5, 13.0, 11.5, 11.5], atol=1e-5)
 
 
 def write_bar_dataset(directory, scenes, seed):
@@ -187,7 +191,8 @@ def test_the_command_trains_calibrates_reports_and_resumes(tmp_path, capsys, mon
     assert report["scenes"] == {"fit": 20, "validation": 2, "held_out": 2}
     assert report["held_out_objects"]["scenes"] == 4
     assert len(report["history"]) == 2 and model.summary["best_epoch"] == report["best_epoch"]
-    assert model.threshold == report["threshold"]
+    assert model.threshold == report["threshold"] == report["calibration"]["score"]
+    assert report["calibration"]["rule"] == RULE
     assert "held out objects" in (tmp_path / "dense_report" / "report.md").read_text()
     assert not (tmp_path / "dense_report" / "checkpoint.pt").exists()
     with pytest.raises(SystemExit):
