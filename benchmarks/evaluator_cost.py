@@ -8,8 +8,11 @@ evaluators of increasing cost per candidate (:func:`evaluators`):
 * ``small``: the shipped 4,032-64-32-1 SAE (cascade first stage: its 16-8),
 * ``paper``: the shipped 4,032-200-200-1 SAE (first stage: its 50-50),
 * ``wide``: an untrained 4,032-1000-500-1 SAE (first stage: the paper's 50-50),
-* ``cnn``: an untrained small CNN on the 7 x 24 x 24 patch (:class:`PatchCNN`; first
-  stage: the paper's 50-50).
+* ``patch cnn``: an untrained small CNN on the 7 x 24 x 24 patch (:class:`PatchCNN`; first
+  stage: the paper's 50-50),
+* ``cnn``: the shipped CNN on grasp-aligned crops (:mod:`agents.evaluators.cnn`; first
+  stage: the paper's 50-50), when its weights exist; its cost per candidate is the crops'
+  and the network's (it takes no patch features).
 
 Only cost matters here, and an untrained network costs what a trained one of its shape
 does; its scores still steer the pyramid's windows and the cascade's pruning, so the
@@ -100,17 +103,36 @@ def untrained_sae(hidden: tuple[int, int], seed: int = 0) -> GraspEvaluator:
     return GraspEvaluator(StackedSparseAutoencoder(FEATURE_DIM, hidden, generator=generator))
 
 
-def evaluators() -> dict[str, dict]:
+class TimedRectangles:
+    """An evaluator of rectangles whose ``score_rectangles`` calls (crops and network) are
+    timed on ``clock``: its whole cost, as ``TimedEvaluator`` times a feature network's."""
+
+    def __init__(self, evaluator, clock: Clock):
+        self.evaluator, self.clock = evaluator, clock
+
+    def score_rectangles(self, observation, rectangles):
+        return self.clock.timed(self.evaluator.score_rectangles, observation, rectangles)
+
+    def __getattr__(self, name):
+        return getattr(self.evaluator, name)
+
+
+def evaluators(clock: Clock | None = None) -> dict[str, dict]:
     """``{name: {stage: Evaluator}}``, cheapest first by design (the measured cost decides
-    the plot's order)."""
+    the plot's order); the shipped CNN's calls timed on ``clock``."""
+    from agents.evaluators.cnn import default_cnn_path, load_default_cnn
+
     paper_first = load_default("cascade", "paper")
-    return {
+    out = {
         "small": {"main": load_default("main", "small"),
                   "cascade": load_default("cascade", "small")},
         "paper": {"main": load_default("main", "paper"), "cascade": paper_first},
         "wide": {"main": untrained_sae(WIDE_HIDDEN), "cascade": paper_first},
-        "cnn": {"main": PatchCNN(), "cascade": paper_first},
+        "patch cnn": {"main": PatchCNN(), "cascade": paper_first},
     }
+    if clock is not None and default_cnn_path().is_file():
+        out["cnn"] = {"main": TimedRectangles(load_default_cnn(), clock), "cascade": paper_first}
+    return out
 
 
 @dataclass
@@ -159,7 +181,7 @@ def run(objects, seeds: int, repeats: int, agents=DEFAULT_AGENTS) -> dict:
     warm_up()
     network, scoring = Clock(), Clock()
     built = {(e, a): build(a, network, scoring, stages)
-             for e, stages in evaluators().items() for a in agents}
+             for e, stages in evaluators(network).items() for a in agents}
     evaluator_names = list(dict.fromkeys(e for e, _ in built))
     for agent in built.values():
         agent.load()

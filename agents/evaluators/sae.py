@@ -408,8 +408,9 @@ def load_default(stage: str = "main", size: str = DEFAULT_SIZE) -> GraspEvaluato
     return GraspEvaluator.load(path, hidden=EVALUATOR_SIZES[size][stage])
 
 
-def load_evaluator(choice: str | os.PathLike = DEFAULT_SIZE, stage: str = "main") -> GraspEvaluator:
-    """The evaluator a ``choice`` names: a size (its shipped ``stage`` network) or a weight file.
+def load_evaluator(choice: str | os.PathLike = DEFAULT_SIZE, stage: str = "main"):
+    """The evaluator a ``choice`` names: a size (its shipped ``stage`` network), ``"cnn"`` or
+    a weight file of either kind (:func:`agents.evaluators.load`).
 
     Raises:
         ValueError: ``choice`` is neither a size nor an existing file
@@ -417,6 +418,12 @@ def load_evaluator(choice: str | os.PathLike = DEFAULT_SIZE, stage: str = "main"
     """
     if isinstance(choice, str) and choice in EVALUATOR_SIZES:
         return load_default(stage, choice)
+    from agents.evaluators.cnn import is_cnn_file
+
+    if choice == "cnn" or (isinstance(choice, str | os.PathLike) and is_cnn_file(choice)):
+        from agents.evaluators import load
+
+        return load(choice, stage)
     if not isinstance(choice, str | os.PathLike):
         raise ValueError(f"evaluator must be a size ({', '.join(EVALUATOR_SIZES)}) or a weight "
                          f"file path, got {choice!r}")

@@ -22,7 +22,8 @@ Steps:
 4. Calibrate the "nothing graspable" threshold on the validation trials
    (:mod:`agents.learning.calibration`), report held-out scenes (per scene kind, look and
    pyramid level) and every ``--test-data`` dataset (held-out objects: the test split,
-   generated objects), refusing test data whose objects were trained on.
+   generated objects), on its single-object trials of objects absent from the training
+   data (the paper's six, in both splits, are left out there).
 """
 
 from __future__ import annotations
@@ -327,13 +328,24 @@ def evaluate_objects(model: GraspCNN, data: CropSet, name: str) -> dict[str, Any
             "objects": sorted(str(o) for o in np.unique(data.trials["object"]) if o)}
 
 
-def check_held_out_objects(train: CropSet, test: CropSet, name: str) -> None:
-    """ValueError when a test dataset holds an object the training data holds."""
+def unseen_objects(train: CropSet, test: CropSet, name: str) -> CropSet:
+    """The trials of ``test`` on objects ``train`` never holds: its single-object scenes
+    of unseen objects (the paper's six are in both splits, so a test-split dataset holds
+    some seen ones; a clutter image may show seen ones beside the one grasped).
+
+    Raises:
+        ValueError: No such trial: every object of ``name`` was trained on.
+    """
     seen = set(np.unique(train.trials["object"]).tolist()) - {""}
-    shared = sorted(seen & (set(np.unique(test.trials["object"]).tolist()) - {""}))
-    if shared:
-        raise ValueError(f"--test-data {name}: objects {shared} are in the training data too; "
-                         "held-out objects must be ones the network never saw")
+    objects = test.trials["object"]
+    single = test.trials["scene"] == "single" if "scene" in test.trials else \
+        np.ones(len(test), bool)
+    keep = np.flatnonzero(single & ~np.isin(objects, sorted(seen)) & (objects != ""))
+    if not len(keep):
+        raise ValueError(f"--test-data {name}: no single-object trial of an object the network "
+                         "never saw (held-out objects must be ones absent from --data)")
+    return CropSet(test.crops[:, keep], test.scalars[:, keep], test.placed[:, keep],
+                   {field: values[keep] for field, values in test.trials.items()}, test.colour)
 
 
 # --- the whole training ----------------------------------------------------------------
@@ -351,10 +363,9 @@ def train_cnn(config) -> dict[str, Any]:
     torch.set_num_threads(config.threads)
     started = time.perf_counter()
     data = build_crop_set(config.data, cnn_config.colour, cnn_config.levels, config.progress)
-    tests = [(str(path), build_crop_set(path, cnn_config.colour, 1, config.progress))
-             for path in config.test_data]
-    for name, test in tests:
-        check_held_out_objects(data, test, name)
+    tests = [(str(path), unseen_objects(
+        data, build_crop_set(path, cnn_config.colour, 1, config.progress), str(path)))
+        for path in config.test_data]
     crop_seconds = time.perf_counter() - started
     rng = np.random.default_rng(config.seed)
     train_rows, test_rows = split_by_scene(data.trials, config.test_fraction, rng)

@@ -14,6 +14,7 @@ from agents.learning.cnn_training import (
     build_crop_set,
     quant_scale,
     scene_crops,
+    unseen_objects,
 )
 from agents.learning.shards import write_frames, write_meta, write_shard
 from agents.learning.train import main
@@ -133,12 +134,18 @@ def test_training_learns_the_rule_calibrates_and_reports(datasets, tmp_path):
     assert (tmp_path / "cnn_report" / "report.md").read_text().startswith("# CNN evaluator")
 
 
-def test_test_data_of_trained_objects_is_refused(datasets, tmp_path, capsys):
-    train, _ = datasets
+def test_held_out_objects_are_only_the_unseen_ones(datasets, tmp_path, capsys):
+    train, test = datasets
     status = main(["--model", "cnn", "--data", str(train), "--out", str(tmp_path / "c.pt"),
                    "--test-data", str(train), "--epochs-cnn", "1", "--no-progress"])
     assert status == 2 and "never saw" in capsys.readouterr().err
     assert not (tmp_path / "c.pt").exists()
+    seen = build_crop_set(train, colour=False, levels=1, progress=False)
+    mixed = build_crop_set(test, colour=False, levels=1, progress=False)
+    mixed.trials["object"][:40] = "block_a"  # one scene of a trained object
+    unseen = unseen_objects(seen, mixed, "mixed")
+    assert len(unseen) == len(mixed) - 40 and "block_a" not in set(unseen.trials["object"])
+    np.testing.assert_array_equal(unseen.crops, mixed.crops[:, 40:])
 
 
 @pytest.mark.parametrize("out, message", [
