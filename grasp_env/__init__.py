@@ -22,12 +22,15 @@ ENV_ID = "PyramidGrasp-v0"
 CLUTTER_ENV_ID = "PyramidGraspClutter-v0"
 
 # Both envs end their episodes themselves (one grasp; a cleared table or the attempt
-# limits), so neither needs a TimeLimit.
+# limits), so neither needs a TimeLimit. gym.make_vec builds them autoresetting in the same
+# step (grasp_env.vector): no action is spent on a reset.
 if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="grasp_env.env:PyramidGraspEnv")
+    gymnasium.register(id=ENV_ID, entry_point="grasp_env.env:PyramidGraspEnv",
+                       vector_entry_point="grasp_env.vector:single_object_vector_env")
 if CLUTTER_ENV_ID not in gymnasium.registry:
     gymnasium.register(id=CLUTTER_ENV_ID,
-                       entry_point="grasp_env.clutter_env:PyramidGraspClutterEnv")
+                       entry_point="grasp_env.clutter_env:PyramidGraspClutterEnv",
+                       vector_entry_point="grasp_env.vector:clutter_vector_env")
 
 # Public name -> the module that defines it (loaded lazily, PEP 562).
 _LAZY = {

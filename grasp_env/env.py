@@ -43,9 +43,9 @@ from grasp_env.timing import Timing
 FAILURE_REASONS = tuple(failure.value for failure in Failure)
 # Camera pose jitter (standard deviations): position (m), tilt and roll (rad), yaw (rad).
 CAMERA_JITTER = (0.005, np.radians(0.7), np.radians(1.5))
-# The intrinsics' bounds in the observation space: a focal length or principal point of
-# this many pixels is far beyond any real camera of these frame sizes.
-INTRINSICS_BOUND = 1e5
+# The intrinsics' bound in the observation space, in frame sides: no focal length or
+# principal point of a real camera comes near 100 times the image's larger side.
+INTRINSICS_BOUND_SIDES = 100
 
 
 @dataclass
@@ -120,7 +120,8 @@ class GraspEnv(gym.Env):
             {
                 "rgb": spaces.Box(0, 255, (height, width, 3), np.uint8),
                 "depth": spaces.Box(0.0, self.depth_model.max_range_m, (height, width), np.float32),
-                "intrinsics": spaces.Box(-INTRINSICS_BOUND, INTRINSICS_BOUND, (3, 3), np.float32),
+                "intrinsics": spaces.Box(0.0, INTRINSICS_BOUND_SIDES * max(width, height),
+                                         (3, 3), np.float32),
             }
         )
         self.action_space = spaces.Box(

@@ -2,6 +2,8 @@
 
 import subprocess
 import sys
+import time
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -24,8 +26,13 @@ def flashlight():
 
 def test_registered_and_passes_gymnasium_check_env():
     env = gym.make("PyramidGrasp-v0", object="comb", render_mode="rgb_array")
-    check_env(env.unwrapped, skip_render_check=False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=False)
     env.close()
+    # Every observation bound is finite (the intrinsics' too): no "infinity" warning.
+    assert not [w for w in caught if "infinity" in str(w.message)]
+    assert np.all(np.isfinite(env.observation_space["intrinsics"].high))
 
 
 def test_observation_layout(flashlight):
@@ -176,11 +183,32 @@ def test_step_after_the_episode_or_after_close_raises(tmp_path):
     ({"object": "comb", "object_mass": -1.0}, "object_mass"),
     ({"object": "comb", "settle_seconds": "long"}, "settle_seconds"),
     ({"object": "comb", "settle_seconds": float("nan")}, "settle_seconds"),
+    ({"object": "comb", "settle_seconds": 1e6}, r"settle_seconds must be in \[0, 5\]"),
+    ({"object": "comb", "settle_seconds": 5.5}, "settle_seconds"),
+    ({"object": "comb", "objects": "paper"}, "not both"),
+    ({"objects": "no_such_split"}, "no_such_split"),
+    ({"object": "comb", "robot": "no_such_robot"}, "robot must be one of"),
     ({"object": "comb", "camera_jitter": "yes"}, "camera_jitter"),
 ])
 def test_construction_arguments_are_checked(kwargs, message):
     with pytest.raises(ValueError, match=message):
         PyramidGraspEnv(**kwargs)
+
+
+def test_an_hour_long_settle_is_refused_at_once():
+    """MuJoCo's stepping cannot be interrupted: 1e6 s of settling would run for hours."""
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match="settle_seconds"):
+        PyramidGraspEnv(object="comb", settle_seconds=1e6)
+    assert time.perf_counter() - start < 5
+
+
+def test_objects_spec_draws_from_a_split():
+    env = PyramidGraspEnv(objects=["comb", "cosmetic"], depth_noise="none")
+    names = {env.reset(seed=s)[1]["object"] for s in range(6)}
+    assert names == {"comb", "cosmetic"}
+    env.close()
+    assert PyramidGraspEnv(objects="paper").task.object_choices == grasp_env.PAPER_OBJECTS
 
 
 def test_object_may_be_a_path(tmp_path):

@@ -1,0 +1,41 @@
+"""grasp_env.execution: every simulated duration is bounded before any step runs."""
+
+import numpy as np
+import pytest
+
+from grasp_env import execution
+from grasp_env.execution import MAX_PHASE_SECONDS, check_duration
+from grasp_env.geometry.grasp_pose import GraspPose
+from grasp_env.objects import load_object
+from grasp_env.robots import gantry, make_robot
+from grasp_env.scene import build_scene
+from grasp_env.tasks.clutter import MAX_SETTLE_S, settle
+
+
+@pytest.mark.parametrize("seconds", [-0.1, float("nan"), float("inf"), 1e6, "1", True])
+def test_durations_beyond_the_bound_or_not_numbers_are_refused(seconds):
+    with pytest.raises(ValueError, match="hold"):
+        check_duration("hold", seconds, 10.0)
+
+
+def test_a_duration_within_the_bound_passes():
+    assert check_duration("hold", 10, 10.0) == 10.0 and check_duration("x", 0, 1.0) == 0.0
+
+
+def test_an_endless_phase_is_refused_before_it_simulates(monkeypatch):
+    import mujoco
+
+    scene = build_scene([load_object("comb")])
+    data = mujoco.MjData(scene.model)
+    mujoco.mj_resetDataKeyframe(scene.model, data, scene.home_key)
+    motion = make_robot("gantry").motion(scene)
+    monkeypatch.setattr(gantry, "HOLD", (0.0, 1e6))  # a 1e6 s hold: hours of C stepping
+    monkeypatch.setattr(gantry, "CLOSE", (0.1, 1e6))
+    bound = f"a phase's hold must be in \\[0, {MAX_PHASE_SECONDS:g}\\]"
+    with pytest.raises(ValueError, match=bound):
+        motion.run(data, GraspPose(np.array([0.0, 0.0, scene.table_z]), 0.0, 0.03),
+                   np.array([scene.table_z]))
+    assert data.time < 5.0  # refused at the close, after the approach and descent
+    with pytest.raises(ValueError, match="max_seconds"):
+        settle(scene, data, [0], max_seconds=10 * MAX_SETTLE_S)
+    assert execution.MAX_PHASE_SECONDS >= 10 * max(execution.HOLD)
