@@ -69,10 +69,15 @@ def test_stages_count_each_call_once():
         time.sleep(0.01)
         stages.timed("clearance", inner)
 
+    started = time.perf_counter()
     stages.timed("candidates", outer)
-    parts = stages.finish(total=0.05, network=0.0)
-    assert 0.01 <= parts["candidates"] < 0.02 and 0.02 <= parts["clearance"] < 0.03
-    assert parts["bookkeeping"] == pytest.approx(0.05 - parts["candidates"] - parts["clearance"])
+    elapsed = time.perf_counter() - started
+    parts = stages.finish(total=elapsed + 0.05, network=0.0)
+    # Each call's own time: the inner sleep is the clearance stage's, not also the outer's.
+    assert parts["candidates"] >= 0.01 and parts["clearance"] >= 0.02
+    assert parts["candidates"] + parts["clearance"] <= elapsed
+    assert parts["bookkeeping"] >= 0.05
+    assert sum(parts.values()) == pytest.approx(elapsed + 0.05)
 
 
 def test_bad_counts_are_refused(capsys):
