@@ -10,10 +10,13 @@ code digest covers them; built-in agents likewise.
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 import importlib.util
 import inspect
+import os
 import platform
+import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -197,9 +200,40 @@ def _common_parts(files: list[Path]) -> tuple[str, ...]:
     return parts
 
 
+# Asked in a child process: a GL context in this one would make forked workers unable to
+# render (grasp_env._gl).
+_RENDERER_QUERY = """
+import mujoco
+from OpenGL import GL
+context = mujoco.GLContext(16, 16)
+context.make_current()
+print(GL.glGetString(GL.GL_VERSION).decode(), "|", GL.glGetString(GL.GL_RENDERER).decode())
+context.free()
+"""
+
+
+@functools.cache
+def renderer_version() -> str | None:
+    """The OpenGL version and renderer MuJoCo renders with here (e.g. ``4.5 (Compatibility
+    Profile) Mesa 22.3.6 | llvmpipe (LLVM 15.0.6, 256 bits)``): a system library, not a
+    Python package, yet it draws every observation. None if it cannot be asked."""
+    env = os.environ | {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    if env["MUJOCO_GL"] == "egl":
+        env.setdefault("PYOPENGL_PLATFORM", "egl")
+    try:
+        done = subprocess.run([sys.executable, "-c", _RENDERER_QUERY], capture_output=True,
+                              text=True, timeout=120, env=env)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout.strip() or None if done.returncode == 0 else None
+
+
 def package_versions() -> dict[str, str | None]:
-    """The Python version and each of :data:`PACKAGES`' installed version (None if absent)."""
-    versions: dict[str, str | None] = {"python": platform.python_version()}
+    """The Python version, the C library, the OpenGL renderer (:func:`renderer_version`) and
+    each of :data:`PACKAGES`' installed version (None if absent)."""
+    versions: dict[str, str | None] = {"python": platform.python_version(),
+                                       "libc": " ".join(platform.libc_ver()) or None,
+                                       "renderer": renderer_version()}
     for name in PACKAGES:
         try:
             versions[name] = metadata.version(name)

@@ -103,6 +103,8 @@ def test_package_versions_name_what_results_depend_on():
     versions = fingerprint.package_versions()
     for name in ("python", "mujoco", "numpy", "numba", "torch", "opencv-python-headless"):
         assert versions[name], name
+    assert versions["renderer"]  # e.g. "4.5 (Compatibility Profile) Mesa 22.3.6 | llvmpipe"
+    assert versions["libc"].startswith("glibc")
 
 
 def _pins() -> dict[str, str]:
