@@ -76,7 +76,8 @@ CONFIG = {
                          "objects: {mesh path: SHA-256 of it and the files it names}; agents: "
                          "{plug-in spec: SHA-256 of its sources}; over every object and agent "
                          "this file has runs of"),
-    "versions": Field("object", "python and the packages results depend on "
+    "versions": Field("object", "python, the C library, the OpenGL renderer (Mesa, "
+                      "llvmpipe) and the packages results depend on "
                       "(benchmarks.fingerprint.PACKAGES), as installed"),
 }
 INVOCATION = {
