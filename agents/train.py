@@ -1,8 +1,26 @@
-"""``python -m agents.train``: the command of :mod:`agents.learning.train`."""
+"""``python -m agents.train``: the command of :mod:`agents.learning.train`; with ``--model
+dense``, of :mod:`agents.learning.dense_training` (its options: ``--model dense --help``;
+also ``python -m agents.train_dense``)."""
 
 import sys
 
 from agents.learning.train import main
 
+
+def dense_arguments(argv: list[str]) -> list[str] | None:
+    """``argv`` without its ``--model dense`` when it asks for the dense network, else None."""
+    for k, argument in enumerate(argv):
+        if argument == "--model=dense":
+            return argv[:k] + argv[k + 1 :]
+        if argument == "--model" and argv[k + 1 : k + 2] == ["dense"]:
+            return argv[:k] + argv[k + 2 :]
+    return None
+
+
 if __name__ == "__main__":
+    dense = dense_arguments(sys.argv[1:])
+    if dense is not None:
+        from agents.learning.dense_training import main as dense_main
+
+        sys.exit(dense_main(dense))
     sys.exit(main())

@@ -208,3 +208,13 @@ def test_bad_options_are_refused_before_work(tmp_path):
                               test_fraction=0.6, validation_fraction=0.6)
     with pytest.raises(ValueError, match="sum to less than 1"):
         config.check()
+
+
+def test_agents_train_hands_model_dense_to_this_command():
+    from agents.train import dense_arguments
+
+    assert dense_arguments(["--data", "d", "--model", "dense", "--out", "f"]) == [
+        "--data", "d", "--out", "f"]
+    assert dense_arguments(["--model=dense", "--data", "d"]) == ["--data", "d"]
+    assert dense_arguments(["--model", "cnn", "--data", "d"]) is None
+    assert dense_arguments(["--data", "d"]) is None
