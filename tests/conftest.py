@@ -123,6 +123,11 @@ SLOW_TESTS = {
         "test_every_catalogue_object_is_lifted_by_its_reference_grasp",
         "test_every_catalogue_object_renders_with_its_look",
     ),
+    "grasp_env/robots/test_panda.py": (
+        "test_a_grasp_moves_the_joints_within_their_ranges_and_velocity_limits",
+        "test_every_reference_grasp_of_every_catalogue_object_is_reachable_over_the_workspace",
+        "test_gymnasium_and_sb3_check_env_pass_with_the_panda",
+    ),
     "grasp_env/test_clutter_env.py": (
         "test_a_lifted_object_leaves_and_the_next_frame_shows_the_rest",
         "test_bad_requests_fail_before_any_simulation",
