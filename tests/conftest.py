@@ -128,6 +128,9 @@ SLOW_TESTS = {
         "test_every_reference_grasp_of_every_catalogue_object_is_reachable_over_the_workspace",
         "test_gymnasium_and_sb3_check_env_pass_with_the_panda",
     ),
+    "grasp_env/tasks/test_single.py": (
+        "test_open_cup_first_reference_grasp_lifts_it",
+    ),
     "grasp_env/test_clutter_env.py": (
         "test_a_lifted_object_leaves_and_the_next_frame_shows_the_rest",
         "test_bad_requests_fail_before_any_simulation",
@@ -152,9 +155,6 @@ SLOW_TESTS = {
     ),
     "grasp_env/test_randomization.py": (
         "test_randomized_looks_vary_and_a_grasp_still_works",
-    ),
-    "grasp_env/test_task.py": (
-        "test_open_cup_first_reference_grasp_lifts_it",
     ),
     "test_layout.py": (
         "test_the_package_top_names_load_on_use",
