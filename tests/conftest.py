@@ -23,7 +23,8 @@ RAY_GROUP = "ray"
 # The slow tier (``-m slow``; ``-m "not slow"`` is the fast one): per test module (path under
 # tests/), the tests, every parametrization included, that took more than about 4 s on the
 # loaded 2-core machine in a full run (``--durations``), kept in one place rather than as
-# decorators in each module. A test may also carry ``@pytest.mark.slow`` itself.
+# decorators in each module; so are the tests of the module fixtures that cost that much
+# (:data:`SLOW_FIXTURES`). A test may also carry ``@pytest.mark.slow`` itself.
 SLOW_TESTS = {
     "agents/evaluators/test_sae.py": (
         "test_shipped_weights_of_every_size_load_score_and_round_trip",
@@ -43,7 +44,11 @@ SLOW_TESTS = {
         "test_a_dataset_on_two_nodes_survives_a_killed_worker",
     ),
     "agents/learning/test_sae_training.py": (
+        "test_early_stopping_keeps_the_best_epoch_of_an_overfitting_model",
         "test_finetuning_separates_a_learnable_problem_with_imbalanced_labels",
+        "test_pretraining_reduces_reconstruction_error_of_both_layers",
+        "test_same_seed_gives_same_model_and_history",
+        "test_sparsity_penalty_makes_codes_sparser",
     ),
     "agents/learning/test_train.py": (
         "test_cli_trains_end_to_end_and_writes_model_report_and_curves",
@@ -52,9 +57,14 @@ SLOW_TESTS = {
         "test_dense_groups_use_grids_and_sparse_ones_point_sampling",
         "test_fast_path_matches_reference_on_dense_and_sparse_groups",
     ),
+    "agents/perception/test_patches.py": (
+        "test_patch_features_is_normalize_of_extract_for_mixed_groups",
+    ),
     "agents/search/test_agents_in_env.py": (
         "test_a_rectangle_scores_alike_in_the_pyramid_window_and_in_global_search",
         "test_agent_returns_an_action_the_env_executes",
+        "test_plain_gymnasium_loop",
+        "test_pyramid_evaluates_far_fewer_candidates_than_global",
     ),
     "agents/search/test_clearance.py": (
         "test_blocked_grasps_collide_in_the_simulator_and_clear_ones_do_not",
@@ -106,7 +116,9 @@ SLOW_TESTS = {
     ),
     "grasp_env/objects/test_catalogue.py": (
         "test_concave_user_mesh_is_decomposed_and_cached_on_disk",
+        "test_grasp_hints_fit_the_jaws_and_lie_on_the_object",
         "test_hulls_are_convex_and_frame_is_resting_and_centred",
+        "test_object_settles_on_a_plane",
         "test_ycb_mass_matches_the_table",
     ),
     "grasp_env/objects/test_grasp_hints.py": (
@@ -150,13 +162,21 @@ SLOW_TESTS = {
         "test_reference_grasps_lift_paper_objects",
         "test_registered_and_passes_gymnasium_check_env",
         "test_same_seed_same_observation_and_outcome",
+        "test_step_after_the_episode_or_after_close_raises",
         "test_step_info_and_video_frames",
         "test_unstable_simulation_is_reported_and_reset_recovers",
+    ),
+    "grasp_env/test_files.py": (
+        "test_a_killed_holder_leaves_a_lock_file_that_blocks_nothing",
     ),
     "grasp_env/test_randomization.py": (
         "test_randomized_looks_vary_and_a_grasp_still_works",
     ),
+    "grasp_env/test_sb3_compat.py": (
+        "test_check_env_passes_with_only_the_documented_style_warnings",
+    ),
     "test_layout.py": (
+        "test_light_imports_in_a_fresh_interpreter",
         "test_the_package_top_names_load_on_use",
     ),
     "test_packaging.py": (
@@ -176,6 +196,11 @@ def _starts_ray(path: str) -> bool:
     return "local_ray" in source or "import ray" in source
 
 
+# Fixtures that take seconds to make (a Ray instance, a quick comparison, a dataset, a
+# decomposed mesh): every test that uses one is slow.
+SLOW_FIXTURES = frozenset({"local_ray", "quick_run", "tiny_dataset", "cup"})
+
+
 def _module_key(item) -> str:
     """The item's module path under tests/, with forward slashes."""
     return item.path.relative_to(TESTS).as_posix()
@@ -185,7 +210,8 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if _starts_ray(str(item.path)):
             item.add_marker(pytest.mark.xdist_group(RAY_GROUP))
-        if item.originalname in SLOW_TESTS.get(_module_key(item), ()):
+        if item.originalname in SLOW_TESTS.get(_module_key(item), ()) or \
+                SLOW_FIXTURES.intersection(item.fixturenames):
             item.add_marker(pytest.mark.slow)
 
 

@@ -29,3 +29,9 @@ def test_the_ray_modules_are_one_group():
             "agents/learning/test_dataset_on_a_cluster.py",
             "benchmarks/test_compare_search_backends.py"} <= grouped
     assert "agents/search/test_space.py" not in grouped
+
+
+def test_every_slow_fixture_exists():
+    sources = "\n".join(SOURCES.values()) + (conftest.TESTS / "conftest.py").read_text()
+    for name in conftest.SLOW_FIXTURES:
+        assert re.search(rf"^def {name}\(", sources, re.M), f"SLOW_FIXTURES: no fixture {name}"
