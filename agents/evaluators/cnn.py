@@ -43,10 +43,23 @@ NO_DEPTH_SCORE = -30.0
 """Score of a rectangle without a depth reading under its strip (a sure failure)."""
 ROWS_PER_PASS = 512
 """Candidates per forward pass: bounds the activations (16 x 16 x 16 floats a row)."""
-PASS_ROUNDING = 8
-"""A pass's rows are padded to a multiple of this: oneDNN builds its kernels anew for every
-batch shape it has not seen (2-4 ms, the cost of ~50 candidates), and a pyramid's refinement
-windows come in many sizes; :meth:`CNNEvaluator.warm_up` builds every padded shape once."""
+PASS_ROUNDING = (8, 64)
+"""A pass's rows are padded to a multiple of 8 up to 64 rows, of 64 beyond: oneDNN builds
+its kernels anew for every batch shape it has not seen (2-4 ms, the cost of ~50
+candidates), and a pyramid's refinement windows come in many sizes; :meth:`CNNEvaluator.
+warm_up` builds each of these 15 shapes once."""
+
+
+def padded_rows(count: int) -> int:
+    """Rows a pass of ``count`` candidates is padded to (:data:`PASS_ROUNDING`)."""
+    fine, coarse = PASS_ROUNDING
+    step = fine if count <= coarse else coarse
+    return -(-count // step) * step
+
+
+def pass_shapes() -> list[int]:
+    """Every padded pass size up to :data:`ROWS_PER_PASS`."""
+    return sorted({padded_rows(n) for n in range(1, ROWS_PER_PASS + 1)})
 FILTERS = (16, 32, 32)
 HIDDEN = 64
 
@@ -114,7 +127,7 @@ class _CropRows:
             for start in range(0, len(rows), ROWS_PER_PASS):
                 part = rows[start : start + ROWS_PER_PASS]
                 count = len(part)
-                padded = -(-count // PASS_ROUNDING) * PASS_ROUNDING
+                padded = padded_rows(count)
                 if padded == count and part[-1] - part[0] == count - 1:  # a slice: no copy
                     window = slice(int(part[0]), int(part[-1]) + 1)
                     x, s = self.crops[window], self.scalars[window]
@@ -191,13 +204,10 @@ class CNNEvaluator:
 
     def warm_up(self) -> None:
         """Compile the crop kernels and run the network on every padded batch shape, on one
-        torch thread as a search scores (nothing timed pays for either)."""
+        torch thread as a search scores (once per process and channel count: oneDNN keeps
+        what it built per shape, whatever the weights)."""
         crop_spec.warm_up()
-        channels = len(crop_spec.channels(self.colour))
-        with single_threaded_torch(), torch.inference_mode():
-            for rows in range(PASS_ROUNDING, ROWS_PER_PASS + 1, PASS_ROUNDING):
-                self.model(torch.zeros(rows, channels, crop_spec.CROP_SIZE,
-                                       crop_spec.CROP_SIZE), torch.zeros(rows, len(SCALARS)))
+        _warm_shapes(self.model)
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the weights, the crop configuration and the summary (``torch.save``)."""
@@ -213,6 +223,21 @@ class CNNEvaluator:
         }
         write_atomically(path, lambda file: torch.save(payload, file))
         return path
+
+
+_WARMED: set = set()
+
+
+def _warm_shapes(model: GraspCNN) -> None:
+    key = model.colour
+    if key in _WARMED:
+        return
+    channels = len(crop_spec.channels(model.colour))
+    with single_threaded_torch(), torch.inference_mode():
+        for rows in pass_shapes():
+            model(torch.zeros(rows, channels, crop_spec.CROP_SIZE, crop_spec.CROP_SIZE),
+                  torch.zeros(rows, len(SCALARS)))
+    _WARMED.add(key)
 
 
 def _read(path: Path) -> Any:
@@ -299,8 +324,12 @@ def default_cnn_path() -> Path:
     return asset_path("weights", "evaluator_cnn.pt")
 
 
+_LOADED: dict = {}
+
+
 def load_default_cnn() -> CNNEvaluator:
-    """The shipped CNN evaluator.
+    """The shipped CNN evaluator (loaded once per process while its file stays the same:
+    the benchmarks build fresh agents for every scene).
 
     Raises:
         EvaluatorFileError: The weights are missing (train them with ``python -m agents.train
@@ -311,4 +340,9 @@ def load_default_cnn() -> CNNEvaluator:
         raise EvaluatorFileError(
             f"{path}: CNN evaluator weight file not found; train it with "
             f"`python -m agents.train --model cnn --data DIR --out {path}`")
-    return load_cnn(path)
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+    if key not in _LOADED:
+        _LOADED.clear()
+        _LOADED[key] = load_cnn(path)
+    return _LOADED[key]

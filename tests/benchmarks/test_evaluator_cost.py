@@ -14,7 +14,7 @@ from benchmarks import evaluator_cost
 def test_quick_run_gives_finite_speedups_ordered_by_evaluations(tmp_path, capsys):
     figure = tmp_path / "cost.png"
     results = evaluator_cost.main(["--quick", "--plot", str(figure)])
-    assert set(results) == {"small", "paper", "wide", "cnn"}
+    assert set(results) == {"small", "paper", "wide", "patch cnn", "cnn"}
     for name, result in results.items():
         rows = result["agents"]
         assert result["us_per_candidate"] > 0

@@ -109,3 +109,20 @@ def test_truncated_empty_and_missing_files_are_refused(saved, tmp_path):
 def test_the_grid_agents_search_with_a_cnn_weight_file(saved, agent):
     result = make(agent, evaluator=str(saved)).search(observation())
     assert result.found and np.isfinite(result.score) and result.evaluations > 0
+
+
+def test_the_shipped_cnn_by_name_in_make_and_in_a_benchmark_spec():
+    from agents.evaluators.cnn import default_cnn_path
+    from benchmarks.agent_specs import build_agents
+
+    shipped = load("cnn")
+    assert isinstance(shipped, CNNEvaluator) and shipped.source == str(default_cnn_path())
+    assert shipped.summary["held_out_scenes"]["roc_auc"] > 0.5
+    obs = observation()
+    by_name = make("pyramid-3", evaluator="cnn").search(obs)
+    by_object = make("pyramid-3", evaluator=shipped).search(obs)
+    assert by_name.found and by_name.score == by_object.score
+    np.testing.assert_array_equal(by_name.rectangle, by_object.rectangle)
+    agents = build_agents(["pyramid-3:evaluator=cnn", "global:evaluator=cnn"])
+    assert agents["pyramid-3:evaluator=cnn"].search(obs).score == by_name.score
+    assert agents["global:evaluator=cnn"].scorer.evaluator is shipped  # loaded once
