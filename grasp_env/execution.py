@@ -11,7 +11,8 @@ lift) and whether the pads still hold it. Whether that counts as success is the 
 rule (:mod:`grasp_env.tasks`).
 """
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import mujoco
@@ -172,13 +173,50 @@ class PhaseRunner:
 
     def _step(self, data: mujoco.MjData, n: int):
         model = self.scene.model
-        mujoco.mj_step(model, data, nstep=n)
+        if _sleep_tolerance is None:
+            mujoco.mj_step(model, data, nstep=n)
+        else:
+            _step_sleeping(model, data, n, _sleep_tolerance)
         before = self._steps
         self._steps += n
         if self.frame_callback and before // self.frame_every != self._steps // self.frame_every:
             self.frame_callback(data)
         if np.any(data.warning.number) or not np.all(np.isfinite(data.qpos)):
             raise SimulationUnstable(warning_summary(data))
+
+
+# The grasp phases' sleeping of bodies at rest: None (the default) steps every body
+# (see sleep_at_rest).
+_sleep_tolerance: float | None = None
+
+
+@contextmanager
+def sleep_at_rest(tolerance: float = 0.01) -> Iterator[None]:
+    """Within the block, the grasp phases let bodies at rest sleep (MuJoCo's island
+    sleeping, ``mjENBL_SLEEP``): an object whose island stays below ``tolerance`` (m/s,
+    rad/s) is not simulated until something touches it. Cheaper trial physics for the
+    dataset, whose trials start from a settled scene; ``mj_setState`` and ``mj_forward``
+    wake every body, so each attempt is the same whatever ran before it. Resets and
+    settling are never affected (they do not step through a :class:`PhaseRunner`)."""
+    global _sleep_tolerance
+    if isinstance(tolerance, bool) or not isinstance(tolerance, int | float) or not (
+            0.0 < tolerance <= 1.0):
+        raise ValueError(f"sleep tolerance must be a number in (0, 1], got {tolerance!r}")
+    before, _sleep_tolerance = _sleep_tolerance, tolerance
+    try:
+        yield
+    finally:
+        _sleep_tolerance = before
+
+
+def _step_sleeping(model: mujoco.MjModel, data: mujoco.MjData, n: int, tolerance: float):
+    flags, before = model.opt.enableflags, model.opt.sleep_tolerance
+    model.opt.enableflags = flags | int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    model.opt.sleep_tolerance = tolerance
+    try:
+        mujoco.mj_step(model, data, nstep=n)
+    finally:
+        model.opt.enableflags, model.opt.sleep_tolerance = flags, before
 
 
 def warning_summary(data: mujoco.MjData) -> str:

@@ -39,11 +39,12 @@ import hashlib
 import sys
 import time
 import warnings
-from contextlib import closing
+from contextlib import ExitStack, closing, contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
+import numba
 import numpy as np
 from tqdm import tqdm
 
@@ -55,6 +56,7 @@ from agents.perception.patches import patch_features
 from agents.perception.spec import FEATURE_DIM
 from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
+from grasp_env.execution import sleep_at_rest
 from grasp_env.files import check_output_dir, exclusive_lock
 from grasp_env.geometry.rectangles import wrap_angle
 from grasp_env.objects import list_objects, load_object
@@ -136,6 +138,10 @@ class DatasetConfig:
     """The env's depth model (see grasp_env.sensors)."""
     cornell: bool = True
     """Also write each scene in the Cornell layout."""
+    sleep_tolerance: float = 0.01
+    """Bodies at rest below this speed (m/s, rad/s) sleep during the trials, untouched
+    (grasp_env.execution.sleep_at_rest: about 2x cheaper trials); 0: every body is simulated
+    throughout (the path before it)."""
 
     def check(self) -> None:
         """Raise ValueError on options no dataset could be made with (before any work)."""
@@ -159,6 +165,10 @@ class DatasetConfig:
             if getattr(self, name) not in choices:
                 raise ValueError(f"--{name} must be one of {', '.join(choices)}, "
                                  f"got {getattr(self, name)!r}")
+        tolerance = self.sleep_tolerance
+        if (isinstance(tolerance, bool) or not isinstance(tolerance, int | float)
+                or not 0.0 <= tolerance <= 1.0):
+            raise ValueError(f"--sleep-tolerance must be a number in [0, 1], got {tolerance!r}")
         for name in ("cornell", "allow_test_objects"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise ValueError(f"--{name.replace('_', '-')} must be True or False, "
@@ -391,6 +401,13 @@ class LabelledShard:
 
 def label_shard(config: DatasetConfig, shard_index: int) -> LabelledShard:
     """Label the scenes of one shard; writes nothing (workers compute, the driver writes)."""
+    with _one_numba_thread(), ExitStack() as stack:
+        if config.sleep_tolerance > 0:
+            stack.enter_context(sleep_at_rest(config.sleep_tolerance))
+        return _label_shard(config, shard_index)
+
+
+def _label_shard(config: DatasetConfig, shard_index: int) -> LabelledShard:
     parts, cornell, observations = [], [], []
     for scene_index in config.shard_scenes(shard_index):
         records, obs = label_scene(config, scene_index)
@@ -419,6 +436,20 @@ def label_shard(config: DatasetConfig, shard_index: int) -> LabelledShard:
 def label_shard_task(payload: tuple[DatasetConfig, int]) -> LabelledShard:
     """The worker entry point (one argument, as :func:`agents.backends.run_tasks` calls it)."""
     return label_shard(*payload)
+
+
+@contextmanager
+def _one_numba_thread():
+    """Run the feature kernels on this thread alone: a worker's batches are a few dozen
+    rectangles of distinct sizes and angles, one small grid each, for which waking numba's
+    pool costs more than the work (measured: 16 ms a rectangle on 2 threads, 1.2 ms on one;
+    the kernels are elementwise, so the features are the same bits)."""
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
 
 
 def write_labelled_shard(out: Path, shard: LabelledShard) -> None:

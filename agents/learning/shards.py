@@ -41,6 +41,7 @@ FORMAT_VERSION = 1
 META_FILENAME = "meta.json"
 _SHARD_PATTERN = re.compile(r"^shard_(\d{5})\.npz$")
 MAX_SHARDS = 100_000  # shard_00000 .. shard_99999
+FRAMES_COMPRESSLEVEL = 1
 FRAME_SIZE = (480, 640)  # rows, columns of a stored frame (the env's Kinect)
 
 
@@ -187,11 +188,20 @@ def _validate_frames(frames: Mapping[str, Any], source: str) -> dict[str, np.nda
 
 def encode_frames(frames: Mapping[str, np.ndarray]) -> bytes:
     """A shard's frames (one array per name in :data:`FRAME_FIELDS`, one row per scene)
-    validated and compressed into the bytes of a frames file (``np.savez_compressed``): a
-    worker encodes, the writing process only writes (:func:`write_frames`)."""
+    validated and compressed into the bytes of a frames file: a worker encodes, the writing
+    process only writes (:func:`write_frames`).
+
+    The file is what ``np.savez_compressed`` writes (a deflated zip of ``.npy`` members,
+    read by ``np.load``), at zlib level :data:`FRAMES_COMPRESSLEVEL`: the noisy depth
+    compresses little better at numpy's level 6, at several times the cost."""
     arrays = _validate_frames(frames, "frames")
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED,
+                         compresslevel=FRAMES_COMPRESSLEVEL) as archive:
+        for name, array in arrays.items():
+            with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.ascontiguousarray(array),
+                                          allow_pickle=False)
     return buffer.getvalue()
 
 

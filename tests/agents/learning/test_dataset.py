@@ -12,13 +12,16 @@ from agents.learning.cornell import read_cornell_scene
 from agents.learning.dataset import (
     LABELS_VERSION,
     DatasetConfig,
+    _env_for,
     candidate_rectangles,
     generate,
     label_scene,
+    label_shard,
 )
 from agents.learning.dataset import main as dataset_main
 from agents.learning.train import main as train_main
 from grasp_env.env import FAILURE_REASONS
+from grasp_env.execution import sleep_at_rest
 from grasp_env.files import DirectoryInUse, exclusive_lock
 from grasp_env.objects.splits import TEST_OBJECTS, TRAIN_OBJECTS, split_of
 
@@ -283,10 +286,10 @@ def test_no_test_or_generated_object_lands_in_a_default_run_shard(tmp_path):
     assert set(data["scene"]) == {"single", "pile", "packed"}
     assert all("train" in split_of(name) for name in shards.read_meta(config.out)["objects"])
     from agents.learning.dataset import _ENVS
-    clutter = [env for env in _ENVS.values() if hasattr(env.task, "scene_objects")]
+    clutter = [env for env in _ENVS.values() if hasattr(env.task, "choices")]
     assert clutter
     for env in clutter:  # what the clutter scenes drew from
-        assert all("train" in split_of(name) for name in env.task.scene_objects)
+        assert all("train" in split_of(name) for name in env.task.choices)
 
 
 def test_a_dataset_of_an_older_label_version_is_refused_on_resume(tiny_dataset, tmp_path):
@@ -391,3 +394,47 @@ def test_a_mesh_replaced_at_the_same_path_is_another_dataset(tmp_path):
     trimesh.creation.box((0.03, 0.06, 0.05)).export(mesh)  # other content, same path
     with pytest.raises(ValueError, match="other arguments"):
         generate(replace(config))
+
+
+def test_a_trial_under_the_datasets_physics_does_not_depend_on_the_trials_before_it(tmp_path):
+    # The shards are made with bodies at rest asleep (label_shard's physics); each trial
+    # starts from the restored settled state, every body awake, so it gives what it gives
+    # alone, and what it gives in any order.
+    config = DatasetConfig(scenes=1, trials_per_scene=6, objects=("flashlight",), cornell=False,
+                           out=tmp_path / "order")
+    records = label_shard(config, 0).records
+    env = _env_for("flashlight", config.depth_noise)
+    env.reset(seed=config.seed)
+    with sleep_at_rest(config.sleep_tolerance):
+        backwards = [env.execute_rectangle(r) for r in records["rectangles"][::-1]]
+    assert [int(i["success"]) for i in backwards][::-1] == records["labels"].tolist()
+    assert [i["failure"] or "" for i in backwards][::-1] == records["failure"].tolist()
+    np.testing.assert_allclose([i["lift_height"] for i in backwards][::-1],
+                               records["lift_height"], rtol=0, atol=1e-6)
+
+
+def test_label_shard_leaves_the_process_as_it_found_it():
+    import numba
+
+    from grasp_env import execution
+
+    threads = numba.get_num_threads()
+    config = DatasetConfig(scenes=1, trials_per_scene=2, objects=("cosmetic",), cornell=False)
+    label_shard(config, 0)
+    assert numba.get_num_threads() == threads
+    assert execution._sleep_tolerance is None  # the trials' sleeping ends with the shard
+
+
+@pytest.mark.parametrize("tolerance", [-0.1, 2.0, "fast", True])
+def test_a_bad_sleep_tolerance_is_refused(tmp_path, tolerance):
+    with pytest.raises(ValueError, match="--sleep-tolerance"):
+        generate(DatasetConfig(scenes=1, trials_per_scene=1, objects=OBJECTS,
+                               sleep_tolerance=tolerance, out=tmp_path / "never"))
+    assert not (tmp_path / "never").exists()
+
+
+def test_the_trial_physics_is_part_of_the_dataset(tiny_dataset):
+    out, config, _ = tiny_dataset
+    assert shards.read_meta(out)["config"]["sleep_tolerance"] == config.sleep_tolerance
+    with pytest.raises(ValueError, match="other arguments"):
+        generate(replace(config, sleep_tolerance=0.0))  # every body simulated: other labels
