@@ -1,6 +1,6 @@
 """``python -m agents.train``: the command of :mod:`agents.learning.train`; with ``--model
-dense``, of :mod:`agents.learning.dense_training` (its options: ``--model dense --help``;
-also ``python -m agents.train_dense``)."""
+dense``, the dense network's (:mod:`agents.train_dense`; its options: ``--model dense
+--help``)."""
 
 import sys
 
@@ -20,7 +20,7 @@ def dense_arguments(argv: list[str]) -> list[str] | None:
 if __name__ == "__main__":
     dense = dense_arguments(sys.argv[1:])
     if dense is not None:
-        from agents.learning.dense_training import main as dense_main
+        from agents.train_dense import main as dense_main
 
         sys.exit(dense_main(dense))
     sys.exit(main())

@@ -1,7 +1,7 @@
 """Train the dense grasp network on the simulator's labelled trials, supervised at each
 trial's pixel.
 
-    python -m agents.train_dense --data data/grasps --test-data data/grasps_test \\
+    python -m agents.train --model dense --data data/grasps --test-data data/grasps_test \\
         --out assets/weights/dense.pt
 
 Every scene of the dataset (its frame and its trials: :func:`agents.learning.shards.
@@ -27,8 +27,8 @@ report and resumes from it when rerun with the same options.
 from __future__ import annotations
 
 import json
-import sys
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -53,8 +53,6 @@ from agents.evaluators.dense import (
 from agents.learning.calibration import calibrate_threshold
 from agents.learning.sae_training import roc_auc
 from agents.learning.shards import iter_scenes, read_meta
-from agents.search.area import find_search_area
-from grasp_env.cli import parse
 from grasp_env.files import write_atomically
 
 SHIFT = 8
@@ -62,6 +60,9 @@ SHIFT = 8
 CANVAS = 2 * int(np.ceil(INPUT_SIZE / np.sqrt(2))) + 2 * SHIFT
 """Side of the stored training view: any rotation and shift of the input lies inside it
 (even, so that its centre crop is the agent's input pixel for pixel)."""
+FindArea = Callable[[np.ndarray, np.ndarray], "tuple[tuple[int, int, int, int], np.ndarray] | None"]
+"""Where the network looks on a frame: ``(depth, intrinsics) -> (bounds, table plane)`` or
+None (:func:`agents.search.dense.frame_area`)."""
 GOAL_SCENE_AUC = 0.95
 GOAL_OBJECT_AUC = 0.93
 
@@ -115,23 +116,26 @@ def transformed_angles(linear: np.ndarray, angles, widths):
     return np.arctan2(-mapped[1], mapped[0]), np.hypot(mapped[0], mapped[1])
 
 
-def load_scenes(directory, colour: bool, canvas: bool, progress: bool = True) -> SceneSet:
+def load_scenes(directory, colour: bool, canvas: bool, find_area: FindArea,
+                progress: bool = True) -> SceneSet:
     """The scenes of one dataset directory: training canvases (``canvas=True``) or the
-    agent's own inputs (for evaluation). Scenes where no table or object is found are
-    left out (the agent answers those without the network)."""
+    agent's own inputs (for evaluation), around the area ``find_area`` finds on each
+    frame. Scenes where it finds none are left out (the agent answers those without the
+    network)."""
     out = SceneSet()
     scenes = iter_scenes(directory)
     for obs, trials in tqdm(scenes, desc=f"scenes of {directory}", unit="scene",
                             disable=not progress, leave=False):
         depth = np.asarray(obs["depth"], np.float32)
         intrinsics = np.asarray(obs["intrinsics"], np.float64)
-        area = find_search_area(depth, intrinsics)
-        if not area.found or area.plane is None:
+        found = find_area(depth, intrinsics)
+        if found is None:
             continue
-        view = view_of(area.bounds, intrinsics, float(area.plane[3]))
+        bounds, plane = found
+        view = view_of(bounds, intrinsics, float(plane[3]))
         if canvas:
             view = InputView(view.centre, view.scale, CANVAS)
-        image = network_input(obs["rgb"], depth, intrinsics, area.plane, view, colour)
+        image = network_input(obs["rgb"], depth, intrinsics, plane, view, colour)
         out.images.append(np.moveaxis(image, 0, 2).astype(np.float16))
         out.views.append(view)
         out.trials.append(image_trials(view.matrix(), trials["rectangles"],
@@ -388,13 +392,15 @@ def as_inputs(scenes: SceneSet) -> SceneSet:
     return out
 
 
-def train(config: DenseTrainConfig) -> dict[str, Any]:
-    """Train, calibrate, evaluate and save; returns the report."""
+def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
+    """Train, calibrate, evaluate and save; returns the report. ``find_area`` is the
+    agent's own (:func:`agents.search.dense.frame_area`: the command passes it in, since
+    learning does not import search)."""
     torch.set_num_threads(config.threads)
     started = time.perf_counter()
     scenes = SceneSet()
     for directory in config.data:
-        part = load_scenes(directory, config.colour, canvas=True, progress=config.progress)
+        part = load_scenes(directory, config.colour, True, find_area, config.progress)
         for name in ("images", "views", "trials", "info"):
             getattr(scenes, name).extend(getattr(part, name))
     fit, validation, test = split_scenes(scenes, config)
@@ -485,7 +491,7 @@ def train(config: DenseTrainConfig) -> dict[str, Any]:
     }
     objects = SceneSet()
     for directory in config.test_data:
-        part = load_scenes(directory, config.colour, canvas=False, progress=config.progress)
+        part = load_scenes(directory, config.colour, False, find_area, config.progress)
         for name in ("images", "views", "trials", "info"):
             getattr(objects, name).extend(getattr(part, name))
     report["held_out_objects"] = evaluate(trial_scores(net, objects), objects, threshold)
@@ -558,16 +564,3 @@ def markdown(report: dict) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``python -m agents.train_dense``; returns the exit status."""
-    config = parse(DenseTrainConfig, argv)
-    try:
-        train(config)
-    except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

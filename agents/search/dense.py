@@ -100,6 +100,17 @@ def decode_maps(maps: np.ndarray, view, jaw_height: float, *, bounds=None,
     return rectangles, best.reshape(-1)[index].astype(np.float32)
 
 
+def frame_area(depth, intrinsics, area_config: AreaConfig | None = None):
+    """``(bounds, plane)`` of one frame as the dense agent looks at it: the search area's
+    inclusive pixel box and the table plane (:func:`~agents.search.area.find_search_area`),
+    or None when nothing stands above the table. Training takes its views from here too
+    (:mod:`agents.learning.dense_training`), so that it sees what the agent will."""
+    area = find_search_area(depth, intrinsics, area_config)
+    if not area.found or area.plane is None:
+        return None
+    return area.bounds, area.plane
+
+
 def _check_threshold(threshold):
     if threshold is None or threshold == "calibrated":
         return threshold
@@ -194,21 +205,22 @@ class DenseAgent(SearchAgent):
         start = time.perf_counter()
         rgb, depth, intrinsics = validate_observation(obs)
         model = self.model
-        area = resolve_area(self.fixed_area, self.area_config, depth, intrinsics)
-        if area is None:
-            return SearchResult.nothing_found(time.perf_counter() - start)
-        plane = area.plane
-        if plane is None:  # a fixed area: the table was never looked for
+        if self.fixed_area is None:
+            found = frame_area(depth, intrinsics, self.area_config)
+        else:  # checked against the image; the table still has to be found
+            bounds = resolve_area(self.fixed_area, self.area_config, depth, intrinsics).bounds
             plane = find_search_area(depth, intrinsics, self.area_config).plane
-        if plane is None:
+            found = None if plane is None else (bounds, plane)
+        if found is None:
             return SearchResult.nothing_found(time.perf_counter() - start)
-        view = view_of(area.bounds, intrinsics, float(plane[3]))
+        bounds, plane = found
+        view = view_of(bounds, intrinsics, float(plane[3]))
         image = network_input(rgb, depth, intrinsics, plane, view, model.colour)
         with single_threaded_torch():
             maps = model.maps(image)
         evaluations = int(maps[0].size)
         rectangles, qualities = decode_maps(
-            maps, view, self.jaw_height(intrinsics, float(plane[3])), bounds=area.bounds,
+            maps, view, self.jaw_height(intrinsics, float(plane[3])), bounds=bounds,
             smoothing=self.smoothing, peaks=self.peaks)
         if self.clearance is not None and len(rectangles):
             steps = np.asarray(OPENING_STEPS, np.float32)

@@ -16,11 +16,12 @@ from agents.learning.dense_training import (
     augment,
     image_trials,
     load_scenes,
-    main,
     transformed_angles,
     trial_losses,
 )
 from agents.perception.spec import FEATURE_DIM
+from agents.search.dense import frame_area
+from agents.train_dense import main
 from grasp_env.geometry.rectangles import wrap_angle
 
 KINECT = np.array([[525.0, 0, 319.5], [0, 525.0, 239.5], [0, 0, 1]])
@@ -150,8 +151,8 @@ def write_bar_dataset(directory, scenes, seed):
 
 def test_scenes_load_as_the_agent_sees_them(tmp_path):
     write_bar_dataset(tmp_path / "bars", 2, seed=1)
-    canvases = load_scenes(tmp_path / "bars", colour=False, canvas=True, progress=False)
-    inputs = load_scenes(tmp_path / "bars", colour=True, canvas=False, progress=False)
+    canvases = load_scenes(tmp_path / "bars", False, True, frame_area, progress=False)
+    inputs = load_scenes(tmp_path / "bars", True, False, frame_area, progress=False)
     assert len(canvases) == len(inputs) == 2
     assert canvases.images[0].shape == (CANVAS, CANVAS, 2)
     assert inputs.images[0].shape == (INPUT_SIZE, INPUT_SIZE, 5)
