@@ -27,6 +27,11 @@ A rerun with the same ``--out`` resumes every part; a new agent runs only its ow
 another run than theirs). ``--quick`` runs the first two objects and one seed of every
 single-object part and one 3-object round of every clutter part, into its own default
 folder, and says so in the board.
+
+Run time for the four shipped agents on the 2-core development VM: ``--quick`` 175 s (with
+the machine shared; numba compiles in the first scene). The full board is 180 paper scenes
+(about 4 minutes, as the default comparison), 300 unseen scenes (about 7-8 minutes) and 30
+rounds each of pile and packed (about 10 minutes each): 35-45 minutes on a quiet machine.
 """
 
 from __future__ import annotations
