@@ -517,6 +517,10 @@ def _check_resumable(config: DatasetConfig) -> None:
             f"{out} holds a dataset of label version {version}; this code labels version "
             f"{LABELS_VERSION} (other candidates, outcomes or fields): use another --out"
         )
+    if isinstance(recorded, dict) and "sleep_tolerance" not in recorded:
+        # Made before the option: every body simulated, which --sleep-tolerance 0 repeats
+        # bit for bit (labels, failures and lift heights of a 1,152-trial mix sample).
+        recorded = recorded | {"sleep_tolerance": 0.0}
     if recorded != wanted:
         raise ValueError(
             f"{out} holds a dataset made with other arguments or labelling rules ({recorded}); "

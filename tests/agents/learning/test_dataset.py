@@ -438,3 +438,18 @@ def test_the_trial_physics_is_part_of_the_dataset(tiny_dataset):
     assert shards.read_meta(out)["config"]["sleep_tolerance"] == config.sleep_tolerance
     with pytest.raises(ValueError, match="other arguments"):
         generate(replace(config, sleep_tolerance=0.0))  # every body simulated: other labels
+
+
+def test_a_dataset_made_before_the_sleep_option_resumes_with_every_body_simulated(
+        tiny_dataset, tmp_path):
+    out, config, _ = tiny_dataset
+    old = tmp_path / "before_sleep"
+    shutil.copytree(out, old)
+    meta = shards.read_meta(old)
+    del meta["config"]["sleep_tolerance"]
+    shards.write_meta(old, meta)
+    shards.shard_path(old, 1).unlink()
+    with pytest.raises(ValueError, match="other arguments"):
+        generate(replace(config, out=old))  # sleeping bodies would label otherwise
+    stats = generate(replace(config, out=old, sleep_tolerance=0.0))
+    assert stats["new_trials"] == 8
