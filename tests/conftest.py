@@ -1,11 +1,12 @@
 """Shared test set-up: headless rendering and modest thread counts on 2-core CI, one local
 Ray instance for the tests of the Ray backend, and how the suite is spread over processes.
 
-The suite runs on pytest-xdist workers, one per core (``addopts`` in pyproject.toml; ``-n 0``
-runs it in one process). Every test module that starts Ray (it uses :func:`local_ray` or
-imports ray) is one ``xdist_group``: its tests run one after another on one worker, so that
-no two Ray instances share the two cores, and a module's Ray instance is started once.
-The slow tier is listed in :data:`SLOW_TESTS`.
+The suite runs on pytest-xdist workers, one per core, unless the command line says otherwise
+(``-n 0`` runs it in one process, as do ``-p no:xdist`` and ``--pdb``): an ``addopts`` of
+``-n auto`` would break ``-p no:xdist``. Every test module that starts Ray (it uses
+:func:`local_ray` or imports ray) is one ``xdist_group``: its tests run one after another on
+one worker, so that no two Ray instances share the two cores, and a module's Ray instance is
+started once. The slow tier is listed in :data:`SLOW_TESTS`.
 """
 
 import functools
@@ -204,6 +205,18 @@ SLOW_FIXTURES = frozenset({"local_ray", "quick_run", "tiny_dataset", "cup"})
 def _module_key(item) -> str:
     """The item's module path under tests/, with forward slashes."""
     return item.path.relative_to(TESTS).as_posix()
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_cmdline_main(config):
+    """One xdist worker per core, ``--dist loadgroup``, when ``-n`` was not given."""
+    option = config.option
+    if (not config.pluginmanager.has_plugin("xdist") or hasattr(config, "workerinput")
+            or getattr(option, "numprocesses", None) is not None or option.usepdb
+            or getattr(option, "dist", "no") != "no"):
+        return
+    option.numprocesses = "auto"
+    option.dist = "loadgroup"
 
 
 def pytest_collection_modifyitems(config, items):
