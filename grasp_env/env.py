@@ -46,6 +46,10 @@ CAMERA_JITTER = (0.005, np.radians(0.7), np.radians(1.5))
 # The intrinsics' bound in the observation space, in frame sides: no focal length or
 # principal point of a real camera comes near 100 times the image's larger side.
 INTRINSICS_BOUND_SIDES = 100
+# Compiled scenes (model, state, renderers: tens of MB each) kept per env, least recently
+# used dropped first: a clutter env meets a new object set every round, and a long run
+# (a dataset worker) otherwise grows without bound. A scene is rebuilt identically.
+MAX_SCENES = 8
 
 
 @dataclass
@@ -138,6 +142,12 @@ class GraspEnv(gym.Env):
         self._frames: list[np.ndarray] = []
 
     # -- objects and scenes ----------------------------------------------------------------
+    @staticmethod
+    def _close_slot(slot: _SceneSlot) -> None:
+        slot.kinect.close()
+        if slot.overview is not None:
+            slot.overview.close()
+
     def model_of(self, name: str):
         """The :class:`~grasp_env.objects.ObjectModel` of ``name`` (loaded once per env)."""
         if name not in self._objects:
@@ -145,7 +155,11 @@ class GraspEnv(gym.Env):
         return self._objects[name]
 
     def _scene_slot(self, names: tuple[str, ...]) -> _SceneSlot:
-        if names not in self._slots:
+        if names in self._slots:
+            self._slots[names] = self._slots.pop(names)  # most recently used last
+        else:
+            while len(self._slots) >= MAX_SCENES:  # clutter draws a new object set per round
+                self._close_slot(self._slots.pop(next(iter(self._slots))))
             renderer_allowed()
             scene = build_scene([self.model_of(name) for name in names], self.camera,
                                 box=self.task.scene_box, robot=self.robot)
@@ -269,9 +283,7 @@ class GraspEnv(gym.Env):
 
     def close(self):
         for slot in self._slots.values():
-            slot.kinect.close()
-            if slot.overview is not None:
-                slot.overview.close()
+            self._close_slot(slot)
         self._slots.clear()
         self._slot = None
         self._record = None

@@ -190,3 +190,17 @@ def test_an_object_too_big_for_the_packed_area_is_named(tmp_path):
     _, info = env.reset(seed=0)
     assert info["objects_remaining"] + info["objects_fallen"] == 1
     env.close()
+
+
+def test_compiled_scenes_are_bounded_and_rebuilt_identically():
+    from grasp_env.env import MAX_SCENES
+
+    env = PyramidGraspClutterEnv(n_objects=2)
+    first, _ = env.reset(seed=0)
+    for seed in range(1, MAX_SCENES + 3):  # new object sets push seed 0's scene out
+        env.reset(seed=seed)
+    assert len(env._slots) <= MAX_SCENES
+    again, _ = env.reset(seed=0)
+    assert np.array_equal(first["depth"], again["depth"])
+    assert np.array_equal(first["rgb"], again["rgb"])
+    env.close()
