@@ -72,6 +72,8 @@ class CNNConfig:
         weight_decay: Decoupled weight decay (AdamW) on weights.
         patience: Epochs without a better validation ROC AUC before stopping.
         levels: Pyramid levels trained on (0 = full resolution only).
+        max_minutes: Stop after the epoch that passes this much training time (None: no
+            limit); the best epoch so far is kept, as when stopping early.
     """
 
     colour: bool = True
@@ -81,12 +83,15 @@ class CNNConfig:
     weight_decay: float = 1e-4
     patience: int = 4
     levels: int = LEVELS
+    max_minutes: float | None = None
 
     def check(self) -> None:
         for name in ("epochs", "batch_size", "patience", "levels"):
             value = getattr(self, name)
             if isinstance(value, bool) or int(value) != value or value < 1:
                 raise ValueError(f"CNN {name} must be an integer >= 1, got {value!r}")
+        if self.max_minutes is not None and not self.max_minutes > 0:
+            raise ValueError(f"CNN max_minutes must be > 0, got {self.max_minutes!r}")
         if not self.learning_rate > 0 or not self.weight_decay >= 0:
             raise ValueError("CNN learning rate must be > 0 and weight decay >= 0")
 
@@ -238,6 +243,7 @@ def fit(data: CropSet, fit_rows: np.ndarray, stop_rows: np.ndarray, config: CNNC
     history: dict[str, Any] = {"loss": [], "stop_auc": [], "best_epoch": None,
                                "epoch_seconds": []}
     best, best_state, waited = -1.0, None, 0
+    fit_started = time.perf_counter()
     level_count = min(config.levels, data.crops.shape[0])
     bar = tqdm(range(config.epochs), desc="cnn epochs", disable=not progress, leave=False)
     for epoch in bar:
@@ -272,6 +278,10 @@ def fit(data: CropSet, fit_rows: np.ndarray, stop_rows: np.ndarray, config: CNNC
             waited += 1
             if waited >= config.patience:
                 break
+        if config.max_minutes is not None and \
+                time.perf_counter() - fit_started > 60 * config.max_minutes:
+            history["stopped_by_time"] = True
+            break
     if best_state is not None:
         model.load_state_dict(best_state)
     return model.eval(), history
@@ -358,7 +368,8 @@ def train_cnn(config) -> dict[str, Any]:
 
     cnn_config = CNNConfig(colour=config.colour, epochs=config.epochs_cnn,
                            batch_size=config.batch_size, learning_rate=config.lr,
-                           weight_decay=config.weight_decay, patience=config.patience)
+                           weight_decay=config.weight_decay, patience=config.patience,
+                           max_minutes=config.minutes_cnn)
     cnn_config.check()
     torch.set_num_threads(config.threads)
     started = time.perf_counter()
@@ -472,7 +483,9 @@ def markdown(report: dict[str, Any]) -> str:
                                      f"{t['recall']:.1%}") + ")", "", "Goals:"]
     for goal, met in report["goals"].items():
         lines.append(f"- {goal}: {'MET' if met else 'NOT MET'}")
+    stopped = " (stopped by the time budget)" if report["histories"].get("stopped_by_time") \
+        else ""
     lines += ["", f"Weights: `{report['weights']}`; best epoch "
-              f"{report['histories']['best_epoch']} of {len(report['histories']['loss'])}; "
-              f"{report['seconds']['total'] / 60:.1f} min"]
+              f"{report['histories']['best_epoch']} of {len(report['histories']['loss'])}"
+              f"{stopped}; {report['seconds']['total'] / 60:.1f} min"]
     return "\n".join(lines) + "\n"

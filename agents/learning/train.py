@@ -446,6 +446,9 @@ class TrainConfig:
     grasp-aligned crop network)."""
     epochs_cnn: int = 30
     """Most epochs of the CNN (--model cnn)."""
+    minutes_cnn: float | None = None
+    """Time budget of the CNN's fitting, minutes: it stops after the epoch that passes it,
+    keeping the best epoch (--model cnn; default: none)."""
     colour: bool = True
     """The CNN's crops have colour channels (--model cnn; --no-colour: height and validity
     only)."""
@@ -465,6 +468,9 @@ class TrainConfig:
     """Also train and report the leave-objects-out model."""
     progress: bool = True
     """Show progress bars."""
+    calibrate_only: bool = False
+    """Train nothing: calibrate the existing --out weight file's threshold (either model)
+    on every trial of --data (a dataset it was not trained on) and write it into the file."""
 
     def __post_init__(self):
         if self.hidden is None:
@@ -476,6 +482,8 @@ class TrainConfig:
     def check(self) -> None:
         """Raise ValueError on options no training could use (before any work)."""
         check_output(self.out, "--out")
+        if self.calibrate_only and not Path(self.out).is_file():
+            raise ValueError(f"--calibrate-only: --out {self.out} is no weight file to calibrate")
         if self.report is not None:
             check_output(self.report, "--report", directory=True)
         if not Path(self.data).is_dir():
@@ -520,9 +528,36 @@ def check_output(path: Path, option: str, directory: bool = False) -> None:
             break
 
 
+def calibrate_file(config: TrainConfig) -> dict[str, Any]:
+    """``--calibrate-only``: the threshold of the weight file ``--out`` (an SAE or a CNN) on
+    every trial of ``--data``, written into the file's metadata; returns the record."""
+    from agents.evaluators import load
+    from agents.evaluators.cnn import CNNEvaluator
+
+    evaluator = load(config.out)
+    if isinstance(evaluator, CNNEvaluator):
+        from agents.learning.cnn_training import build_crop_set, predict
+
+        data = build_crop_set(config.data, evaluator.colour, 1, config.progress)
+        labels = data.trials["labels"]
+        scores = predict(evaluator.model, data, np.arange(len(data)))
+    else:
+        data = load_dataset(config.data)
+        labels, scores = data["labels"], evaluator.score(data["features"])
+    record = calibrate_threshold(scores, labels) | {"data": str(config.data)}
+    evaluator.summary = _json_ready(evaluator.summary | {"threshold": record})
+    evaluator.save(config.out)
+    score = "none reached" if record["score"] is None else f"{record['score']:.3f}"
+    print(f"{config.out}: calibrated threshold {score} ({record['rule']}; "
+          f"{record['validation_trials']} trials of {config.data})")
+    return record
+
+
 def train(config: TrainConfig) -> dict[str, Any]:
     """Run the whole training and reporting; returns the report dict."""
     config.check()
+    if config.calibrate_only:
+        return calibrate_file(config)
     if config.model == "cnn":
         from agents.learning.cnn_training import train_cnn
 

@@ -132,6 +132,14 @@ def test_training_learns_the_rule_calibrates_and_reports(datasets, tmp_path):
     assert report["threshold"]["rule"] and report["histories"]["best_epoch"] >= 1
     assert evaluator.summary["threshold"] == report["threshold"]
     assert (tmp_path / "cnn_report" / "report.md").read_text().startswith("# CNN evaluator")
+    # Calibrating again on another dataset rewrites only the threshold.
+    assert main(["--model", "cnn", "--data", str(test), "--out", str(out), "--calibrate-only",
+                 "--no-progress"]) == 0
+    again = load(out)
+    assert again.summary["threshold"]["data"] == str(test)
+    assert again.summary["threshold"]["validation_trials"] == 320
+    np.testing.assert_array_equal(again.model.head[2].weight.detach(),
+                                  evaluator.model.head[2].weight.detach())
 
 
 def test_held_out_objects_are_only_the_unseen_ones(datasets, tmp_path, capsys):
