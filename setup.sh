@@ -22,5 +22,5 @@ fi
 TORCH_INDEX=${TORCH_INDEX-https://download.pytorch.org/whl/cpu}
 .venv/bin/python -m pip install -q -c constraints.txt --no-deps \
   ${TORCH_INDEX:+--extra-index-url "$TORCH_INDEX"} torch
-.venv/bin/python -m pip install -q -c constraints.txt -e ".[test,ray]"
+.venv/bin/python -m pip install -q -c constraints.txt -e ".[test,ray,video]"
 echo "set up: activate with '. .venv/bin/activate'"
