@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One-command set-up on a fresh Debian machine: EGL/Mesa for headless rendering (if
-# missing), a virtualenv in .venv, the CPU build of torch, the project and its test and
-# Ray extras (the Ray backend's tests run in the suite).
+# missing), a virtualenv in .venv, the pinned versions of constraints.txt (the CPU build of
+# torch first), the project and its test, Ray and video extras (their tests run in the suite).
 set -euo pipefail
 cd "$(dirname "$0")"
 
