@@ -105,7 +105,7 @@ def test_results_of_other_code_or_settings_are_not_resumed(quick_run, tmp_path, 
         (["--agents", "no_such_agent"], "no_such_agent"),
         (["--agents", "nowhere.module:Nothing"], "nowhere"),
         (["--agents", "pyramid:layers=0"], "layers"),
-        (["--evaluator", "no_such_size"], "no_such_size: neither an evaluator size"),
+        (["--evaluator", "no_such_size"], "no_such_size: neither a shipped evaluator"),
     ],
 )
 def test_bad_arguments_exit_nonzero_and_write_nothing(tmp_path, capsys, argv, message):

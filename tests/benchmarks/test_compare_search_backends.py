@@ -6,7 +6,8 @@ import json
 from agents import backends
 from benchmarks import compare_search
 
-TIMINGS = ("seconds",)
+# The digest seals every field, the timings too, so it differs with them.
+TIMINGS = ("seconds", "digest")
 
 
 def recorded_runs(out) -> list[dict]:

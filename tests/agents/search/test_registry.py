@@ -136,9 +136,9 @@ def test_make_takes_an_evaluator_size_or_weight_file(tmp_path):
 
 
 @pytest.mark.parametrize("value, message", [
-    ("huge", "huge: neither an evaluator size"),
-    ("/no/such/weights.pt", "weights.pt: neither an evaluator size"),
-    (3, "has no score"),
+    ("huge", "huge: neither a shipped evaluator"),
+    ("/no/such/weights.pt", "weights.pt: neither a shipped evaluator"),
+    (3, "has neither score_rectangles"),
 ])
 def test_a_bad_evaluator_is_a_clear_value_error(value, message):
     with pytest.raises(ValueError, match=message):
