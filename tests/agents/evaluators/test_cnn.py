@@ -126,3 +126,20 @@ def test_the_shipped_cnn_by_name_in_make_and_in_a_benchmark_spec():
     agents = build_agents(["pyramid-3:evaluator=cnn", "global:evaluator=cnn"])
     assert agents["pyramid-3:evaluator=cnn"].search(obs).score == by_name.score
     assert agents["global:evaluator=cnn"].scorer.evaluator is shipped  # loaded once
+
+
+def test_the_shipped_cnns_calibrated_threshold_finds_nothing_on_an_ungraspable_frame():
+    from grasp_env.env import PyramidGraspEnv
+
+    shipped = load("cnn")
+    assert shipped.threshold is not None and shipped.summary["threshold"]["precision"] >= 0.9
+    # A 40 x 30 cm slab 6 cm tall under the camera: far wider than the jaws open.
+    slab = observation(box=(120, 80, 520, 400), box_height=0.06)
+    calibrated = make("pyramid-3", evaluator="cnn", threshold="calibrated")
+    nothing = calibrated.search(slab)
+    assert not nothing.found and nothing.score < shipped.threshold
+    assert make("pyramid-3", evaluator="cnn").search(slab).found  # off by default
+    env = PyramidGraspEnv(object="flashlight")
+    obs, _ = env.reset(seed=0)
+    env.close()
+    assert calibrated.search(obs).found
