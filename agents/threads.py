@@ -68,9 +68,10 @@ def single_threaded_torch():
             torch.set_num_threads(before)
 
 
-def score_rows(evaluator, features) -> np.ndarray:
+def score_rows(evaluator, features, min_rows: int = PARALLEL_MIN_ROWS) -> np.ndarray:
     """``evaluator.score(features)`` with the rows split over :data:`SCORING_WORKERS` threads,
-    as a flat float32 array.
+    as a flat float32 array; batches smaller than twice ``min_rows`` run on the calling thread
+    (an evaluator dear per row, the CNN, splits smaller batches than the SAE).
 
     The workers wait on a queue (they sleep, they never spin) and run torch on their own
     thread; the rows of a matrix product do not depend on each other, so the scores are
@@ -79,7 +80,7 @@ def score_rows(evaluator, features) -> np.ndarray:
     safe so). Searches run one at a time: torch's thread count is a process setting.
     """
     rows = len(features)
-    parts = min(SCORING_WORKERS, rows // PARALLEL_MIN_ROWS)
+    parts = min(SCORING_WORKERS, rows // max(int(min_rows), ROW_ALIGNMENT))
     with single_threaded_torch():
         if parts < 2:
             return np.asarray(evaluator.score(features), dtype=np.float32).reshape(-1)

@@ -60,6 +60,10 @@ def padded_rows(count: int) -> int:
 def pass_shapes() -> list[int]:
     """Every padded pass size up to :data:`ROWS_PER_PASS`."""
     return sorted({padded_rows(n) for n in range(1, ROWS_PER_PASS + 1)})
+PARALLEL_MIN_ROWS = 64
+"""Batches of at least twice this many candidates are split over the scoring threads: a
+candidate costs the network ~50 us, so a pyramid's top layer (a few hundred) is worth
+splitting (the SAE's 10 us rows split from 512 on)."""
 FILTERS = (16, 32, 32)
 HIDDEN = 64
 
@@ -189,7 +193,7 @@ class CNNEvaluator:
         """Logits ``(N,)`` float32 of crops and scalars (rows split over the scoring
         threads)."""
         rows = _CropRows(self.model, crops, scalars)
-        return score_rows(rows, np.arange(len(crops)))
+        return score_rows(rows, np.arange(len(crops)), min_rows=PARALLEL_MIN_ROWS)
 
     def score_rectangles(self, observation: dict, rectangles) -> np.ndarray:
         """Scores ``(N,)`` float32 of ``(N, 5)`` rectangles in ``observation``'s pixels."""
