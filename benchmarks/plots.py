@@ -94,7 +94,9 @@ def speed_success_figure(path: Path, panels: dict[str, list[dict]], title: str) 
         for p in points:
             (t, t1, t3), (s, lo, hi) = p["seconds"], p["success"]
             rgb = np.array(colour(p["agent"], agents)) / 255
-            ax.errorbar([t], [s], xerr=[[t - t1], [t3 - t]], yerr=[[s - lo], [hi - s]],
+            # max(0, ...): a Wilson bound at 100% can round a hair below the rate itself
+            ax.errorbar([t], [s], xerr=[[max(0.0, t - t1)], [max(0.0, t3 - t)]],
+                        yerr=[[max(0.0, s - lo)], [max(0.0, hi - s)]],
                         fmt="o", color=rgb, markeredgecolor="black", ecolor=rgb, capsize=3,
                         label=p["agent"])
         ax.set_xscale("log")

@@ -1,0 +1,79 @@
+"""The front door works as written: README's code blocks run verbatim, its plug-in command
+runs verbatim from a user's directory, its tables match the reports the benchmarks wrote,
+and every relative link in README.md, CONTRIBUTING.md and docs/*.md names a file that
+exists."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+PAGES = [ROOT / "README.md", ROOT / "CONTRIBUTING.md", ROOT / "CHANGELOG.md",
+         *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def blocks(text: str, language: str) -> list[str]:
+    return re.findall(rf"```{language}\n(.*?)```", text, re.DOTALL)
+
+
+def run_python(code: str, cwd: Path, timeout: int = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True,
+                          text=True, timeout=timeout, env={"MUJOCO_GL": "egl",
+                                                           "PATH": "/usr/bin:/bin"})
+
+
+def test_the_tables_match_the_reports_they_come_from():
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        import sync_readme
+    finally:
+        sys.path.remove(str(ROOT / "tools"))
+    assert "<!-- table:" in README
+    assert sync_readme.synced(README) == README, "run python tools/sync_readme.py"
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_relative_links_name_files_that_exist(page):
+    for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", page.read_text()):
+        if re.match(r"[a-z]+://", target):
+            continue
+        assert (page.parent / target).exists(), f"{page.name} links {target!r}, not a file"
+
+
+def test_the_environment_block_runs_verbatim(tmp_path):
+    code = next(b for b in blocks(README, "python") if "gym.make" in b)
+    done = run_python(code, tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip(), "the block prints the outcome"
+
+
+def test_the_plugin_command_runs_verbatim_from_a_users_directory(tmp_path):
+    agent = next(b for b in blocks(README, "python") if "class MyAgent" in b)
+    (tmp_path / "my_agent.py").write_text(agent)
+    command = next(line for b in blocks(README, "bash") for line in b.splitlines()
+                   if "my_agent:MyAgent" in line)
+    argv = command.split("#")[0].split()
+    assert argv[0].endswith("python")
+    done = subprocess.run([sys.executable, *argv[1:]], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=900,
+                          env={"MUJOCO_GL": "egl", "PATH": "/usr/bin:/bin"})
+    assert done.returncode == 0, done.stderr[-3000:]
+    board = next(tmp_path.glob("results/*/leaderboard.md")).read_text()
+    assert "my_agent:MyAgent" in board and "pyramid-3" in board
+
+
+def test_every_python_command_of_the_readme_exists():
+    for block in blocks(README, "bash"):
+        for line in block.splitlines():
+            argv = line.split("#")[0].split()
+            if not argv or not argv[0].endswith("python") or "pytest" in argv:
+                continue
+            target = argv[1:3] if argv[1] == "-m" else argv[1:2]
+            done = subprocess.run([sys.executable, *target, "--help"], cwd=ROOT,
+                                  capture_output=True, text=True, timeout=300,
+                                  env={"MUJOCO_GL": "egl", "PATH": "/usr/bin:/bin"})
+            assert done.returncode == 0 and "usage:" in done.stdout, (line, done.stderr[-500:])
