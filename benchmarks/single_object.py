@@ -77,24 +77,21 @@ def run_scene(env, agents: dict, obj: str, seed: int, execute: bool, out: Path, 
             record.update(success=bool(info["success"]), lift_height=float(info["lift_height"]),
                           failure=info["failure"])
             if video:
-                _save_video(env.render(), video_path(out, obj, spec, seed))
+                _save_video(env.render(), video_path(out, obj, spec, seed),
+                            env.metadata["render_fps"])
         runs.append(sealed(record))
         if found:
             drawn[spec] = rect
     return runs, {"rgb": obs["rgb"], "rectangles": drawn}
 
 
-def _save_video(frames, path: Path) -> None:
-    import cv2
+def _save_video(frames, path: Path, fps: float) -> None:
+    """Every frame of the grasp (the env records them during ``step``) as an H.264 MP4,
+    which browsers play (the ``video`` extra)."""
+    from grasp_env.video import write_video
 
-    if not frames:
-        return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    h, w = frames[0].shape[:2]
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 25, (w, h))
-    for frame in frames:
-        writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
-    writer.release()
+    if frames:
+        write_video(frames, path, fps=fps)
 
 
 # Per process: one env per object, built once and reused for every scene (compiling a

@@ -318,6 +318,11 @@ def test_videos_of_a_mesh_path_object_stay_under_out(tmp_path):
     assert [p.name for p in meshes.iterdir()] == ["cup.obj"]
     videos = list((out / "videos").iterdir())
     assert len(videos) == 1 and videos[0].stat().st_size > 0
+    import imageio_ffmpeg  # the video extra: H.264, which browsers play (mp4v they do not)
+
+    reader = imageio_ffmpeg.read_frames(str(videos[0]))
+    meta = next(reader)
+    assert meta["codec"] == "h264" and sum(1 for _ in reader) > 2  # the grasp's motion
     path = single_object.video_path(out, "/tmp/x/cup.obj", "pyramid:evaluator=/a/b.pt", 3)
     assert path.parent == out / "videos" and "/" not in path.name
     assert single_object.video_path(out, "ycb:003_cracker_box", "global", 0).name == (
