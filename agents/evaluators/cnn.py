@@ -28,6 +28,7 @@ from torch import nn
 
 from agents.evaluators.features import checked_scores
 from agents.evaluators.sae import EvaluatorFileError
+from agents.evaluators.weight_files import check_header, read_torch_file
 from agents.perception import crops as crop_spec
 from agents.perception.crops import SCALARS, grasp_crops
 from agents.threads import score_rows, single_threaded_torch
@@ -245,17 +246,7 @@ def _warm_shapes(model: GraspCNN) -> None:
 
 
 def _read(path: Path) -> Any:
-    if path.is_dir():
-        raise EvaluatorFileError(f"{path}: is a directory, not an evaluator weight file")
-    if not path.is_file():
-        raise EvaluatorFileError(f"{path}: evaluator weight file not found")
-    if path.stat().st_size == 0:
-        raise EvaluatorFileError(f"{path}: the evaluator weight file is empty")
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as error:  # torch raises many types for corrupt/truncated files
-        raise EvaluatorFileError(
-            f"{path}: not a readable torch file (corrupt or truncated?): {error}") from None
+    return read_torch_file(path, "evaluator weight file", EvaluatorFileError)
 
 
 def is_cnn_file(path: str | os.PathLike) -> bool:
@@ -277,16 +268,8 @@ def load_cnn(path: str | os.PathLike, warm: bool = True) -> CNNEvaluator:
             names the file.
     """
     path = Path(path)
-    payload = _read(path)
-    if not isinstance(payload, dict):
-        raise EvaluatorFileError(f"{path}: expected a dict, got {type(payload).__name__}")
-    missing = [key for key in _REQUIRED_KEYS if key not in payload]
-    if missing:
-        raise EvaluatorFileError(f"{path}: missing keys {missing}")
-    if payload["format"] != FORMAT or payload["format_version"] != FORMAT_VERSION:
-        raise EvaluatorFileError(
-            f"{path}: format {payload['format']!r} version {payload['format_version']!r}, "
-            f"expected {FORMAT!r} version {FORMAT_VERSION}")
+    payload = check_header(_read(path), path, FORMAT, FORMAT_VERSION, _REQUIRED_KEYS,
+                           EvaluatorFileError)
     config = payload["config"]
     if not isinstance(config, dict) or not isinstance(config.get("colour"), bool):
         raise EvaluatorFileError(f"{path}: malformed config {config!r}")

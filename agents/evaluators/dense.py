@@ -40,6 +40,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from agents.evaluators.weight_files import check_header, read_torch_file
 from grasp_env.files import write_atomically
 from grasp_env.paths import asset_path
 
@@ -284,24 +285,9 @@ class DenseGraspModel:
                 message names the file.
         """
         path = Path(path)
-        if not path.is_file():
-            raise DenseFileError(f"{path}: dense-network weight file not found")
-        if path.stat().st_size == 0:
-            raise DenseFileError(f"{path}: the dense-network weight file is empty")
-        try:
-            payload = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as error:  # torch raises many types for corrupt/truncated files
-            raise DenseFileError(f"{path}: not a readable torch file (corrupt or truncated?): "
-                                 f"{error}") from None
-        if not isinstance(payload, dict):
-            raise DenseFileError(f"{path}: expected a dict, got {type(payload).__name__}")
-        missing = [key for key in _REQUIRED_KEYS if key not in payload]
-        if missing:
-            raise DenseFileError(f"{path}: missing keys {missing}")
-        if payload["format"] != FORMAT or payload["format_version"] != FORMAT_VERSION:
-            raise DenseFileError(
-                f"{path}: format {payload['format']!r} version {payload['format_version']!r}, "
-                f"expected {FORMAT!r} version {FORMAT_VERSION}")
+        payload = check_header(read_torch_file(path, "dense-network weight file",
+                                               DenseFileError),
+                               path, FORMAT, FORMAT_VERSION, _REQUIRED_KEYS, DenseFileError)
         config = payload["config"]
         try:
             net = DenseGraspNet(bool(config["colour"]), tuple(config["channels"]),

@@ -36,6 +36,7 @@ import torch
 from torch import nn
 
 from agents.evaluators.features import observation_channels, score_patch_rectangles
+from agents.evaluators.weight_files import check_header, read_torch_file
 from agents.perception.spec import FEATURE_DIM
 from grasp_env.files import write_atomically
 from grasp_env.paths import asset_path
@@ -321,28 +322,9 @@ class GraspEvaluator:
                 file.
         """
         path = Path(path)
-        if path.is_dir():
-            raise EvaluatorFileError(f"{path}: is a directory, not an evaluator weight file")
-        if not path.is_file():
-            raise EvaluatorFileError(f"{path}: evaluator weight file not found")
-        if path.stat().st_size == 0:
-            raise EvaluatorFileError(f"{path}: the evaluator weight file is empty")
-        try:
-            payload = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as error:  # torch raises many types for corrupt/truncated files
-            raise EvaluatorFileError(
-                f"{path}: not a readable torch file (corrupt or truncated?): {error}"
-            ) from None
-        if not isinstance(payload, dict):
-            raise EvaluatorFileError(f"{path}: expected a dict, got {type(payload).__name__}")
-        missing = [key for key in _REQUIRED_KEYS if key not in payload]
-        if missing:
-            raise EvaluatorFileError(f"{path}: missing keys {missing}")
-        if payload["format"] != FORMAT or payload["format_version"] != FORMAT_VERSION:
-            raise EvaluatorFileError(
-                f"{path}: format {payload['format']!r} version {payload['format_version']!r}, "
-                f"expected {FORMAT!r} version {FORMAT_VERSION}"
-            )
+        payload = check_header(read_torch_file(path, "evaluator weight file",
+                                               EvaluatorFileError),
+                               path, FORMAT, FORMAT_VERSION, _REQUIRED_KEYS, EvaluatorFileError)
         try:
             file_dim = int(payload["config"]["input_dim"])
             hidden_sizes = tuple(int(h) for h in payload["config"]["hidden"])
