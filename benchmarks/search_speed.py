@@ -20,8 +20,9 @@ compiles (or loads from numba's disk cache) every kernel, so the two should agre
 
 ``--breakdown`` times each stage of every search (area fit, pyramid images, channel maps,
 the clearance check's top view, candidate generation, the clearance check, patch features,
-network, bookkeeping: the rest, e.g. the observation checks and the traces) by wrapping the
-functions that do them; a stage's time excludes the stages it calls.
+network, bookkeeping: the rest, e.g. the observation checks and the traces) through the
+search's public stage hook (:mod:`agents.stages`); a stage's time excludes the stages it
+calls.
 
 Goals on 2 cores with the paper-size evaluator (the default): pyramid-3 evaluates >= 10x
 fewer candidates and is >= 10x faster than global search with the finger-clearance check
@@ -42,14 +43,11 @@ import numpy as np
 from agents.evaluators import load_evaluator
 from agents.perception.patches import warm_up
 from agents.search import CascadeSearch, make
-from agents.search import clearance as clearance_module
-from agents.search import grid_agent as grid_module
-from agents.search import pyramid as pyramid_module
-from agents.search import pyramid_image as image_module
-from agents.search import space as space_module
 from agents.search.grid_agent import GridSearchAgent
 from agents.search.registry import evaluator_choices
 from agents.search.scoring import EvaluatorScorer
+from agents.stages import STAGES as SEARCH_STAGES
+from agents.stages import StageTimes, recording
 from agents.threads import single_threaded_torch, thread_settings
 from benchmarks.compare_search import DEFAULT_AGENTS, DEFAULT_OBJECTS
 from grasp_env.cli import names, parse
@@ -124,103 +122,33 @@ class TimedEvaluator:
         return getattr(self.evaluator, name)
 
 
-STAGES = ("area fit", "pyramid images", "channel maps", "top view", "candidates", "clearance",
-          "features", "network", "bookkeeping")
-"""The stages of ``--breakdown``, in the order a search runs them."""
+STAGES = (*SEARCH_STAGES, "bookkeeping")
+"""The stages of ``--breakdown``, in the order a search runs them: those the search reports
+through :mod:`agents.stages`, and bookkeeping, the rest."""
 
 
-class Stages:
-    """Wall seconds per stage of the calls made on the searching thread, each call's own
-    time only (the time of the timed calls it makes is its callees' stages)."""
-
-    def __init__(self):
-        self.seconds = dict.fromkeys(STAGES, 0.0)
-        self._nested: list[float] = []
-        self._thread = threading.get_ident()
-
-    def start(self) -> None:
-        """Zero every stage; the calling thread is the one timed from now on."""
-        self.seconds = dict.fromkeys(STAGES, 0.0)
-        self._nested.clear()
-        self._thread = threading.get_ident()
-
-    def timed(self, stage: str, call, *args, **kwargs):
-        if threading.get_ident() != self._thread:
-            return call(*args, **kwargs)
-        started = time.perf_counter()
-        self._nested.append(0.0)
-        try:
-            return call(*args, **kwargs)
-        finally:
-            elapsed = time.perf_counter() - started
-            self.seconds[stage] += elapsed - self._nested.pop()
-            if self._nested:
-                self._nested[-1] += elapsed
-
-    def finish(self, total: float, network: float) -> dict:
-        """The stages of one search of ``total`` seconds whose network clock read
-        ``network``: the network's time moves out of the features stage (the scorer's own),
-        and bookkeeping is what no stage holds."""
-        seconds = dict(self.seconds)
-        seconds["features"] -= network
-        seconds["network"] = network
-        seconds["bookkeeping"] = total - sum(v for k, v in seconds.items() if k != "bookkeeping")
-        return seconds
-
-
-# Which function does which stage (module or class, attribute); see --breakdown.
-_STAGE_FUNCTIONS = (
-    ("area fit", grid_module, "find_search_area"),
-    ("pyramid images", grid_module, "crop_layer"),
-    ("pyramid images", pyramid_module, "build_pyramid"),
-    ("pyramid images", pyramid_module, "_window_patch"),
-    ("channel maps", image_module, "channel_map"),
-    ("top view", clearance_module.FingerClearance, "view"),
-    ("clearance", clearance_module.ClearanceView, "__call__"),
-    ("candidates", space_module.Grid, "full"),
-    ("candidates", space_module.Grid, "window"),
-)
-
-
-@contextlib.contextmanager
-def instrumented(stages: Stages):
-    """Inside the block, the functions of :data:`_STAGE_FUNCTIONS` time themselves on
-    ``stages``; restored afterwards."""
-    saved = []
-
-    def wrapper(stage, function):
-        def timed(*args, **kwargs):
-            return stages.timed(stage, function, *args, **kwargs)
-        return timed
-
-    try:
-        for stage, owner, name in _STAGE_FUNCTIONS:
-            function = vars(owner)[name]
-            saved.append((owner, name, function))
-            setattr(owner, name, wrapper(stage, function))
-        yield stages
-    finally:
-        for owner, name, function in reversed(saved):
-            setattr(owner, name, function)
+def stage_shares(times: StageTimes, total: float) -> dict:
+    """The seconds per stage of one search of ``total`` seconds recorded on ``times``;
+    bookkeeping is what no stage holds."""
+    seconds = dict(times.seconds)
+    seconds["bookkeeping"] = total - times.total()
+    return seconds
 
 
 class TimedScorer:
-    """A scorer (patch features + evaluator) whose calls are timed on ``clock`` (and, with
-    ``stages``, as the features stage)."""
+    """A scorer (patch features + evaluator) whose calls are timed on ``clock``."""
 
-    def __init__(self, scorer, clock: Clock, stages: Stages | None = None):
-        self.scorer, self.clock, self.stages = scorer, clock, stages
+    def __init__(self, scorer, clock: Clock):
+        self.scorer, self.clock = scorer, clock
 
     def __call__(self, layer, rectangles):
-        if self.stages is None:
-            return self.clock.timed(self.scorer, layer, rectangles)
-        return self.stages.timed("features", self.clock.timed, self.scorer, layer, rectangles)
+        return self.clock.timed(self.scorer, layer, rectangles)
 
 
 def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = None,
-          clearance: bool = True, stages: Stages | None = None):
+          clearance: bool = True):
     """Agent ``spec``; the grid agents score with ``evaluators`` (``{stage: Evaluator}``,
-    default: the default size's), timed on the two clocks (and ``stages``), with or without
+    default: the default size's), timed on the two clocks, with or without
     their clearance check (other agents, plug-ins included, run as they are: their shares
     read 0)."""
     agent = make(spec)
@@ -230,7 +158,7 @@ def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = N
 
     def scorer(stage: str):
         evaluator = TimedEvaluator(evaluators[stage], network)
-        return TimedScorer(EvaluatorScorer(evaluator), scoring, stages)
+        return TimedScorer(EvaluatorScorer(evaluator), scoring)
 
     kwargs = {"scorer": scorer("main"), "clearance": clearance}
     if isinstance(agent, CascadeSearch):
@@ -254,53 +182,51 @@ def run(objects, agents, seeds: int, repeats: int = 3, evaluator: str | None = N
     """
     warm_up()
     network, scoring = Clock(), Clock()
-    stages = Stages() if breakdown else None
+    times = StageTimes()
     evaluators = load_evaluators(evaluator)
-    built = {a: build(a, network, scoring, evaluators, clearance, stages) for a in agents}
+    built = {a: build(a, network, scoring, evaluators, clearance) for a in agents}
     for agent in built.values():
         agent.load()
     rows, first = {}, {}
-    with instrumented(stages) if breakdown else contextlib.nullcontext():
-        for obj in objects:
-            env = PyramidGraspEnv(object=obj)
-            observations = [env.reset(seed=s)[0] for s in range(seeds)]
-            env.close()
-            for a, agent in built.items():
-                # The first search after load(), then a second of the same scene: the two
-                # agree when load() left nothing to compile. Later objects: a warm-up for
-                # lazy allocations, not timed.
-                for _ in range(2 if obj == objects[0] else 1):
-                    with single_threaded_torch():
-                        seconds = agent.search(observations[0]).seconds
-                    if obj == objects[0]:
-                        first.setdefault(a, []).append(seconds)
-            runs = {(a, s): [] for a in agents for s in range(seeds)}
-            for round_ in range(repeats):
-                turn = list(agents[round_ % len(agents):]) + list(agents[:round_ % len(agents)])
-                for s, obs in enumerate(observations):
-                    for a in turn:
-                        network.seconds = scoring.seconds = 0.0
-                        if stages is not None:
-                            stages.start()
-                        with single_threaded_torch():  # as compare_search times them
-                            result = built[a].search(obs)
-                        parts = (None if stages is None else
-                                 stages.finish(result.seconds, network.seconds))
-                        runs[a, s].append((result, network.seconds, scoring.seconds, parts))
-            for a in agents:
-                best = [min(runs[a, s], key=lambda r: r[0].seconds) for s in range(seeds)]
-                every = [r[0].seconds for s in range(seeds) for r in runs[a, s]]
-                rows[obj, a] = {
-                    "seconds": statistics.median(r.seconds for r, *_ in best),
-                    "seconds_all_runs": statistics.median(every),
-                    "evaluations": statistics.median(r.evaluations for r, *_ in best),
-                    "score": statistics.median(r.score for r, *_ in best),
-                    "evaluator_share": statistics.median(n / r.seconds for r, n, *_ in best),
-                    "scoring_share": statistics.median(c / r.seconds for r, _, c, _ in best),
-                }
-                if breakdown:
-                    rows[obj, a]["stages"] = {
-                        stage: statistics.median(p[stage] for *_, p in best) for stage in STAGES}
+    for obj in objects:
+        env = PyramidGraspEnv(object=obj)
+        observations = [env.reset(seed=s)[0] for s in range(seeds)]
+        env.close()
+        for a, agent in built.items():
+            # The first search after load(), then a second of the same scene: the two
+            # agree when load() left nothing to compile. Later objects: a warm-up for
+            # lazy allocations, not timed.
+            for _ in range(2 if obj == objects[0] else 1):
+                with single_threaded_torch():
+                    seconds = agent.search(observations[0]).seconds
+                if obj == objects[0]:
+                    first.setdefault(a, []).append(seconds)
+        runs = {(a, s): [] for a in agents for s in range(seeds)}
+        for round_ in range(repeats):
+            turn = list(agents[round_ % len(agents):]) + list(agents[:round_ % len(agents)])
+            for s, obs in enumerate(observations):
+                for a in turn:
+                    network.seconds = scoring.seconds = 0.0
+                    times.reset()
+                    stage_hook = recording(times) if breakdown else contextlib.nullcontext()
+                    with single_threaded_torch(), stage_hook:  # as compare_search times them
+                        result = built[a].search(obs)
+                    parts = stage_shares(times, result.seconds) if breakdown else None
+                    runs[a, s].append((result, network.seconds, scoring.seconds, parts))
+        for a in agents:
+            best = [min(runs[a, s], key=lambda r: r[0].seconds) for s in range(seeds)]
+            every = [r[0].seconds for s in range(seeds) for r in runs[a, s]]
+            rows[obj, a] = {
+                "seconds": statistics.median(r.seconds for r, *_ in best),
+                "seconds_all_runs": statistics.median(every),
+                "evaluations": statistics.median(r.evaluations for r, *_ in best),
+                "score": statistics.median(r.score for r, *_ in best),
+                "evaluator_share": statistics.median(n / r.seconds for r, n, *_ in best),
+                "scoring_share": statistics.median(c / r.seconds for r, _, c, _ in best),
+            }
+            if breakdown:
+                rows[obj, a]["stages"] = {
+                    stage: statistics.median(p[stage] for *_, p in best) for stage in STAGES}
     for a, (one, two) in first.items():
         rows[objects[0], a].update(first_search=one, second_search=two)
     return rows

@@ -31,6 +31,7 @@ from agents.evaluators.sae import EvaluatorFileError
 from agents.evaluators.weight_files import check_header, read_torch_file
 from agents.perception import crops as crop_spec
 from agents.perception.crops import SCALARS, grasp_crops
+from agents.stages import timed
 from agents.threads import score_rows, single_threaded_torch
 from grasp_env.files import write_atomically
 from grasp_env.paths import asset_path
@@ -198,7 +199,7 @@ class CNNEvaluator:
 
     def score_rectangles(self, observation: dict, rectangles) -> np.ndarray:
         """Scores ``(N,)`` float32 of ``(N, 5)`` rectangles in ``observation``'s pixels."""
-        crops, scalars, surface = self.crops(observation, rectangles)
+        crops, scalars, surface = timed("features", self.crops, observation, rectangles)
         scores = np.full(len(crops), NO_DEPTH_SCORE, np.float32)
         placed = np.flatnonzero(np.isfinite(surface))
         if len(placed) == len(crops):

@@ -19,6 +19,7 @@ from agents.perception.channels import channel_map
 from agents.perception.patches import patch_features
 from agents.perception.sampling import group_order
 from agents.perception.spec import FEATURE_DIM
+from agents.stages import timed
 from agents.threads import score_rows
 
 DEFAULT_CHUNK_SIZE = 4096
@@ -106,7 +107,8 @@ def score_patch_rectangles(evaluator, channels: np.ndarray, rectangles: np.ndarr
         out = buffer[: len(part)]
         patch_features(channels, rectangles[part], out=out, fast=True, origin=origin)
         # On threads that never spin: the same speed whoever imported torch first.
-        scores[part] = checked_scores(score_rows(evaluator, out), len(part), evaluator)
+        scores[part] = checked_scores(timed("network", score_rows, evaluator, out), len(part),
+                                      evaluator)
     return scores
 
 

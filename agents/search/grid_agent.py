@@ -15,6 +15,7 @@ from agents.search.clearance import PARALLEL_MIN_RECTANGLES, FingerClearance
 from agents.search.pyramid_image import ImageLayer, crop_layer
 from agents.search.scoring import DefaultScorer
 from agents.search.space import DEFAULT_SIZES, Grid, SearchSpace
+from agents.stages import timed
 
 # Extra pixels around the farthest patch corner, so feature filters (normals:
 # Gaussian sigma 1.5 px plus +-2 px differences) see real image at the patch
@@ -44,7 +45,7 @@ def resolve_area(fixed: SearchArea | None, config: AreaConfig, depth, intrinsics
         if fixed.x1 >= cols or fixed.y1 >= rows:
             raise ValueError(f"search area {fixed.bounds} exceeds the {cols} x {rows} image")
         return fixed
-    area = find_search_area(depth, intrinsics, config)
+    area = timed("area fit", find_search_area, depth, intrinsics, config)
     return area.grown_to(min_size, depth.shape) if area.found else None
 
 
@@ -185,7 +186,7 @@ class GridSearchAgent(SearchAgent):
             return None
         grid = Grid(self.space, area, self.coarsest_stride, self.reachable(area, depth, intrinsics))
         bounds = area.padded_bounds(self.space.reach + PATCH_PAD, depth.shape)
-        return grid, crop_layer(rgb, depth, intrinsics, bounds)
+        return grid, timed("pyramid images", crop_layer, rgb, depth, intrinsics, bounds)
 
     def reachable(self, area: SearchArea, depth, intrinsics):
         """The clearance check on this depth image (None when off or no table is found)."""
@@ -193,9 +194,9 @@ class GridSearchAgent(SearchAgent):
             return None
         plane = area.plane
         if plane is None:  # a fixed area: the table was never looked for
-            plane = find_search_area(depth, intrinsics, self.area_config).plane
+            plane = timed("area fit", find_search_area, depth, intrinsics, self.area_config).plane
         bounds = area.padded_bounds(self.space.reach, depth.shape)  # the rectangles' reach
-        return self.clearance.view(depth, intrinsics, plane, bounds)
+        return timed("top view", self.clearance.view, depth, intrinsics, plane, bounds)
 
 
 def layer_trace(name, grid: Grid, idx, scores, best: int, seconds: float) -> LayerTrace:

@@ -11,6 +11,7 @@ from agents.search.base import SearchResult
 from agents.search.grid_agent import PATCH_PAD, GridSearchAgent, layer_trace, top_indices
 from agents.search.pyramid_image import ImageLayer, build_pyramid
 from agents.search.scoring import resolve_scorer, score_batch
+from agents.stages import timed
 
 # The top layer must keep every rectangle at least this many of its pixels across: a
 # smaller one is a blur of one or two pixels that no evaluator can rank.
@@ -100,7 +101,7 @@ class PyramidSearch(GridSearchAgent):
         return 2 ** (self.layers - 1)
 
     def search_grid(self, grid, base, start: float) -> SearchResult:
-        pyramid = build_pyramid(base, self.layers)
+        pyramid = timed("pyramid images", build_pyramid, base, self.layers)
         trace, evaluations, seeds = [], 0, None
         for level in reversed(range(self.layers)):
             layer_start = time.perf_counter()
@@ -115,7 +116,8 @@ class PyramidSearch(GridSearchAgent):
                                   self.size_window)
             layer = pyramid[level]
             if seeds is not None:
-                layer = _window_patch(layer, grid.rectangles(idx), grid.space.reach)
+                layer = timed("pyramid images", _window_patch, layer, grid.rectangles(idx),
+                              grid.space.reach)
             scores = score_batch(self.scorer, layer, layer.from_image(grid.rectangles(idx)))
             keep = top_indices(scores, self.top_m)
             seeds = idx[keep]

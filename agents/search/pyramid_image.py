@@ -23,6 +23,7 @@ import numpy as np
 
 from agents.perception.channels import channel_map
 from agents.perception.downsampling import MIN_VALID_WEIGHT, pyr_down_depth
+from agents.stages import timed
 
 __all__ = ["MIN_VALID_WEIGHT", "ImageLayer", "build_pyramid", "crop_layer", "down_layer",
            "pyr_down_depth"]
@@ -70,7 +71,8 @@ class ImageLayer:
     @cached_property
     def channels(self) -> np.ndarray:
         """``(h, w, 7)`` float32 feature channels, computed on first use and then kept."""
-        return channel_map(self.rgb, self.depth, self.intrinsics.astype(np.float32))
+        return timed("channel maps", channel_map, self.rgb, self.depth,
+                     self.intrinsics.astype(np.float32))
 
     def crop(self, x0: int, y0: int, x1: int, y1: int) -> ImageLayer:
         """Sub-image inside inclusive layer-pixel bounds (clipped), same level and geometry."""

@@ -22,6 +22,7 @@ from agents.evaluators.features import (
     score_patch_rectangles,
 )
 from agents.search.pyramid_image import ImageLayer
+from agents.stages import timed
 
 
 @runtime_checkable
@@ -82,8 +83,8 @@ class EvaluatorScorer:
             rectangles = source.from_image(layer.to_image(rectangles)).astype(np.float32)
         observation = {"rgb": source.rgb, "depth": source.depth,
                        "intrinsics": source.intrinsics}
-        return checked_scores(self.evaluator.score_rectangles(observation, rectangles),
-                              len(rectangles), self.evaluator)
+        scores = timed("network", self.evaluator.score_rectangles, observation, rectangles)
+        return checked_scores(scores, len(rectangles), self.evaluator)
 
 
 class DefaultScorer:
@@ -186,4 +187,5 @@ def score_batch(scorer: Scorer, layer: ImageLayer, rectangles: np.ndarray) -> np
     """Call ``scorer`` once; its answer as float64, or a ValueError naming the evaluator (the
     scorer) when it is not one finite score a rectangle."""
     who = getattr(scorer, "evaluator", scorer)
-    return checked_scores(scorer(layer, rectangles), len(rectangles), who, np.float64)
+    return checked_scores(timed("features", scorer, layer, rectangles), len(rectangles), who,
+                          np.float64)

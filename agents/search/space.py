@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.search.area import SearchArea
+from agents.stages import timed
 from grasp_env.geometry.rectangles import wrap_angle
 
 # (width, height) in full-resolution pixels. From 0.8 m (fx = 525) 64 px is 9.8 cm, just
@@ -118,7 +119,8 @@ class Grid:
         """The rows of ``idx`` that :attr:`reachable` passes (all without one)."""
         if self.reachable is None or len(idx) == 0:
             return idx
-        return idx[np.asarray(self.reachable(self.rectangles(idx)), dtype=bool)]
+        passed = timed("clearance", self.reachable, self.rectangles(idx))
+        return idx[np.asarray(passed, dtype=bool)]
 
     def full(self, stride: int = 1) -> np.ndarray:
         """Every (reachable) candidate of the grid with centre stride ``stride``, ``(N, 4)``
@@ -127,6 +129,9 @@ class Grid:
         With ``stride > 1`` the fewest centres are used whose cells (``+- stride / 2``)
         cover every full-resolution grid centre, centred in the area.
         """
+        return timed("candidates", self._full, stride)
+
+    def _full(self, stride: int) -> np.ndarray:
         xs = _covering(self.nx, stride)
         ys = _covering(self.ny, stride)
         return self._reachable(
@@ -140,6 +145,10 @@ class Grid:
         ``angle_window`` / ``size_window`` = how many neighbouring angles (cyclic) /
         sizes on each side; None = all of them. Duplicates are removed.
         """
+        return timed("candidates", self._window, seeds, stride, radius, angle_window,
+                     size_window)
+
+    def _window(self, seeds, stride, radius, angle_window, size_window) -> np.ndarray:
         offsets = np.arange(-radius, radius + 1) * stride
         da = _neighbours(angle_window, self.n_angles)
         ds = _neighbours(size_window, self.n_sizes)

@@ -1,7 +1,5 @@
 """benchmarks.search_speed: one small real run, and the goal verdicts it prints."""
 
-import time
-
 import pytest
 
 from benchmarks import search_speed
@@ -52,32 +50,13 @@ def test_breakdown_stages_add_up_to_the_search(capsys):
                       "clearance", "features", "network"):
             assert stages[stage] > 0, stage
         assert sum(stages.values()) == pytest.approx(row["seconds"], rel=1e-6)
-        assert stages["network"] == pytest.approx(row["evaluator_share"] * row["seconds"])
+        # The hook's network stage (the searching thread waiting for the scoring threads)
+        # holds the evaluator clock's time (timed on those threads) and lies inside the
+        # scoring clock's.
+        network, scoring = (row[share] * row["seconds"] for share in ("evaluator_share",
+                                                                        "scoring_share"))
+        assert network <= stages["network"] * (1 + 1e-6) <= scoring
         assert row["first_search"] > 0 and row["second_search"] > 0
-    # The wrappers are gone afterwards.
-    assert search_speed.grid_module.find_search_area.__name__ == "find_search_area"
-
-
-def test_stages_count_each_call_once():
-    stages = search_speed.Stages()
-    stages.start()
-
-    def inner():
-        time.sleep(0.02)
-
-    def outer():
-        time.sleep(0.01)
-        stages.timed("clearance", inner)
-
-    started = time.perf_counter()
-    stages.timed("candidates", outer)
-    elapsed = time.perf_counter() - started
-    parts = stages.finish(total=elapsed + 0.05, network=0.0)
-    # Each call's own time: the inner sleep is the clearance stage's, not also the outer's.
-    assert parts["candidates"] >= 0.01 and parts["clearance"] >= 0.02
-    assert parts["candidates"] + parts["clearance"] <= elapsed
-    assert parts["bookkeeping"] >= 0.05
-    assert sum(parts.values()) == pytest.approx(elapsed + 0.05)
 
 
 def test_bad_counts_are_refused(capsys):
