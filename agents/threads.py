@@ -37,13 +37,16 @@ SCORING_TORCH_THREADS = 1
 """torch intra-op threads while a search scores (see the module docstring)."""
 SCORING_WORKERS = max(1, min(os.cpu_count() or 1, 4))
 """Threads a large batch of feature rows is split over (each scores on one torch thread)."""
-PARALLEL_MIN_ROWS = 256
-"""Batches smaller than twice this are scored on the calling thread alone."""
+PARALLEL_MIN_ROWS = 64
+"""Batches smaller than twice this are scored on the calling thread alone. A row of the
+paper-size SAE costs 13-25 us, so a pyramid's top layer (a few hundred rows) is worth
+splitting: handing a part to a worker costs about 0.1 ms."""
 ROW_ALIGNMENT = 64
 """Split points are multiples of this, so every part but the last fills whole register
 blocks of the matrix product and the last one ends with the batch's own remainder rows:
 the only way the split's scores equal one call's bit for bit (measured: 750-row halves of
-1500 rows differed in their last rows by 2e-7)."""
+1500 rows differed in their last rows by 2e-7). The last part is never short: a few rows
+take another kernel (131 rows split 128 + 3 differed)."""
 _POOL = None
 _POOL_LOCK = threading.Lock()
 
@@ -84,8 +87,10 @@ def score_rows(evaluator, features, min_rows: int = PARALLEL_MIN_ROWS) -> np.nda
     with single_threaded_torch():
         if parts < 2:
             return np.asarray(evaluator.score(features), dtype=np.float32).reshape(-1)
-        step = -(-rows // parts // ROW_ALIGNMENT) * ROW_ALIGNMENT
-        bounds = [min(i * step, rows) for i in range(parts)] + [rows]
+        # Whole blocks for all parts but the last, which gets the rest: at least
+        # rows / parts >= ROW_ALIGNMENT rows.
+        step = rows // parts // ROW_ALIGNMENT * ROW_ALIGNMENT
+        bounds = [i * step for i in range(parts)] + [rows]
         chunks = [features[a:b] for a, b in zip(bounds, bounds[1:], strict=False)]
         scored = list(_pool().map(evaluator.score, chunks))
     return np.concatenate([np.asarray(s, dtype=np.float32).reshape(-1) for s in scored])

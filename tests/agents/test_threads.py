@@ -108,3 +108,33 @@ def test_split_scoring_gives_the_scores_of_one_call():
     with threads.single_threaded_torch():
         few = evaluator.score(features[:10])
     np.testing.assert_array_equal(threads.score_rows(evaluator, features[:10]), few)
+
+
+def test_a_pyramid_layer_sized_batch_is_split_and_scores_as_one_call(monkeypatch):
+    """A top layer's few hundred rows are split too, never with a last part of a few rows
+    (which would take another kernel and other last bits)."""
+    import numpy as np
+
+    from agents import threads
+    from agents.evaluators import load_default
+
+    evaluator = load_default("main")
+    features = np.random.default_rng(1).normal(size=(700, evaluator.input_dim)).astype(
+        np.float32)
+    calls = []
+
+    class Counted:
+        def score(self, rows):
+            calls.append(len(rows))
+            return evaluator.score(rows)
+
+    for workers in (2, 4):
+        monkeypatch.setattr(threads, "SCORING_WORKERS", workers)
+        monkeypatch.setattr(threads, "_POOL", None)
+        for rows in (131, 177, 260, 700):
+            calls.clear()
+            with threads.single_threaded_torch():
+                whole = evaluator.score(features[:rows])
+            np.testing.assert_array_equal(threads.score_rows(Counted(), features[:rows]), whole)
+            assert sum(calls) == rows and min(calls) >= threads.ROW_ALIGNMENT
+            assert len(calls) == min(workers, rows // threads.ROW_ALIGNMENT)
