@@ -110,13 +110,18 @@ class Clock:
 
 
 class TimedEvaluator:
-    """An evaluator whose ``score`` calls are timed on ``clock``."""
+    """An evaluator whose ``score`` calls (a feature network's) or ``score_rectangles`` calls
+    (an evaluator of rectangles, e.g. the CNN: its crops and network) are timed on
+    ``clock``."""
 
     def __init__(self, evaluator, clock: Clock):
         self.evaluator, self.clock = evaluator, clock
 
     def score(self, features):
         return self.clock.timed(self.evaluator.score, features)
+
+    def score_rectangles(self, observation, rectangles):
+        return self.clock.timed(self.evaluator.score_rectangles, observation, rectangles)
 
     def __getattr__(self, name):
         return getattr(self.evaluator, name)

@@ -80,3 +80,10 @@ def test_without_the_clearance_check_every_candidate_is_scored(capsys):
     paper = search_speed.main([*argv, "--no-clearance"])["cosmetic", "global"]
     assert "clearance check off" in capsys.readouterr().out
     assert checked["evaluations"] < paper["evaluations"]
+
+
+def test_an_evaluator_of_rectangles_has_its_share_timed():
+    """The CNN scores rectangles (crops and network), not features: its calls count too."""
+    row = search_speed.run(["cosmetic"], ["pyramid-3"], 1, 1, evaluator="cnn")[
+        "cosmetic", "pyramid-3"]
+    assert 0 < row["evaluator_share"] <= row["scoring_share"] <= 1
