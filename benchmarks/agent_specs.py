@@ -67,3 +67,30 @@ def evaluator_record(option: str | None) -> dict:
     files = {c: hashlib.sha256(Path(c).read_bytes()).hexdigest()
              for c in choices.values() if Path(c).is_file()}
     return {**choices, "files": files}
+
+
+def display_names(specs) -> dict[str, str]:
+    """``{spec: the name reports show}``: a plug-in (``module:Class``, ``path/file.py:Class``)
+    by its class's ``name`` (its class name if it keeps the default), with the spec's
+    arguments; the project's agents by their spec. Where two specs would show alike (or a
+    plug-in like a project agent), they keep their specs."""
+    from agents.search.base import SearchAgent
+    from agents.search.registry import agent_class, available
+
+    shown = {}
+    for spec in specs:
+        name, kwargs = parse_agent_spec(spec)
+        if name in available() or ":" not in name:
+            shown[spec] = spec
+            continue
+        try:
+            cls = agent_class(name)
+        except (ValueError, ImportError, SyntaxError):
+            shown[spec] = spec
+            continue
+        label = cls.name if cls.name != SearchAgent.name else cls.__name__
+        arguments = spec[len(name):]  # ":key=value,..." as the spec spells them
+        shown[spec] = f"{label}{arguments}"
+    labels = list(shown.values())
+    return {spec: label if labels.count(label) == 1 and (label == spec or label not in specs)
+            else spec for spec, label in shown.items()}

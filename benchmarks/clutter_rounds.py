@@ -21,10 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.threads import single_threaded_torch
-from benchmarks import plots
-from benchmarks.agent_specs import build_agents
-from benchmarks.results import sealed
+from benchmarks import agent_calls, plots
+from benchmarks.results import ENDINGS, sealed
 from benchmarks.single_object import episode_seed, finite_or_none
 from benchmarks.stats import wilson_interval
 from benchmarks.tables import cell, rate, table
@@ -35,24 +33,32 @@ CLUTTER_SCENES = ("pile", "packed")
 FAILURES = ("collision", "missed", "slipped")
 
 
-def play_round(env, agent, seed: int, agent_seed: int) -> tuple[dict, np.ndarray | None, dict]:
-    """One agent's round on scene ``seed``; returns its record, its first rectangle and the
-    round's first frame."""
+def play_round(env, agent, seed: int, agent_seed: int, timeout: float | None = None
+               ) -> tuple[dict, np.ndarray | None, dict, str | None]:
+    """One agent's round on scene ``seed``; returns its record, its first rectangle, the
+    round's first frame and, if a search timed out, why (the round then ends there, ended
+    ``agent_timeout``; a search the agent failed ends it as ``agent_error``). ``agent``:
+    one of :func:`benchmarks.agent_calls.build`'s."""
     obs, info = env.reset(seed=seed)
     first_frame = obs
-    agent.reset(seed=agent_seed)
-    attempts, first, ended = [], None, None
+    attempts, first, ended, stopped = [], None, None, None
     last = {}
     while ended is None:
-        with single_threaded_torch():  # as in the single-object comparison
-            result = agent.search(obs)
-        attempt = {"seconds": float(result.seconds), "evaluations": int(result.evaluations),
-                   "score": finite_or_none(result.score)}
-        if not result.found:
-            attempts.append(attempt | {"executed": False, "success": False,
-                                       "failure": "nothing_found", "grasped_object": None,
-                                       "rectangle": None})
-            ended = "nothing_found"
+        try:
+            call = agent_calls.search(agent, obs, env.action_space, timeout, agent_seed,
+                                      reset=not attempts)
+        except agent_calls.SearchTimedOut as timeout_error:
+            call = timeout_error.call
+            stopped = call.error
+        result = call.result
+        attempt = {"seconds": call.seconds, "agent_seconds": call.agent_seconds,
+                   "evaluations": 0 if result is None else int(result.evaluations),
+                   "score": None if result is None else finite_or_none(result.score),
+                   "error": call.error}
+        if result is None or not result.found:
+            ended = call.failure or "nothing_found"
+            attempts.append(attempt | {"executed": False, "success": False, "failure": ended,
+                                       "grasped_object": None, "rectangle": None})
             break
         rect = np.asarray(result.rectangle, dtype=np.float32)
         first = rect if first is None else first
@@ -80,7 +86,7 @@ def play_round(env, agent, seed: int, agent_seed: int) -> tuple[dict, np.ndarray
         "grasp_success_rate": successes / len(executed) if executed else None,
         "declutter_rate": successes / n_objects if n_objects else None,
     }
-    return record, first, first_frame
+    return record, first, first_frame, stopped
 
 
 # Per process: the clutter env of the last configuration, reused for every round.
@@ -113,15 +119,18 @@ def clutter_task(payload):
             depth_noise=config.depth_noise, randomize=config.randomize,
             render_mode="rgb_array_list" if video else None)
     env = _WORKER_STATE[key]
-    agents = build_agents(specs, config.evaluator)
-    for agent in agents.values():
-        agent.load()
-    runs, frame = [], None
+    # Built and loaded before any clock starts.
+    agents = agent_calls.build(specs, config.evaluator, config.search_timeout)
+    runs, frame, stopped = [], None, None
     for spec, agent in agents.items():
-        record, _, frame = play_round(env, agent, seed, episode_seed(scene, seed))
+        record, _, frame, stopped = play_round(env, agent, seed, episode_seed(scene, seed),
+                                               config.search_timeout)
         runs.append(sealed({"scene": scene, "agent": spec, "seed": seed} | record))
+        if stopped:  # the agents after it do not run (a resume runs them)
+            stopped = f"agent {spec!r} on {scene}, seed {seed}: {stopped}"
+            break
     # The figure shows the first seed only: other seeds send no image back.
-    return runs, {"rgb": frame["rgb"]} if seed == config.seed_range[0] else None
+    return runs, {"rgb": frame["rgb"]} if seed == config.seed_range[0] else None, stopped
 
 
 def first_frame(scene: str, seed: int, objects, n_objects: int, depth_noise: str,
@@ -157,8 +166,10 @@ def summarize(runs: list[dict]) -> dict:
         for scene, rounds in per_scene.items():
             # Search figures over the searches whose rectangle was executed: a search of a
             # table with nothing left answers at once and would flatter the medians.
-            attempts = [a for r in rounds for a in r["attempts"] if a["executed"]] or [
-                a for r in rounds for a in r["attempts"]]
+            # Searches the agent failed have no figures of their own.
+            answered = [a for r in rounds for a in r["attempts"]
+                        if a["failure"] not in agent_calls.AGENT_FAILURES]
+            attempts = [a for a in answered if a["executed"]] or answered
             executed = sum(r["executed"] for r in rounds)
             successes = sum(r["successes"] for r in rounds)
             objects = sum(r["n_objects"] for r in rounds)
@@ -169,14 +180,17 @@ def summarize(runs: list[dict]) -> dict:
                 "grasp_success_ci": wilson_interval(successes, executed),
                 "declutter_rate": successes / objects if objects else None,
                 "declutter_ci": wilson_interval(successes, objects),
-                "seconds_median": statistics.median(a["seconds"] for a in attempts),
-                "first_seconds": {r["seed"]: r["attempts"][0]["seconds"] for r in rounds},
-                "evaluations_median": statistics.median(a["evaluations"] for a in attempts),
+                "seconds_median": (statistics.median(a["seconds"] for a in attempts)
+                                   if attempts else None),
+                "first_seconds": {r["seed"]: r["attempts"][0]["seconds"] for r in rounds
+                                  if r["attempts"][0]["failure"]
+                                  not in agent_calls.AGENT_FAILURES},
+                "evaluations_median": (statistics.median(a["evaluations"] for a in attempts)
+                                       if attempts else None),
                 "fallen": sum(r["fallen"] for r in rounds),
                 "failures": {f: sum(a["failure"] == f for r in rounds for a in r["attempts"]
                                     if a["executed"]) for f in FAILURES},
-                "ended": {e: sum(r["ended"] == e for r in rounds)
-                          for e in ("cleared", "truncated", "nothing_found")},
+                "ended": {e: sum(r["ended"] == e for r in rounds) for e in ENDINGS},
             }
     return summary
 
@@ -215,26 +229,27 @@ def write_report(out: Path, config: dict, invocation: dict, summary: dict, image
         if s is None:
             continue
         speed = (base["seconds_median"] / s["seconds_median"]
-                 if base and s["seconds_median"] > 0 else None)
+                 if base and base["seconds_median"] and s["seconds_median"] else None)
         first = _first_attempt_speedup(base, s)
         rows.append([
             agent,
             rate(s["grasp_success_rate"], s["grasp_success_ci"]),
             rate(s["declutter_rate"], s["declutter_ci"]),
             f"{s['attempts_mean']:.1f}",
-            f"{s['seconds_median']:.4f}",
-            f"{s['evaluations_median']:.0f}",
+            cell(s["seconds_median"], "{:.4f}"),
+            cell(s["evaluations_median"], "{:.0f}"),
             cell(speed, "{:.1f}x"),
             cell(first, "{:.1f}x"),
             f"{s['ended']['cleared']}/{s['ended']['truncated']}/{s['ended']['nothing_found']}",
             "/".join(str(s["failures"][f]) for f in FAILURES),
             str(s["fallen"]),
+            str(sum(s["ended"][e] for e in agent_calls.AGENT_FAILURES)),
         ])
     lines.append(table(rows, [
         "agent", "GSR", "DR", "attempts / round", "median s / search",
         "median evaluations / search", "speed-up vs global", "first search vs global",
         "cleared/truncated/nothing found", "failed attempts: " + "/".join(FAILURES),
-        "fallen"]))
+        "fallen", "rounds ended by an agent failure"]))
     if image is not None:
         name = f"clutter_{scene}.png"
         plots.draw_rectangles(out / name, image, agents)
@@ -261,5 +276,5 @@ def console_table(summary: dict, agents: list[str], scene: str) -> str:
             continue
         rows.append([agent, rate(s["grasp_success_rate"], s["grasp_success_ci"]),
                      rate(s["declutter_rate"], s["declutter_ci"]),
-                     f"{s['seconds_median']:.4f}", f"{s['evaluations_median']:.0f}"])
+                     cell(s["seconds_median"], "{:.4f}"), cell(s["evaluations_median"], "{:.0f}")])
     return table(rows, ["agent", "GSR", "DR", "median s / search", "median evals"])

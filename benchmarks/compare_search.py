@@ -29,6 +29,7 @@ every one of its agents has run. ``--seeds`` is a count (seeds 0 to N - 1) or a 
 
 from __future__ import annotations
 
+import math
 import re
 import sys
 from dataclasses import dataclass
@@ -38,6 +39,7 @@ import tyro
 
 import grasp_env
 from agents.backends import check_backend
+from benchmarks.agent_calls import DEFAULT_SEARCH_TIMEOUT_S
 from benchmarks.agent_specs import check_distinct, evaluator_record, parse_agent_spec
 from benchmarks.results import MAX_SEED
 from grasp_env.cli import names, parse
@@ -56,6 +58,12 @@ CLUTTER_QUICK = {"objects": ("paper",), "agents": ("global", "pyramid-3"), "seed
                  "n_objects": 3}
 MAX_SCENES = 100_000
 """Seeds one command may ask for (more is days of work: split it over several --out)."""
+MAX_RUNS = 100_000
+"""Runs (scenes x agents) one command may ask for: at :data:`SECONDS_PER_RUN` more than
+half a day of work; split it over several --out."""
+SECONDS_PER_RUN = 0.35
+"""A run's rough cost on the 2-core development VM with the shipped agents (the default
+comparison's 720 runs take about 4 minutes), for the estimate printed before a run."""
 _SEED_RANGE = re.compile(r"(\d+)\.\.(\d+)")
 
 
@@ -105,7 +113,9 @@ class Config:
     out: Annotated[str, names("results/compare_search", "DIR")] = "results/compare_search"
     """Output directory; a rerun with the same one resumes."""
     workers: int = 1
-    """Scenes run at once: local worker processes, or Ray tasks (timings are fairest with 1)."""
+    """Scenes run at once: local worker processes, or Ray tasks. They help only with a free
+    core per worker (and its memory): on a busy or 2-core machine 1 is faster, and timings
+    are fairest with 1."""
     backend: Literal["local", "ray"] = "local"
     """Where the scenes run: this machine's processes, or Ray (pip install ".[ray]")."""
     address: Annotated[str | None, names("a new local Ray instance", "auto|HOST:PORT")] = None
@@ -120,6 +130,10 @@ class Config:
     """The env's depth model (see grasp_env.sensors)."""
     randomize: Literal["none", "light", "full"] = "none"
     """The env's randomization preset (grasp_env.randomization), drawn from each scene's seed."""
+    search_timeout: Annotated[float, names(f"{DEFAULT_SEARCH_TIMEOUT_S:g}", "SECONDS")] = (
+        DEFAULT_SEARCH_TIMEOUT_S)
+    """A search that does not return within this is recorded as agent_timeout and the command
+    stops (rerun to resume): see benchmarks.agent_calls."""
     evaluator: Annotated[str | None, names("paper", "SIZE|FILE|main=X,cascade=Y")] = None
     """The grid agents' evaluator: paper, small, a weight file (the main evaluator; the
     cascade's first stage stays the paper one) or main=X,cascade=Y (sizes or files)."""
@@ -132,8 +146,10 @@ class Config:
             "objects": DEFAULT_OBJECTS, "seeds": str(DEFAULT_SEEDS)}
         if self.quick:
             defaults |= CLUTTER_QUICK if clutter else QUICK
-        self.objects = tuple(self.objects or defaults["objects"])
-        self.agents = tuple(self.agents or defaults.get("agents", DEFAULT_AGENTS))
+        # An option given with no value is refused in check(), not read as its default.
+        self.objects = tuple(defaults["objects"] if self.objects is None else self.objects)
+        self.agents = tuple(defaults.get("agents", DEFAULT_AGENTS) if self.agents is None
+                            else self.agents)
         if self.seeds is None:
             self.seeds = defaults["seeds"]
         if self.n_objects is None:
@@ -154,11 +170,27 @@ class Config:
 
         return resolve_objects(list(self.objects))
 
+    def scene_count(self) -> int:
+        """The scenes asked for: (object, seed) pairs, or clutter rounds (seeds)."""
+        start, stop = self.seed_range
+        return (stop - start) * (1 if self.clutter else len(self.object_names()))
+
+    def planned_runs(self) -> int:
+        """Runs asked for: scenes x agents (a resume does those its file lacks)."""
+        return self.scene_count() * len(self.agents)
+
     def check(self) -> None:
         """Raise ValueError on options no run could use."""
         from grasp_env.sensors import available_depth_models
 
         self.seed_range  # noqa: B018 (raises on a bad --seeds)
+        for option, given in (("--agents", self.agents), ("--objects", self.objects)):
+            if not given:
+                raise ValueError(f"{option} names nothing: give at least one, or leave the "
+                                 "option out for the defaults")
+        if not (self.search_timeout > 0 and math.isfinite(self.search_timeout)):
+            raise ValueError(f"--search-timeout must be a number of seconds > 0, got "
+                             f"{self.search_timeout:g}")
         if not self.out.strip():
             raise ValueError("--out must name a directory, got an empty string")
         if self.workers < 1:
@@ -181,6 +213,15 @@ class Config:
             raise ValueError(f"--objects names {repeated[0]!r} twice")
         check_output_dir(self.out)
         evaluator_record(self.evaluator)  # a malformed --evaluator; files are checked later
+        try:
+            runs = self.planned_runs()
+        except ValueError:  # an unknown object: refused, by name, before any scene
+            runs = 0
+        if runs > MAX_RUNS:
+            raise ValueError(f"this command asks for {runs:,} runs ({self.scene_count():,} "
+                             f"scenes x {len(self.agents)} agents), about "
+                             f"{runs * SECONDS_PER_RUN / 3600:,.0f} hours; at most "
+                             f"{MAX_RUNS:,} in one command (split them over several --out)")
         if self.depth_noise not in available_depth_models():
             raise ValueError(f"--depth-noise must be one of {available_depth_models()}, "
                              f"got {self.depth_noise!r}")

@@ -14,10 +14,12 @@ import functools
 import hashlib
 import importlib.util
 import inspect
+import json
 import os
 import platform
 import subprocess
 import sys
+import sysconfig
 from importlib import metadata
 from pathlib import Path
 
@@ -109,19 +111,27 @@ def _relative(path: Path, base: Path) -> str:
 def plugin_sources(cls: type) -> list[Path]:
     """The source files of a plug-in agent class: its module, its packages' ``__init__``
     files and, followed through their imports, every module of the same top-level package
-    (or the same folder, for a top-level module). Empty for the project's own agents (the
-    code digest covers them)."""
-    import agents
+    (or the same folder, for a top-level module) and every module it imports from outside
+    the project, the standard library and the installed distributions (a helper on
+    ``PYTHONPATH``, say), transitively. Empty for the project's own agents (the code digest
+    covers them)."""
+    return _plugin_imports(cls)[0]
 
+
+def _plugin_imports(cls: type) -> tuple[list[Path], set[str], list[str]]:
+    """:func:`plugin_sources`, the top-level names of installed distributions the sources
+    import, and the imports that resolve to no file (not followed)."""
     module = sys.modules.get(cls.__module__)
     source = inspect.getsourcefile(module) if module is not None else None
     if source is None:
-        return []
+        return [], set(), []
     source = Path(source).resolve()
-    if Path(agents.__file__).resolve().parent in source.parents:
-        return []
+    if _in_project(source):
+        return [], set(), []
     top = cls.__module__.split(".")[0]
     seen: dict[Path, None] = {}
+    installed: set[str] = set()
+    missing: list[str] = []
     pending = [(cls.__module__, source)]
     while pending:
         name, file = pending.pop()
@@ -130,17 +140,27 @@ def plugin_sources(cls: type) -> list[Path]:
         seen[file] = None
         package = name if file.name == "__init__.py" else name.rpartition(".")[0]
         parents = [".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1)]
-        for target in [*parents, *_imported_modules(file, package)]:  # parents run first
-            if target.split(".")[0] != top and not (top == cls.__module__ and
-                                                    _beside(target, file)):
-                continue
+        imports = [(p, True) for p in parents] + _imported_modules(file, package)
+        for target, required in imports:  # parents run first
+            ours = target.split(".")[0] == top or (top == cls.__module__
+                                                   and _beside(target, file))
             found = _module_file(target)
-            if found is not None:
+            if found is None:
+                if required and not ours and not _resolvable(target):
+                    missing.append(target)
+                continue
+            if _in_project(found):
+                continue
+            if ours or not _installed(found):
                 pending.append((target, found))
-    return sorted(seen)
+            elif target.split(".")[0] not in sys.stdlib_module_names:
+                installed.add(target.split(".")[0])
+    return sorted(seen), installed, sorted(set(missing))
 
 
-def _imported_modules(file: Path, package: str) -> list[str]:
+def _imported_modules(file: Path, package: str) -> list[tuple[str, bool]]:
+    """``(module, required)`` for every import in ``file``; ``required`` is false for the
+    names of ``from X import a`` (``X.a`` may be an attribute, not a module)."""
     try:
         tree = ast.parse(file.read_text(errors="replace"))
     except SyntaxError:
@@ -148,7 +168,7 @@ def _imported_modules(file: Path, package: str) -> list[str]:
     names = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            names += [alias.name for alias in node.names]
+            names += [(alias.name, True) for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
             base = node.module or ""
             if node.level:
@@ -156,8 +176,8 @@ def _imported_modules(file: Path, package: str) -> list[str]:
                 parts = parts[: len(parts) - node.level + 1]
                 base = ".".join([*parts, base] if base else parts)
             if base:
-                names.append(base)
-                names += [f"{base}.{alias.name}" for alias in node.names]
+                names.append((base, True))
+                names += [(f"{base}.{alias.name}", False) for alias in node.names]
     return names
 
 
@@ -167,25 +187,135 @@ def _beside(target: str, file: Path) -> bool:
 
 
 def _module_file(name: str) -> Path | None:
+    """The file a module is loaded from (source or extension), None for a built-in or a
+    module that cannot be found."""
     try:
         spec = importlib.util.find_spec(name)
     except (ImportError, ValueError, AttributeError):
         return None
-    if spec is None or not spec.origin or not spec.origin.endswith(".py"):
+    if spec is None or not spec.origin or not Path(spec.origin).is_file():
         return None
     return Path(spec.origin).resolve()
 
 
-def agent_digest(spec_name: str) -> str | None:
-    """SHA-256 of a plug-in agent's sources (:func:`plugin_sources`), by file name and bytes;
-    None for a built-in agent."""
-    from agents.search.registry import agent_class
+def _resolvable(name: str) -> bool:
+    """A module that exists without a file of its own (built in, or a namespace package)."""
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError, AttributeError):
+        return False
 
-    files = plugin_sources(agent_class(spec_name))
-    if not files:
+
+def _in_project(path: Path) -> bool:
+    import agents
+
+    return any(folder in path.parents for folder in (
+        Path(agents.__file__).resolve().parent, Path(grasp_env.__file__).resolve().parent))
+
+
+@functools.cache
+def _installed_roots() -> tuple[Path, ...]:
+    paths = sysconfig.get_paths()
+    roots = {Path(paths[k]).resolve() for k in ("stdlib", "platstdlib", "purelib", "platlib")
+             if k in paths}
+    roots |= {Path(p).resolve() for p in sys.path if Path(p).name in ("site-packages",
+                                                                      "dist-packages")}
+    return tuple(sorted(roots))
+
+
+def _installed(path: Path) -> bool:
+    """Part of the standard library or an installed distribution (versioned elsewhere)."""
+    return any(root in path.parents for root in _installed_roots())
+
+
+MAX_BESIDE_BYTES = 64 * 2**20
+"""Files beside a plug-in larger than this are listed, not hashed (declare them in
+``dependencies()`` or name them in the spec to hash them)."""
+
+
+def agent_inputs(spec: str, agent=None) -> tuple[dict[str, str], list[str]]:
+    """What an agent spec's runs depend on beyond the code digest, ``{file or distribution:
+    SHA-256 or version}``, and what it may depend on that is not followed (to list, with a
+    warning).
+
+    Hashed: a plug-in's sources (:func:`plugin_sources`, named relative to their common
+    folder), the non-Python files beside them (its data: a ``conf.json``, weights; up to
+    :data:`MAX_BESIDE_BYTES` each; ``beside/NAME``), every file or folder a spec argument
+    names (``pyramid-3:evaluator=W.pt``) and every path the built ``agent``'s
+    :meth:`~agents.search.base.SearchAgent.dependencies` returns (by the path given); the
+    version of every installed distribution the sources import (``package NAME``). Not
+    followed: imports that resolve to no file, files beside it over the size limit; files in
+    folders beside it and files a plug-in opens by a computed name are not seen at all
+    (declare them in ``dependencies()``). Empty for a built-in agent naming no file.
+    """
+    from agents.search.registry import agent_class
+    from benchmarks.agent_specs import parse_agent_spec
+
+    name, kwargs = parse_agent_spec(spec)
+    sources, installed, missing = _plugin_imports(agent_class(name))
+    unfollowed = [f"import {m} (no file found)" for m in missing]
+    files: list[tuple[str, Path]] = []
+    if sources:
+        root = Path(*_common_parts(sources))
+        files += [(_relative(f, root), f) for f in sources]
+    for folder in dict.fromkeys(f.parent for f in sources):
+        for path in sorted(folder.iterdir()):
+            if not path.is_file() or path.suffix in (".py", ".pyc") or path.name.startswith("."):
+                continue
+            if path.stat().st_size > MAX_BESIDE_BYTES:
+                unfollowed.append(f"{path} ({path.stat().st_size / 2**20:.0f} MiB, not hashed)")
+            else:
+                files.append((f"beside/{path.name}", path))
+    named = [v for v in kwargs.values() if isinstance(v, str)]
+    declared = _dependencies(spec, agent) if agent is not None else []
+    for kind, paths in (("argument", named), ("dependency", declared)):
+        for given in paths:
+            path = Path(given).expanduser()
+            if path.is_file():
+                files.append((given, path))
+            elif path.is_dir():
+                files += [(f"{given}/{f.relative_to(path).as_posix()}", f)
+                          for f in sorted(path.rglob("*")) if f.is_file()]
+            elif kind == "dependency":
+                files.append((given, path))  # hashed as missing: its absence is recorded
+    digests = {label: _digest_files([(label, path)]) for label, path in files}
+    digests |= {f"package {top}": _distribution_version(top) for top in sorted(installed)}
+    return digests, unfollowed
+
+
+def _dependencies(spec: str, agent) -> list[str]:
+    """``agent.dependencies()`` as path strings; ValueError naming the agent if it raises or
+    answers anything but a list of paths."""
+    try:
+        declared = agent.dependencies()
+    except Exception as error:  # noqa: BLE001 (a plug-in's bug, said in one line)
+        raise ValueError(f"agent {spec!r}: dependencies() raised {type(error).__name__}: "
+                         f"{error}") from None
+    if not isinstance(declared, list | tuple) or not all(
+            isinstance(p, str | os.PathLike) for p in declared):
+        raise ValueError(f"agent {spec!r}: dependencies() must return a list of paths, got "
+                         f"{declared!r:.80}")
+    return [os.fspath(p) for p in declared]
+
+
+def _distribution_version(top: str) -> str:
+    names = metadata.packages_distributions().get(top, [])
+    versions = []
+    for name in names:
+        try:
+            versions.append(f"{name} {metadata.version(name)}")
+        except metadata.PackageNotFoundError:
+            continue
+    return ", ".join(versions) or "stdlib"
+
+
+def agent_digest(spec_name: str) -> str | None:
+    """One SHA-256 of :func:`agent_inputs` (without a built agent); None for a built-in
+    agent that names no file."""
+    inputs = agent_inputs(spec_name)[0]
+    if not inputs:
         return None
-    root = Path(*_common_parts(files))
-    return _digest_files([(_relative(f, root), f) for f in files])
+    return hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
 
 
 def _common_parts(files: list[Path]) -> tuple[str, ...]:

@@ -43,7 +43,8 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 from benchmarks import compare_search, protocol, runner
-from benchmarks.agent_specs import check_distinct, parse_agent_spec
+from benchmarks.agent_calls import AGENT_FAILURES
+from benchmarks.agent_specs import check_distinct, display_names, parse_agent_spec
 from benchmarks.plots import speed_success_figure
 from benchmarks.results import invocation, load
 from benchmarks.stats import mcnemar_exact, median_iqr, speedup_interval, wilson_interval
@@ -72,7 +73,12 @@ class Config:
     out: Annotated[str | None, names(f"{DEFAULT_OUT}; --quick: {QUICK_OUT}", "DIR")] = None
     """Output folder; a rerun with the same one resumes."""
     workers: int = 1
-    """Scenes run at once (timings are fairest with 1)."""
+    """Scenes run at once; they help only with a free core per worker (on a busy or 2-core
+    machine 1 is faster), and timings are fairest with 1."""
+    search_timeout: Annotated[float, names(f"{compare_search.DEFAULT_SEARCH_TIMEOUT_S:g}",
+                                           "SECONDS")] = compare_search.DEFAULT_SEARCH_TIMEOUT_S
+    """A search that does not return within this is recorded as agent_timeout and the run
+    stops (rerun to resume)."""
     backend: Literal["local", "ray"] = "local"
     """Where the scenes run: this machine's processes, or Ray."""
     address: Annotated[str | None, names("a new local Ray instance", "auto|HOST:PORT")] = None
@@ -83,7 +89,7 @@ class Config:
     def __post_init__(self):
         if self.out is None:
             self.out = QUICK_OUT if self.quick else DEFAULT_OUT
-        if REFERENCE not in self.agents:
+        if self.agents and REFERENCE not in self.agents:  # `--agents` alone: refused in check
             self.agents = (REFERENCE, *self.agents)
 
     def parts(self) -> list[tuple[str, protocol.Part, compare_search.Config]]:
@@ -95,7 +101,8 @@ class Config:
                 config = compare_search.Config(
                     **options, agents=self.agents, suite=f"{suite}/{part.name}",
                     out=str(Path(self.out) / suite / part.name), workers=self.workers,
-                    backend=self.backend, address=self.address, evaluator=self.evaluator)
+                    backend=self.backend, address=self.address, evaluator=self.evaluator,
+                    search_timeout=self.search_timeout)
                 found.append((suite, part, config))
         return found
 
@@ -104,6 +111,12 @@ class Config:
             raise ValueError("--out must name a directory, got an empty string")
         if not self.suites:
             raise ValueError("--suites must name at least one suite")
+        if not self.agents:
+            raise ValueError("--agents names nothing: give at least one, or leave the option "
+                             "out for the defaults")
+        repeated = [s for i, s in enumerate(self.suites) if s in self.suites[:i]]
+        if repeated:
+            raise ValueError(f"--suites names {repeated[0]!r} twice")
         for spec in self.agents:
             parse_agent_spec(spec)
         check_distinct(self.agents)
@@ -144,19 +157,23 @@ def single_rows(runs: list[dict], agents) -> dict:
     def scene(r):
         return r["object"], r["seed"]
 
-    times = _paired(runs, scene, lambda r: r["seconds"])
+    # Times are the benchmark's clock; runs an agent failed have none (they are failed lifts).
+    answered = [r for r in runs if r["failure"] not in AGENT_FAILURES]
+    times = _paired(answered, scene, lambda r: r["seconds"])
     outcomes = _paired(runs, scene, lambda r: bool(r["success"]))
     rows = {}
     for agent in agents:
         mine = [r for r in runs if r["agent"] == agent]
+        timed = [r for r in mine if r["failure"] not in AGENT_FAILURES]
         executed = [r["success"] for r in mine if r["success"] is not None]
         lifted = sum(executed)
         figures = {
             "scenes": len(mine),
             "lift_success": lifted / len(executed) if executed else None,
             "lift_success_ci": wilson_interval(lifted, len(executed)),
-            "seconds": median_iqr([r["seconds"] for r in mine]),
-            "evaluations_median": (median_iqr([r["evaluations"] for r in mine]) or [None])[0],
+            "seconds": median_iqr([r["seconds"] for r in timed]),
+            "evaluations_median": (median_iqr([r["evaluations"] for r in timed]) or [None])[0],
+            "agent_failures": len(mine) - len(timed),
         }
         _versus(figures, agent, times, outcomes)
         rows[agent] = figures
@@ -168,13 +185,17 @@ def clutter_rows(runs: list[dict], agents) -> dict:
     def first(r):
         return r["attempts"][0]
 
-    times = _paired(runs, lambda r: r["seed"], lambda r: first(r)["seconds"])
+    def answered(attempt):
+        return attempt["failure"] not in AGENT_FAILURES
+
+    times = _paired([r for r in runs if answered(first(r))], lambda r: r["seed"],
+                    lambda r: first(r)["seconds"])
     outcomes = _paired(runs, lambda r: r["seed"], lambda r: bool(first(r)["success"]))
     rows = {}
     for agent in agents:
         mine = [r for r in runs if r["agent"] == agent]
-        attempts = [a for r in mine for a in r["attempts"] if a["executed"]] or [
-            a for r in mine for a in r["attempts"]]
+        timed = [a for r in mine for a in r["attempts"] if answered(a)]
+        attempts = [a for a in timed if a["executed"]] or timed
         executed = sum(r["executed"] for r in mine)
         successes = sum(r["successes"] for r in mine)
         objects = sum(r["n_objects"] for r in mine)
@@ -187,6 +208,7 @@ def clutter_rows(runs: list[dict], agents) -> dict:
             "seconds": median_iqr([a["seconds"] for a in attempts]),
             "evaluations_median": (median_iqr([a["evaluations"] for a in attempts])
                                    or [None])[0],
+            "agent_failures": sum(r["ended"] in AGENT_FAILURES for r in mine),
         }
         _versus(figures, agent, times, outcomes)
         rows[agent] = figures
@@ -210,15 +232,17 @@ def suite_rows(parts: list[compare_search.Config]) -> tuple[dict, list[dict]]:
     return rows, invocations
 
 
-def _speedup_text(figures) -> str:
+def _speedup_text(figures, agent: str = REFERENCE) -> str:
     s = figures.get("speedup")
-    return "ref." if s is None else f"{s['ratio']:.1f}x [{s['low']:.1f}, {s['high']:.1f}]"
+    if s is None:  # the reference, or an agent with no timed scene in common with it
+        return "ref." if agent == REFERENCE else "n/a"
+    return f"{s['ratio']:.1f}x [{s['low']:.1f}, {s['high']:.1f}]"
 
 
-def _mcnemar_text(figures) -> str:
+def _mcnemar_text(figures, agent: str = REFERENCE) -> str:
     m = figures.get("mcnemar")
     if m is None:
-        return "ref."
+        return "ref." if agent == REFERENCE else "n/a"
     return f"+{m['agent_only']} / -{m['reference_only']}, p = {m['p_value']:.2g}"
 
 
@@ -244,8 +268,10 @@ def markdown(board: dict) -> str:
              f"{board['versions'].get('torch', '?')}, {board['machine']}.", "",
              "## Headline", ""]
     header = ["agent", *[f"{s} success" for s in suites], *[f"{s} speed-up" for s in suites]]
-    rows = [[agent, *[_success(board["rows"][s][agent]) for s in suites],
-             *[_speedup_text(board["rows"][s][agent]) for s in suites]] for agent in agents]
+    names = board.get("names", {})
+    rows = [[names.get(agent, agent), *[_success(board["rows"][s][agent]) for s in suites],
+             *[_speedup_text(board["rows"][s][agent], agent) for s in suites]]
+            for agent in agents]
     lines += [table(rows, header), "", "![search time against success](leaderboard.png)", ""]
     for suite in suites:
         parts = ", ".join(f"[{p}]({suite}/{p}/report.md)" for p in board["parts"][suite])
@@ -254,17 +280,23 @@ def markdown(board: dict) -> str:
         for agent in agents:
             f = board["rows"][suite][agent]
             seconds = f["seconds"]
-            rows.append([agent, str(f.get("scenes", f.get("rounds"))), _success(f),
+            rows.append([names.get(agent, agent), str(f.get("scenes", f.get("rounds"))),
+                         _success(f),
                          "n/a" if seconds is None else
                          f"{seconds[0]:.4f} [{seconds[1]:.4f}, {seconds[2]:.4f}]",
-                         cell(f["evaluations_median"], "{:,.0f}"), _speedup_text(f),
-                         _mcnemar_text(f)])
+                         cell(f["evaluations_median"], "{:,.0f}"), _speedup_text(f, agent),
+                         _mcnemar_text(f, agent), str(f.get("agent_failures", 0))])
         clutter = "grasp_success_rate" in board["rows"][suite][agents[0]]
         lines += [table(rows, ["agent", "rounds" if clutter else "scenes",
                                "GSR / DR" if clutter else "lift success",
                                "search s, median [IQR]" + (" per attempt" if clutter else ""),
                                "evaluations, median", "speed-up vs global",
-                               "McNemar vs global"]), ""]
+                               "McNemar vs global", "runs the agent failed"]), ""]
+    renamed = [f"`{label}` is `{spec}`" for spec, label in names.items() if label != spec]
+    if renamed:
+        lines += [f"Plug-in agents: {'; '.join(renamed)}. A run the agent failed (it raised, "
+                  "broke the SearchResult contract or timed out) is a failed grasp with no "
+                  "time: times are the benchmark's clock around search().", ""]
     return "\n".join(lines)
 
 
@@ -279,7 +311,8 @@ def figure_panels(board: dict) -> dict:
             interval = f["lift_success_ci" if key == "lift_success" else "grasp_success_ci"]
             if f["seconds"] is None or f[key] is None:
                 continue
-            points.append({"agent": agent, "seconds": f["seconds"],
+            points.append({"agent": board.get("names", {}).get(agent, agent),
+                           "seconds": f["seconds"],
                            "success": (f[key], *interval),
                            "label": "lift success" if key == "lift_success" else "GSR"})
         panels[suite] = points
@@ -299,6 +332,7 @@ def main(argv=None) -> int:
     this = invocation("benchmarks.leaderboard", None if argv is None else list(argv))
     board = {"protocol_version": protocol.PROTOCOL_VERSION, "quick": config.quick,
              "suites": list(config.suites), "agents": list(config.agents),
+             "names": display_names(config.agents),
              "parts": {s: [p.name for t, p, _ in parts if t == s] for s in config.suites},
              "command": this["command"], "git_commit": this["git_commit"],
              "git_dirty": this["git_dirty"], "machine": this["machine"],

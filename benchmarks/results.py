@@ -27,10 +27,13 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-SCHEMA_VERSION = 2
-"""1: the unversioned files before (clutter records had ``"object": "pile"``)."""
+SCHEMA_VERSION = 3
+"""The one place the version is written. 1: the unversioned files before (clutter records
+had ``"object": "pile"``); 2: ``seconds`` was the agent's own report; 3: ``seconds`` is the
+benchmark's clock around ``search()``, with ``agent_seconds`` and ``error`` beside it, and
+agent failures recorded as runs (docs/results_schema.md has the migration note)."""
 SCENES = ("single", "pile", "packed")
-ENDINGS = ("cleared", "truncated", "nothing_found")
+ENDINGS = ("cleared", "truncated", "nothing_found", "agent_error", "agent_timeout")
 MAX_SEED = 2**32 - 1
 """The largest scene seed (a 32-bit seed, as every seeding library takes)."""
 
@@ -74,8 +77,12 @@ CONFIG = {
                        "every weight file among them"),
     "fingerprint": Field("object", "code: SHA-256 of the packages, assets and run rules; "
                          "objects: {mesh path: SHA-256 of it and the files it names}; agents: "
-                         "{plug-in spec: SHA-256 of its sources}; over every object and agent "
-                         "this file has runs of"),
+                         "{spec: {input: SHA-256}}, the inputs being a plug-in's sources, the "
+                         "files beside them, the files its arguments name and its "
+                         "dependencies() (and {package NAME: version} of what it imports; see "
+                         "benchmarks.fingerprint.agent_inputs); unfollowed: {spec: [what the "
+                         "fingerprint could not follow]}, warned about; over every object and "
+                         "agent this file has runs of"),
     "versions": Field("object", "python, the C library, the OpenGL renderer (Mesa, "
                       "llvmpipe) and the packages results depend on "
                       "(benchmarks.fingerprint.PACKAGES), as installed"),
@@ -98,13 +105,21 @@ RECORD = {
 }
 SINGLE = {
     "object": Field("str", "the object (catalogue name, gen:<seed> or mesh path)"),
-    "seconds": Field("float>=0", "search wall time"),
-    "evaluations": Field("int>=0", "candidates the evaluator scored"),
+    "seconds": Field("float>=0", "search wall time, measured by the benchmark around "
+                     "search() (the timeout, for agent_timeout)"),
+    "agent_seconds": Field("float>=0?", "the agent's own SearchResult.seconds (null: the "
+                           "agent failed)"),
+    "evaluations": Field("int>=0", "candidates the evaluator scored, as the agent reports "
+                         "(0: the agent failed)"),
     "score": Field("float?", "the chosen rectangle's score (null: none)"),
     "success": Field("bool?", "lifted (null: not executed)"),
     "lift_height": Field("float?", "metres lifted (null: not executed)"),
-    "rectangle": Field("rectangle?", "[cx, cy, angle, width, height] (null: nothing found)"),
-    "failure": Field("str?", "the env's failure reason, nothing_found, or null"),
+    "rectangle": Field("rectangle?", "[cx, cy, angle, width, height] (null: nothing found "
+                       "or the agent failed)"),
+    "failure": Field("str?", "the env's failure reason, nothing_found, agent_error (the agent "
+                     "raised or broke the SearchResult contract), agent_timeout, or null"),
+    "error": Field("str?", "what the agent did wrong, one line (agent_error, agent_timeout); "
+                   "else null"),
 }
 CLUTTER = {
     "objects": Field("list[str]", "the objects of the round's initial scene"),
@@ -114,17 +129,22 @@ CLUTTER = {
     "successes": Field("int>=0", "successful attempts (= objects removed)"),
     "removed": Field("int>=0", "objects removed by grasping"),
     "fallen": Field("int>=0", "objects that left the table otherwise"),
-    "ended": Field("ending", "cleared, truncated or nothing_found"),
+    "ended": Field("ending", "cleared, truncated, nothing_found, agent_error or "
+                   "agent_timeout"),
     "grasp_success_rate": Field("float?", "successes / executed"),
     "declutter_rate": Field("float?", "successes / n_objects"),
 }
 ATTEMPT = {
-    "seconds": Field("float>=0", "search wall time"),
-    "evaluations": Field("int>=0", "candidates scored"),
+    "seconds": Field("float>=0", "search wall time, measured by the benchmark"),
+    "agent_seconds": Field("float>=0?", "the agent's own SearchResult.seconds (null: the "
+                           "agent failed)"),
+    "evaluations": Field("int>=0", "candidates scored (0: the agent failed)"),
     "score": Field("float?", "the chosen rectangle's score"),
-    "executed": Field("bool", "false when the search found nothing"),
+    "error": Field("str?", "what the agent did wrong (agent_error, agent_timeout), or null"),
+    "executed": Field("bool", "false when the search found nothing or the agent failed"),
     "success": Field("bool", "the object was lifted"),
-    "failure": Field("str?", "the env's failure reason, nothing_found, or null"),
+    "failure": Field("str?", "the env's failure reason, nothing_found, agent_error, "
+                     "agent_timeout, or null"),
     "grasped_object": Field("str?", "the object the pads closed on"),
     "rectangle": Field("rectangle?", "the executed rectangle"),
 }
@@ -287,6 +307,17 @@ def _no_constant(name: str):
 # Settings a resume must match exactly (objects, agents and seeds may differ: runs are added).
 SAME_SETTINGS = ("protocol_version", "scene", "n_objects", "execute", "depth_noise",
                  "randomize", "evaluator")
+SETTING_FLAGS = {"protocol_version": "protocol version", "scene": "--scene",
+                 "n_objects": "--n-objects", "execute": "--execute (or --no-execute)",
+                 "depth_noise": "--depth-noise", "randomize": "--randomize",
+                 "evaluator": "--evaluator"}
+"""How messages name each of :data:`SAME_SETTINGS`: the command-line flag that sets it."""
+
+
+def _flag_value(value) -> str:
+    if isinstance(value, dict):  # the --evaluator record: its stages, not the file digests
+        return repr({k: v for k, v in value.items() if k != "files"})
+    return repr(value)
 
 
 def check_resumable(previous: dict, config: dict, source: str) -> dict:
@@ -295,7 +326,8 @@ def check_resumable(previous: dict, config: dict, source: str) -> dict:
     old = previous["config"]
     for key in SAME_SETTINGS:
         if old[key] != config[key]:
-            raise ValueError(f"{source} was made with {key}={old[key]!r}, not {config[key]!r}; "
+            raise ValueError(f"{source} was made with {SETTING_FLAGS[key]} "
+                             f"{_flag_value(old[key])}, not {_flag_value(config[key])}; "
                              "use another --out")
     if old["fingerprint"]["code"] != config["fingerprint"]["code"]:
         raise ValueError(f"{source} was recorded by other code or assets (fingerprint "
@@ -307,14 +339,28 @@ def check_resumable(previous: dict, config: dict, source: str) -> dict:
         raise ValueError(f"{source} was recorded under other versions: {', '.join(changed)}; "
                          "use another --out (or the versions of constraints.txt)")
     merged = {}
-    for part, what in (("objects", "the object"), ("agents", "the plug-in agent")):
+    for part, what in (("objects", "the object"), ("agents", "the agent")):
         before, now = old["fingerprint"].get(part, {}), config["fingerprint"][part]
         for name in before.keys() & now.keys():
             if before[name] != now[name]:
+                changed = _changed_inputs(before[name], now[name])
                 raise ValueError(f"{source} has runs of {what} {name!r} made from other files "
-                                 "(its contents changed since); use another --out")
+                                 f"({changed or 'its contents changed since'}); use another "
+                                 "--out")
         merged[part] = before | now
+    merged["unfollowed"] = (old["fingerprint"].get("unfollowed", {})
+                            | config["fingerprint"].get("unfollowed", {}))
     return config | {"fingerprint": config["fingerprint"] | merged}
+
+
+def _changed_inputs(before, now) -> str:
+    """Which of an agent's inputs (``{file: digest}``) differ, in words; '' for a digest."""
+    if not (isinstance(before, dict) and isinstance(now, dict)):
+        return ""
+    words = [f"{k} changed" for k in sorted(before.keys() & now.keys()) if before[k] != now[k]]
+    words += [f"{k} is new" for k in sorted(now.keys() - before.keys())]
+    words += [f"{k} is gone" for k in sorted(before.keys() - now.keys())]
+    return ", ".join(words)
 
 
 def invocation(module: str, argv: list[str] | None = None) -> dict:
@@ -384,6 +430,16 @@ def schema_markdown() -> str:
     lines += section("A clutter round (scene pile or packed)", CLUTTER, "Besides the fields "
                      "above; the seed fixes the round's initial scene.")
     lines += section("attempt", ATTEMPT, "One search of a clutter round and its grasp.")
+    lines += ["## Migrating from schema 2", "",
+              "Schema 3 (round 4) adds `agent_seconds` and `error` to every single-object "
+              "record and clutter attempt, the endings `agent_error` and `agent_timeout`, and "
+              "records an agent's inputs per file (`config.fingerprint.agents`: {spec: {input: "
+              "SHA-256}}, with `unfollowed`). Its `seconds` is the benchmark's own clock around "
+              "`search()`, where schema 2 recorded the agent's report: the two are not "
+              "comparable, so a schema-2 file is not upgraded in place (a resume refuses it, "
+              "naming both versions). Rerun into a new `--out`; every other field of a schema-2 "
+              "run (rectangle, score, evaluations, outcome) is what schema 3 records for the "
+              "same code and seeds.", ""]
     return "\n".join(lines)
 
 

@@ -22,10 +22,21 @@ from pathlib import Path
 
 from agents.backends import run_tasks
 from benchmarks import clutter_rounds, single_object
-from benchmarks.agent_specs import build_agents, evaluator_record, parse_agent_spec
-from benchmarks.fingerprint import agent_digest, code_fingerprint, object_digest, package_versions
+from benchmarks.agent_calls import describe
+from benchmarks.agent_specs import build_agents, display_names, evaluator_record
+from benchmarks.compare_search import SECONDS_PER_RUN
+from benchmarks.fingerprint import (
+    agent_inputs,
+    code_fingerprint,
+    object_digest,
+    package_versions,
+    plugin_sources,
+)
 from benchmarks.results import SCHEMA_VERSION, check_resumable, invocation, load, record_key
 from grasp_env.files import exclusive_lock, write_atomically
+
+LOADING_BAR_DELAY_S = 2.0
+"""The objects' loading bar shows once loading has taken this long (many objects)."""
 
 
 @dataclass(frozen=True)
@@ -38,28 +49,53 @@ class Protocol:
     console: Callable  # (summary, agents, scene) -> str
 
 
+def _shown(names: dict, summary: dict, config: dict) -> tuple[dict, dict]:
+    """The summary and config as reports show them: agents by their display names."""
+    return ({names.get(a, a): v for a, v in summary.items()},
+            config | {"agents": [names.get(a, a) for a in config["agents"]]})
+
+
+def _relabelled(names: dict, rectangles: dict) -> dict:
+    return {names.get(a, a): v for a, v in rectangles.items()}
+
+
 def _single_report(out, config, inv, summary, runs, images, scenes, cfg):
     first = cfg.seed_range[0]
+    names = display_names(cfg.agents)
     frames = {}
     for obj in cfg.objects:
         rgb = images.get(obj)
         if rgb is None and any(r.get("object") == obj and r["seed"] == first for r in runs):
             rgb = single_object.first_frame(obj, first, cfg.depth_noise, cfg.randomize)
         if rgb is not None:
-            frames[obj] = {"rgb": rgb, "rectangles": single_object.rectangles_at(
-                runs, obj, first, cfg.agents)}
+            frames[obj] = {"rgb": rgb, "rectangles": _relabelled(names, single_object.rectangles_at(
+                runs, obj, first, cfg.agents))}
+    summary, config = _shown(names, summary, config)
     single_object.write_report(out, config, inv, summary, frames, scenes)
+    _write_legend(out, names)
 
 
 def _clutter_report(out, config, inv, summary, runs, images, scenes, cfg):
     first = cfg.seed_range[0]
+    names = display_names(cfg.agents)
     rgb = images.get(cfg.scene)
     if rgb is None and any(r["seed"] == first for r in runs):
         rgb = clutter_rounds.first_frame(cfg.scene, first, cfg.objects, cfg.n_objects,
                                          cfg.depth_noise, cfg.randomize)
     image = None if rgb is None else {
-        "rgb": rgb, "rectangles": clutter_rounds.first_rectangles(runs, first, cfg.agents)}
+        "rgb": rgb, "rectangles": _relabelled(names, clutter_rounds.first_rectangles(
+            runs, first, cfg.agents))}
+    summary, config = _shown(names, summary, config)
     clutter_rounds.write_report(out, config, inv, summary, image, scenes)
+    _write_legend(out, names)
+
+
+def _write_legend(out: Path, names: dict) -> None:
+    """Say which spec each plug-in's display name stands for, under report.md."""
+    renamed = [f"`{label}` is `{spec}`" for spec, label in names.items() if label != spec]
+    if renamed:
+        with open(out / "report.md", "a") as report:
+            report.write(f"\nPlug-in agents: {'; '.join(renamed)}.\n")
 
 
 PROTOCOLS = {
@@ -94,12 +130,15 @@ def select_runs(runs: list[dict], scenes, agents, seeds) -> tuple[list[dict], in
     return [r for r in wanted if (scene_of(r), r["seed"]) in complete], len(complete)
 
 
-def config_record(cfg) -> dict:
-    """The ``config`` section (:data:`benchmarks.results.CONFIG`) of a run of ``cfg``."""
+def config_record(cfg, built: dict | None = None) -> dict:
+    """The ``config`` section (:data:`benchmarks.results.CONFIG`) of a run of ``cfg``;
+    ``built``: the agents :func:`prepare` built (for their declared dependencies)."""
     from benchmarks.protocol import PROTOCOL_VERSION
 
     objects = {o: object_digest(o) for o in cfg.object_names()}
-    agents = {s: agent_digest(parse_agent_spec(s)[0]) for s in cfg.agents}
+    inputs = {s: agent_inputs(s, (built or {}).get(s)) for s in cfg.agents}
+    agents = {s: files for s, (files, _) in inputs.items()}
+    unfollowed = {s: missed for s, (_, missed) in inputs.items() if missed}
     return {
         "protocol_version": PROTOCOL_VERSION, "suite": cfg.suite, "scene": cfg.scene,
         "objects": list(cfg.objects), "n_objects": cfg.n_objects if cfg.clutter else None,
@@ -108,7 +147,8 @@ def config_record(cfg) -> dict:
         "evaluator": evaluator_record(cfg.evaluator),
         "fingerprint": {"code": code_fingerprint(),
                         "objects": {k: v for k, v in objects.items() if v},
-                        "agents": {k: v for k, v in agents.items() if v}},
+                        "agents": {k: v for k, v in agents.items() if v},
+                        "unfollowed": unfollowed},
         "versions": package_versions(),
     }
 
@@ -123,8 +163,12 @@ def previous_results(path: Path, config: dict) -> tuple[dict, list[dict], list[d
             previous["runs"])
 
 
-def prepare(cfg) -> None:
-    """Fail fast, before anything is written: every object loads, every agent builds."""
+def prepare(cfg) -> dict:
+    """Fail fast, before anything is written: every object loads (with progress: many
+    generated objects take minutes), every agent builds and loads its weights; returns the
+    agents built."""
+    from tqdm import tqdm
+
     import grasp_env
 
     if cfg.clutter:
@@ -133,9 +177,25 @@ def prepare(cfg) -> None:
         PyramidGraspClutterEnv(layout=cfg.scene, n_objects=cfg.n_objects,
                                objects=clutter_rounds.clutter_objects(cfg.objects)).close()
     else:
-        for obj in cfg.objects:
+        for obj in tqdm(cfg.objects, desc="loading objects", unit="object",
+                        delay=LOADING_BAR_DELAY_S):
             grasp_env.load_object(obj)
-    build_agents(cfg.agents, cfg.evaluator)
+    agents = {}
+    for spec in cfg.agents:
+        try:
+            agents[spec] = build_agents([spec], cfg.evaluator)[spec]
+            if not plugin_sources(type(agents[spec])):
+                # The project's agents: a weight file without what a setting needs
+                # (threshold=calibrated) is a configuration error, refused here. A plug-in's
+                # load() is its runs' business (benchmarks.agent_calls).
+                agents[spec].load()
+        except ValueError as error:
+            text = str(error)
+            raise ValueError(text if text.startswith("agent ") else f"agent {spec!r}: {text}"
+                             ) from None
+        except Exception as error:  # noqa: BLE001 (a plug-in that cannot even be built)
+            raise ValueError(f"agent {spec!r} cannot be built: {describe(error)}") from None
+    return agents
 
 
 def run(cfg, argv: list[str] | None = None, module: str = "benchmarks.compare_search") -> int:
@@ -147,18 +207,27 @@ def run(cfg, argv: list[str] | None = None, module: str = "benchmarks.compare_se
         try:
             if not cfg.clutter:  # splits and gen:A..B spelled out: the scenes are objects
                 cfg.objects = tuple(cfg.object_names())
-            prepare(cfg)
-            config = config_record(cfg)
+            config = config_record(cfg, prepare(cfg))
+            for spec, missed in config["fingerprint"]["unfollowed"].items():
+                print(f"warning: agent {spec!r} may depend on what the fingerprint does not "
+                      f"follow: {'; '.join(missed)} (recorded in results.json; declare files "
+                      "in its dependencies())", file=sys.stderr)
             previous_results(out / "results.json", config)  # refuse, writing nothing
             # One run per out: a second would rewrite results.json without the first's runs.
             # Held until the report is written; the kernel releases it if we are killed.
             held.enter_context(exclusive_lock(out / ".lock", "another compare_search run"))
             config, invocations, runs = previous_results(out / "results.json", config)
         except ValueError as error:
-            print(f"error: {error}", file=sys.stderr)
+            text = str(error)  # named by the flag (grasp_env.objects.splits says "objects")
+            text = "--" + text if text.startswith("objects: ") else text
+            print(f"error: {text}", file=sys.stderr)
             return 2
         this = invocation(module, argv)
         return _run(cfg, out, config, [*invocations, this], runs)
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{max(seconds / 60, 1):.0f} min"
 
 
 def _run(cfg, out: Path, config: dict, invocations: list[dict], runs: list[dict]) -> int:
@@ -187,6 +256,11 @@ def _run(cfg, out: Path, config: dict, invocations: list[dict], runs: list[dict]
                    "summary": protocol.summarize(reported()[0])}
         write_atomically(out / "results.json", json.dumps(payload, indent=1))
 
+    planned = sum(len(missing) for _, missing in todo)
+    estimate = (f", about {_duration(planned * SECONDS_PER_RUN)} at ~{SECONDS_PER_RUN:g} s a "
+                "run (the development VM, shipped agents)") if planned else ""
+    print(f"{planned:,} runs to do ({len(todo):,} scenes; {len(runs):,} runs already in "
+          f"{out / 'results.json'}){estimate}", flush=True)
     t0 = time.perf_counter()
     bar = tqdm(total=len(todo), desc="scenes", unit="scene")
     # One task per scene, its agents inside it (side by side on one core), results in the
@@ -195,7 +269,7 @@ def _run(cfg, out: Path, config: dict, invocations: list[dict], runs: list[dict]
                                          for scene, missing in todo],
                          cfg.backend, cfg.workers, cfg.address)
     try:
-        for _, (scene_runs, image) in outcomes:
+        for _, (scene_runs, image, stopped) in outcomes:
             fresh = [r for r in scene_runs if record_key(r) not in done]
             runs.extend(fresh)
             done.update(record_key(r) for r in fresh)
@@ -203,6 +277,13 @@ def _run(cfg, out: Path, config: dict, invocations: list[dict], runs: list[dict]
                 images.setdefault(scene_of(scene_runs[0]), image["rgb"])  # the first seed's
             save()
             bar.update()
+            if stopped:  # a search timed out (benchmarks.agent_calls): its thread lives on
+                bar.close()
+                print(f"error: {stopped}; recorded as agent_timeout and stopped, since the "
+                      "search's thread cannot be stopped and would skew later times; "
+                      f"{len(runs)} runs saved in {out / 'results.json'}, rerun to resume",
+                      file=sys.stderr)
+                return 1
     except KeyboardInterrupt:
         save()
         print(f"\ninterrupted: {len(runs)} runs saved in {out / 'results.json'}; rerun to resume")
@@ -214,7 +295,9 @@ def _run(cfg, out: Path, config: dict, invocations: list[dict], runs: list[dict]
     shown, scenes = reported()
     summary = protocol.summarize(shown)
     protocol.report(out, config, invocations[-1], summary, runs, images, scenes, cfg)
-    print(protocol.console(summary, cfg.agents, cfg.scene))
+    names = display_names(cfg.agents)
+    print(protocol.console(_shown(names, summary, config)[0], [names[a] for a in cfg.agents],
+                           cfg.scene))
     others = len(runs) - len(shown)
     print(f"\n{len(shown)} runs on {scenes} scenes in {time.perf_counter() - t0:.0f} s"
           + (f" ({others} more in results.json, of other objects, agents or seeds)" if others

@@ -18,10 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.threads import single_threaded_torch
+from benchmarks import agent_calls, plots
 from benchmarks import paper_figures as paper
-from benchmarks import plots
-from benchmarks.agent_specs import build_agents
 from benchmarks.results import sealed
 from benchmarks.stats import wilson_interval
 from benchmarks.tables import cell, rate, table
@@ -45,31 +43,41 @@ def video_path(out: Path, obj: str, spec: str, seed: int) -> Path:
     return Path(out) / "videos" / re.sub(r"[^A-Za-z0-9._-]", "_", f"{obj}__{spec}__{seed}.mp4")
 
 
-def run_scene(env, agents: dict, obj: str, seed: int, execute: bool, out: Path, video: bool
-              ) -> tuple[list[dict], dict]:
-    """All agents on one scene; returns the run records and the image with rectangles."""
+def run_scene(env, agents: dict, obj: str, seed: int, execute: bool, out: Path, video: bool,
+              timeout: float | None = None) -> tuple[list[dict], dict, str | None]:
+    """All agents on one scene; returns the run records, the image with rectangles and, if a
+    search timed out, the line to stop the command with (the agents after it do not run:
+    a resume runs them). ``agents``: :func:`benchmarks.agent_calls.build`'s."""
     obs, _ = env.reset(seed=seed)
-    runs, drawn = [], {}
+    runs, drawn, stopped = [], {}, None
     for spec, agent in agents.items():
-        agent.reset(seed=episode_seed(obj, seed))
-        with single_threaded_torch():  # plug-ins' torch too: see agents.threads
-            result = agent.search(obs)
-        rect = np.asarray(result.rectangle, dtype=np.float32)
-        found = bool(result.found)
+        try:
+            call = agent_calls.search(agent, obs, env.action_space, timeout,
+                                      episode_seed(obj, seed))
+        except agent_calls.SearchTimedOut as timeout_error:
+            call = timeout_error.call
+            stopped = f"agent {spec!r} on {obj}, seed {seed}: {call.error}"
+        result = call.result
+        found = result is not None and bool(result.found)
+        rect = np.asarray(result.rectangle, dtype=np.float32) if found else None
         record = {
             "scene": "single",
             "object": obj,
             "agent": spec,
             "seed": seed,
-            "seconds": float(result.seconds),
-            "evaluations": int(result.evaluations),
-            "score": finite_or_none(result.score),
+            "seconds": call.seconds,
+            "agent_seconds": call.agent_seconds,
+            "evaluations": 0 if result is None else int(result.evaluations),
+            "score": None if result is None else finite_or_none(result.score),
             "success": None,
             "lift_height": None,
             "rectangle": [float(v) for v in rect] if found else None,
-            "failure": None,
+            "failure": call.failure,
+            "error": call.error,
         }
-        if not found:
+        if result is None:  # the agent failed: a failed lift if lifts count, not executed
+            record.update(success=False if execute else None)
+        elif not found:
             # Its rectangle (NaN) means nothing: not executed, a failed lift if lifts count.
             record.update(success=False if execute else None, failure="nothing_found")
         elif execute:
@@ -82,7 +90,9 @@ def run_scene(env, agents: dict, obj: str, seed: int, execute: bool, out: Path, 
         runs.append(sealed(record))
         if found:
             drawn[spec] = rect
-    return runs, {"rgb": obs["rgb"], "rectangles": drawn}
+        if stopped:
+            break
+    return runs, {"rgb": obs["rgb"], "rectangles": drawn}, stopped
 
 
 def _save_video(frames, path: Path, fps: float) -> None:
@@ -113,14 +123,14 @@ def scene_task(payload):
         _WORKER_STATE.clear()
         _WORKER_STATE[key] = {}
     envs = _WORKER_STATE[key]
-    agents = build_agents(specs, config.evaluator)
-    for agent in agents.values():
-        agent.load()  # weights and compiled kernels, before any clock starts
+    # Built and loaded before any clock starts.
+    agents = agent_calls.build(specs, config.evaluator, config.search_timeout)
     if obj not in envs:
         envs[obj] = PyramidGraspEnv(object=obj, depth_noise=config.depth_noise,
                                     render_mode="rgb_array_list" if video else None,
                                     randomize=config.randomize)
-    return run_scene(envs[obj], agents, obj, seed, config.execute, Path(out), video)
+    return run_scene(envs[obj], agents, obj, seed, config.execute, Path(out), video,
+                     config.search_timeout)
 
 
 def first_frame(obj: str, seed: int, depth_noise: str, randomize: str) -> np.ndarray:
@@ -147,7 +157,9 @@ def rectangles_at(runs: list[dict], obj: str, seed: int, agents) -> dict:
 
 def summarize(runs: list[dict]) -> dict:
     """``{agent: {object: figures}}``: median seconds (and IQR) and evaluations, mean score,
-    lifts (``successes`` of ``executed``, ``success_rate``) and the number of runs ``n``."""
+    lifts (``successes`` of ``executed``, ``success_rate``), the number of runs ``n`` and of
+    ``agent_failures`` (runs the agent failed or timed out on: failed lifts, left out of the
+    time and evaluation figures, which are None when every run failed)."""
     summary: dict = {}
     for r in runs:
         summary.setdefault(r["agent"], {}).setdefault(r["object"], []).append(r)
@@ -155,20 +167,26 @@ def summarize(runs: list[dict]) -> dict:
         for obj, rs in per_object.items():
             executed = [x["success"] for x in rs if x["success"] is not None]
             scores = [x["score"] for x in rs if x["score"] is not None]
-            seconds = [x["seconds"] for x in rs]
-            q1, _, q3 = statistics.quantiles(seconds, n=4) if len(rs) > 1 else seconds * 3
+            answered = [x for x in rs if x["failure"] not in agent_calls.AGENT_FAILURES]
+            seconds = [x["seconds"] for x in answered]
+            if len(seconds) > 1:
+                q1, _, q3 = statistics.quantiles(seconds, n=4)
+            else:
+                q1 = q3 = seconds[0] if seconds else None
             per_object[obj] = {
-                "seconds_median": statistics.median(seconds),
-                "seconds_iqr": [q1, q3],
+                "seconds_median": statistics.median(seconds) if seconds else None,
+                "seconds_iqr": [q1, q3] if seconds else None,
                 "successes": sum(bool(x) for x in executed),
                 "executed": len(executed),
-                "evaluations_median": statistics.median(x["evaluations"] for x in rs),
+                "evaluations_median": (statistics.median(x["evaluations"] for x in answered)
+                                       if answered else None),
                 # Over the searches that scored their answer (nothing-found and unscored
                 # plug-ins' answers have no score).
                 "score_mean": statistics.fmean(scores) if scores else None,
                 "score_sd": statistics.stdev(scores) if len(scores) > 1 else None,
                 "success_rate": statistics.fmean(executed) if executed else None,
                 "n": len(rs),
+                "agent_failures": len(rs) - len(answered),
             }
     return summary
 
@@ -240,7 +258,7 @@ def _speedup_table(summary, objects, agents) -> str:
         row = [obj]
         for a in others:
             s = summary.get(a, {}).get(obj, {})
-            if not s or not ref:
+            if not s or not ref or not s["seconds_median"] or ref["seconds_median"] is None:
                 row.append("n/a")
                 continue
             t = ref["seconds_median"] / s["seconds_median"]
@@ -354,6 +372,7 @@ def write_report(out: Path, config: dict, invocation: dict, summary: dict, image
         "A search that found nothing to grasp counts as a failed lift (`failure: "
         "\"nothing_found\"` in results.json; its rectangle is not executed).",
         "",
+        *_agent_failures_text(summary, agents),
         "## 2-layer vs 3-layer pyramid (cf. Table V)",
         "",
         _layers_table(summary, objects, agents),
@@ -378,6 +397,19 @@ def write_report(out: Path, config: dict, invocation: dict, summary: dict, image
         plots.draw_rectangles(out / f"rectangles_{_safe(obj)}.png", image, agents)
 
 
+def _agent_failures_text(summary, agents) -> list[str]:
+    """A paragraph on the runs agents failed, if any (benchmarks.agent_calls)."""
+    counts = {a: sum(s.get("agent_failures", 0) for s in summary.get(a, {}).values())
+              for a in agents}
+    failed = [f"{a}: {n}" for a, n in counts.items() if n]
+    if not failed:
+        return []
+    return ["Runs the agent failed (it raised, broke the SearchResult contract or timed out; "
+            "`failure: \"agent_error\"` or `\"agent_timeout\"` with its `error` in "
+            "results.json): failed lifts, left out of the time and evaluation figures: "
+            + ", ".join(failed) + ".", ""]
+
+
 def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in Path(name).name)
 
@@ -389,11 +421,12 @@ def console_table(summary: dict, agents: list[str]) -> str:
         per = summary.get(a, {})
         if not per:
             continue
-        secs = np.median([s["seconds_median"] for s in per.values()])
-        evals = np.median([s["evaluations_median"] for s in per.values()])
+        timed = [s for s in per.values() if s["seconds_median"] is not None]
+        secs = np.median([s["seconds_median"] for s in timed]) if timed else None
+        evals = np.median([s["evaluations_median"] for s in timed]) if timed else None
         scores = [s["score_mean"] for s in per.values() if s["score_mean"] is not None]
         lifts = [s["success_rate"] for s in per.values() if s["success_rate"] is not None]
-        rows.append([a, f"{secs:.4f}", f"{evals:.0f}",
+        rows.append([a, cell(secs, "{:.4f}"), cell(evals, "{:.0f}"),
                      f"{np.mean(scores):.2f}" if scores else "n/a",
                      f"{np.mean(lifts):.0%}" if lifts else "n/a"])
     return table(rows, ["agent", "median s", "median evals", "mean score", "lift success"])

@@ -88,6 +88,19 @@ class SearchAgent(abc.ABC):
         """
         warm_up_search(self)
 
+    def dependencies(self) -> list:
+        """Files and folders this agent's answers depend on beyond its source code (weights,
+        a configuration, a lookup table), as paths.
+
+        Benchmarks hash them (a folder: every file in it) with the agent's sources, so a
+        resumed run refuses results made with other contents. They already hash the files
+        its spec's arguments name, the files beside its modules and the modules it imports
+        (:func:`benchmarks.fingerprint.agent_inputs`); declare here what they cannot see: a
+        file in a folder of its own, or one whose name the agent computes. The default
+        declares nothing.
+        """
+        return []
+
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode (call it beside ``env.reset``); deterministic agents ignore it.
 

@@ -8,9 +8,9 @@ import pytest
 from benchmarks import compare_search, results, single_object
 
 RUN_KEYS = {"scene", "object", "agent", "seed", "seconds", "evaluations", "score", "success",
-            "lift_height", "rectangle", "failure", "digest"}
+            "lift_height", "rectangle", "failure", "digest", "agent_seconds", "error"}
 SUMMARY_KEYS = {"seconds_median", "seconds_iqr", "evaluations_median", "score_mean",
-                "score_sd", "success_rate", "n", "successes", "executed"}
+                "score_sd", "success_rate", "n", "successes", "executed", "agent_failures"}
 PLUGIN = "tests.agents.search.custom_agent:CentreAgent"
 
 
@@ -27,7 +27,7 @@ def test_results_json_follows_the_schema(quick_run):
     out, _ = quick_run
     results = json.loads((out / "results.json").read_text())
     assert set(results) == {"schema_version", "config", "invocations", "runs", "summary"}
-    assert results["schema_version"] == 2
+    assert results["schema_version"] == 3
     config = results["config"]
     assert config["seeds"] == [0, 1] and "mujoco" in config["versions"]
     assert config["protocol_version"] == "1"
@@ -77,9 +77,9 @@ def test_rerun_resumes_without_duplicates(quick_run):
 
 @pytest.mark.parametrize("field, value, message", [
     ("fingerprint", {"code": "0" * 64, "objects": {}, "agents": {}}, "other code or assets"),
-    ("depth_noise", "none", "depth_noise"),
-    ("randomize", "full", "randomize"),
-    ("evaluator", {"main": "small", "cascade": "small", "files": {}}, "evaluator"),
+    ("depth_noise", "none", "--depth-noise"),
+    ("randomize", "full", "--randomize"),
+    ("evaluator", {"main": "small", "cascade": "small", "files": {}}, "--evaluator"),
 ])
 def test_results_of_other_code_or_settings_are_not_resumed(quick_run, tmp_path, capsys, field,
                                                             value, message):
@@ -361,7 +361,7 @@ def test_the_clutter_comparison_plays_rounds_and_resumes(tmp_path, capsys):
     # The same --out with another scene kind or size is refused.
     assert compare_search.main(["--scene", "pile", "--quick", "--n-objects", "2", "--out",
                                 str(out)]) == 2
-    assert "scene='packed'" in capsys.readouterr().err
+    assert "--scene 'packed'" in capsys.readouterr().err
 
 
 def test_clutter_requests_that_cannot_be_met_are_refused(tmp_path, capsys):

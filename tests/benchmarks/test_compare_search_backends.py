@@ -3,11 +3,13 @@ the local backend's rectangles, evaluations and outcomes (timings aside), each r
 
 import json
 
+import pytest
+
 from agents import backends
 from benchmarks import compare_search
 
 # The digest seals every field, the timings too, so it differs with them.
-TIMINGS = ("seconds", "digest")
+TIMINGS = ("seconds", "agent_seconds", "digest")
 
 
 def recorded_runs(out) -> list[dict]:
@@ -30,3 +32,23 @@ def test_ray_comparison_equals_the_local_one(local_ray, tmp_path, monkeypatch):
     keys = [(r["object"], r["agent"], r["seed"]) for r in runs]
     assert len(keys) == len(set(keys)) == 2 * 2  # --quick: two objects x two agents, once each
     assert (on_ray / "rectangles_flashlight.png").stat().st_size > 1000  # the driver's report
+
+
+@pytest.mark.slow
+def test_ray_records_an_agent_error_per_run_and_keeps_the_others(local_ray, tmp_path):
+    from benchmarks.results import load
+    from tests.benchmarks.test_compare_search import NOTHING
+
+    bad = tmp_path / "bad.py"
+    bad.write_text("from tests.benchmarks.nothing_agent import NothingAgent\n\n\n"
+                   "class Bad(NothingAgent):\n    def search(self, obs):\n"
+                   "        return (1, 2, 3, 4)\n")
+    out = tmp_path / "ray"
+    assert compare_search.main(["--no-execute", "--objects", "cosmetic", "--seeds", "2",
+                                "--agents", f"{bad}:Bad", NOTHING, "--backend", "ray",
+                                "--workers", "2", "--out", str(out)]) == 0
+    runs = load(out / "results.json")["runs"]
+    failures = sorted((r["agent"], r["seed"], r["failure"]) for r in runs)
+    assert failures == [(f"{bad}:Bad", 0, "agent_error"), (f"{bad}:Bad", 1, "agent_error"),
+                        (NOTHING, 0, "nothing_found"), (NOTHING, 1, "nothing_found")]
+    assert all("tuple" in r["error"] for r in runs if r["failure"] == "agent_error")

@@ -53,7 +53,9 @@ def test_the_board_has_a_row_per_agent_and_global_as_reference(board):
             assert s["low"] <= s["ratio"] <= s["high"] and s["ratio"] > 0
             assert row["mcnemar"]["scenes"] == 2 and 0 <= row["mcnemar"]["p_value"] <= 1
     text = (out / "leaderboard.md").read_text()
-    assert "| my_agent:MyAgent |" in text and "--quick" in text
+    # A plug-in by its name (its class's, as it keeps SearchAgent's), the spec in a legend.
+    assert "| MyAgent |" in text and "`MyAgent` is `my_agent:MyAgent`" in text
+    assert "--quick" in text
     assert "[plain](paper/plain/report.md)" in text
     assert (out / "leaderboard.png").stat().st_size > 10_000
     part = results.load(out / "paper" / "plain" / "results.json")

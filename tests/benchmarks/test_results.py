@@ -14,13 +14,15 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def single(seed=0, agent="global", **changes):
     record = {"scene": "single", "object": "flashlight", "agent": agent, "seed": seed,
-              "seconds": 0.1, "evaluations": 10, "score": 1.5, "success": True,
-              "lift_height": 0.15, "rectangle": [1.0, 2.0, 0.0, 30.0, 20.0], "failure": None}
+              "seconds": 0.1, "agent_seconds": 0.09, "evaluations": 10, "score": 1.5,
+              "success": True, "lift_height": 0.15, "rectangle": [1.0, 2.0, 0.0, 30.0, 20.0],
+              "failure": None, "error": None}
     return results.sealed(record | changes)
 
 
 def clutter(seed=0):
-    attempt = {"seconds": 0.1, "evaluations": 5, "score": 2.0, "executed": True,
+    attempt = {"seconds": 0.1, "agent_seconds": 0.09, "evaluations": 5, "score": 2.0,
+               "error": None, "executed": True,
                "success": True, "failure": None, "grasped_object": "comb",
                "rectangle": [1.0, 2.0, 0.0, 30.0, 20.0]}
     return results.sealed({
@@ -90,7 +92,7 @@ def test_a_malformed_record_is_refused_by_name(change, message):
 def test_a_file_of_the_old_schema_or_another_kind_is_refused():
     old = payload([single(0)])
     del old["schema_version"]
-    _refused(old, "results schema 1, not 2")
+    _refused(old, f"results schema 1, not {results.SCHEMA_VERSION}")
     _refused(payload([single(0)], scene="pile"), "a single run in a pile file")
 
 

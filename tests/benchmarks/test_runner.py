@@ -93,7 +93,7 @@ def test_a_plugin_agent_edited_between_runs_is_not_resumed(tmp_path, capsys):
     plugin.write_text(AGENT.format(width=60))
     capsys.readouterr()
     assert runner_main(_cheap(out, "cosmetic", agents=(spec,))) == 2
-    _error(capsys, "plug-in agent", "fixed_agent.py:Fixed")
+    _error(capsys, "the agent", "fixed_agent.py:Fixed", "fixed_agent.py changed")
 
 
 @pytest.fixture
