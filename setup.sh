@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One-command set-up on a fresh Debian machine: EGL/Mesa for headless rendering (if
 # missing), a virtualenv in .venv, the pinned versions of constraints.txt (the CPU build of
-# torch first), the project and its test, Ray and video extras (their tests run in the suite).
+# torch first), the project and its test, Ray and video extras (their tests run in the suite),
+# and the search kernels compiled (a warm-up, so that the first run compiles nothing).
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -23,4 +24,7 @@ TORCH_INDEX=${TORCH_INDEX-https://download.pytorch.org/whl/cpu}
 .venv/bin/python -m pip install -q -c constraints.txt --no-deps \
   ${TORCH_INDEX:+--extra-index-url "$TORCH_INDEX"} torch
 .venv/bin/python -m pip install -q -c constraints.txt -e ".[test,ray,video]"
+# Compile the search kernels (numba) into their disk cache now: a first run would otherwise
+# spend tens of seconds of its first scene compiling them (agents/warm_up.py).
+.venv/bin/python -m agents.warm_up
 echo "set up: activate with '. .venv/bin/activate'"

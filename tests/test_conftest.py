@@ -1,8 +1,11 @@
-"""The suite's own set-up (tests/conftest.py): the slow tier names real tests, and the
-modules that start Ray are kept on one worker."""
+"""The suite's own set-up (tests/conftest.py): slow tests are marked where they are written
+(a test on a slow fixture without the mark stops collection), and the modules that start
+Ray are kept on one worker."""
 
 import importlib.util
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 # By path: "conftest" in sys.modules is whichever conftest.py pytest imported last.
@@ -13,14 +16,6 @@ _SPEC.loader.exec_module(conftest)
 
 SOURCES = {path.relative_to(conftest.TESTS).as_posix(): path.read_text()
            for path in conftest.TESTS.rglob("test_*.py")}
-
-
-def test_every_slow_test_named_exists():
-    for module, names in conftest.SLOW_TESTS.items():
-        assert module in SOURCES, f"SLOW_TESTS names a missing module {module}"
-        for name in names:
-            assert re.search(rf"^def {name}\(", SOURCES[module], re.M), \
-                f"SLOW_TESTS: {module} has no test {name}"
 
 
 def test_the_ray_modules_are_one_group():
@@ -35,3 +30,32 @@ def test_every_slow_fixture_exists():
     sources = "\n".join(SOURCES.values()) + (conftest.TESTS / "conftest.py").read_text()
     for name in conftest.SLOW_FIXTURES:
         assert re.search(rf"^def {name}\(", sources, re.M), f"SLOW_FIXTURES: no fixture {name}"
+
+
+def _collect(folder: Path, test_source: str) -> subprocess.CompletedProcess:
+    """Collect one test module beside a copy of the suite's conftest.py, in a subprocess."""
+    folder.mkdir()
+    (folder / "conftest.py").write_text((conftest.TESTS / "conftest.py").read_text())
+    (folder / "test_example.py").write_text(test_source)
+    return subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-n", "0",
+                           "-p", "no:cacheprovider", str(folder)], cwd=folder,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_a_test_on_a_slow_fixture_must_carry_the_slow_mark(tmp_path):
+    unmarked = _collect(tmp_path / "unmarked", "def test_a(local_ray):\n    pass\n")
+    assert unmarked.returncode != 0
+    assert "not marked slow" in unmarked.stdout + unmarked.stderr
+    assert "test_example.py::test_a" in unmarked.stdout + unmarked.stderr
+    marked = _collect(tmp_path / "marked", "import pytest\n\n@pytest.mark.slow\n"
+                                           "def test_a(local_ray):\n    pass\n")
+    assert marked.returncode == 0, marked.stdout + marked.stderr
+    assert "1 test collected" in marked.stdout
+
+
+def test_the_readmes_leaderboard_run_and_help_sweep_are_slow():
+    from tests import test_readme
+
+    for test in (test_readme.test_the_plugin_command_runs_verbatim_from_a_users_directory,
+                 test_readme.test_every_python_command_of_the_readme_exists):
+        assert "slow" in {mark.name for mark in getattr(test, "pytestmark", [])}, test.__name__

@@ -115,12 +115,14 @@ assert not loaded, f"importing {module} loaded {{loaded}}"
     ("agents.search", ("mujoco", "torch")),
     ("agents", ("mujoco", "torch")),
 ])
+@pytest.mark.slow
 def test_light_imports_in_a_fresh_interpreter(module, heavy):
     done = subprocess.run([sys.executable, "-c", CHECK.format(module=module, heavy=heavy)],
                           capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
 
 
+@pytest.mark.slow
 def test_the_package_top_names_load_on_use():
     code = ("import grasp_env, agents; "
             "assert grasp_env.load_object('comb').grasps; "

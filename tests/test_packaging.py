@@ -5,6 +5,8 @@ import sys
 import zipfile
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 CHECK = """
@@ -21,6 +23,7 @@ print("ok")
 """
 
 
+@pytest.mark.slow
 def test_wheel_installs_with_its_assets(tmp_path):
     wheels = tmp_path / "wheels"
     subprocess.run(

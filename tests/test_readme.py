@@ -44,6 +44,7 @@ def test_relative_links_name_files_that_exist(page):
         assert (page.parent / target).exists(), f"{page.name} links {target!r}, not a file"
 
 
+@pytest.mark.slow  # a subprocess
 def test_the_environment_block_runs_verbatim(tmp_path):
     code = next(b for b in blocks(README, "python") if "gym.make" in b)
     done = run_python(code, tmp_path)
@@ -51,6 +52,7 @@ def test_the_environment_block_runs_verbatim(tmp_path):
     assert done.stdout.strip(), "the block prints the outcome"
 
 
+@pytest.mark.slow  # a leaderboard run in a subprocess (minutes)
 def test_the_plugin_command_runs_verbatim_from_a_users_directory(tmp_path):
     agent = next(b for b in blocks(README, "python") if "class MyAgent" in b)
     (tmp_path / "my_agent.py").write_text(agent)
@@ -66,6 +68,7 @@ def test_the_plugin_command_runs_verbatim_from_a_users_directory(tmp_path):
     assert "my_agent:MyAgent" in board and "pyramid-3" in board
 
 
+@pytest.mark.slow  # a subprocess per command (seconds each)
 def test_every_python_command_of_the_readme_exists():
     for block in blocks(README, "bash"):
         for line in block.splitlines():

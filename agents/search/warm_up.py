@@ -55,3 +55,4 @@ def warm_up_search(agent) -> None:
     agent.search(warm_up_observation())
     with _LOCK:
         _WARMED.add(key)
+

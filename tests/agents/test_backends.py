@@ -25,21 +25,25 @@ def collect(tasks) -> dict:
     return results
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("workers", [1, 2])
 def test_local_backend_yields_every_result_once(workers):
     assert collect(backends.run_tasks(math.factorial, PAYLOADS, "local", workers)) == EXPECTED
 
 
+@pytest.mark.slow
 def test_ray_backend_yields_every_result_once(local_ray):
     assert collect(backends.run_tasks(math.factorial, PAYLOADS, "ray", 2)) == EXPECTED
 
 
+@pytest.mark.slow
 def test_ray_results_come_as_tasks_finish(local_ray):
     # The first task sleeps long; with two in flight the second's result comes first.
     order = [i for i, _ in backends.run_tasks(time.sleep, [3.0, 0.0], "ray", workers=2)]
     assert order == [1, 0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["local", "ray"])
 def test_a_task_whose_worker_died_is_run_again(backend, request, tmp_path, monkeypatch):
     if backend == "ray":
@@ -57,6 +61,7 @@ def test_the_kill_hook_spares_the_driver(tmp_path, monkeypatch):
     assert not marker.exists()
 
 
+@pytest.mark.slow
 def test_closing_the_results_cancels_what_is_left(local_ray):
     tasks = backends.run_tasks(time.sleep, [0.0, 30.0], "ray", workers=2)
     start = time.perf_counter()
@@ -109,6 +114,7 @@ print(*task_reference(scene))
 """
 
 
+@pytest.mark.slow
 def test_a_scripts_function_is_found_under_its_package_name(tmp_path):
     package = tmp_path / "tools_pkg"
     package.mkdir()
@@ -151,6 +157,7 @@ def test_an_unreachable_ray_address_fails_within_seconds():
     assert time.monotonic() - start < backends.CONNECT_TIMEOUT_S + 5
 
 
+@pytest.mark.slow
 def test_a_ray_folder_in_the_working_directory_is_named(tmp_path):
     # Without Ray installed, 'import ray' finds a bare ray/ folder (Ray's own /tmp/ray
     # session folder, seen from /tmp) as a namespace package: the one-line error still comes.

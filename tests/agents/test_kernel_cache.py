@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numba
+import pytest
 
 from agents import kernel_cache
 
@@ -41,6 +42,7 @@ def _run(root: Path):
                           text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_without_writable_folders_numba_refuses_and_the_fallback_caches(tmp_path):
     bare = tmp_path / "bare"
     _package(bare, with_cache_module=False)

@@ -57,6 +57,7 @@ def settings():
     return {order: settings_after_a_search(code) for order, code in ORDERS.items()}
 
 
+@pytest.mark.slow
 def test_both_orders_search_with_the_same_thread_settings(settings):
     torch_first, agents_first = settings["torch first"], settings["agents first"]
     assert torch_first.pop("torch_loaded_before_agents") is True

@@ -23,6 +23,7 @@ def quick_run(tmp_path_factory):
     return out, argv
 
 
+@pytest.mark.slow
 def test_results_json_follows_the_schema(quick_run):
     out, _ = quick_run
     results = json.loads((out / "results.json").read_text())
@@ -47,6 +48,7 @@ def test_results_json_follows_the_schema(quick_run):
     assert len({(r["object"], r["seed"]) for r in runs}) == 2
 
 
+@pytest.mark.slow
 def test_report_and_figures(quick_run):
     out, _ = quick_run
     report = (out / "report.md").read_text()
@@ -67,6 +69,7 @@ def test_report_and_figures(quick_run):
         assert (out / png).stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_rerun_resumes_without_duplicates(quick_run):
     out, argv = quick_run
     before = json.loads((out / "results.json").read_text())["runs"]
@@ -81,6 +84,7 @@ def test_rerun_resumes_without_duplicates(quick_run):
     ("randomize", "full", "randomize"),
     ("evaluator", {"main": "small", "cascade": "small", "files": {}}, "evaluator"),
 ])
+@pytest.mark.slow
 def test_results_of_other_code_or_settings_are_not_resumed(quick_run, tmp_path, capsys, field,
                                                             value, message):
     out, argv = quick_run
@@ -143,6 +147,7 @@ def test_seeds_take_a_range(tmp_path):
     assert "seeds (7-8)" in (out / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_a_resumed_run_equals_a_fresh_one_even_for_a_stateful_agent(tmp_path):
     # Agents are rebuilt per scene, so a random agent's draws do not depend on which scenes
     # this process (or an earlier, interrupted run) searched before.
@@ -203,6 +208,7 @@ def _one_line_error(capsys, *fragments):
         assert fragment in err, err
 
 
+@pytest.mark.slow
 def test_a_resume_with_other_agents_or_seeds_reports_only_those(tmp_path):
     out = tmp_path / "out"
     assert compare_search.main([*CHEAP, "--agents", "global", "--seeds", "2",
@@ -227,6 +233,7 @@ def test_a_resume_with_other_agents_or_seeds_reports_only_those(tmp_path):
     assert "no `global` agent" in report and "| global" not in report
 
 
+@pytest.mark.slow
 def test_a_second_run_on_the_same_out_fails_at_once_and_loses_nothing(tmp_path, capsys):
     from grasp_env.files import exclusive_lock
 
@@ -305,6 +312,7 @@ def test_a_search_that_finds_nothing_is_a_failed_lift_not_executed(tmp_path, mon
     assert "| cosmetic | 0% [0%, 79%] |" in lifts  # Wilson interval of 0 in 1
 
 
+@pytest.mark.slow
 def test_videos_of_a_mesh_path_object_stay_under_out(tmp_path):
     import trimesh
 
@@ -329,6 +337,7 @@ def test_videos_of_a_mesh_path_object_stay_under_out(tmp_path):
         "ycb_003_cracker_box__global__0.mp4")
 
 
+@pytest.mark.slow
 def test_the_clutter_comparison_plays_rounds_and_resumes(tmp_path, capsys):
     out = tmp_path / "pile"
     argv = ["--scene", "packed", "--quick", "--n-objects", "2", "--out", str(out)]

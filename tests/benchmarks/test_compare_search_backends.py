@@ -3,8 +3,12 @@ the local backend's rectangles, evaluations and outcomes (timings aside), each r
 
 import json
 
+import pytest
+
 from agents import backends
 from benchmarks import compare_search
+
+pytestmark = pytest.mark.slow  # every test here takes seconds: the slow tier (-m slow)
 
 # The digest seals every field, the timings too, so it differs with them.
 TIMINGS = ("seconds", "digest")

@@ -11,6 +11,7 @@ from agents.perception.spec import FEATURE_DIM
 from benchmarks import evaluator_cost
 
 
+@pytest.mark.slow
 def test_quick_run_gives_finite_speedups_ordered_by_evaluations(tmp_path, capsys):
     figure = tmp_path / "cost.png"
     results = evaluator_cost.main(["--quick", "--plot", str(figure)])

@@ -34,6 +34,7 @@ def test_env_speed(capsys):
     assert "pile" not in figures
 
 
+@pytest.mark.slow
 def test_env_speed_in_clutter():
     figures = env_speed.measure_clutter("packed", repeats=1)
     assert figures["reset_ms"] > 0 and figures["attempts"] >= 1 and figures["step_ms"] > 0

@@ -7,6 +7,7 @@ import pytest
 from benchmarks import search_speed
 
 
+@pytest.mark.slow
 def test_small_run_prints_rows_ratios_and_goals(capsys):
     rows = search_speed.main(["--objects", "cosmetic", "--agents", "global", "pyramid-3",
                               "--seeds", "1", "--repeats", "2"])
@@ -37,6 +38,7 @@ def test_goal_verdicts(capsys):
     assert ">= 12x faster than global search (without the clearance check): 11.0x, NOT MET" in out
 
 
+@pytest.mark.slow
 def test_breakdown_stages_add_up_to_the_search(capsys):
     rows = search_speed.main(["--objects", "cosmetic", "--agents", "global", "pyramid-3",
                               "--seeds", "1", "--repeats", "1", "--breakdown"])
@@ -95,6 +97,7 @@ def test_a_malformed_evaluator_is_refused(capsys):
     assert "--evaluator 'main=small,first=paper': bad part 'first=paper'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_without_the_clearance_check_every_candidate_is_scored(capsys):
     argv = ["--objects", "cosmetic", "--agents", "global", "--seeds", "1", "--repeats", "1"]
     checked = search_speed.main(argv)["cosmetic", "global"]

@@ -36,6 +36,7 @@ def paper_pile():
     env.close()
 
 
+@pytest.mark.slow
 def test_reference_oracle_clears_paper_piles(paper_pile):
     infos = [oracle_round(paper_pile, seed) for seed in range(10)]
     declutter = np.mean([info["declutter_rate"] for info in infos])
@@ -45,6 +46,7 @@ def test_reference_oracle_clears_paper_piles(paper_pile):
         assert info["objects_remaining"] + info["objects_fallen"] <= 5
 
 
+@pytest.mark.slow
 def test_registered_and_passes_check_env():
     env = gym.make("PyramidGraspClutter-v0", layout="packed", n_objects=2,
                    objects=["comb", "cosmetic", "ycb:061_foam_brick"])
@@ -52,6 +54,7 @@ def test_registered_and_passes_check_env():
     env.close()
 
 
+@pytest.mark.slow
 def test_same_seed_same_round_and_different_seeds_differ(paper_pile):
     def play(seed):
         obs, info = paper_pile.reset(seed=seed)
@@ -77,6 +80,7 @@ def test_same_seed_same_round_and_different_seeds_differ(paper_pile):
     assert not np.array_equal(other["depth"], frames_a[0]["depth"])
 
 
+@pytest.mark.slow
 def test_a_lifted_object_leaves_and_the_next_frame_shows_the_rest(paper_pile):
     obs, info = paper_pile.reset(seed=0)
     assert len(info["objects"]) == 5 and set(info["objects"]) <= set(PAPER_OBJECTS)
@@ -109,6 +113,7 @@ def test_clear_table_terminates_with_the_rates():
     env.close()
 
 
+@pytest.mark.slow
 def test_consecutive_failures_and_attempt_limit_truncate():
     env = PyramidGraspClutterEnv(layout="packed", n_objects=2, objects="paper")
     env.reset(seed=1)
@@ -149,6 +154,7 @@ def test_fallen_objects_are_parked_and_the_rest_stay():
     assert scene.is_parked(data, 0) and not scene.is_parked(data, 1)
 
 
+@pytest.mark.slow
 def test_reset_counts_every_object_on_the_table_or_fallen(paper_pile):
     for seed in range(3):
         obs, info = paper_pile.reset(seed=seed)
@@ -173,6 +179,7 @@ def test_reset_counts_every_object_on_the_table_or_fallen(paper_pile):
         ({"depth_noise": "sonar"}, "depth"),
     ],
 )
+@pytest.mark.slow
 def test_bad_requests_fail_before_any_simulation(kwargs, message):
     with pytest.raises(ValueError, match=message):
         PyramidGraspClutterEnv(**kwargs)

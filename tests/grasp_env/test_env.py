@@ -24,6 +24,7 @@ def flashlight():
     env.close()
 
 
+@pytest.mark.slow
 def test_registered_and_passes_gymnasium_check_env():
     env = gym.make("PyramidGrasp-v0", object="comb", render_mode="rgb_array")
     with warnings.catch_warnings(record=True) as caught:
@@ -50,6 +51,7 @@ def test_observation_layout(flashlight):
     assert info["camera_pose"].shape == (4, 4)
 
 
+@pytest.mark.slow
 def test_same_seed_same_observation_and_outcome(flashlight):
     obs_a, _ = flashlight.reset(seed=7)
     rect = flashlight.reference_rectangles()[0]
@@ -64,6 +66,7 @@ def test_same_seed_same_observation_and_outcome(flashlight):
     assert not np.array_equal(obs_a["depth"], obs_c["depth"])
 
 
+@pytest.mark.slow
 def test_step_info_and_video_frames(flashlight):
     flashlight.reset(seed=3)
     rect = flashlight.reference_rectangles()[0]
@@ -77,6 +80,7 @@ def test_step_info_and_video_frames(flashlight):
     assert len(frames) > 20 and frames[0].shape == (480, 640, 3)
 
 
+@pytest.mark.slow
 def test_grasp_over_empty_table_misses(flashlight):
     obs, info = flashlight.reset(seed=1)
     ref = flashlight.reference_rectangles()[0]
@@ -125,6 +129,7 @@ def test_no_depth_under_rectangle(flashlight):
         (np.array([100, 100, 0, 10, 10], complex), "real numbers"),
     ],
 )
+@pytest.mark.slow
 def test_malformed_action_raises_and_env_stays_usable(flashlight, action, message):
     flashlight.reset(seed=4)
     with pytest.raises(ValueError, match=message):
@@ -133,6 +138,7 @@ def test_malformed_action_raises_and_env_stays_usable(flashlight, action, messag
     assert info["failure"] in FAILURES
 
 
+@pytest.mark.slow
 def test_unstable_simulation_is_reported_and_reset_recovers(flashlight):
     flashlight.reset(seed=5)
     slot = flashlight._slot
@@ -147,6 +153,7 @@ def test_unstable_simulation_is_reported_and_reset_recovers(flashlight):
     assert info["failure"] != "sim_unstable"
 
 
+@pytest.mark.slow
 def test_angles_outside_the_range_are_wrapped_not_refused(flashlight):
     flashlight.reset(seed=4)
     rect = flashlight.reference_rectangles()[0].astype(np.float64)
@@ -156,6 +163,7 @@ def test_angles_outside_the_range_are_wrapped_not_refused(flashlight):
         rect)["grasp_pose"]
 
 
+@pytest.mark.slow
 def test_step_after_the_episode_or_after_close_raises(tmp_path):
     env = PyramidGraspEnv(object="cosmetic")
     with pytest.raises(RuntimeError, match="reset"):
@@ -257,6 +265,7 @@ def test_user_mesh_object(tmp_path):
     env.close()
 
 
+@pytest.mark.slow
 def test_random_object_is_drawn_from_the_paper_six():
     env = PyramidGraspEnv(depth_noise="none")
     names = {env.reset(seed=s)[1]["object"] for s in range(8)}
@@ -295,6 +304,7 @@ if __name__ == "__main__":
 """
 
 
+@pytest.mark.slow
 def test_async_vector_env_after_an_env_rendered_fails_fast_or_works_with_spawn(tmp_path):
     script = tmp_path / "vec.py"  # spawned children import the main module: a real file
     script.write_text(FORKED_AFTER_RENDER)
@@ -304,6 +314,7 @@ def test_async_vector_env_after_an_env_rendered_fails_fast_or_works_with_spawn(t
     assert "refused: True" in done.stdout and "spawn: (2, 480, 640)" in done.stdout
 
 
+@pytest.mark.slow
 def test_async_vector_env():
     # A fresh interpreter, as a user script runs it: forking a process that already holds
     # Mesa's GL threads (as this test process does) can deadlock the children.

@@ -66,6 +66,7 @@ with exclusive_lock(sys.argv[1]):
 """
 
 
+@pytest.mark.slow
 def test_a_killed_holder_leaves_a_lock_file_that_blocks_nothing(tmp_path):
     path = tmp_path / ".lock"
     holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(path)], stdin=subprocess.PIPE,

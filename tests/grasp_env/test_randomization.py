@@ -124,6 +124,7 @@ def test_a_seed_gives_the_same_randomization_and_the_same_frame(full_env):
     assert step_info["randomization"] == info_c["randomization"]
 
 
+@pytest.mark.slow
 def test_randomized_looks_vary_and_a_grasp_still_works(full_env):
     tables = set()
     lifted = 0

@@ -4,6 +4,7 @@ README names) and its vectorised wrapper runs the env."""
 import warnings
 
 import numpy as np
+import pytest
 from stable_baselines3.common.env_checker import check_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -16,6 +17,7 @@ EXPECTED_WARNINGS = ("observation depth has an unconventional shape",
                      "symmetric and normalized Box action space")
 
 
+@pytest.mark.slow
 def test_check_env_passes_with_only_the_documented_style_warnings():
     env = PyramidGraspEnv(object="comb")
     with warnings.catch_warnings(record=True) as caught:

@@ -133,6 +133,7 @@ def test_default_weights_paths_sizes_and_stages():
         assert cascade[0] * 4 <= main[0]  # the first cascade stage is much cheaper
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("size", list(EVALUATOR_SIZES))
 @pytest.mark.parametrize("stage", STAGES)
 def test_shipped_weights_of_every_size_load_score_and_round_trip(size, stage, features,

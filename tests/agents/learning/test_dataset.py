@@ -37,6 +37,7 @@ def tiny_dataset(tmp_path_factory):
     return out, config, stats
 
 
+@pytest.mark.slow
 def test_shards_hold_labelled_simulator_trials(tiny_dataset):
     out, _, stats = tiny_dataset
     data = shards.load_dataset(out)
@@ -53,6 +54,7 @@ def test_shards_hold_labelled_simulator_trials(tiny_dataset):
     assert np.all(lifted >= 0.05)
 
 
+@pytest.mark.slow
 def test_cornell_export_matches_the_labels(tiny_dataset):
     out, _, _ = tiny_dataset
     data = shards.load_dataset(out)
@@ -63,6 +65,7 @@ def test_cornell_export_matches_the_labels(tiny_dataset):
     assert scene.rgb.shape == (480, 640, 3) and (scene.depth > 0).mean() > 0.5
 
 
+@pytest.mark.slow
 def test_resume_completes_a_partial_run_without_duplicates(tiny_dataset, tmp_path):
     out, config, _ = tiny_dataset
     partial = tmp_path / "partial"
@@ -79,6 +82,7 @@ def test_resume_completes_a_partial_run_without_duplicates(tiny_dataset, tmp_pat
     np.testing.assert_array_equal(a["rectangles"], b["rectangles"])
 
 
+@pytest.mark.slow
 def test_rerun_with_other_arguments_is_refused(tiny_dataset):
     out, config, _ = tiny_dataset
     with pytest.raises(ValueError, match="other arguments"):
@@ -119,6 +123,7 @@ def test_candidates_mix_references_perturbations_and_samples():
     assert np.all(rects[:, 3] > 0)
 
 
+@pytest.mark.slow
 def test_train_on_simulator_data_then_load_and_score(tiny_dataset, tmp_path):
     out, _, _ = tiny_dataset
     model = tmp_path / "evaluator.pt"
@@ -141,6 +146,7 @@ def test_train_on_an_empty_directory_fails_clearly(tmp_path, capsys):
     assert not (tmp_path / "m.pt").exists()
 
 
+@pytest.mark.slow
 def test_a_truncated_shard_is_made_again_on_resume(tiny_dataset, tmp_path):
     out, config, _ = tiny_dataset
     copy = tmp_path / "copy"
@@ -155,6 +161,7 @@ def test_a_truncated_shard_is_made_again_on_resume(tiny_dataset, tmp_path):
     np.testing.assert_array_equal(a["rectangles"], b["rectangles"])
 
 
+@pytest.mark.slow
 def test_a_second_run_on_the_same_out_is_refused(tiny_dataset):
     out, config, _ = tiny_dataset
     before = {p.name: p.read_bytes() for p in out.glob("shard_*.npz")}
@@ -178,6 +185,7 @@ def test_a_bad_out_is_one_line_before_any_work(tmp_path, capsys, where):
     assert blocker.read_text() == "not a folder"
 
 
+@pytest.mark.slow
 def test_clutter_scenes_are_labelled_with_their_kind_and_grasped_object(tmp_path):
     config = DatasetConfig(scenes=7, trials_per_scene=6, out=tmp_path / "mix", scene="mix",
                            objects=("flashlight", "cosmetic", "comb"), clutter_objects=2,
@@ -208,6 +216,7 @@ def test_clutter_that_cannot_fit_is_refused_before_anything_is_written(tmp_path)
     assert not (tmp_path / "z").exists()
 
 
+@pytest.mark.slow
 def test_each_trial_records_its_failure_reason(tiny_dataset):
     out, _, _ = tiny_dataset
     data = shards.load_dataset(out)
@@ -216,6 +225,7 @@ def test_each_trial_records_its_failure_reason(tiny_dataset):
     assert set(data["failure"][~success]) <= set(FAILURE_REASONS) and (~success).any()
 
 
+@pytest.mark.slow
 def test_frames_are_the_observations_the_trials_were_chosen_on(tiny_dataset):
     out, config, _ = tiny_dataset
     scenes = list(shards.iter_scenes(out))
@@ -233,6 +243,7 @@ def test_frames_are_the_observations_the_trials_were_chosen_on(tiny_dataset):
     assert frames["scene_index"].tolist() == [1]
 
 
+@pytest.mark.slow
 def test_meta_records_the_label_version_the_objects_and_the_split(tiny_dataset):
     out, _, _ = tiny_dataset
     meta = shards.read_meta(out)
@@ -292,6 +303,7 @@ def test_no_test_or_generated_object_lands_in_a_default_run_shard(tmp_path):
         assert all("train" in split_of(name) for name in env.task.choices)
 
 
+@pytest.mark.slow
 def test_a_dataset_of_an_older_label_version_is_refused_on_resume(tiny_dataset, tmp_path):
     out, config, _ = tiny_dataset
     old = tmp_path / "old"
@@ -304,6 +316,7 @@ def test_a_dataset_of_an_older_label_version_is_refused_on_resume(tiny_dataset, 
         generate(replace(config, out=old))
 
 
+@pytest.mark.slow
 def test_a_resume_with_meta_deleted_and_another_seed_refuses_the_old_shards(tiny_dataset,
                                                                             tmp_path):
     out, config, _ = tiny_dataset
@@ -319,6 +332,7 @@ def test_a_resume_with_meta_deleted_and_another_seed_refuses_the_old_shards(tiny
     assert stats["new_trials"] == 0
 
 
+@pytest.mark.slow
 def test_a_shard_copied_in_from_another_seed_is_refused_naming_it(tiny_dataset, tmp_path):
     out, config, _ = tiny_dataset
     other = replace(config, out=tmp_path / "seed50", seed=50, scenes=1)
@@ -339,6 +353,7 @@ def test_a_shard_copied_in_from_another_seed_is_refused_naming_it(tiny_dataset, 
     ({"scene": "pile", "clutter_objects": 2}, "scene"),
     ({"randomize": "full"}, "randomize"),
 ])
+@pytest.mark.slow
 def test_shards_of_other_options_are_refused_when_meta_is_gone(tiny_dataset, tmp_path, change,
                                                                message):
     out, config, _ = tiny_dataset
@@ -433,6 +448,7 @@ def test_a_bad_sleep_tolerance_is_refused(tmp_path, tolerance):
     assert not (tmp_path / "never").exists()
 
 
+@pytest.mark.slow
 def test_the_trial_physics_is_part_of_the_dataset(tiny_dataset):
     out, config, _ = tiny_dataset
     assert shards.read_meta(out)["config"]["sleep_tolerance"] == config.sleep_tolerance
@@ -440,6 +456,7 @@ def test_the_trial_physics_is_part_of_the_dataset(tiny_dataset):
         generate(replace(config, sleep_tolerance=0.0))  # every body simulated: other labels
 
 
+@pytest.mark.slow
 def test_a_dataset_made_before_the_sleep_option_resumes_with_every_body_simulated(
         tiny_dataset, tmp_path):
     out, config, _ = tiny_dataset

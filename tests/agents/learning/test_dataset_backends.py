@@ -13,6 +13,8 @@ from agents.learning import shards
 from agents.learning.dataset import generate
 from tests.agents.learning.backend_checks import assert_same_dataset
 
+pytestmark = pytest.mark.slow  # every test here takes seconds: the slow tier (-m slow)
+
 
 def test_ray_writes_the_local_backends_dataset(local_ray, local_reference, tmp_path):
     config = replace(local_reference, scenes=2, out=tmp_path / "ray", backend="ray", workers=2)

@@ -9,6 +9,8 @@ from agents import backends
 from agents.learning.dataset import generate
 from tests.agents.learning.backend_checks import assert_same_dataset
 
+pytestmark = pytest.mark.slow  # every test here takes seconds: the slow tier (-m slow)
+
 
 @pytest.fixture
 def two_nodes():

@@ -62,6 +62,7 @@ def test_fit_normalisation_standardises_training_set():
     np.testing.assert_allclose(z.std(0, unbiased=False).numpy(), 1, atol=1e-3)
 
 
+@pytest.mark.slow
 def test_pretraining_reduces_reconstruction_error_of_both_layers():
     features, _ = synthetic_problem(600, seed=1)
     _, histories = pretrained(0.1, features, epochs=6, max_samples=400)  # a random subset
@@ -71,6 +72,7 @@ def test_pretraining_reduces_reconstruction_error_of_both_layers():
         assert history["reconstruction"][-1] < 0.6 * history["reconstruction"][0]
 
 
+@pytest.mark.slow
 def test_sparsity_penalty_makes_codes_sparser():
     features, _ = synthetic_problem(600, seed=2)
     x = torch.from_numpy(features)
@@ -86,6 +88,7 @@ def test_sparsity_penalty_makes_codes_sparser():
     assert (sparse_2 < 0.05).mean() > (dense_2 < 0.05).mean() + 0.3
 
 
+@pytest.mark.slow
 def test_same_seed_gives_same_model_and_history():
     features, _ = synthetic_problem(300, seed=3)
     (model_a, hist_a), (model_b, hist_b) = (pretrained(0.1, features, epochs=2) for _ in "ab")
@@ -94,6 +97,7 @@ def test_same_seed_gives_same_model_and_history():
         assert torch.equal(a, b)
 
 
+@pytest.mark.slow
 def test_finetuning_separates_a_learnable_problem_with_imbalanced_labels():
     features, labels = synthetic_problem(1500, seed=4, positive_rate=0.25)
     model, _ = pretrained(0.1, features[:1000], epochs=4)
@@ -135,6 +139,7 @@ def test_bad_inputs_raise_clear_errors():
         pretrain(model, features, PretrainConfig(epochs=1, lambda_sparse=-1), generator)
 
 
+@pytest.mark.slow
 def test_early_stopping_keeps_the_best_epoch_of_an_overfitting_model():
     # Labels that are noise for most records: the network memorises them, and its ranking
     # of records it does not fit on stops improving after the first epochs.

@@ -96,6 +96,7 @@ def test_splits_hold_out_whole_scenes_and_whole_objects():
         split_by_scene({k: v[:5] for k, v in data.items()}, 0.2, np.random.default_rng(0))
 
 
+@pytest.mark.slow
 def test_cli_trains_end_to_end_and_writes_model_report_and_curves(tmp_path, capsys):
     data = synthetic_data(12, 30, seed=1)
     dataset = tmp_path / "data"

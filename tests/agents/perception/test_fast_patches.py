@@ -8,6 +8,8 @@ from agents.perception.patches import patch_features
 from agents.perception.spec import DEPTH_CHANNEL, FEATURE_DIM
 from tests.agents.perception.channel_maps import smooth_channels
 
+pytestmark = pytest.mark.slow  # every test here takes seconds: the slow tier (-m slow)
+
 
 def batch(rng, per_group, spread):
     """12 (angle, size) groups of ``per_group`` rectangles spread over ``spread`` pixels."""

@@ -182,6 +182,7 @@ def test_rectangle_partly_or_wholly_outside_the_image():
     assert np.all(np.isfinite(patch_features(channels, rects)))
 
 
+@pytest.mark.slow
 def test_patch_features_is_normalize_of_extract_for_mixed_groups():
     rng = np.random.default_rng(9)
     channels = smooth_channels(rng)

@@ -10,6 +10,8 @@ from agents.learning.sae_training import StackedSparseAutoencoder
 from agents.search import SearchResult, make
 from grasp_env.env import FAILURE_REASONS
 
+pytestmark = pytest.mark.slow  # every test here takes seconds: the slow tier (-m slow)
+
 
 def untrained_evaluator(stage: str, seed: int) -> GraspEvaluator:
     """A real (randomly initialised) evaluator: these tests check plumbing, not skill."""

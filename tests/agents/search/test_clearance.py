@@ -157,6 +157,7 @@ def test_the_opening_margin_keeps_the_pads_off_a_wall_just_beside_the_rectangle(
                      rule=FingerClearance(no_margin))[0]
 
 
+@pytest.mark.slow
 def test_the_pads_height_follows_the_strips_high_percentile_not_its_median():
     """A strip a third on a 6 cm wall grasps at the wall's top: the pads stop 2.5 cm up,
     above a 2 cm neighbour under one of them (at the median, the floor, they would hit it)."""
@@ -203,6 +204,7 @@ def test_the_surface_height_is_the_envs():
     assert np.isnan(ours[:2]).all() and np.isfinite(ours[2:]).all()
 
 
+@pytest.mark.slow
 def test_grid_rectangles_on_pixel_ties_read_the_envs_pixels():
     """Integer centres, widths of 50 px at 0 and +-90 degrees put strip samples on exact .5
     ties, near the image edge too: they must round as the env rounds them."""

@@ -183,12 +183,14 @@ def _resolve_from(cwd, spec, runner_dir):
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_a_plugin_module_in_the_working_directory_resolves(tmp_path):
     (tmp_path / "my_agent.py").write_text(PLUGIN)
     done = _resolve_from(tmp_path, "my_agent:CornerAgent", tmp_path / "scripts")
     assert done.stdout.strip() == "CornerAgent", done.stderr
 
 
+@pytest.mark.slow
 def test_the_readme_plugin_resolves_from_the_repository_root(tmp_path):
     from pathlib import Path
 
@@ -197,6 +199,7 @@ def test_the_readme_plugin_resolves_from_the_repository_root(tmp_path):
     assert done.stdout.strip() == "CentreAgent", done.stderr
 
 
+@pytest.mark.slow
 def test_a_plugin_file_path_resolves(tmp_path):
     (tmp_path / "plugins").mkdir()
     (tmp_path / "plugins" / "corner.py").write_text(PLUGIN)

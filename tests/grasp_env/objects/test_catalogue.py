@@ -62,6 +62,7 @@ def test_list_objects_paper_then_ycb():
     assert len(names) == 33
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list_objects())
 def test_object_settles_on_a_plane(name):
     model = load_object(name)
@@ -92,6 +93,7 @@ def test_paper_objects_have_distinct_colours():
     assert len(colours) == len(PAPER_OBJECTS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", YCB_OBJECTS)
 def test_ycb_mass_matches_the_table(name):
     model = load_object("ycb:" + name)
@@ -109,6 +111,7 @@ def test_mass_and_density_overrides_reach_the_compiled_body():
     assert np.all(compiled.body_inertia[body] > 0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list_objects())
 def test_hulls_are_convex_and_frame_is_resting_and_centred(name):
     model = load_object(name)
@@ -129,6 +132,7 @@ def test_hulls_are_convex_and_frame_is_resting_and_centred(name):
         assert np.all(vertices.max(axis=0) < high + 0.005), f"{name}: visual sticks out above"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list_objects())
 def test_grasp_hints_fit_the_jaws_and_lie_on_the_object(name):
     model = load_object(name)
@@ -212,6 +216,7 @@ def test_convex_user_mesh_gets_one_hull_and_density_mass(tmp_path, cache_dir):
     assert load_object(str(path), mass=0.5).mass == 0.5
 
 
+@pytest.mark.slow
 def test_concave_user_mesh_is_decomposed_and_cached_on_disk(tmp_path, cache_dir):
     path = tmp_path / "ell.obj"
     shape = l_shape()

@@ -85,6 +85,7 @@ def objects_and_cup(cup):
     return [load_object(name) for name in list_objects()] + [cup]
 
 
+@pytest.mark.slow
 def test_reference_grasps_never_meet_the_object_on_the_way_down(cup):
     gripper = gripper_geometry()
     for model in objects_and_cup(cup):
@@ -99,6 +100,7 @@ def test_reference_grasps_never_meet_the_object_on_the_way_down(cup):
             assert gaps.min() > 0, f"{model.name}: a reference grasp meets the object"
 
 
+@pytest.mark.slow
 def test_reference_grasps_are_best_first(cup):
     for model in objects_and_cup(cup):
         gaps = np.array([grasp_clearance(model.hulls, hint) for hint in model.grasps])
@@ -109,6 +111,7 @@ def test_reference_grasps_are_best_first(cup):
         assert np.all(np.diff(gaps[tight]) <= 0), f"{model.name}: {gaps}"
 
 
+@pytest.mark.slow
 def test_open_cup_is_grasped_across_its_wall_around_the_rim(cup):
     rim_grasps = []
     for hint in cup.grasps:
@@ -125,6 +128,7 @@ def test_open_cup_is_grasped_across_its_wall_around_the_rim(cup):
     assert np.abs(np.mean(np.exp(1j * np.array(rim_grasps)))) < 0.5
 
 
+@pytest.mark.slow
 def test_grasp_across_the_whole_cup_is_refused(cup):
     across = GraspHint(np.array([0.0, 0.0, CUP["height"] - GRASP_DEPTH]), 0.0, 0.089)
     # The script sees the cup's inside bottom, puts the pads low and the palm on the rim.
@@ -155,6 +159,7 @@ def test_clearance_counts_the_pads_and_the_palm():
                for h in derive_grasps([brick, tall_post]))
 
 
+@pytest.mark.slow
 def test_a_handle_is_grasped_where_the_body_is_too_wide():
     body = block([-0.05, -0.05, 0.0], [0.05, 0.05, 0.08])  # 10 cm across: too wide
     handle = block([0.05, -0.006, 0.03], [0.09, 0.006, 0.07])

@@ -44,6 +44,7 @@ def messages(record) -> str:
     return "\n".join(str(w.message) for w in record)
 
 
+@pytest.mark.slow
 def test_500k_face_torus_is_simplified_and_loads_in_bounded_time(tmp_path, cache_dir, monkeypatch):
     path = tmp_path / "ring.obj"
     torus = trimesh.creation.torus(0.04, 0.012, major_sections=1000, minor_sections=250)
@@ -66,6 +67,7 @@ def test_500k_face_torus_is_simplified_and_loads_in_bounded_time(tmp_path, cache
     spec.compile()
 
 
+@pytest.mark.slow
 def test_open_box_falls_back_to_a_coarse_decomposition_within_its_budget(cache_dir):
     # The defaults take about 90 s on this 10-face box; the coarse settings about 3 s.
     start = time.perf_counter()
@@ -98,6 +100,7 @@ def test_a_crashing_coacd_run_is_reported_not_raised():
     assert why.startswith("failed (exit code 1") and "no_such_option" in why
 
 
+@pytest.mark.slow
 def test_second_load_uses_the_disk_cache_and_settings_change_the_key(
     tmp_path, cache_dir, decompositions, monkeypatch
 ):

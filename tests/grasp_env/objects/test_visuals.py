@@ -44,6 +44,7 @@ def top_view(model, flat: bool = False) -> tuple[np.ndarray, np.ndarray]:
     return rgb, mask
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list_objects())
 def test_every_catalogue_object_renders_with_its_look(name):
     model = load_object(name)

@@ -115,6 +115,7 @@ def test_inverse_kinematics_stays_within_the_joint_limits_and_says_when_it_reach
         assert rotation[2, 2] > np.cos(IK_ANGLE_TOLERANCE)  # top-down
 
 
+@pytest.mark.slow
 def test_every_reference_grasp_of_every_catalogue_object_is_reachable_over_the_workspace(
         robot, kinematics):
     """10 seeded placements of each catalogue object over the packed-clutter area (the
@@ -196,6 +197,7 @@ def test_a_grasp_that_drives_the_hand_into_the_table_is_an_arm_collision(robot, 
     assert not result.arm_collision and not result.blocked and not result.grasped
 
 
+@pytest.mark.slow
 def test_a_grasp_moves_the_joints_within_their_ranges_and_velocity_limits(robot, scene):
     """Every physics step of a whole grasp (approach from home, descent, close, lift,
     hold) and of the retreat: joint positions within range, speeds within Franka's."""
@@ -279,6 +281,7 @@ def test_the_home_pose_names_every_joint_and_actuator_of_the_mjcf(robot):
         assert low <= value <= high
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", ["PyramidGrasp-v0", "PyramidGraspClutter-v0"])
 def test_gymnasium_and_sb3_check_env_pass_with_the_panda(env_id):
     env = gym.make(env_id, robot="panda", depth_noise="none")
