@@ -1,16 +1,18 @@
 """How fast are PyramidGrasp-v0 and PyramidGraspClutter-v0? Medians, printed as tables.
 
     python -m benchmarks.env_speed [--object flashlight] [--repeats 20] [--clutter-repeats 10]
-                                   [--randomize none] [--robot gantry]
+                                   [--randomize none] [--robots gantry panda]
 
-Figures: reset (scene reset + settle + RGB-D render + Kinect noise) ms, step (one full
-grasp execution) ms, Kinect render fps (RGB + depth) and simulation steps per second
-during grasp execution. Goals on 2 cores: reset <= 150 ms, step <= 250 ms, the Kinect
-frame (with the objects' textures) >= 12 fps. In clutter
-(5-object catalogue piles and packed tables): reset (drop one by one, settle, render)
-<= 1 s, one grasp attempt with the settling after it and the next frame <= 0.5 s.
-With ``--robot panda`` (the arm's moves take longer): step <= 0.5 s, and its inverse
+Figures, one column per robot, measured one robot after the other in one run: reset
+(scene reset + settle + RGB-D render + Kinect noise) ms and where it goes (the settling,
+the frame: render and noise, the rest: restoring the keyframe, recording the state),
+step (one full grasp execution) ms, Kinect render fps (RGB + depth) and simulation steps
+per second during grasp execution. Goals on 2 cores, for every robot: reset <= 150 ms,
+step <= 250 ms, the Kinect frame (with the objects' textures) >= 12 fps; an arm's inverse
 kinematics <= 5 ms a pose (the reference grasps' TCP poses, solved from the arm's seed).
+In clutter (5-object catalogue piles and packed tables, the first robot): reset (drop one
+by one, settle, render) <= 1 s, one grasp attempt with the settling after it and the next
+frame <= 0.5 s.
 """
 
 import statistics
@@ -23,7 +25,6 @@ from grasp_env.env import PyramidGraspEnv
 RESET_GOAL_MS, STEP_GOAL_MS = 150.0, 250.0
 KINECT_GOAL_FPS = 12.0
 CLUTTER_RESET_GOAL_MS, CLUTTER_STEP_GOAL_MS = 1000.0, 500.0
-ARM_STEP_GOAL_MS = {"panda": 500.0}  # robots whose step goal is not STEP_GOAL_MS
 IK_GOAL_MS = 5.0
 
 
@@ -39,10 +40,12 @@ class Config:
     """Timed clutter rounds per layout (0: skip clutter)."""
     randomize: str = "none"
     """The single-object env's randomization preset (grasp_env.randomization)."""
-    robot: str = "gantry"
-    """The robot that grasps (grasp_env.robots): gantry or panda."""
+    robots: tuple[str, ...] = ("gantry", "panda")
+    """The robots that grasp (grasp_env.robots), measured side by side."""
 
     def check(self) -> None:
+        if not self.robots:
+            raise ValueError("--robots needs at least one robot")
         if self.repeats < 1:
             raise ValueError(f"--repeats must be >= 1, got {self.repeats}")
         if self.clutter_repeats < 0:
@@ -53,11 +56,12 @@ def measure(object_name: str, repeats: int, randomize: str = "none",
             robot: str = "gantry") -> dict:
     env = PyramidGraspEnv(object=object_name, randomize=randomize, robot=robot)
     env.reset(seed=0)  # compiles the scene and creates the renderers: not timed
-    resets, steps, renders, sim_rates, poses = [], [], [], [], []
+    resets, settles, renders, steps, sim_rates, poses = [], [], [], [], [], []
     for seed in range(1, repeats + 1):
         t0 = time.perf_counter()
         _, info = env.reset(seed=seed)
         resets.append(time.perf_counter() - t0)
+        settles.append(info["timing"]["settle_s"])
         renders.append(info["timing"]["render_s"])
         rect = env.reference_rectangles()[0]
         t0 = time.perf_counter()
@@ -70,10 +74,15 @@ def measure(object_name: str, repeats: int, randomize: str = "none",
     env.close()
     result = {
         "reset_ms": 1000 * statistics.median(resets),
+        "settle_ms": 1000 * statistics.median(settles),
+        "frame_ms": 1000 * statistics.median(renders),
+        "other_ms": 1000 * statistics.median(r - s - f for r, s, f in zip(resets, settles, renders,
+                                                                         strict=True)),
         "step_ms": 1000 * statistics.median(steps),
         "render_fps": 1.0 / statistics.median(renders),
         "sim_steps_per_s": statistics.median(sim_rates) if sim_rates else float("nan"),
     }
+    result["ik_ms"] = result["plan_ms"] = float("nan")
     if robot == "panda":
         result.update(measure_panda_ik(poses))
     return result
@@ -136,29 +145,38 @@ def measure_clutter(layout: str, repeats: int, robot: str = "gantry") -> dict:
 
 def main(argv=None):
     args = parse(Config, argv)
-    r = measure(args.object, args.repeats, args.randomize, args.robot)
-    step_goal = ARM_STEP_GOAL_MS.get(args.robot, STEP_GOAL_MS)
+    per_robot = {robot: measure(args.object, args.repeats, args.randomize, robot)
+                 for robot in args.robots}
     print(f"PyramidGrasp-v0 speed, object={args.object}, randomize={args.randomize}, "
-          f"robot={args.robot}, median of {args.repeats}")
-    print("| figure | value | goal |")
-    print("|---|---|---|")
-    print(
-        f"| reset (settle + RGB-D + noise) | {r['reset_ms']:.1f} ms | <= {RESET_GOAL_MS:.0f} ms |"
+          f"median of {args.repeats}, the robots one after the other")
+    print(f"| figure | {' | '.join(args.robots)} | goal |")
+    print(f"|---|{'---|' * len(args.robots)}---|")
+    rows = (
+        ("reset (settle + RGB-D + noise)", "reset_ms", "{:.1f} ms", f"<= {RESET_GOAL_MS:.0f} ms"),
+        ("- settle (keyframe, spawn, physics)", "settle_ms", "{:.1f} ms", ""),
+        ("- frame (RGB-D render + noise)", "frame_ms", "{:.1f} ms", ""),
+        ("- the rest (state, copies)", "other_ms", "{:.1f} ms", ""),
+        ("step (grasp execution)", "step_ms", "{:.1f} ms", f"<= {STEP_GOAL_MS:.0f} ms"),
+        ("inverse kinematics (one pose)", "ik_ms", "{:.2f} ms", f"<= {IK_GOAL_MS:.0f} ms"),
+        ("grasp plan (approach, descent, lift: 10 poses)", "plan_ms", "{:.2f} ms", ""),
+        ("Kinect render (RGB + depth + noise)", "render_fps", "{:.1f} fps",
+         f">= {KINECT_GOAL_FPS:.0f} fps"),
+        ("simulation during a grasp", "sim_steps_per_s", "{:,.0f} steps/s", ""),
     )
-    print(f"| step (grasp execution) | {r['step_ms']:.1f} ms | <= {step_goal:.0f} ms |")
-    if "ik_ms" in r:
-        print(f"| inverse kinematics (one pose) | {r['ik_ms']:.2f} ms | <= {IK_GOAL_MS:.0f} ms |")
-        print(f"| grasp plan (approach, descent, lift: 10 poses) | {r['plan_ms']:.2f} ms | |")
-    print(f"| Kinect render (RGB + depth + noise) | {r['render_fps']:.1f} fps | "
-          f">= {KINECT_GOAL_FPS:.0f} fps |")
-    print(f"| simulation during a grasp | {r['sim_steps_per_s']:,.0f} steps/s | |")
+    for label, key, fmt, goal in rows:
+        values = [per_robot[robot][key] for robot in args.robots]
+        if all(value != value for value in values):  # NaN for every robot: not an arm's run
+            continue
+        cells = " | ".join("-" if value != value else fmt.format(value) for value in values)
+        print(f"| {label} | {cells} | {goal} |")
+    r = {**per_robot[args.robots[0]], "robots": per_robot}
     if args.clutter_repeats:
-        print(f"\nPyramidGraspClutter-v0, 5 catalogue objects, median of {args.clutter_repeats} "
-              "rounds (the reference oracle's attempts)")
+        print(f"\nPyramidGraspClutter-v0, 5 catalogue objects, robot={args.robots[0]}, median "
+              f"of {args.clutter_repeats} rounds (the reference oracle's attempts)")
         print("| layout | reset | goal | attempt + settle + next frame | goal |")
         print("|---|---|---|---|---|")
         for layout in ("pile", "packed"):
-            c = measure_clutter(layout, args.clutter_repeats, args.robot)
+            c = measure_clutter(layout, args.clutter_repeats, args.robots[0])
             r[layout] = c
             print(f"| {layout} | {c['reset_ms']:.0f} ms | <= {CLUTTER_RESET_GOAL_MS:.0f} ms | "
                   f"{c['step_ms']:.0f} ms ({c['attempts']} attempts) | "

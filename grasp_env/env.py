@@ -31,6 +31,7 @@ from grasp_env.geometry.rectangles import wrap_angle
 from grasp_env.objects import PAPER_OBJECTS, load_object
 from grasp_env.objects.splits import resolve_objects
 from grasp_env.randomization import Randomizer
+from grasp_env.rgbd import render_rgbd
 from grasp_env.robots import DEFAULT_ROBOT, Motion, Robot, resolve_robot
 from grasp_env.scene import Scene, build_scene
 from grasp_env.sensors import make_depth_model
@@ -436,12 +437,8 @@ class GraspEnv(gym.Env):
         model.cam_quat[cam] = q
 
     def _render_kinect(self, slot: _SceneSlot, rng: np.random.Generator):
-        renderer, data = slot.kinect, slot.data
-        renderer.update_scene(data, camera=slot.scene.kinect_camera)
-        rgb = renderer.render().copy()
-        renderer.enable_depth_rendering()  # the same scene, read back as depth
-        depth = renderer.render().astype(np.float32)
-        renderer.disable_depth_rendering()
+        # One render for both where exact (grasp_env/rgbd.py): the depth pass was a third of it.
+        rgb, depth = render_rgbd(slot.kinect, slot.data, slot.scene.kinect_camera)
         return rgb, self.depth_model.apply(depth, self.intrinsics, rng)
 
     def _overview_frame(self, data: mujoco.MjData) -> np.ndarray:
