@@ -43,6 +43,7 @@ def test_a_malformed_option_exits_2():
     assert stop.value.code == 2
 
 
+@pytest.mark.slow
 def test_usage_names_the_command_as_the_user_runs_it(tmp_path):
     """``python -m agents.train`` prints that, not the module file's absolute path."""
     import subprocess

@@ -199,6 +199,7 @@ def test_an_object_too_big_for_the_packed_area_is_named(tmp_path):
     env.close()
 
 
+@pytest.mark.slow
 def test_compiled_scenes_are_bounded_and_rebuilt_identically():
     from grasp_env.env import MAX_SCENES
 

@@ -16,6 +16,7 @@ def _probe(path):
     return meta, frames
 
 
+@pytest.mark.slow
 def test_a_clip_holds_every_frame_of_the_grasp_at_the_render_fps(tmp_path):
     env = RecordGraspVideo(PyramidGraspEnv(object="cosmetic", render_mode="rgb_array_list"),
                            tmp_path)

@@ -29,6 +29,7 @@ def saved(evaluator, tmp_path_factory):
     return evaluator.save(tmp_path_factory.mktemp("cnn") / "cnn.pt")
 
 
+@pytest.mark.slow
 def test_scores_are_the_networks_on_the_crops(evaluator):
     obs = observation()
     rects = np.array([[290, 225, 0.3, 50, 28], [300, 220, -1.0, 36, 28],
@@ -45,6 +46,7 @@ def test_scores_are_the_networks_on_the_crops(evaluator):
                                scores, rtol=1e-5, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_a_rectangle_without_depth_under_it_scores_lowest(evaluator):
     obs = observation(holes=0.0)
     obs["depth"][200:250, 260:330] = 0.0
@@ -52,6 +54,7 @@ def test_a_rectangle_without_depth_under_it_scores_lowest(evaluator):
     assert scores[0] == NO_DEPTH_SCORE and scores[1] != NO_DEPTH_SCORE
 
 
+@pytest.mark.slow
 def test_weight_file_round_trip_and_threshold(evaluator, saved):
     assert is_cnn_file(saved)
     loaded = load(saved)
@@ -105,6 +108,7 @@ def test_truncated_empty_and_missing_files_are_refused(saved, tmp_path):
     assert torch.load(saved, weights_only=True)["format"] == FORMAT
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agent", ["global", "cascade", "pyramid-3"])
 def test_the_grid_agents_search_with_a_cnn_weight_file(saved, agent):
     result = make(agent, evaluator=str(saved)).search(observation())

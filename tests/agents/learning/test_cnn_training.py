@@ -114,6 +114,7 @@ def test_stored_crops_are_the_evaluators_crops_quantised(datasets):
     assert set(data.trials["object"]) == {"block_x", "block_y"}
 
 
+@pytest.mark.slow
 def test_training_learns_the_rule_calibrates_and_reports(datasets, tmp_path):
     train, test = datasets
     out = tmp_path / "cnn.pt"

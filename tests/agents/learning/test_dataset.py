@@ -282,6 +282,7 @@ def test_a_bad_objects_item_is_named(tmp_path):
                                out=tmp_path / "bad"))
 
 
+@pytest.mark.slow
 def test_no_test_or_generated_object_lands_in_a_default_run_shard(tmp_path):
     # Every kind of scene, both looks, the default objects: each object a single scene
     # shows, and each one a clutter env may draw, is a training object.

@@ -43,6 +43,7 @@ def objects():
     return {seed: load_object(f"gen:{seed}") for seed in SEEDS}
 
 
+@pytest.mark.slow
 def test_same_seed_same_bytes_in_another_process():
     script = ("import sys; sys.path.insert(0, 'tests/grasp_env/objects'); "
               "from test_generated import digest; from grasp_env.objects.generated import "
@@ -58,6 +59,7 @@ def test_same_seed_same_bytes_in_another_process():
     assert mesh.is_watertight  # every piece closed
 
 
+@pytest.mark.slow
 def test_variety_sizes_masses_and_grasps(objects):
     families = [family_of(seed) for seed in SEEDS]
     assert len(set(families)) >= 8 and set(families) <= set(FAMILIES)
@@ -73,6 +75,7 @@ def test_variety_sizes_masses_and_grasps(objects):
     assert len({round(model.mass, 9) for model in objects.values()}) > 40
 
 
+@pytest.mark.slow
 def test_concave_families_are_made_of_several_pieces(objects):
     for seed, model in objects.items():
         family = family_of(seed)
