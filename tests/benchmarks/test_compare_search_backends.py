@@ -8,6 +8,8 @@ import pytest
 from agents import backends
 from benchmarks import compare_search
 
+pytestmark = pytest.mark.slow  # every test here takes seconds: the slow tier (-m slow)
+
 # The digest seals every field, the timings too, so it differs with them.
 TIMINGS = ("seconds", "agent_seconds", "digest")
 
