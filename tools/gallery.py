@@ -3,9 +3,17 @@
 Each tile is the Kinect's RGB frame of ``PyramidGrasp-v0`` cropped around the object,
 with ``randomize="none"`` on top and ``randomize="full"`` below it (the same seed, the
 k-th object's ``seed + k``; the randomized draws come first, so the object lies
-elsewhere), the object's name underneath::
+elsewhere), the object's name underneath (a generated object's family too), six to a
+row::
 
-    python tools/gallery.py [--out docs/gallery.png] [--seed 0]
+    python tools/gallery.py [--out docs/gallery.png] [--seed 0] [--objects NAME ...]
+
+``docs/gallery_generated.png`` shows the train range's own families, two of each::
+
+    python tools/gallery.py --out docs/gallery_generated.png --objects \
+        gen-train:11 gen-train:67 gen-train:0 gen-train:20 gen-train:3 gen-train:22 \
+        gen-train:8 gen-train:24 gen-train:12 gen-train:27 gen-train:2 gen-train:33 \
+        gen-train:1 gen-train:57
 """
 
 from __future__ import annotations
@@ -20,7 +28,8 @@ from tqdm import tqdm
 from grasp_env.cli import parse
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.files import write_atomically
-from grasp_env.objects import PAPER_OBJECTS
+from grasp_env.objects import PAPER_OBJECTS, resolve_objects
+from grasp_env.objects.generated import family_of, range_of, seed_of
 
 YCB_SHOWN = (
     "ycb:004_sugar_box",
@@ -43,6 +52,17 @@ class Config:
     """Where the image goes."""
     seed: int = 0
     """The first object's episode seed (the k-th object's is ``seed + k``)."""
+    objects: tuple[str, ...] = ()
+    """The objects shown (names, splits, gen: specs); default: the paper's six and six
+    YCB scans."""
+    per_row: int = 6
+    """Objects in a row."""
+
+    def check(self) -> None:
+        if self.objects:
+            resolve_objects(list(self.objects))  # ValueError naming a bad one
+        if not 1 <= self.per_row <= 20:
+            raise ValueError(f"--per-row must be 1-20, got {self.per_row}")
 
 
 def tile(rgb: np.ndarray, centre: tuple[int, int]) -> np.ndarray:
@@ -64,6 +84,8 @@ def column(name: str, seed: int) -> np.ndarray:
         tiles.append(tile(obs["rgb"], (round(cx), round(cy))))
     label = np.full((LABEL, TILE, 3), 255, np.uint8)
     text = name.removeprefix("ycb:")
+    if range_of(name) is not None:
+        text = f"{family_of(seed_of(name), range_of(name))} {text}"
     cv2.putText(label, text[:22], (3, 13), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1,
                 cv2.LINE_AA)  # fmt: skip
     return np.vstack([*tiles, label])
@@ -71,16 +93,19 @@ def column(name: str, seed: int) -> np.ndarray:
 
 def main(argv=None) -> Path:
     args = parse(Config, argv)
-    names = [*PAPER_OBJECTS, *YCB_SHOWN]
+    names = resolve_objects(list(args.objects)) if args.objects else [*PAPER_OBJECTS, *YCB_SHOWN]
     columns = [
         column(name, args.seed + k) for k, name in enumerate(tqdm(names, desc="gallery"))
     ]
+    blank = np.full_like(columns[0], 255)
+    columns += [blank] * (-len(columns) % args.per_row)  # the last row filled up
     gap = np.full((columns[0].shape[0], 2, 3), 255, np.uint8)
     rows = [
-        np.hstack([part for c in columns[i : i + 6] for part in (c, gap)][:-1])
-        for i in range(0, len(columns), 6)
+        np.hstack([part for c in columns[i : i + args.per_row] for part in (c, gap)][:-1])
+        for i in range(0, len(columns), args.per_row)
     ]
-    image = np.vstack([rows[0], np.full((4, rows[0].shape[1], 3), 255, np.uint8), rows[1]])
+    space = np.full((4, rows[0].shape[1], 3), 255, np.uint8)
+    image = np.vstack([part for row in rows for part in (row, space)][:-1])
     _, png = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
     path = write_atomically(args.out, png.tobytes())
     print(f"{path}: {image.shape[1]}x{image.shape[0]}")

@@ -1,12 +1,13 @@
 """Check generated objects: how long each takes to load and whether its reference grasp lifts it.
 
-For each seed of ``--objects`` (a ``gen:<a>..<b>`` spec, default ``gen:0..40``) the object
-is built from scratch (in-process cache cleared) and timed, then ``PyramidGrasp-v0`` with it
+For each seed of ``--objects`` (a ``gen:<a>..<b>`` or ``gen-train:<a>..<b>`` spec, default
+``gen:0..40``; with ``--families``, only the objects of those families) the object is built
+from scratch (in-process cache cleared) and timed, then ``PyramidGrasp-v0`` with it
 plays ``--episodes`` episodes (reset seeds 0, 1, ...), each one step on the env's first
 reference rectangle. Prints one line per object, then the lift rate (with its Wilson 95%
 interval), the rate per family and the load times (median, max)::
 
-    python tools/generated_objects.py [--objects gen:0..40] [--episodes 1]
+    python tools/generated_objects.py [--objects gen:0..40] [--episodes 1] [--families ...]
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from tqdm import tqdm
 from grasp_env.cli import parse
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.objects import catalogue, resolve_objects
-from grasp_env.objects.generated import family_of, seed_of
+from grasp_env.objects.generated import RANGES, family_of, range_of, seed_of
 
 
 @dataclass
@@ -29,15 +30,22 @@ class Config:
     """Load time and reference-grasp lift rate of generated objects."""
 
     objects: str = "gen:0..40"
-    """Generated objects, gen:<seed> or gen:<a>..<b>."""
+    """Generated objects, gen:<seed> or gen:<a>..<b> (gen-train: for the train range)."""
+    families: tuple[str, ...] = ()
+    """Only the objects of these families (default: every object)."""
     episodes: int = 1
     """Episodes per object (reset seeds 0 to episodes - 1)."""
 
     def check(self) -> None:
         names = resolve_objects(self.objects)
         if any(seed_of(name) is None for name in names):
-            raise ValueError(f"--objects must name generated objects (gen:...), got "
-                             f"{self.objects!r}")
+            raise ValueError(f"--objects must name generated objects (gen:..., "
+                             f"gen-train:...), got {self.objects!r}")
+        known = {family for seeds in RANGES for family in seeds.families}
+        unknown = sorted(set(self.families) - known)
+        if unknown:
+            raise ValueError(f"--families: unknown family {unknown[0]!r}; families: "
+                             f"{', '.join(sorted(known))}")
         if not 1 <= self.episodes <= 100:
             raise ValueError(f"--episodes must be 1-100, got {self.episodes}")
 
@@ -49,10 +57,20 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return centre - half, centre + half
 
 
+def family_name(name: str) -> str:
+    """The family of a generated object's name."""
+    return family_of(seed_of(name), range_of(name))
+
+
 def main(argv=None) -> dict:
     args = parse(Config, argv)
     loads, outcomes = [], defaultdict(list)
-    for name in tqdm(resolve_objects(args.objects), desc="generated objects"):
+    names = [name for name in resolve_objects(args.objects)
+             if not args.families or family_name(name) in args.families]
+    if not names:
+        raise SystemExit(f"--objects {args.objects} holds no object of --families "
+                         f"{' '.join(args.families)}")
+    for name in tqdm(names, desc="generated objects"):
         catalogue._load_catalogue.cache_clear()  # time the build itself
         start = time.perf_counter()
         catalogue.load_object(name)
@@ -64,9 +82,9 @@ def main(argv=None) -> dict:
             _, _, _, _, info = env.step(env.reference_rectangles()[0])
             results.append(info["failure"] or "lifted")
         env.close()
-        family = family_of(seed_of(name))
+        family = family_name(name)
         outcomes[family] += results
-        tqdm.write(f"{name:>8} {family:<10} load {loads[-1]:.2f} s  {' '.join(results)}")
+        tqdm.write(f"{name:>14} {family:<10} load {loads[-1]:.2f} s  {' '.join(results)}")
     n = sum(len(v) for v in outcomes.values())
     lifted = sum(v.count("lifted") for v in outcomes.values())
     low, high = wilson(lifted, n)
@@ -76,7 +94,8 @@ def main(argv=None) -> dict:
         print(f"  {family:<10} {results.count('lifted')}/{len(results)}")
     print(f"load time: median {np.median(loads):.2f} s, max {max(loads):.2f} s "
           f"({len(loads)} objects)")
-    return {"lifted": lifted, "episodes": n, "load_s": loads}
+    return {"lifted": lifted, "episodes": n, "load_s": loads,
+            "families": {family: results for family, results in outcomes.items()}}
 
 
 if __name__ == "__main__":

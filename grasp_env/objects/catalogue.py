@@ -14,8 +14,9 @@ and known-good vertical parallel-jaw grasps
   heights computed from the geometry.
 * ``"ycb:<name>"`` loads the textured scans prepared by ``tools/prepare_ycb.py``
   (``assets/objects/ycb``); their grasps are derived from the geometry.
-* ``"gen:<seed>"`` (any integer seed >= 0) builds a seeded procedural object
-  (:mod:`grasp_env.objects.generated`); it is a test object (:mod:`grasp_env.objects.splits`).
+* ``"gen:<seed>"`` (any integer seed >= 0) builds a seeded procedural test object,
+  ``"gen-train:<seed>"`` a training one (:mod:`grasp_env.objects.generated`, the splits in
+  :mod:`grasp_env.objects.splits`).
 * Any other string is a ``.obj/.stl/.ply`` path in metres, already in its
   resting pose (z up). Its mass is ``mass``, else ``density`` (default
   :data:`DEFAULT_DENSITY`) times its volume. An OBJ with an MTL naming an image renders
@@ -36,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from grasp_env.objects.generated import GENERATED_PREFIX, generate, seed_of
+from grasp_env.objects.generated import generate, range_of, seed_of
 from grasp_env.objects.grasp_hints import GraspHint, derive_grasps, footprint_of, grasps_at
 from grasp_env.objects.meshes import (
     DECOMPOSE_BUDGET,
@@ -125,8 +126,8 @@ def load_object(
 
     Parameters
     ----------
-    name_or_path : a name from :func:`list_objects`, ``"gen:<seed>"`` or a ``.obj/.stl/.ply``
-        file (metres).
+    name_or_path : a name from :func:`list_objects`, ``"gen:<seed>"``, ``"gen-train:<seed>"``
+        or a ``.obj/.stl/.ply`` file (metres).
     mass : total mass in kg; overrides everything else.
     density : kg/m^3, used with the object's volume when ``mass`` is not given.
         Catalogue objects default to their realistic mass, user meshes to
@@ -155,11 +156,12 @@ def load_object(
     name = os.fspath(name_or_path)
     if not name.strip():
         raise ObjectLoadError("object must name an object or a mesh file, got an empty string")
-    if name in PAPER_CATALOGUE or name.startswith((YCB_PREFIX, GENERATED_PREFIX)):
+    seeds = range_of(name)
+    if name in PAPER_CATALOGUE or name.startswith(YCB_PREFIX) or seeds is not None:
         if rgba is not None:
             raise ObjectLoadError(f"rgba is for user meshes; {name!r} has its own look")
-        if name.startswith(GENERATED_PREFIX):
-            name = f"{GENERATED_PREFIX}{seed_of(name)}"  # gen:007 is gen:7
+        if seeds is not None:
+            name = seeds.name(seed_of(name))  # gen:007 is gen:7
         return _load_catalogue(name, mass, density)
     path = Path(name).expanduser()
     if path.suffix.lower() not in (".obj", ".stl", ".ply") and not path.exists():
@@ -191,8 +193,8 @@ def _load_catalogue(name: str, mass: float | None, density: float | None) -> Obj
         hulls, visual, rgba, default_mass, hint_spots = build_paper_object(name)
         grasps = grasps_at(hulls, hint_spots)
         source = "builtin"
-    elif name.startswith(GENERATED_PREFIX):
-        made = generate(seed_of(name))
+    elif range_of(name) is not None:
+        made = generate(seed_of(name), range_of(name))
         hulls, visual, rgba, default_mass, grasps = (
             made.hulls, made.visual, made.rgba, made.mass, made.grasps)
         source = "generated"

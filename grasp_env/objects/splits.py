@@ -21,8 +21,10 @@ pitcher        --                                                      pitcher b
 clamp          --                                                      medium clamp
 =============  ======================================================  =======================
 
-Generated objects ``"gen:<seed>"`` (:mod:`grasp_env.objects.generated`) are test objects
-only: they never enter a training set. A mesh path is in no split.
+Generated objects (:mod:`grasp_env.objects.generated`) come in two ranges of seeds, told
+apart by their names: ``"gen:<seed>"`` are test objects only (they never enter a training
+set without ``--allow-test-objects``), ``"gen-train:<seed>"`` are training objects only (no
+test suite holds them). A mesh path is in no split.
 """
 
 from __future__ import annotations
@@ -33,11 +35,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from grasp_env.objects.catalogue import PAPER_OBJECTS, YCB_OBJECTS, YCB_PREFIX, list_objects
-from grasp_env.objects.generated import GENERATED_PREFIX, seed_of
+from grasp_env.objects.generated import GENERATED_PREFIX, TRAIN_PREFIX, range_of, seed_of
 from grasp_env.objects.meshes import MESH_SUFFIXES
 
 __all__ = [
     "GENERATED_PREFIX", "PAPER_OBJECTS", "SHAPE_CLASS", "SPLITS", "TEST_OBJECTS", "TRAIN_OBJECTS",
+    "TRAIN_PREFIX",
     "generated_seed", "resolve_objects", "split_members", "split_of",
 ]
 
@@ -93,10 +96,11 @@ TEST_OBJECTS = PAPER_OBJECTS + tuple(
     YCB_PREFIX + name for name in YCB_OBJECTS if name in _TEST_SCANS
 )
 """Objects held out of training (but the paper's six): 9 YCB scans; ``gen:*`` too."""
+# Generated objects (either range) are unlimited, so no split's member list holds them.
 
 SPLITS = ("train", "test", "paper", "ycb", "catalogue")
 MAX_GENERATED = 1_000_000  # seeds one gen:<a>..<b> range may name (each is a list entry)
-_GEN_RANGE = re.compile(r"gen:([0-9]+)\.\.([0-9]+)")
+_SEED_SPAN = re.compile(r"([0-9]+)\.\.([0-9]+)")  # after a range's prefix: gen:<a>..<b>
 
 
 def split_members(split: str) -> tuple[str, ...]:
@@ -114,9 +118,10 @@ def split_members(split: str) -> tuple[str, ...]:
 
 
 def generated_seed(name: str) -> int | None:
-    """The seed of a ``"gen:<seed>"`` name, None for any other name.
+    """The seed of a generated object's name (``"gen:<seed>"`` or ``"gen-train:<seed>"``),
+    None for any other name.
 
-    Raises ValueError for a ``gen:`` name whose seed is not an integer >= 0.
+    Raises ValueError for such a name whose seed is not an integer >= 0.
     """
     return seed_of(name)
 
@@ -126,8 +131,9 @@ def resolve_objects(spec: str | Sequence[str]) -> list[str]:
 
     ``spec`` is a string or a sequence of strings, each a split name of :data:`SPLITS`
     (``"train"``, ``"test"``, ``"paper"``, ``"ycb"``, ``"catalogue"``), ``"gen:<seed>"``,
-    ``"gen:<a>..<b>"`` (seeds a to b - 1), a catalogue name (:func:`list_objects`) or the
-    path of a ``.obj/.stl/.ply`` mesh file (kept as given).
+    ``"gen:<a>..<b>"`` (seeds a to b - 1), the same with ``gen-train:`` (the generated
+    training objects), a catalogue name (:func:`list_objects`) or the path of a
+    ``.obj/.stl/.ply`` mesh file (kept as given).
 
     Raises
     ------
@@ -155,21 +161,25 @@ def resolve_objects(spec: str | Sequence[str]) -> list[str]:
 def _resolve_item(item: str, known: set[str]) -> list[str]:
     if item in SPLITS:
         return list(split_members(item))
-    if item.startswith(GENERATED_PREFIX):
-        span = _GEN_RANGE.fullmatch(item)
+    seeds = range_of(item)
+    if seeds is not None:
+        prefix = seeds.prefix
+        span = _SEED_SPAN.fullmatch(item[len(prefix):])
         if span is not None:
             first, stop = int(span.group(1)), int(span.group(2))
             if stop <= first:
-                raise ValueError(f"objects: {item!r} names no seed (write gen:<a>..<b>, a < b)")
+                raise ValueError(f"objects: {item!r} names no seed (write {prefix}<a>..<b>, "
+                                 "a < b)")
             if stop - first > MAX_GENERATED:
                 raise ValueError(f"objects: {item!r} names {stop - first} seeds; at most "
                                  f"{MAX_GENERATED} in one range")
-            return [f"{GENERATED_PREFIX}{seed}" for seed in range(first, stop)]
+            return [seeds.name(seed) for seed in range(first, stop)]
         try:
             seed = generated_seed(item)
         except ValueError as error:
-            raise ValueError(f"objects: {error} (or gen:<a>..<b> for seeds a to b - 1)") from None
-        return [f"{GENERATED_PREFIX}{seed}"]
+            raise ValueError(f"objects: {error} (or {prefix}<a>..<b> for seeds a to b - 1)"
+                             ) from None
+        return [seeds.name(seed)]
     if item in known:
         return [item]
     path = Path(item).expanduser()
@@ -179,15 +189,16 @@ def _resolve_item(item: str, known: set[str]) -> list[str]:
         return [item]
     raise ValueError(
         f"objects: unknown object {item!r}; give a split ({', '.join(SPLITS)}), gen:<seed>, "
-        f"gen:<a>..<b>, a catalogue name (grasp_env.list_objects()) or a "
+        f"gen:<a>..<b> ({TRAIN_PREFIX} for training objects), a catalogue name "
+        f"(grasp_env.list_objects()) or a "
         f"{'/'.join(MESH_SUFFIXES)} path"
     )
 
 
 def split_of(name: str) -> set[str]:
     """The splits ``name`` belongs to: ``{"train"}`` or ``{"test"}`` for a YCB scan,
-    ``{"train", "test", "paper"}`` for the paper's six, ``{"test"}`` for ``"gen:<seed>"``
-    and the empty set for a mesh path (in no split).
+    ``{"train", "test", "paper"}`` for the paper's six, ``{"test"}`` for ``"gen:<seed>"``,
+    ``{"train"}`` for ``"gen-train:<seed>"`` and the empty set for a mesh path (in no split).
 
     Raises ValueError for a name that is no object (a split name included).
     """
@@ -196,11 +207,12 @@ def split_of(name: str) -> set[str]:
     if name in PAPER_OBJECTS:
         return {"train", "test", "paper"}
     if generated_seed(name) is not None:
-        return {"test"}
+        return {range_of(name).split}
     if name in TRAIN_OBJECTS:
         return {"train"}
     if name in TEST_OBJECTS:
         return {"test"}
     if Path(name).suffix.lower() in MESH_SUFFIXES:
         return set()
-    raise ValueError(f"split_of: {name!r} is not a catalogue name, gen:<seed> or mesh path")
+    raise ValueError(f"split_of: {name!r} is not a catalogue name, gen:<seed>, "
+                     f"{TRAIN_PREFIX}<seed> or mesh path")

@@ -3,7 +3,8 @@
 import pytest
 
 from benchmarks import protocol
-from grasp_env.objects.splits import PAPER_OBJECTS, TRAIN_OBJECTS, resolve_objects
+from grasp_env.objects.generated import TEST_RANGE, range_of
+from grasp_env.objects.splits import PAPER_OBJECTS, TRAIN_OBJECTS, resolve_objects, split_of
 
 
 def test_the_suites_of_v1():
@@ -38,3 +39,15 @@ def test_unknown_suites_are_named():
     assert protocol.suite_names(["pile", "paper", "pile"]) == ["pile", "paper"]
     with pytest.raises(ValueError, match="unknown suite 'kitchen'"):
         protocol.suite_names(["kitchen"])
+
+
+def test_no_suite_holds_a_training_only_object():
+    # Neither a train-split scan nor the generated train range (gen-train:<seed>): every
+    # object a suite runs is a test object, or one of the paper's six (in both splits).
+    for name, parts in protocol.SUITES.items():
+        for part in parts:
+            for obj in resolve_objects(list(part.objects)):
+                assert "test" in split_of(obj), (name, part.name, obj)
+                assert range_of(obj) in (None, TEST_RANGE), (name, part.name, obj)
+    # v1's generated objects, unchanged
+    assert resolve_objects(protocol.GENERATED) == [f"gen:{seed}" for seed in range(6)]

@@ -265,24 +265,41 @@ def test_test_and_generated_objects_are_refused_unless_allowed(tmp_path, objects
     assert allowed.record()["allow_test_objects"] is True
 
 
+def test_generated_training_objects_need_no_flag_but_test_range_ones_do(tmp_path):
+    train = DatasetConfig(scenes=1, trials_per_scene=1, objects=("gen-train:0..50",),
+                          out=tmp_path / "train")
+    train.check()
+    assert train.object_names == tuple(f"gen-train:{seed}" for seed in range(50))
+    assert train.object_files == {}  # made from the code, not a file
+    mixed = DatasetConfig(scenes=1, trials_per_scene=1, out=tmp_path / "mixed",
+                          objects=("gen-train:0..50", "gen:7"))
+    with pytest.raises(ValueError, match=r"gen:7.*--allow-test-objects"):
+        mixed.check()
+
+
 def test_a_bad_objects_item_is_named(tmp_path):
     with pytest.raises(ValueError, match="--objects.*no_such_split"):
         generate(DatasetConfig(scenes=1, trials_per_scene=1, objects=("train", "no_such_split"),
                                out=tmp_path / "bad"))
 
 
-def test_no_test_or_generated_object_lands_in_a_default_run_shard(tmp_path):
-    # Every kind of scene, both looks, the default objects: each object a single scene
-    # shows, and each one a clutter env may draw, is a training object.
+@pytest.mark.parametrize("objects", [("train",), ("gen-train:0..3", "train")])
+def test_no_test_or_generated_test_object_lands_in_a_training_run_shard(tmp_path, objects):
+    # Every kind of scene, both looks, the default objects or generated training objects
+    # (gen-train:, no --allow-test-objects needed) with them: each object a single scene
+    # shows, and each one a clutter env may draw, is a training object; no test-split scan
+    # and no test-range gen: object.
     config = DatasetConfig(scenes=4, trials_per_scene=4, out=tmp_path / "default",
                            scene="mix", randomize="mix", clutter_objects=3, cornell=False,
-                           scenes_per_shard=2)
+                           scenes_per_shard=2, objects=objects)
     generate(config)
     data = shards.load_dataset(config.out)
     named = {name for name in data["object"] if name}
     assert named and all("train" in split_of(name) for name in named)
     assert not named & (set(TEST_OBJECTS) - set(TRAIN_OBJECTS))
     assert not any(name.startswith("gen:") for name in named)
+    if objects[0].startswith("gen-train:"):  # single scenes 0 and 2 show gen-train:0 and 1
+        assert {"gen-train:0", "gen-train:1"} <= named
     assert set(data["scene"]) == {"single", "pile", "packed"}
     assert all("train" in split_of(name) for name in shards.read_meta(config.out)["objects"])
     from agents.learning.dataset import _ENVS

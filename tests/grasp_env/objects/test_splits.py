@@ -38,10 +38,11 @@ def test_split_of():
     assert split_of("ycb:024_bowl") == {"test"}
     assert split_of("ycb:037_scissors") == {"train"}
     assert split_of("gen:17") == {"test"}
+    assert split_of("gen-train:17") == {"train"}  # the generated training range
     assert split_of("my/mesh.obj") == set()
     for name in list_objects():
         assert split_of(name)
-    for bad in ("train", "nonsense", "gen:-1", "gen:x", "ycb:999_nothing", 3):
+    for bad in ("train", "nonsense", "gen:-1", "gen:x", "gen-train:x", "ycb:999_nothing", 3):
         with pytest.raises(ValueError):
             split_of(bad)
 
@@ -54,6 +55,8 @@ def test_resolve_splits_names_and_generated():
     assert resolve_objects("catalogue") == list_objects()
     assert resolve_objects("gen:17") == ["gen:17"]
     assert resolve_objects("gen:3..6") == ["gen:3", "gen:4", "gen:5"]
+    assert resolve_objects("gen-train:3..5") == ["gen-train:3", "gen-train:4"]
+    assert resolve_objects(["gen:3", "gen-train:03"]) == ["gen:3", "gen-train:3"]
     # In order, each once.
     assert resolve_objects(["scissors", "paper", "gen:0..2", "gen:1"]) == (
         ["scissors"] + [n for n in PAPER_OBJECTS if n != "scissors"] + ["gen:0", "gen:1"])
@@ -71,6 +74,8 @@ def test_resolve_mesh_paths(tmp_path):
     ("tain", "'tain'"), (["paper", "gen:5..5"], "gen:5..5"), ("gen:-3", "gen:-3"),
     ("gen:1.5", "gen:1.5"), ([], "at least one"), ([""], "''"), ([None], "None"),
     (5, "5"), ("ycb:000_nothing", "ycb:000_nothing"), ("gen:0..100000000000", "at most"),
+    ("gen-train:4..2", "gen-train:<a>..<b>"), ("gen-train:y", "gen-train:y"),
+    ("gen-train:0..100000000000", "at most"), ("gen_train:3", "gen-train:"),
 ])
 def test_resolve_refuses_naming_the_item(bad, named):
     with pytest.raises(ValueError, match=named.replace(".", r"\.")):
@@ -79,6 +84,7 @@ def test_resolve_refuses_naming_the_item(bad, named):
 
 def test_generated_seed():
     assert splits.generated_seed("gen:0") == 0
+    assert splits.generated_seed("gen-train:12") == 12
     assert splits.generated_seed("comb") is None
     with pytest.raises(ValueError, match="gen:abc"):
         splits.generated_seed("gen:abc")
