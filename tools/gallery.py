@@ -10,7 +10,7 @@ row::
 
 ``docs/gallery_generated.png`` shows the train range's own families, two of each::
 
-    python tools/gallery.py --out docs/gallery_generated.png --objects \
+    python tools/gallery.py --out docs/gallery_generated.png --per-row 7 --objects \
         gen-train:11 gen-train:67 gen-train:0 gen-train:20 gen-train:3 gen-train:22 \
         gen-train:8 gen-train:24 gen-train:12 gen-train:27 gen-train:2 gen-train:33 \
         gen-train:1 gen-train:57

@@ -114,8 +114,9 @@ class DatasetConfig:
     catalogue names or mesh paths (grasp_env.objects.splits.resolve_objects). Single scenes
     take them in turn; clutter scenes draw theirs from them."""
     allow_test_objects: bool = False
-    """Let test-split and generated (gen:*) objects in: a training set must never hold them
-    (meta.json records the choice)."""
+    """Let test-split and test-range generated (gen:*) objects in: a training set must never
+    hold them (meta.json records the choice). Generated training objects (gen-train:*) need
+    no flag."""
     scene: Literal["single", "pile", "packed", "mix"] = "single"
     """single: one object (PyramidGrasp-v0); pile or packed: clutter (PyramidGraspClutter-v0);
     mix: single, pile, single, packed, single, single in turn."""

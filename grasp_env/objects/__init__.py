@@ -5,7 +5,9 @@
 * :mod:`~grasp_env.objects.meshes`: mesh files, validation, convex decomposition;
 * :mod:`~grasp_env.objects.grasp_hints`: known-good grasps from the geometry;
 * :mod:`~grasp_env.objects.visuals`: how objects look (visual meshes, materials, textures);
-* :mod:`~grasp_env.objects.generated`: seeded procedural objects ``"gen:<seed>"``;
+* :mod:`~grasp_env.objects.generated`: seeded procedural objects, ``"gen:<seed>"`` to test
+  and ``"gen-train:<seed>"`` to train on (their shapes in
+  :mod:`~grasp_env.objects.generated_families`);
 * :mod:`~grasp_env.objects.splits`: the train / test split and object specs
   (:func:`resolve_objects`, :func:`split_of`).
 """

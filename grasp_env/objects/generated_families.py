@@ -194,11 +194,14 @@ def _loop_handle(rng, r_low, r_high, low, high):
 
 
 def _cup(rng, grip):
-    """A thin-walled cup (2.5-4 mm), flaring towards the top, half of them with a handle."""
-    del grip  # held across its top or by its wall, whatever its diameter
-    base_r = rng.uniform(0.025, 0.045)
+    """A thin-walled cup (2.5-4 mm), flaring towards the top, half of them with a handle.
+
+    Its top is wider than ``grip``, so the jaws hold it by the wall: across a narrower
+    one's top the grasp script's depth reading falls inside it, and the palm meets the rim.
+    """
     height = rng.uniform(0.06, 0.12)
     flare = rng.uniform(0.0, min(0.02, 0.3 * height))  # at most 17 deg: the pads get in
+    base_r = rng.uniform(max(0.025, grip / 2 + 0.004 - flare), 0.045)
     wall = rng.uniform(0.0025, 0.004)
     sections = int(rng.choice([20, 24]))
     pieces = [frustum_z(0.0, 0.004, base_r, base_r, sections)]
@@ -326,11 +329,15 @@ def _long_tool(rng, grip):
         return [handle, head], ["main", "second"]
     bend = np.deg2rad(rng.uniform(20.0, 70.0)) * rng.choice([-1.0, 1.0])
     first = length * rng.uniform(0.4, 0.6)
-    knee = np.array([first, 0.0, radius])
-    end = knee + (length - first) * np.array([np.cos(bend), np.sin(bend), 0.0])
-    return [_rod([0.0, 0.0, radius], knee, radius, sections),
-            _rod(knee, end, radius * rng.uniform(0.6, 1.0), sections),
-            frustum_z(0.0, 2 * radius, radius, radius, sections) + knee - [0, 0, radius]], [
+    knee = np.array([first, 0.0])
+    end = knee + (length - first) * np.array([np.cos(bend), np.sin(bend)])
+    thin = radius * rng.uniform(0.6, 1.0)
+    # Both arms lie flat on the table (their prisms' bottom faces at z = 0): a gap under
+    # one leaves no flat face to rest on, and the tool would stand on its end.
+    lift, thin_lift = (r * np.cos(np.pi / sections) for r in (radius, thin))
+    return [_rod([0.0, 0.0, lift], [*knee, lift], radius, sections),
+            _rod([*knee, thin_lift], [*end, thin_lift], thin, sections),
+            frustum_z(0.0, 2 * radius, radius, radius, sections) + [*knee, 0.0]], [
         "main", "second", "main"]
 
 
