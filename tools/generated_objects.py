@@ -1,13 +1,15 @@
 """Check generated objects: how long each takes to load and whether its reference grasp lifts it.
 
 For each seed of ``--objects`` (a ``gen:<a>..<b>`` or ``gen-train:<a>..<b>`` spec, default
-``gen:0..40``; with ``--families``, only the objects of those families) the object is built
+``gen:0..40``; with ``--families``, only the objects of those families, with
+``--per-family K`` only the first K of each) the object is built
 from scratch (in-process cache cleared) and timed, then ``PyramidGrasp-v0`` with it
 plays ``--episodes`` episodes (reset seeds 0, 1, ...), each one step on the env's first
 reference rectangle. Prints one line per object, then the lift rate (with its Wilson 95%
 interval), the rate per family and the load times (median, max)::
 
     python tools/generated_objects.py [--objects gen:0..40] [--episodes 1] [--families ...]
+        [--per-family K]
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ class Config:
     """Generated objects, gen:<seed> or gen:<a>..<b> (gen-train: for the train range)."""
     families: tuple[str, ...] = ()
     """Only the objects of these families (default: every object)."""
+    per_family: int = 0
+    """At most this many objects of each family, the first ones (0: all)."""
     episodes: int = 1
     """Episodes per object (reset seeds 0 to episodes - 1)."""
 
@@ -46,6 +50,8 @@ class Config:
         if unknown:
             raise ValueError(f"--families: unknown family {unknown[0]!r}; families: "
                              f"{', '.join(sorted(known))}")
+        if not 0 <= self.per_family <= 100_000:
+            raise ValueError(f"--per-family must be 0-100000, got {self.per_family}")
         if not 1 <= self.episodes <= 100:
             raise ValueError(f"--episodes must be 1-100, got {self.episodes}")
 
@@ -65,8 +71,15 @@ def family_name(name: str) -> str:
 def main(argv=None) -> dict:
     args = parse(Config, argv)
     loads, outcomes = [], defaultdict(list)
-    names = [name for name in resolve_objects(args.objects)
-             if not args.families or family_name(name) in args.families]
+    names, taken = [], defaultdict(int)
+    for name in resolve_objects(args.objects):
+        family = family_name(name)
+        if args.families and family not in args.families:
+            continue
+        if args.per_family and taken[family] >= args.per_family:
+            continue
+        taken[family] += 1
+        names.append(name)
     if not names:
         raise SystemExit(f"--objects {args.objects} holds no object of --families "
                          f"{' '.join(args.families)}")

@@ -127,3 +127,19 @@ def test_reference_grasp_lifts_a_train_only_family(family):
     _, _, terminated, _, info = env.step(env.unwrapped.reference_rectangles()[0])
     env.close()
     assert terminated and info["success"], info["failure"]
+
+
+def test_the_check_tool_picks_families(monkeypatch, capsys):
+    # tools/generated_objects.py: --families and --per-family pick the objects it checks.
+    from pathlib import Path
+
+    monkeypatch.syspath_prepend(str(Path(__file__).parents[3] / "tools"))
+    import generated_objects
+
+    result = generated_objects.main(["--objects", "gen-train:0..60", "--families", "cluster",
+                                     "--per-family", "1"])
+    assert list(result["families"]) == ["cluster"] and result["episodes"] == 1
+    printed = capsys.readouterr()
+    assert "gen-train:1 cluster" in printed.out + printed.err  # the first cluster, seed 1
+    with pytest.raises(SystemExit):
+        generated_objects.main(["--objects", "gen-train:0..5", "--families", "teapot"])
