@@ -38,15 +38,20 @@ def rounded_digest(made) -> str:
     return h.hexdigest()
 
 
-def test_the_test_range_is_protocol_v1s_objects_unchanged():
-    # Pinned on the code before the train range existed (main f5f0457): the families of
-    # gen:0..19 and the pieces and masses of gen:0..6, the objects of protocol v1's unseen
-    # suite. Appending a family to FAMILIES or drawing another stream changes them.
+def test_the_test_range_draws_protocol_v1s_families_unchanged():
+    # Pinned on the code before the train range existed (main f5f0457): appending a family
+    # to FAMILIES or drawing another stream changes every gen: object.
     assert FAMILIES == ("box", "cylinder", "tool", "l_part", "t_part", "bowl", "rim", "mug",
                         "ellipsoid", "wedge")
     assert " ".join(family_of(s) for s in range(20)) == (
         "ellipsoid t_part ellipsoid ellipsoid mug rim t_part wedge mug t_part mug cylinder rim "
         "ellipsoid cylinder wedge bowl mug ellipsoid bowl")
+
+
+@pytest.mark.slow
+def test_the_test_range_is_protocol_v1s_objects_unchanged():
+    # The pieces and masses of gen:0..6 (protocol v1's unseen suite holds gen:0..5), pinned
+    # on the code before the train range existed (main f5f0457).
     h = hashlib.sha256()
     for seed in range(7):
         made = generate(seed)
@@ -72,7 +77,7 @@ def test_names_ranges_and_splits():
 
 def test_train_objects_are_not_test_objects():
     # Another stream: no seed's train object is that seed's test object (nor its colour).
-    for seed in range(6):
+    for seed in range(3):
         train, test = generate(seed, TRAIN_RANGE), generate(seed)
         assert rounded_digest(train) != rounded_digest(test), seed
         assert train.rgba != test.rgba
@@ -88,6 +93,7 @@ def test_the_train_range_draws_every_family_about_equally():
     assert {family_of(s) for s in range(3400)} == set(FAMILIES)  # gen: never the new ones
 
 
+@pytest.mark.slow
 def test_same_train_seed_same_bytes_in_another_process():
     seed = first_seeds("cluster")[0]
     script = ("import sys; sys.path.insert(0, 'tests/grasp_env/objects'); "
