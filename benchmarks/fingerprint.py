@@ -99,6 +99,15 @@ def object_digest(name: str) -> str | None:
     return _digest_files([(_relative(f, base), f) for f in mesh_files(path)])
 
 
+def object_collision(name: str) -> str | None:
+    """How a mesh-path object's collision pieces were made and their digest
+    (:attr:`~grasp_env.objects.catalogue.ObjectModel.collision`, loading it: a decomposition
+    cached on disk is read, not redone); None for a catalogue or generated object."""
+    if object_digest(name) is None:
+        return None
+    return grasp_env.load_object(name).collision
+
+
 def _relative(path: Path, base: Path) -> str:
     try:
         return path.relative_to(base).as_posix()

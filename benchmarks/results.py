@@ -74,7 +74,8 @@ CONFIG = {
                        "every weight file among them"),
     "fingerprint": Field("object", "code: SHA-256 of the packages, assets and run rules; "
                          "objects: {mesh path: SHA-256 of it and the files it names}; agents: "
-                         "{plug-in spec: SHA-256 of its sources}; over every object and agent "
+                         "{plug-in spec: SHA-256 of its sources}; collision: {mesh path: "
+                         "'method:digest' of its collision pieces}; over every object and agent "
                          "this file has runs of"),
     "versions": Field("object", "python, the C library, the OpenGL renderer (Mesa, "
                       "llvmpipe) and the packages results depend on "
@@ -88,6 +89,8 @@ INVOCATION = {
     "started": Field("str", "UTC start time, ISO 8601"),
     "machine": Field("str", "architecture, CPU count and platform"),
     "threads": Field("object", "the search thread settings (agents.threads)"),
+    "cpu": Field("object", "the CPU's model and flags, and the SIMD pins in force (pinned: "
+                 "whether the renderer ran at the pinned level; grasp_env._cpu)"),
 }
 RECORD = {
     "scene": Field("scene", "single, pile or packed (the file's config.scene)"),
@@ -307,8 +310,9 @@ def check_resumable(previous: dict, config: dict, source: str) -> dict:
         raise ValueError(f"{source} was recorded under other versions: {', '.join(changed)}; "
                          "use another --out (or the versions of constraints.txt)")
     merged = {}
-    for part, what in (("objects", "the object"), ("agents", "the plug-in agent")):
-        before, now = old["fingerprint"].get(part, {}), config["fingerprint"][part]
+    for part, what in (("objects", "the object"), ("agents", "the plug-in agent"),
+                       ("collision", "the object (collision pieces)")):
+        before, now = old["fingerprint"].get(part, {}), config["fingerprint"].get(part, {})
         for name in before.keys() & now.keys():
             if before[name] != now[name]:
                 raise ValueError(f"{source} has runs of {what} {name!r} made from other files "
@@ -321,6 +325,7 @@ def invocation(module: str, argv: list[str] | None = None) -> dict:
     """This command's :data:`INVOCATION` entry: the process's own command line, or, for a
     call from Python with ``argv``, ``python -m module argv...``."""
     from agents.threads import thread_settings
+    from grasp_env._cpu import cpu_record
 
     commit, dirty = _git_state()
     if argv is None:
@@ -330,7 +335,7 @@ def invocation(module: str, argv: list[str] | None = None) -> dict:
     return {"command": shlex.join(command), "cwd": os.getcwd(), "git_commit": commit,
             "git_dirty": dirty, "started": datetime.now(UTC).isoformat(timespec="seconds"),
             "machine": f"{platform.machine()}, {os.cpu_count()} cpus, {platform.platform()}",
-            "threads": thread_settings()}
+            "threads": thread_settings(), "cpu": cpu_record()}
 
 
 def _git_state() -> tuple[str | None, bool | None]:

@@ -23,7 +23,13 @@ from pathlib import Path
 from agents.backends import run_tasks
 from benchmarks import clutter_rounds, single_object
 from benchmarks.agent_specs import build_agents, evaluator_record, parse_agent_spec
-from benchmarks.fingerprint import agent_digest, code_fingerprint, object_digest, package_versions
+from benchmarks.fingerprint import (
+    agent_digest,
+    code_fingerprint,
+    object_collision,
+    object_digest,
+    package_versions,
+)
 from benchmarks.results import SCHEMA_VERSION, check_resumable, invocation, load, record_key
 from grasp_env.files import exclusive_lock, write_atomically
 
@@ -108,7 +114,8 @@ def config_record(cfg) -> dict:
         "evaluator": evaluator_record(cfg.evaluator),
         "fingerprint": {"code": code_fingerprint(),
                         "objects": {k: v for k, v in objects.items() if v},
-                        "agents": {k: v for k, v in agents.items() if v}},
+                        "agents": {k: v for k, v in agents.items() if v},
+                        "collision": {o: c for o in objects if (c := object_collision(o))}},
         "versions": package_versions(),
     }
 

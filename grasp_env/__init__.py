@@ -12,6 +12,7 @@ the numpy-only geometry (:mod:`grasp_env.geometry`) imports without them::
 The names below are importable from the package top; each loads its module on first use.
 """
 
+from grasp_env import _cpu  # noqa: F401, I001  (pins the renderer before any GL context)
 from grasp_env import _gl  # noqa: F401, I001  (must run before mujoco is imported)
 
 import importlib

@@ -129,7 +129,8 @@ SLOW_TESTS = {
     ),
     "grasp_env/objects/test_large_meshes.py": (
         "test_500k_face_torus_is_simplified_and_loads_in_bounded_time",
-        "test_open_box_falls_back_to_a_coarse_decomposition_within_its_budget",
+        "test_a_concave_mesh_gives_the_same_pieces_quietly_and_under_load",
+        "test_the_method_and_the_pieces_digest_are_on_the_model",
         "test_second_load_uses_the_disk_cache_and_settings_change_the_key",
     ),
     "grasp_env/objects/test_visuals.py": (

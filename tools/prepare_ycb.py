@@ -131,12 +131,14 @@ def prepare_object(name: str, source: Path, target: Path, mass: float, force: bo
         hulls = load_hulls(target / "hulls.npz")
     else:
         start = time.perf_counter()
-        hulls = convex_pieces(
+        hulls, _ = convex_pieces(  # the shipped pieces: the mesh as it is, no time limit
             mesh,
             threshold=THRESHOLD,
             max_hulls=MAX_HULLS,
             convex_ratio=CONVEX_RATIO,
+            max_faces=None,
             use_cache=False,
+            limit=None,
         )
         seconds = time.perf_counter() - start
     image = cv2.cvtColor(cv2.imread(str(source / name / "texture_map.png")), cv2.COLOR_BGR2RGB)

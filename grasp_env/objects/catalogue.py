@@ -39,7 +39,7 @@ import shapely
 from grasp_env.objects.generated import GENERATED_PREFIX, generate, seed_of
 from grasp_env.objects.grasp_hints import GraspHint, derive_grasps, footprint_of, grasps_at
 from grasp_env.objects.meshes import (
-    DECOMPOSE_BUDGET,
+    DECOMPOSE_METHODS,
     ObjectLoadError,
     convex_pieces,
     flatten_base,
@@ -47,6 +47,7 @@ from grasp_env.objects.meshes import (
     load_hulls,
     load_mesh_file,
     open_volume,
+    pieces_digest,
     total_volume,
 )
 from grasp_env.objects.paper import PAPER_CATALOGUE, build_paper_object
@@ -107,6 +108,10 @@ class ObjectModel:
     """The object's overall colour (a flat stand-in for its look; collision geoms use it)."""
     grasps: tuple[GraspHint, ...]
     source: str
+    collision: str = ""
+    """How the collision pieces were made and their digest, ``"<method>:<sha256[:16]>"``:
+    ``builtin``, ``generated``, ``ycb`` (the shipped hull file), or for a user mesh
+    ``convex`` (its own hull), ``full``/``coarse`` (CoACD) or ``hull``."""
 
 
 def list_objects() -> list[str]:
@@ -120,6 +125,7 @@ def load_object(
     mass: float | None = None,
     density: float | None = None,
     rgba: tuple[float, float, float, float] | None = None,
+    decompose: str = "full",
 ) -> ObjectModel:
     """Load a catalogue object by name or a user mesh by path.
 
@@ -133,17 +139,21 @@ def load_object(
         :data:`DEFAULT_DENSITY`.
     rgba : colour of a user mesh without a texture (4 values in [0, 1]); default: one
         fixed by its path. Catalogue objects and textured meshes have their own look.
+    decompose : how a concave user mesh becomes collision pieces: ``"full"`` (CoACD),
+        ``"coarse"`` (CoACD with coarser settings, faster) or ``"hull"`` (its convex hull,
+        concavities filled); see :func:`~grasp_env.objects.meshes.decompose`.
 
     A user mesh of more than :data:`~grasp_env.objects.meshes.MAX_FACES` faces is
-    simplified; its decomposition gets :data:`~grasp_env.objects.meshes.DECOMPOSE_BUDGET`
-    seconds before coarser fallbacks (:func:`~grasp_env.objects.meshes.decompose`), each
-    announced by a warning. Results are cached in-process (a changed file is reloaded) and
-    decompositions on disk; arrays are read-only.
+    simplified. Its decomposition is bounded by work, not time, so it is the same at any
+    load; one still running after :data:`~grasp_env.objects.meshes.DECOMPOSE_LIMIT` seconds
+    fails the load (naming the other ``decompose`` methods). Results are cached in-process
+    (a changed file is reloaded) and decompositions on disk; arrays are read-only.
 
     Raises
     ------
     ObjectLoadError
-        Unknown name, missing/unreadable/degenerate file, a bad mass, density or colour.
+        Unknown name, missing/unreadable/degenerate file, a bad mass, density, colour or
+        ``decompose``, a decomposition past its limit.
     """
     if not isinstance(name_or_path, str | os.PathLike):
         raise ObjectLoadError(f"object must be a name or a mesh path, got {name_or_path!r}")
@@ -152,12 +162,17 @@ def load_object(
             raise ObjectLoadError(f"{label} must be a positive number, got {value!r}")
     if rgba is not None:
         rgba = _check_rgba(rgba)
+    if decompose not in DECOMPOSE_METHODS:
+        raise ObjectLoadError(f"decompose must be one of {DECOMPOSE_METHODS}, got {decompose!r}")
     name = os.fspath(name_or_path)
     if not name.strip():
         raise ObjectLoadError("object must name an object or a mesh file, got an empty string")
     if name in PAPER_CATALOGUE or name.startswith((YCB_PREFIX, GENERATED_PREFIX)):
         if rgba is not None:
             raise ObjectLoadError(f"rgba is for user meshes; {name!r} has its own look")
+        if decompose != "full":
+            raise ObjectLoadError(f"decompose is for user meshes; {name!r} has its own "
+                                  "collision pieces")
         if name.startswith(GENERATED_PREFIX):
             name = f"{GENERATED_PREFIX}{seed_of(name)}"  # gen:007 is gen:7
         return _load_catalogue(name, mass, density)
@@ -173,7 +188,7 @@ def load_object(
     except OSError:
         raise ObjectLoadError(f"{path}: mesh file not found") from None
     return _load_user_mesh(
-        str(path.resolve()), stat.st_mtime_ns, stat.st_size, mass, density, rgba
+        str(path.resolve()), stat.st_mtime_ns, stat.st_size, mass, density, rgba, decompose
     )
 
 
@@ -201,21 +216,22 @@ def _load_catalogue(name: str, mass: float | None, density: float | None) -> Obj
         grasps = derive_grasps(hulls)
         source = "ycb"
     return _frozen_model(
-        name, hulls, visual, _choose_mass(hulls, default_mass, mass, density), rgba, grasps, source
+        name, hulls, visual, _choose_mass(hulls, default_mass, mass, density), rgba, grasps, source,
+        source,
     )
 
 
 @functools.lru_cache(maxsize=32)
 def _load_user_mesh(
-    path: str, mtime_ns: int, size: int, mass: float | None, density: float | None, rgba
+    path: str, mtime_ns: int, size: int, mass: float | None, density: float | None, rgba,
+    decompose: str = "full",
 ) -> ObjectModel:
     del mtime_ns, size  # part of the cache key only: a changed file is reloaded
     mesh = load_mesh_file(path)
     low, high = mesh.bounds
     shift = np.array([-(low[0] + high[0]) / 2, -(low[1] + high[1]) / 2, -low[2]])
     mesh.apply_translation(shift)
-    # Bounded: a mesh CoACD cannot split in time gets a coarser decomposition (with a warning).
-    pieces = convex_pieces(mesh, budget=DECOMPOSE_BUDGET, source=path)
+    pieces, method = convex_pieces(mesh, method=decompose, source=path)
     hulls = flatten_base(pieces, FLAT_BASE_TOLERANCE)
     if mass is None:
         mass = (density or DEFAULT_DENSITY) * _mesh_volume(mesh, path)
@@ -228,7 +244,7 @@ def _load_user_mesh(
         rgba = rgba or seeded_colour(geometry_hash(mesh))
         visual = VisualMesh(mesh.vertices, mesh.faces, Material(rgba=rgba))
     return _frozen_model(
-        Path(path).stem, hulls, (visual,), float(mass), rgba, derive_grasps(hulls), path
+        Path(path).stem, hulls, (visual,), float(mass), rgba, derive_grasps(hulls), path, method
     )
 
 
@@ -313,7 +329,7 @@ def _choose_mass(hulls, default_mass: float, mass: float | None, density: float 
     return default_mass
 
 
-def _frozen_model(name, hulls, visual, mass, rgba, grasps, source) -> ObjectModel:
+def _frozen_model(name, hulls, visual, mass, rgba, grasps, source, method) -> ObjectModel:
     def frozen(array, dtype):
         array = np.array(array, dtype=dtype)
         array.setflags(write=False)
@@ -330,5 +346,6 @@ def _frozen_model(name, hulls, visual, mass, rgba, grasps, source) -> ObjectMode
             for g in grasps
         ),
         source=source,
+        collision=f"{method}:{pieces_digest(hulls)}",
     )
 

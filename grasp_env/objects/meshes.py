@@ -7,13 +7,16 @@ Meshes over :data:`MAX_FACES` faces are simplified (quadric decimation, with a
 warning) as they are loaded, before anything that grows faster than linearly
 with their size (convex hulls, CoACD) sees them.
 
-Decompositions of non-convex meshes (CoACD) are slow, so they are cached on
-disk under ``$PYRAMID_GRASP_CACHE`` (default ``~/.cache/pyramid_grasp``),
-keyed by a hash of the mesh geometry and the decomposition settings, and
-written atomically so concurrent processes never read a half-written file.
-CoACD runs in a child process that is killed when its time budget runs out
-(CoACD itself has no timeout), with a progress bar after a few seconds; see
-:func:`decompose` for the coarser fallbacks.
+Decompositions of non-convex meshes (CoACD) are bounded by work, never by time, so the same
+mesh file gives the same pieces on any machine at any load: the mesh is simplified to a face
+count chosen from its own size (:func:`decompose_faces`), CoACD runs with every option fixed
+(:data:`COACD_OPTIONS`: its concavity threshold, piece count, resolutions, search sizes and
+seed) on one thread. A run past :data:`DECOMPOSE_LIMIT` is stopped and the load fails with
+an error naming the mesh and the ways out (``decompose="coarse"`` or ``"hull"``); nothing
+degrades silently. Decompositions are cached on disk under ``$PYRAMID_GRASP_CACHE`` (default
+``~/.cache/pyramid_grasp``), keyed by a hash of the mesh geometry and the settings, and
+written atomically so concurrent processes never read a half-written file. CoACD runs in a
+child process (it has no timeout of its own), with a progress bar after a few seconds.
 """
 
 from __future__ import annotations
@@ -44,13 +47,28 @@ DEFAULT_THRESHOLD = 0.06  # CoACD concavity threshold
 DEFAULT_MAX_HULLS = 24
 SMALL_HOLES = 0.05  # holes closed on loading add at most this fraction to the mesh's area
 MAX_FACES = 50_000  # loaded meshes above this are simplified (visual quality is still ample)
-DECOMPOSE_BUDGET = 25.0  # s for the full CoACD run of a user mesh (decompose's default: none)
-COARSE_BUDGET = 10.0  # s for the coarse retry after the full run ran out of time
-COARSE_FACES = 2_000  # the coarse retry decomposes the mesh simplified to this many faces
-# CoACD options of the coarse retry: a looser threshold, fewer hulls, a coarser voxel remesh
-# and a shallower search. About 3 s on a 10-face open box or a 16k-face cup (2 cores),
-# where the defaults take 90 s and 10 s.
-COARSE_COACD = {
+DECOMPOSE_LIMIT = 900.0  # s: a CoACD run still going then is stopped, and the load fails
+# CoACD's options, all of them fixed: the result depends on these and the mesh only. Its
+# own defaults (resolution 2000 samples, MCTS of 150 iterations over 20 nodes, depth 3, a
+# 50-voxel remesh) with this project's threshold, piece cap and seed.
+COACD_OPTIONS = {
+    "threshold": DEFAULT_THRESHOLD,
+    "max_convex_hull": DEFAULT_MAX_HULLS,
+    "preprocess_mode": "auto",
+    "preprocess_resolution": 50,
+    "resolution": 2000,
+    "mcts_nodes": 20,
+    "mcts_iterations": 150,
+    "mcts_max_depth": 3,
+    "pca": False,
+    "merge": True,
+    "seed": 0,
+}
+# decompose="coarse": a looser threshold, fewer pieces, a coarser remesh and a shallower
+# search on the mesh simplified to COARSE_FACES faces (about 3 s on a 10-face open box or
+# a 16k-face cup on 2 cores, where the full settings take 90 s and 10 s).
+COARSE_FACES = 2_000
+COARSE_COACD = COACD_OPTIONS | {
     "threshold": 0.2,
     "max_convex_hull": 8,
     "preprocess_resolution": 20,
@@ -59,6 +77,10 @@ COARSE_COACD = {
     "mcts_nodes": 10,
     "mcts_max_depth": 2,
 }
+# The face count decompose_faces chooses: about two triangles per square of CoACD's remesh
+# voxel over the surface, within these bounds (finer detail than the voxels is lost anyway).
+MIN_DECOMPOSE_FACES, MAX_DECOMPOSE_FACES = 1_000, 20_000
+DECOMPOSE_METHODS = ("full", "coarse", "hull")
 PROGRESS_DELAY = 3.0  # s before a running decomposition shows a progress bar
 
 
@@ -268,68 +290,79 @@ def geometry_hash(mesh: trimesh.Trimesh, *settings: object) -> str:
     return digest.hexdigest()
 
 
+def decompose_faces(mesh: trimesh.Trimesh, preprocess_resolution: int) -> int:
+    """The face count a mesh is simplified to before CoACD: about two triangles per square
+    of CoACD's remesh voxel (its largest extent / ``preprocess_resolution``) over its surface,
+    within :data:`MIN_DECOMPOSE_FACES` and :data:`MAX_DECOMPOSE_FACES` (never more than it
+    has). A function of the mesh alone, so the work (and the result) is the same anywhere."""
+    extent = float(np.max(mesh.bounds[1] - mesh.bounds[0]))
+    voxel = extent / preprocess_resolution
+    wanted = int(round(2 * float(mesh.area) / voxel**2))
+    return min(len(mesh.faces), max(MIN_DECOMPOSE_FACES, min(MAX_DECOMPOSE_FACES, wanted)))
+
+
+def decompose_settings(
+    method: str = "full", threshold: float = DEFAULT_THRESHOLD,
+    max_hulls: int = DEFAULT_MAX_HULLS, seed: int = 0,
+) -> dict[str, object]:
+    """CoACD's options for ``method`` (``"full"``: :data:`COACD_OPTIONS`, ``"coarse"``:
+    :data:`COARSE_COACD`, never finer than ``threshold`` and ``max_hulls`` ask)."""
+    if method == "coarse":
+        return COARSE_COACD | {"threshold": max(threshold, COARSE_COACD["threshold"]),
+                               "max_convex_hull": min(max_hulls, COARSE_COACD["max_convex_hull"]),
+                               "seed": seed}
+    return COACD_OPTIONS | {"threshold": threshold, "max_convex_hull": max_hulls, "seed": seed}
+
+
 def decompose(
     mesh: trimesh.Trimesh,
     *,
+    method: str = "full",
     threshold: float = DEFAULT_THRESHOLD,
     max_hulls: int = DEFAULT_MAX_HULLS,
     seed: int = 0,
-    budget: float | None = None,
+    max_faces: int | None = -1,
+    limit: float | None = DECOMPOSE_LIMIT,
     source: str = "mesh",
-) -> tuple[tuple[np.ndarray, ...], str]:
-    """Split ``mesh`` into convex pieces with CoACD (no caching; can take minutes).
+) -> tuple[np.ndarray, ...]:
+    """Split ``mesh`` into convex pieces (no caching; can take minutes).
 
-    With a ``budget`` (seconds) the work is bounded, each step warning (naming
-    ``source``) when it gives up on the one before:
+    ``method`` ``"full"`` or ``"coarse"`` runs CoACD with :func:`decompose_settings` on the
+    mesh simplified to ``max_faces`` faces (-1: :func:`decompose_faces` for ``"full"``,
+    :data:`COARSE_FACES` for ``"coarse"``; None: as it is); ``"hull"`` is the mesh's convex
+    hull (its concavities filled). The result depends on the mesh and these settings only.
+    Fragments under :data:`MIN_HULL_VOLUME` are dropped; if CoACD yields nothing usable the
+    mesh's own hull is returned.
 
-    1. ``"coacd"``: CoACD with ``threshold`` and ``max_hulls``, for ``budget`` seconds;
-    2. ``"coarse"``: CoACD with :data:`COARSE_COACD` (``threshold`` and ``max_hulls``
-       if those are coarser) on the mesh simplified to :data:`COARSE_FACES` faces,
-       for :data:`COARSE_BUDGET` seconds;
-    3. ``"hull"``: the mesh's convex hull (its concavities filled).
-
-    Without a budget CoACD runs to the end. A CoACD crash also moves on to the
-    next step. Fragments under :data:`MIN_HULL_VOLUME` are dropped; if CoACD
-    yields nothing usable the mesh's own hull is returned.
-
-    Returns
-    -------
-    hulls : the pieces' vertex arrays.
-    method : ``"coacd"``, ``"coarse"`` or ``"hull"``, the step that gave them.
+    Raises
+    ------
+    ObjectLoadError
+        ``method`` is unknown, or CoACD crashed or ran past ``limit`` seconds (None: no
+        limit); the message names ``source``, the settings and the other methods.
     """
-    full = {"threshold": threshold, "max_convex_hull": max_hulls, "seed": seed}
-    parts, failure = _run_coacd(mesh, full, budget, f"{source}: CoACD")
-    method = "coacd"
-    if parts is None:
-        coarse = coarse_settings(threshold, max_hulls, seed)
-        warnings.warn(
-            f"{source}: CoACD {failure}; falling back to a coarse decomposition "
-            f"(threshold {coarse['threshold']:g}, at most {coarse['max_convex_hull']} hulls, "
-            f"mesh simplified to {COARSE_FACES} faces, {COARSE_BUDGET:g} s)",
-            stacklevel=2,
-        )
-        coarse_mesh = simplify(mesh, COARSE_FACES, source, warn=False)
-        parts, failure = _run_coacd(coarse_mesh, coarse, COARSE_BUDGET, f"{source}: coarse CoACD")
-        method = "coarse"
-    if parts is None:
-        warnings.warn(
-            f"{source}: the coarse decomposition {failure} too; using the single convex hull "
-            "(concavities are filled)",
-            stacklevel=2,
-        )
-        parts, method = [], "hull"
-    hulls = tuple(h for h in parts if hull_volume(h) > MIN_HULL_VOLUME)
-    return hulls or (np.asarray(hull_mesh(mesh.vertices).vertices),), method
-
-
-def coarse_settings(threshold: float, max_hulls: int, seed: int = 0) -> dict[str, object]:
-    """CoACD options of the coarse fallback: :data:`COARSE_COACD`, never finer than asked."""
-    return {
-        **COARSE_COACD,
-        "threshold": max(threshold, COARSE_COACD["threshold"]),
-        "max_convex_hull": min(max_hulls, COARSE_COACD["max_convex_hull"]),
-        "seed": seed,
-    }
+    if method not in DECOMPOSE_METHODS:
+        raise ObjectLoadError(f"{source}: decompose must be one of {DECOMPOSE_METHODS}, "
+                              f"got {method!r}")
+    if method != "hull":
+        settings = decompose_settings(method, threshold, max_hulls, seed)
+        if max_faces == -1:
+            max_faces = (decompose_faces(mesh, settings["preprocess_resolution"])
+                         if method == "full" else COARSE_FACES)
+        if max_faces is not None:
+            mesh = simplify(mesh, max_faces, source, warn=False)
+        parts, failure = _run_coacd(mesh, settings, limit, f"{source}: CoACD ({method})")
+        if parts is None:
+            others = " or ".join(f"decompose={m!r}" for m in DECOMPOSE_METHODS if m != method)
+            raise ObjectLoadError(
+                f"{source}: the {method} CoACD decomposition {failure} (threshold "
+                f"{settings['threshold']:g}, at most {settings['max_convex_hull']} pieces, "
+                f"{len(mesh.faces)} faces); load it with {others} (e.g. "
+                f"load_object(path, decompose='coarse')), or give the pieces as a hull file "
+                "(grasp_env.objects.meshes.save_hulls)")
+        hulls = tuple(h for h in parts if hull_volume(h) > MIN_HULL_VOLUME)
+        if hulls:
+            return hulls
+    return (np.asarray(hull_mesh(mesh.vertices).vertices),)
 
 
 # Runs in a fresh interpreter (not a fork: the parent may hold a GL context) that imports
@@ -350,12 +383,16 @@ with np.load(sys.argv[1]) as data:
 parts = coacd.run_coacd(mesh, **json.loads(sys.argv[3]))
 np.savez(sys.argv[2], **{f"hull_{i:04d}": np.asarray(v, float) for i, (v, _) in enumerate(parts)})
 """
+# CoACD's search runs on OpenMP threads; one thread makes its order, and so the pieces, the
+# same on machines with any number of cores.
+_COACD_THREADS = {"OMP_NUM_THREADS": "1", "OMP_DYNAMIC": "false"}
 
 
 def _run_coacd(
-    mesh: trimesh.Trimesh, settings: dict, budget: float | None, label: str
+    mesh: trimesh.Trimesh, settings: dict, limit: float | None, label: str
 ) -> tuple[list[np.ndarray] | None, str]:
-    """CoACD's pieces of ``mesh`` (vertex arrays), or None and why not (timeout, crash)."""
+    """CoACD's pieces of ``mesh`` (vertex arrays), or None and why not (past ``limit``
+    seconds, a crash)."""
     from tqdm import tqdm  # only decompositions need it
 
     with tempfile.TemporaryDirectory(prefix="pyramid-grasp-coacd-") as folder:
@@ -372,21 +409,20 @@ def _run_coacd(
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL,
                 stderr=stderr,
+                env=os.environ | _COACD_THREADS,
             )
             start = time.monotonic()
-            total = None if budget is None else round(budget)
-            shape = "{desc}: {n} s" + ("" if total is None else " of {total} s |{bar}|")
-            bar = tqdm(total=total, desc=label, bar_format=shape, delay=PROGRESS_DELAY, leave=False)
+            bar = tqdm(desc=label, bar_format="{desc}: {elapsed} (the result does not depend "
+                       "on the time it takes)", delay=PROGRESS_DELAY, leave=False)
             try:
                 while worker.poll() is None:
-                    elapsed = time.monotonic() - start
-                    if budget is not None and elapsed > budget:
-                        return None, f"did not finish in {budget:g} s"
-                    bar.update(round(elapsed) - bar.n)
+                    if limit is not None and time.monotonic() - start > limit:
+                        return None, f"did not finish in {limit:g} s"
+                    bar.refresh()
                     time.sleep(0.05)
             finally:
                 bar.close()
-                if worker.poll() is None:  # out of time, or interrupted (Ctrl-C)
+                if worker.poll() is None:  # past the limit, or interrupted (Ctrl-C)
                     worker.kill()
                     worker.wait()
             if worker.returncode != 0:
@@ -398,49 +434,54 @@ def _run_coacd(
             return [data[key] for key in sorted(data.files)], ""
 
 
+def pieces_digest(hulls: tuple[np.ndarray, ...]) -> str:
+    """SHA-256 (16 hex digits) of collision pieces' vertex bytes, in order (float64)."""
+    digest = hashlib.sha256()
+    for hull in hulls:
+        digest.update(np.ascontiguousarray(hull, dtype=np.float64).tobytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
 def convex_pieces(
     mesh: trimesh.Trimesh,
     *,
+    method: str = "full",
     threshold: float = DEFAULT_THRESHOLD,
     max_hulls: int = DEFAULT_MAX_HULLS,
     convex_ratio: float = CONVEX_VOLUME_RATIO,
+    max_faces: int | None = -1,
     use_cache: bool = True,
-    budget: float | None = None,
+    limit: float | None = DECOMPOSE_LIMIT,
     source: str = "mesh",
-) -> tuple[np.ndarray, ...]:
-    """Convex collision pieces of ``mesh``: its hull if nearly convex, else :func:`decompose`.
+) -> tuple[tuple[np.ndarray, ...], str]:
+    """Convex collision pieces of ``mesh`` and how they were made: its hull if nearly convex
+    (``"convex"``), else :func:`decompose` with ``method`` (``"full"``, ``"coarse"``,
+    ``"hull"``).
 
-    ``budget`` bounds CoACD's time (None: unbounded, as ``tools/prepare_ycb.py`` needs);
-    ``source`` names the mesh in warnings and the progress bar. Results are cached on disk
-    (see :func:`cache_dir`) unless ``use_cache`` is False, fallbacks too: loading one warns
-    again and says which file to delete to retry.
+    ``limit`` stops a CoACD run (with an error; None: unbounded); ``source`` names the mesh
+    in errors and the progress bar. Results are cached on disk (see :func:`cache_dir`)
+    unless ``use_cache`` is False; the limit is not part of the key (it never changes a
+    result).
     """
     if is_nearly_convex(mesh, convex_ratio):
-        return (np.asarray(hull_mesh(mesh.vertices).vertices),)
-    # Every setting that changes the result is in the key (the mesh is hashed as given, so
-    # after any simplification): a cached decomposition is never from other settings.
-    fallback = (COARSE_FACES, COARSE_BUDGET, sorted(COARSE_COACD.items()))
-    key = geometry_hash(mesh, "coacd", threshold, max_hulls, budget, fallback)
+        return (np.asarray(hull_mesh(mesh.vertices).vertices),), "convex"
+    if method == "hull":
+        return decompose(mesh, method="hull", source=source), "hull"
+    # Every setting that changes the result is in the key (the mesh is hashed as given,
+    # before decompose simplifies it): a cached decomposition is never from other settings.
+    settings = sorted(decompose_settings(method, threshold, max_hulls).items())
+    key = geometry_hash(mesh, "coacd-2", method, settings, max_faces)
     cache_file = cache_dir() / f"hulls-{key}.npz"
     if use_cache and cache_file.is_file():
         try:
-            hulls, method = read_hull_file(cache_file)
+            return read_hull_file(cache_file)[0], method
         except ObjectLoadError as error:  # truncated by a full disk, edited, not ours ...
             warnings.warn(f"{error}; decomposing {source} again", stacklevel=2)
-        else:
-            if method != "coacd":
-                warnings.warn(
-                    f"{source}: using the cached {method!r} fallback decomposition (the full "
-                    f"CoACD run did not finish when it was made); delete {cache_file} to retry",
-                    stacklevel=2,
-                )
-            return hulls
-    hulls, method = decompose(
-        mesh, threshold=threshold, max_hulls=max_hulls, budget=budget, source=source
-    )
+    hulls = decompose(mesh, method=method, threshold=threshold, max_hulls=max_hulls,
+                      max_faces=max_faces, limit=limit, source=source)
     if use_cache:
         save_hulls(cache_file, hulls, method=method)
-    return hulls
+    return hulls, method
 
 
 def save_hulls(path: Path, hulls: tuple[np.ndarray, ...], method: str | None = None) -> None:

@@ -299,8 +299,6 @@ def test_a_holed_box_keeps_its_mass_with_a_warning(tmp_path, cache_dir, monkeypa
     box = trimesh.creation.box((0.04, 0.04, 0.045))
     path = tmp_path / "holed.stl"
     trimesh.Trimesh(box.vertices, box.faces[1:], process=False).export(path)
-    monkeypatch.setattr(catalogue, "DECOMPOSE_BUDGET", 0.01)  # an open mesh: CoACD is slow
-    monkeypatch.setattr(objects.meshes, "COARSE_BUDGET", 0.01)
     with pytest.warns(UserWarning) as record:
         model = load_object(str(path))
     assert any(re.search(r"holed.stl: the mesh is not closed.*holes closed.*72 cm\^3",

@@ -7,7 +7,7 @@ import trimesh
 
 from grasp_env.execution import PRE_GRASP_CLEARANCE
 from grasp_env.gripper import GRASP_DEPTH, gripper_geometry
-from grasp_env.objects import catalogue, list_objects, load_object
+from grasp_env.objects import list_objects, load_object
 from grasp_env.objects.grasp_hints import (
     COLLISION_MARGIN,
     SAFE_CLEARANCE,
@@ -38,8 +38,6 @@ def cup(tmp_path_factory):
     with pytest.MonkeyPatch.context() as patch:
         # Shared with test_task's cup: CoACD splits it once per session (~10 s).
         patch.setenv("PYRAMID_GRASP_CACHE", str(tmp_path_factory.getbasetemp() / "hulls"))
-        # No time budget: a busy machine must not turn the cup into a coarse decomposition.
-        patch.setattr(catalogue, "DECOMPOSE_BUDGET", None)
         yield load_object(str(path))
 
 

@@ -1,9 +1,12 @@
 """User meshes that used to hang a load: huge meshes, slow CoACD runs, and their disk cache.
 
-Real meshes and real CoACD runs; budgets are cut to a few seconds (the fallbacks are the
-point), and the cache is checked by counting decompositions, not by timing them.
+Real meshes and real CoACD runs; the cache is checked by counting decompositions, not by
+timing them.
 """
 
+import os
+import subprocess
+import sys
 import time
 import warnings
 
@@ -44,52 +47,93 @@ def messages(record) -> str:
     return "\n".join(str(w.message) for w in record)
 
 
-def test_500k_face_torus_is_simplified_and_loads_in_bounded_time(tmp_path, cache_dir, monkeypatch):
+def u_shape() -> trimesh.Trimesh:
+    """A closed concave U (a 6 x 4 cm block with a 2 x 3 cm slot), 2 cm tall: CoACD splits it
+    into a few pieces in seconds."""
+    outline = np.array([[-0.03, 0], [0.03, 0], [0.03, 0.04], [0.01, 0.04], [0.01, 0.01],
+                        [-0.01, 0.01], [-0.01, 0.04], [-0.03, 0.04]])  # counter-clockwise
+    n = len(outline)
+    vertices = np.vstack([np.column_stack([outline, np.zeros(n)]),
+                          np.column_stack([outline, np.full(n, 0.02)])])
+    top = np.array([[0, 1, 4], [0, 4, 5], [1, 2, 3], [1, 3, 4], [0, 5, 6], [0, 6, 7]])
+    sides = [[i, (i + 1) % n, (i + 1) % n + n] for i in range(n)]
+    sides += [[i, (i + 1) % n + n, i + n] for i in range(n)]
+    return trimesh.Trimesh(vertices, np.vstack([top + n, top[:, ::-1], sides]), process=False)
+
+
+def busy(seconds: float) -> subprocess.Popen:
+    """A CPU-bound process (one core) for ``seconds``."""
+    loop = f"import time\nend = time.time() + {seconds}\nwhile time.time() < end: pass"
+    return subprocess.Popen([sys.executable, "-c", loop])
+
+
+def test_a_concave_mesh_gives_the_same_pieces_quietly_and_under_load(cache_dir):
+    quiet, method = convex_pieces(u_shape(), use_cache=False, source="u.obj")
+    assert method == "full" and len(quiet) >= 2
+    hogs = [busy(120) for _ in range(2 * (os.cpu_count() or 1))]
+    try:
+        loaded, _ = convex_pieces(u_shape(), use_cache=False, source="u.obj")
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+    assert meshes.pieces_digest(loaded) == meshes.pieces_digest(quiet)
+    for a, b in zip(loaded, quiet, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_decomposition_past_its_limit_fails_naming_the_mesh_and_the_ways_out(cache_dir):
+    # The old code fell back to a coarse decomposition here (a warning, then cached).
+    with pytest.raises(meshes.ObjectLoadError) as error:
+        convex_pieces(open_box(), limit=0.5, source="box.obj")
+    text = str(error.value)
+    assert text.startswith("box.obj: the full CoACD decomposition did not finish in 0.5 s")
+    assert "decompose='coarse'" in text and "decompose='hull'" in text and "hull file" in text
+    assert not list(cache_dir.glob("hulls-*.npz"))  # nothing cached
+
+
+def test_the_method_and_the_pieces_digest_are_on_the_model(tmp_path, cache_dir):
+    path = tmp_path / "box.obj"
+    open_box().export(path)
+    coarse = load_object(str(path), decompose="coarse")
+    hull = load_object(str(path), decompose="hull")
+    assert coarse.collision == f"coarse:{meshes.pieces_digest(coarse.hulls)}"
+    assert 2 <= len(coarse.hulls) <= meshes.COARSE_COACD["max_convex_hull"]
+    assert hull.collision.startswith("hull:") and len(hull.hulls) == 1
+    assert load_object("flashlight").collision.startswith("builtin:")
+    with pytest.raises(meshes.ObjectLoadError, match="decompose must be one of"):
+        load_object(str(path), decompose="quick")
+    with pytest.raises(meshes.ObjectLoadError, match="decompose is for user meshes"):
+        load_object("flashlight", decompose="hull")
+
+
+def test_500k_face_torus_is_simplified_and_loads_in_bounded_time(tmp_path, cache_dir):
     path = tmp_path / "ring.obj"
     torus = trimesh.creation.torus(0.04, 0.012, major_sections=1000, minor_sections=250)
     assert len(torus.faces) == 500_000
     torus.export(path)
-    monkeypatch.setattr(catalogue, "DECOMPOSE_BUDGET", 2.0)  # the full run cannot finish
     start = time.perf_counter()
     with warnings.catch_warnings(record=True) as record:
         warnings.simplefilter("always")
-        model = load_object(str(path))
+        model = load_object(str(path), decompose="coarse")
     assert time.perf_counter() - start < LOAD_LIMIT
-    text = messages(record)
-    assert f"ring.obj: simplified from 500000 to {MAX_FACES} faces" in text
-    assert "ring.obj: CoACD did not finish in 2 s; falling back" in text
+    assert f"ring.obj: simplified from 500000 to {MAX_FACES} faces" in messages(record)
     assert len(model.visual[0].faces) <= MAX_FACES
-    assert len(model.hulls) >= 2 or "single convex hull" in text  # coarse, unless very busy
+    assert len(model.hulls) >= 2
     assert model.mass == pytest.approx(catalogue.DEFAULT_DENSITY * torus.volume, rel=0.01)
     spec = mujoco.MjSpec()
     add_object(spec, model, body_name="object")
     spec.compile()
 
 
-def test_open_box_falls_back_to_a_coarse_decomposition_within_its_budget(cache_dir):
-    # The defaults take about 90 s on this 10-face box; the coarse settings about 3 s.
-    start = time.perf_counter()
-    with pytest.warns(UserWarning, match="box.obj: CoACD did not finish in 2 s") as record:
-        hulls = convex_pieces(open_box(), budget=2.0, source="box.obj")
-    assert time.perf_counter() - start < 2.0 + meshes.COARSE_BUDGET + 5.0  # + starts, hulls
-    if "single convex hull" in messages(record):  # the coarse run too was out of time
-        assert len(hulls) == 1
-    else:
-        assert 2 <= len(hulls) <= meshes.COARSE_COACD["max_convex_hull"]
-        points = np.vstack(hulls)
-        assert np.all(np.abs(points[:, :2]) < [0.032, 0.027])  # no piece far outside the box
-        assert meshes.total_volume(hulls) < 0.06 * 0.05 * 0.04  # pieces are walls, not a fill
-
-
-def test_out_of_time_everywhere_gives_the_convex_hull(cache_dir, monkeypatch):
-    monkeypatch.setattr(meshes, "COARSE_BUDGET", 0.01)
-    with pytest.warns(UserWarning) as record:
-        hulls, method = meshes.decompose(open_box(), budget=0.01, source="box.obj")
-    assert method == "hull"
-    assert "box.obj: CoACD did not finish in 0.01 s" in messages(record)
-    assert "using the single convex hull" in messages(record)
-    (hull,) = hulls
-    assert meshes.hull_volume(hull) == pytest.approx(0.06 * 0.05 * 0.04)
+def test_the_face_count_follows_the_mesh_alone():
+    box = open_box()
+    assert meshes.decompose_faces(box, 50) == len(box.faces)  # never more than it has
+    torus = trimesh.creation.torus(0.04, 0.012, major_sections=400, minor_sections=100)
+    faces = meshes.decompose_faces(torus, 50)
+    assert meshes.MIN_DECOMPOSE_FACES <= faces <= meshes.MAX_DECOMPOSE_FACES
+    assert faces == meshes.decompose_faces(torus.copy(), 50)
+    assert meshes.decompose_faces(torus, 20) < faces  # a coarser remesh needs fewer
 
 
 def test_a_crashing_coacd_run_is_reported_not_raised():
@@ -99,29 +143,22 @@ def test_a_crashing_coacd_run_is_reported_not_raised():
 
 
 def test_second_load_uses_the_disk_cache_and_settings_change_the_key(
-    tmp_path, cache_dir, decompositions, monkeypatch
+    tmp_path, cache_dir, decompositions
 ):
     path = tmp_path / "box.obj"
     open_box().export(path)
-    monkeypatch.setattr(catalogue, "DECOMPOSE_BUDGET", 2.0)
-    with pytest.warns(UserWarning, match="falling back"):
-        model = load_object(str(path))
+    model = load_object(str(path), decompose="coarse")
     assert len(decompositions) == 1
     (cache_file,) = cache_dir.glob("hulls-*.npz")
 
     catalogue._load_user_mesh.cache_clear()  # a new process, as far as the cache can tell
-    with pytest.warns(UserWarning, match=f"using the cached .* delete {cache_file}"):
-        again = load_object(str(path))
+    again = load_object(str(path), decompose="coarse")
     assert len(decompositions) == 1  # read from disk, not decomposed again
-    assert again is not model and len(again.hulls) == len(model.hulls)
+    assert again is not model and again.collision == model.collision
     for a, b in zip(again.hulls, model.hulls, strict=True):
         np.testing.assert_array_equal(a, b)
 
-    # Other fallback settings must not reuse that result (both run out of time at once here).
-    monkeypatch.setattr(meshes, "COARSE_BUDGET", 0.01)
-    catalogue._load_user_mesh.cache_clear()
-    with pytest.warns(UserWarning) as record:
-        load_object(str(path))
-    assert "falling back" in messages(record) and "single convex hull" in messages(record)
-    assert len(decompositions) == 2
+    # Other settings must not reuse that result.
+    hulls, _ = convex_pieces(open_box(), method="coarse", max_hulls=3, source="box.obj")
+    assert len(decompositions) == 2 and len(hulls) <= 3
     assert len(list(cache_dir.glob("hulls-*.npz"))) == 2

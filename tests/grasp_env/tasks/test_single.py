@@ -8,7 +8,7 @@ import trimesh
 
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.execution import ExecutionResult
-from grasp_env.objects import catalogue, load_object
+from grasp_env.objects import load_object
 from grasp_env.objects.grasp_hints import reference_opening
 from grasp_env.scene import build_scene
 from grasp_env.tasks.base import SUCCESS_LIFT
@@ -76,7 +76,6 @@ def open_cup_mesh() -> trimesh.Trimesh:
 def test_open_cup_first_reference_grasp_lifts_it(tmp_path, tmp_path_factory, monkeypatch):
     # The decomposition cache of test_grasp_hints' cup (the same mesh): CoACD runs once.
     monkeypatch.setenv("PYRAMID_GRASP_CACHE", str(tmp_path_factory.getbasetemp() / "hulls"))
-    monkeypatch.setattr(catalogue, "DECOMPOSE_BUDGET", None)  # no coarse fallback under load
     path = tmp_path / "cup.obj"
     open_cup_mesh().export(path)
     first = load_object(str(path)).grasps[0]
