@@ -24,6 +24,7 @@ import numpy as np
 from agents.threads import single_threaded_torch
 from benchmarks import plots
 from benchmarks.agent_specs import build_agents
+from benchmarks.cornell import cornell_correct
 from benchmarks.results import sealed
 from benchmarks.single_object import episode_seed, finite_or_none
 from benchmarks.stats import wilson_interval
@@ -50,14 +51,17 @@ def play_round(env, agent, seed: int, agent_seed: int) -> tuple[dict, np.ndarray
                    "score": finite_or_none(result.score)}
         if not result.found:
             attempts.append(attempt | {"executed": False, "success": False,
+                                       "cornell_correct": None,
                                        "failure": "nothing_found", "grasped_object": None,
                                        "rectangle": None})
             ended = "nothing_found"
             break
         rect = np.asarray(result.rectangle, dtype=np.float32)
         first = rect if first is None else first
+        verdict = cornell_correct(env, rect)  # on the frame the agent saw, before the grasp
         obs, _, terminated, truncated, last = env.step(rect)
         attempts.append(attempt | {"executed": True, "success": bool(last["success"]),
+                                   "cornell_correct": verdict,
                                    "failure": last["failure"],
                                    "grasped_object": last["grasped_object"],
                                    "rectangle": [float(v) for v in rect]})

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
-from benchmarks import compare_search, protocol, runner
+from benchmarks import compare_search, cornell, protocol, runner
 from benchmarks.agent_specs import check_distinct, parse_agent_spec
 from benchmarks.plots import speed_success_figure
 from benchmarks.results import invocation, load
@@ -207,6 +207,8 @@ def suite_rows(parts: list[compare_search.Config]) -> tuple[dict, list[dict]]:
         invocations.append(payload["invocations"][-1] | {"versions": payload["config"][
             "versions"], "suite": config.suite})
     rows = (clutter_rows if parts[0].clutter else single_rows)(pooled, parts[0].agents)
+    for agent in parts[0].agents:
+        rows[agent]["cornell"] = cornell.agreement(pooled, agent)
     return rows, invocations
 
 
@@ -265,6 +267,15 @@ def markdown(board: dict) -> str:
                                "search s, median [IQR]" + (" per attempt" if clutter else ""),
                                "evaluations, median", "speed-up vs global",
                                "McNemar vs global"]), ""]
+    lines += ["## The Cornell rectangle metric against lift", "",
+              "Each executed rectangle judged by the rectangle metric (Jaccard > 25 %, angle < "
+              "30 degrees against the env's reference rectangles of the frame): the share it "
+              "calls correct, and how well that predicts a lift (precision and recall of "
+              "metric-correct for lifted; lifts called wrong = 1 - recall). Clutter: every "
+              "executed attempt.", ""]
+    lines += [cornell.markdown_rows({f"{suite}: {agent}": board["rows"][suite][agent].get(
+        "cornell", cornell.agreement([], agent)) for suite in suites for agent in agents},
+        "suite: agent"), ""]
     return "\n".join(lines)
 
 

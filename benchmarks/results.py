@@ -43,6 +43,8 @@ class Field:
 
     type: str
     doc: str
+    since: str | None = None
+    """Added within this schema version (files written before may lack it): when."""
 
 
 TOP_LEVEL = {
@@ -90,7 +92,7 @@ INVOCATION = {
     "machine": Field("str", "architecture, CPU count and platform"),
     "threads": Field("object", "the search thread settings (agents.threads)"),
     "cpu": Field("object", "the CPU's model and flags, and the SIMD pins in force (pinned: "
-                 "whether the renderer ran at the pinned level; grasp_env._cpu)"),
+                 "whether the renderer ran at the pinned level; grasp_env._cpu)", "round 4"),
 }
 RECORD = {
     "scene": Field("scene", "single, pile or packed (the file's config.scene)"),
@@ -108,6 +110,9 @@ SINGLE = {
     "lift_height": Field("float?", "metres lifted (null: not executed)"),
     "rectangle": Field("rectangle?", "[cx, cy, angle, width, height] (null: nothing found)"),
     "failure": Field("str?", "the env's failure reason, nothing_found, or null"),
+    "cornell_correct": Field("bool?", "the rectangle metric's verdict against the env's "
+                             "reference rectangles (null: nothing found; benchmarks.cornell)",
+                             "round 4"),
 }
 CLUTTER = {
     "objects": Field("list[str]", "the objects of the round's initial scene"),
@@ -130,6 +135,8 @@ ATTEMPT = {
     "failure": Field("str?", "the env's failure reason, nothing_found, or null"),
     "grasped_object": Field("str?", "the object the pads closed on"),
     "rectangle": Field("rectangle?", "the executed rectangle"),
+    "cornell_correct": Field("bool?", "the rectangle metric's verdict (null: not executed)",
+                             "round 4"),
 }
 
 
@@ -200,13 +207,15 @@ def _describe(kind: str) -> str:
 def _check_fields(item, fields: dict, where: str) -> None:
     if not isinstance(item, dict):
         raise ValueError(f"{where} is not an object")
-    missing = [k for k in fields if k not in item]
+    missing = [k for k, f in fields.items() if k not in item and f.since is None]
     extra = [k for k in item if k not in fields]
     if missing or extra:
         raise ValueError(f"{where} " + "; ".join(
             ([f"lacks {', '.join(missing)}"] if missing else [])
             + ([f"has unknown {', '.join(extra)}"] if extra else [])))
     for name, field in fields.items():
+        if name not in item:  # a field added later (Field.since)
+            continue
         error = _type_error(item[name], field.type)
         if error:
             raise ValueError(f"{where}: {name}: {error}")
@@ -359,7 +368,9 @@ def schema_markdown() -> str:
     """The schema as a markdown page (docs/results_schema.md)."""
 
     def section(title: str, fields: dict, intro: str) -> list[str]:
-        rows = [f"| `{name}` | `{f.type}` | {f.doc} |" for name, f in fields.items()]
+        rows = [f"| `{name}` | `{f.type}` | {f.doc}"
+                f"{f' (since {f.since}; older files may lack it)' if f.since else ''} |"
+                for name, f in fields.items()]
         return [f"## {title}", "", intro, "", "| field | type | meaning |", "|---|---|---|",
                 *rows, ""]
 

@@ -54,7 +54,7 @@ def _single_report(out, config, inv, summary, runs, images, scenes, cfg):
         if rgb is not None:
             frames[obj] = {"rgb": rgb, "rectangles": single_object.rectangles_at(
                 runs, obj, first, cfg.agents)}
-    single_object.write_report(out, config, inv, summary, frames, scenes)
+    single_object.write_report(out, config, inv, summary, frames, scenes, runs)
 
 
 def _clutter_report(out, config, inv, summary, runs, images, scenes, cfg):

@@ -22,6 +22,7 @@ from agents.threads import single_threaded_torch
 from benchmarks import paper_figures as paper
 from benchmarks import plots
 from benchmarks.agent_specs import build_agents
+from benchmarks.cornell import cornell_correct, report_section
 from benchmarks.results import sealed
 from benchmarks.stats import wilson_interval
 from benchmarks.tables import cell, rate, table
@@ -68,6 +69,7 @@ def run_scene(env, agents: dict, obj: str, seed: int, execute: bool, out: Path, 
             "lift_height": None,
             "rectangle": [float(v) for v in rect] if found else None,
             "failure": None,
+            "cornell_correct": cornell_correct(env, rect) if found else None,
         }
         if not found:
             # Its rectangle (NaN) means nothing: not executed, a failed lift if lifts count.
@@ -290,10 +292,11 @@ def _layers_table(summary, objects, agents) -> str:
 
 
 def write_report(out: Path, config: dict, invocation: dict, summary: dict, images: dict,
-                 scenes: int) -> None:
+                 scenes: int, runs: list[dict] = ()) -> None:
     """Write report.md and the PNG figures into ``out``; ``config`` and ``invocation`` as
     results.json has them. ``summary`` covers the runs of ``config``'s objects, agents and
-    seeds on the ``scenes`` scenes (object, seed) that every agent has run."""
+    seeds on the ``scenes`` scenes (object, seed) that every agent has run, ``runs`` (the
+    same runs) give the Cornell metric's section (:mod:`benchmarks.cornell`)."""
     objects, agents = config["objects"], config["agents"]
     start, stop = config["seeds"]
     n = stop - start
@@ -358,6 +361,7 @@ def write_report(out: Path, config: dict, invocation: dict, summary: dict, image
         "",
         _layers_table(summary, objects, agents),
         "",
+        *report_section(list(runs), agents),
         "## Figures",
         "",
         "![search time](search_time.png) ![score](score.png)",
