@@ -211,7 +211,8 @@ def code_note(committed: dict) -> str | None:
     if done is None or done.returncode != 0:
         return head + f"; made at commit {commits[-1][:12]}, which this checkout lacks)"
     changed = done.stdout.split()
-    listed = f": {', '.join(changed[:8])}{' ...' if changed[8:] else ''}" if changed else ""
+    more = f" and {len(changed) - 8} more" if changed[8:] else ""
+    listed = f": {', '.join(changed[:8])}{more}" if changed else ""
     return (head + f"; made at commit {commits[-1][:12]}): {len(changed)} files the runs "
             f"depend on changed since{listed}. Identical runs below mean those changes did "
             "not matter for this slice; differing ones may come from them")

@@ -554,7 +554,11 @@ def _generate(config: DatasetConfig) -> dict:
     record = config.record()
     shards.write_meta(out, {"config": record, "label_version": LABELS_VERSION,
                             "objects": record["objects"], "split": record["split"],
-                            "allow_test_objects": config.allow_test_objects})
+                            "allow_test_objects": config.allow_test_objects,
+                            # how each mesh-path object's collision pieces were made (the
+                            # digests in object_files cover the pieces themselves)
+                            "collision": {name: load_object(name).collision
+                                          for name in record["object_files"]}})
     todo = sorted(set(range(n_shards)) - done)
     trials, t0 = 0, time.perf_counter()
     tasks = run_tasks(label_shard_task, [(config, i) for i in todo], config.backend,

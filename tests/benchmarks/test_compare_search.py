@@ -8,7 +8,7 @@ import pytest
 from benchmarks import compare_search, results, single_object
 
 RUN_KEYS = {"scene", "object", "agent", "seed", "seconds", "evaluations", "score", "success",
-            "lift_height", "rectangle", "failure", "digest"}
+            "lift_height", "rectangle", "failure", "cornell_correct", "digest"}
 SUMMARY_KEYS = {"seconds_median", "seconds_iqr", "evaluations_median", "score_mean",
                 "score_sd", "success_rate", "n", "successes", "executed"}
 PLUGIN = "tests.agents.search.custom_agent:CentreAgent"

@@ -391,6 +391,7 @@ def test_a_mesh_replaced_at_the_same_path_is_another_dataset(tmp_path):
                            out=tmp_path / "user_mesh")
     generate(config)
     assert list(shards.read_meta(config.out)["config"]["object_files"]) == [str(mesh)]
+    assert shards.read_meta(config.out)["collision"][str(mesh)].startswith("convex:")
     trimesh.creation.box((0.03, 0.06, 0.05)).export(mesh)  # other content, same path
     with pytest.raises(ValueError, match="other arguments"):
         generate(replace(config))

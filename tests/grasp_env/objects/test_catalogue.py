@@ -294,13 +294,13 @@ def test_compiled_meshes_sit_where_the_model_puts_them():
 # -- damaged and unusual user meshes (each a probe of issue 26) -----------------------------
 
 
-def test_a_holed_box_keeps_its_mass_with_a_warning(tmp_path, cache_dir, monkeypatch):
+def test_a_holed_box_keeps_its_mass_with_a_warning(tmp_path, cache_dir):
     # The probe: a 4 x 4 x 4.5 cm box missing a triangle weighed 0.015 kg, not 0.036.
     box = trimesh.creation.box((0.04, 0.04, 0.045))
     path = tmp_path / "holed.stl"
     trimesh.Trimesh(box.vertices, box.faces[1:], process=False).export(path)
-    with pytest.warns(UserWarning) as record:
-        model = load_object(str(path))
+    with pytest.warns(UserWarning) as record:  # its hull: CoACD on an open mesh is slow
+        model = load_object(str(path), decompose="hull")
     assert any(re.search(r"holed.stl: the mesh is not closed.*holes closed.*72 cm\^3",
                          str(w.message)) for w in record)
     assert model.mass == pytest.approx(DEFAULT_DENSITY * 0.04 * 0.04 * 0.045, rel=1e-4)
