@@ -41,6 +41,7 @@ def test_a_reference_rectangle_is_correct_and_a_far_one_is_not():
     env.close()
 
 
+@pytest.mark.slow
 def test_runs_record_the_verdict_and_the_report_holds_the_table(tmp_path, capsys):
     out = tmp_path / "run"
     assert compare_search.main(["--objects", "comb", "--seeds", "2", "--agents", "random:seed=3",

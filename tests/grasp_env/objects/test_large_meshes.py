@@ -67,6 +67,7 @@ def busy(seconds: float) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-c", loop])
 
 
+@pytest.mark.slow
 def test_a_concave_mesh_gives_the_same_pieces_quietly_and_under_load(cache_dir):
     quiet, method = convex_pieces(u_shape(), use_cache=False, source="u.obj")
     assert method == "full" and len(quiet) >= 2
@@ -82,6 +83,7 @@ def test_a_concave_mesh_gives_the_same_pieces_quietly_and_under_load(cache_dir):
         np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.slow
 def test_a_decomposition_past_its_limit_fails_naming_the_mesh_and_the_ways_out(cache_dir):
     # The old code fell back to a coarse decomposition here (a warning, then cached).
     with pytest.raises(meshes.ObjectLoadError) as error:
@@ -92,6 +94,7 @@ def test_a_decomposition_past_its_limit_fails_naming_the_mesh_and_the_ways_out(c
     assert not list(cache_dir.glob("hulls-*.npz"))  # nothing cached
 
 
+@pytest.mark.slow
 def test_the_method_and_the_pieces_digest_are_on_the_model(tmp_path, cache_dir):
     path = tmp_path / "box.obj"
     open_box().export(path)
@@ -107,6 +110,7 @@ def test_the_method_and_the_pieces_digest_are_on_the_model(tmp_path, cache_dir):
         load_object("flashlight", decompose="hull")
 
 
+@pytest.mark.slow
 def test_500k_face_torus_is_simplified_and_loads_in_bounded_time(tmp_path, cache_dir):
     path = tmp_path / "ring.obj"
     torus = trimesh.creation.torus(0.04, 0.012, major_sections=1000, minor_sections=250)
@@ -142,6 +146,7 @@ def test_a_crashing_coacd_run_is_reported_not_raised():
     assert why.startswith("failed (exit code 1") and "no_such_option" in why
 
 
+@pytest.mark.slow
 def test_second_load_uses_the_disk_cache_and_settings_change_the_key(
     tmp_path, cache_dir, decompositions
 ):
