@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks import agent_calls, plots
+from benchmarks.cornell import cornell_correct
 from benchmarks.results import ENDINGS, sealed
 from benchmarks.single_object import episode_seed, finite_or_none
 from benchmarks.stats import wilson_interval
@@ -57,13 +58,16 @@ def play_round(env, agent, seed: int, agent_seed: int, timeout: float | None = N
                    "error": call.error}
         if result is None or not result.found:
             ended = call.failure or "nothing_found"
-            attempts.append(attempt | {"executed": False, "success": False, "failure": ended,
+            attempts.append(attempt | {"executed": False, "success": False,
+                                       "cornell_correct": None, "failure": ended,
                                        "grasped_object": None, "rectangle": None})
             break
         rect = np.asarray(result.rectangle, dtype=np.float32)
         first = rect if first is None else first
+        verdict = cornell_correct(env, rect)  # on the frame the agent saw, before the grasp
         obs, _, terminated, truncated, last = env.step(rect)
         attempts.append(attempt | {"executed": True, "success": bool(last["success"]),
+                                   "cornell_correct": verdict,
                                    "failure": last["failure"],
                                    "grasped_object": last["grasped_object"],
                                    "rectangle": [float(v) for v in rect]})

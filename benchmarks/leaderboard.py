@@ -42,7 +42,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
-from benchmarks import compare_search, protocol, runner
+from benchmarks import compare_search, cornell, protocol, runner
 from benchmarks.agent_calls import AGENT_FAILURES
 from benchmarks.agent_specs import check_distinct, display_names, parse_agent_spec
 from benchmarks.plots import speed_success_figure
@@ -229,6 +229,8 @@ def suite_rows(parts: list[compare_search.Config]) -> tuple[dict, list[dict]]:
         invocations.append(payload["invocations"][-1] | {"versions": payload["config"][
             "versions"], "suite": config.suite})
     rows = (clutter_rows if parts[0].clutter else single_rows)(pooled, parts[0].agents)
+    for agent in parts[0].agents:
+        rows[agent]["cornell"] = cornell.agreement(pooled, agent)
     return rows, invocations
 
 
@@ -297,6 +299,15 @@ def markdown(board: dict) -> str:
         lines += [f"Plug-in agents: {'; '.join(renamed)}. A run the agent failed (it raised, "
                   "broke the SearchResult contract or timed out) is a failed grasp with no "
                   "time: times are the benchmark's clock around search().", ""]
+    lines += ["## The Cornell rectangle metric against lift", "",
+              "Each executed rectangle judged by the rectangle metric (Jaccard > 25 %, angle < "
+              "30 degrees against the env's reference rectangles of the frame): the share it "
+              "calls correct, and how well that predicts a lift (precision and recall of "
+              "metric-correct for lifted; lifts called wrong = 1 - recall). Clutter: every "
+              "executed attempt.", ""]
+    lines += [cornell.markdown_rows({f"{suite}: {agent}": board["rows"][suite][agent].get(
+        "cornell", cornell.agreement([], agent)) for suite in suites for agent in agents},
+        "suite: agent"), ""]
     return "\n".join(lines)
 
 

@@ -46,6 +46,8 @@ class Field:
 
     type: str
     doc: str
+    since: str | None = None
+    """Added within this schema version (files written before may lack it): when."""
 
 
 TOP_LEVEL = {
@@ -80,7 +82,8 @@ CONFIG = {
                          "{spec: {input: SHA-256}}, the inputs being a plug-in's sources, the "
                          "files beside them, the files its arguments name and its "
                          "dependencies() (and {package NAME: version} of what it imports; see "
-                         "benchmarks.fingerprint.agent_inputs); unfollowed: {spec: [what the "
+                         "benchmarks.fingerprint.agent_inputs); collision: {mesh path: "
+                         "'method:digest' of its collision pieces}; unfollowed: {spec: [what the "
                          "fingerprint could not follow]}, warned about; over every object and "
                          "agent this file has runs of"),
     "versions": Field("object", "python, the C library, the OpenGL renderer (Mesa, "
@@ -95,6 +98,8 @@ INVOCATION = {
     "started": Field("str", "UTC start time, ISO 8601"),
     "machine": Field("str", "architecture, CPU count and platform"),
     "threads": Field("object", "the search thread settings (agents.threads)"),
+    "cpu": Field("object", "the CPU's model and flags, and the SIMD pins in force (pinned: "
+                 "whether the renderer ran at the pinned level; grasp_env._cpu)", "round 4"),
 }
 RECORD = {
     "scene": Field("scene", "single, pile or packed (the file's config.scene)"),
@@ -120,6 +125,9 @@ SINGLE = {
                      "raised or broke the SearchResult contract), agent_timeout, or null"),
     "error": Field("str?", "what the agent did wrong, one line (agent_error, agent_timeout); "
                    "else null"),
+    "cornell_correct": Field("bool?", "the rectangle metric's verdict against the env's "
+                             "reference rectangles (null: nothing found or the agent failed; "
+                             "benchmarks.cornell)", "round 4"),
 }
 CLUTTER = {
     "objects": Field("list[str]", "the objects of the round's initial scene"),
@@ -147,6 +155,8 @@ ATTEMPT = {
                      "agent_timeout, or null"),
     "grasped_object": Field("str?", "the object the pads closed on"),
     "rectangle": Field("rectangle?", "the executed rectangle"),
+    "cornell_correct": Field("bool?", "the rectangle metric's verdict (null: not executed)",
+                             "round 4"),
 }
 
 
@@ -217,13 +227,15 @@ def _describe(kind: str) -> str:
 def _check_fields(item, fields: dict, where: str) -> None:
     if not isinstance(item, dict):
         raise ValueError(f"{where} is not an object")
-    missing = [k for k in fields if k not in item]
+    missing = [k for k, f in fields.items() if k not in item and f.since is None]
     extra = [k for k in item if k not in fields]
     if missing or extra:
         raise ValueError(f"{where} " + "; ".join(
             ([f"lacks {', '.join(missing)}"] if missing else [])
             + ([f"has unknown {', '.join(extra)}"] if extra else [])))
     for name, field in fields.items():
+        if name not in item:  # a field added later (Field.since)
+            continue
         error = _type_error(item[name], field.type)
         if error:
             raise ValueError(f"{where}: {name}: {error}")
@@ -339,8 +351,9 @@ def check_resumable(previous: dict, config: dict, source: str) -> dict:
         raise ValueError(f"{source} was recorded under other versions: {', '.join(changed)}; "
                          "use another --out (or the versions of constraints.txt)")
     merged = {}
-    for part, what in (("objects", "the object"), ("agents", "the agent")):
-        before, now = old["fingerprint"].get(part, {}), config["fingerprint"][part]
+    for part, what in (("objects", "the object"), ("agents", "the agent"),
+                       ("collision", "the object (collision pieces)")):
+        before, now = old["fingerprint"].get(part, {}), config["fingerprint"].get(part, {})
         for name in before.keys() & now.keys():
             if before[name] != now[name]:
                 changed = _changed_inputs(before[name], now[name])
@@ -367,6 +380,7 @@ def invocation(module: str, argv: list[str] | None = None) -> dict:
     """This command's :data:`INVOCATION` entry: the process's own command line, or, for a
     call from Python with ``argv``, ``python -m module argv...``."""
     from agents.threads import thread_settings
+    from grasp_env._cpu import cpu_record
 
     commit, dirty = _git_state()
     if argv is None:
@@ -376,7 +390,7 @@ def invocation(module: str, argv: list[str] | None = None) -> dict:
     return {"command": shlex.join(command), "cwd": os.getcwd(), "git_commit": commit,
             "git_dirty": dirty, "started": datetime.now(UTC).isoformat(timespec="seconds"),
             "machine": f"{platform.machine()}, {os.cpu_count()} cpus, {platform.platform()}",
-            "threads": thread_settings()}
+            "threads": thread_settings(), "cpu": cpu_record()}
 
 
 def _git_state() -> tuple[str | None, bool | None]:
@@ -400,7 +414,9 @@ def schema_markdown() -> str:
     """The schema as a markdown page (docs/results_schema.md)."""
 
     def section(title: str, fields: dict, intro: str) -> list[str]:
-        rows = [f"| `{name}` | `{f.type}` | {f.doc} |" for name, f in fields.items()]
+        rows = [f"| `{name}` | `{f.type}` | {f.doc}"
+                f"{f' (since {f.since}; older files may lack it)' if f.since else ''} |"
+                for name, f in fields.items()]
         return [f"## {title}", "", intro, "", "| field | type | meaning |", "|---|---|---|",
                 *rows, ""]
 

@@ -28,6 +28,7 @@ from benchmarks.compare_search import SECONDS_PER_RUN
 from benchmarks.fingerprint import (
     agent_inputs,
     code_fingerprint,
+    object_collision,
     object_digest,
     package_versions,
     plugin_sources,
@@ -71,7 +72,7 @@ def _single_report(out, config, inv, summary, runs, images, scenes, cfg):
             frames[obj] = {"rgb": rgb, "rectangles": _relabelled(names, single_object.rectangles_at(
                 runs, obj, first, cfg.agents))}
     summary, config = _shown(names, summary, config)
-    single_object.write_report(out, config, inv, summary, frames, scenes)
+    single_object.write_report(out, config, inv, summary, frames, scenes, runs)
     _write_legend(out, names)
 
 
@@ -148,6 +149,7 @@ def config_record(cfg, built: dict | None = None) -> dict:
         "fingerprint": {"code": code_fingerprint(),
                         "objects": {k: v for k, v in objects.items() if v},
                         "agents": {k: v for k, v in agents.items() if v},
+                        "collision": {o: c for o in objects if (c := object_collision(o))},
                         "unfollowed": unfollowed},
         "versions": package_versions(),
     }

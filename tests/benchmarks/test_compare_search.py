@@ -8,7 +8,8 @@ import pytest
 from benchmarks import compare_search, results, single_object
 
 RUN_KEYS = {"scene", "object", "agent", "seed", "seconds", "evaluations", "score", "success",
-            "lift_height", "rectangle", "failure", "digest", "agent_seconds", "error"}
+            "lift_height", "rectangle", "failure", "cornell_correct", "digest", "agent_seconds",
+            "error"}
 SUMMARY_KEYS = {"seconds_median", "seconds_iqr", "evaluations_median", "score_mean",
                 "score_sd", "success_rate", "n", "successes", "executed", "agent_failures"}
 PLUGIN = "tests.agents.search.custom_agent:CentreAgent"
