@@ -114,8 +114,9 @@ class DatasetConfig:
     catalogue names or mesh paths (grasp_env.objects.splits.resolve_objects). Single scenes
     take them in turn; clutter scenes draw theirs from them."""
     allow_test_objects: bool = False
-    """Let test-split and generated (gen:*) objects in: a training set must never hold them
-    (meta.json records the choice)."""
+    """Let test-split and test-range generated (gen:*) objects in: a training set must never
+    hold them (meta.json records the choice). Generated training objects (gen-train:*) need
+    no flag."""
     scene: Literal["single", "pile", "packed", "mix"] = "single"
     """single: one object (PyramidGrasp-v0); pile or packed: clutter (PyramidGraspClutter-v0);
     mix: single, pile, single, packed, single, single in turn."""
@@ -554,7 +555,11 @@ def _generate(config: DatasetConfig) -> dict:
     record = config.record()
     shards.write_meta(out, {"config": record, "label_version": LABELS_VERSION,
                             "objects": record["objects"], "split": record["split"],
-                            "allow_test_objects": config.allow_test_objects})
+                            "allow_test_objects": config.allow_test_objects,
+                            # how each mesh-path object's collision pieces were made (the
+                            # digests in object_files cover the pieces themselves)
+                            "collision": {name: load_object(name).collision
+                                          for name in record["object_files"]}})
     todo = sorted(set(range(n_shards)) - done)
     trials, t0 = 0, time.perf_counter()
     tasks = run_tasks(label_shard_task, [(config, i) for i in todo], config.backend,

@@ -49,8 +49,9 @@ def test_nothing_is_recorded_outside_a_recording_or_on_another_thread():
     assert times.seconds["features"] < 0.01
 
 
-@pytest.mark.parametrize("spec, evaluator", [("global", None), ("pyramid-3", None),
-                                             ("cascade", None), ("pyramid-3", "cnn")])
+@pytest.mark.parametrize("spec, evaluator", [
+    ("global", None), ("pyramid-3", None), ("cascade", None),
+    pytest.param("pyramid-3", "cnn", marks=pytest.mark.slow)])
 def test_a_recorded_search_reports_every_stage_and_finds_the_same(spec, evaluator):
     agent = make(spec, evaluator=evaluator)
     agent.load()

@@ -62,6 +62,7 @@ def test_list_objects_paper_then_ycb():
     assert len(names) == 33
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list_objects())
 def test_object_settles_on_a_plane(name):
     model = load_object(name)
@@ -92,6 +93,7 @@ def test_paper_objects_have_distinct_colours():
     assert len(colours) == len(PAPER_OBJECTS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", YCB_OBJECTS)
 def test_ycb_mass_matches_the_table(name):
     model = load_object("ycb:" + name)
@@ -109,6 +111,7 @@ def test_mass_and_density_overrides_reach_the_compiled_body():
     assert np.all(compiled.body_inertia[body] > 0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list_objects())
 def test_hulls_are_convex_and_frame_is_resting_and_centred(name):
     model = load_object(name)
@@ -129,6 +132,7 @@ def test_hulls_are_convex_and_frame_is_resting_and_centred(name):
         assert np.all(vertices.max(axis=0) < high + 0.005), f"{name}: visual sticks out above"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list_objects())
 def test_grasp_hints_fit_the_jaws_and_lie_on_the_object(name):
     model = load_object(name)
@@ -212,6 +216,7 @@ def test_convex_user_mesh_gets_one_hull_and_density_mass(tmp_path, cache_dir):
     assert load_object(str(path), mass=0.5).mass == 0.5
 
 
+@pytest.mark.slow
 def test_concave_user_mesh_is_decomposed_and_cached_on_disk(tmp_path, cache_dir):
     path = tmp_path / "ell.obj"
     shape = l_shape()
@@ -294,15 +299,13 @@ def test_compiled_meshes_sit_where_the_model_puts_them():
 # -- damaged and unusual user meshes (each a probe of issue 26) -----------------------------
 
 
-def test_a_holed_box_keeps_its_mass_with_a_warning(tmp_path, cache_dir, monkeypatch):
+def test_a_holed_box_keeps_its_mass_with_a_warning(tmp_path, cache_dir):
     # The probe: a 4 x 4 x 4.5 cm box missing a triangle weighed 0.015 kg, not 0.036.
     box = trimesh.creation.box((0.04, 0.04, 0.045))
     path = tmp_path / "holed.stl"
     trimesh.Trimesh(box.vertices, box.faces[1:], process=False).export(path)
-    monkeypatch.setattr(catalogue, "DECOMPOSE_BUDGET", 0.01)  # an open mesh: CoACD is slow
-    monkeypatch.setattr(objects.meshes, "COARSE_BUDGET", 0.01)
-    with pytest.warns(UserWarning) as record:
-        model = load_object(str(path))
+    with pytest.warns(UserWarning) as record:  # its hull: CoACD on an open mesh is slow
+        model = load_object(str(path), decompose="hull")
     assert any(re.search(r"holed.stl: the mesh is not closed.*holes closed.*72 cm\^3",
                          str(w.message)) for w in record)
     assert model.mass == pytest.approx(DEFAULT_DENSITY * 0.04 * 0.04 * 0.045, rel=1e-4)
