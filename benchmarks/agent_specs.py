@@ -20,6 +20,8 @@ def parse_agent_spec(spec: str) -> tuple[str, dict]:
             key, _, value = item.partition("=")
             if not key or not value:
                 raise ValueError(f"agent {spec!r}: bad argument {item!r} (want key=value)")
+            if key in kwargs:  # which one would win is a guess; refuse it
+                raise ValueError(f"agent {spec!r}: argument {key!r} is given twice")
             kwargs[key] = _literal(value)
     return ":".join(parts), kwargs
 

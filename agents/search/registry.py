@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import inspect
 import os
 import re
 import sys
@@ -92,6 +93,9 @@ def _import_module(module_name: str, spec: str):
         raise ValueError(
             f"cannot import module {module_name!r} of agent {spec!r}: {error}"
         ) from error
+    except Exception as error:  # a syntax error or a failing statement of the plug-in
+        raise ValueError(f"agent {spec!r}: module {module_name!r} fails to import: "
+                         f"{type(error).__name__}: {error}") from error
 
 
 def _import_file(path_text: str, spec: str):
@@ -105,11 +109,17 @@ def _import_file(path_text: str, spec: str):
     module_spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(module_spec)
     sys.modules[name] = module  # dataclasses and pickling look the module up by name
+    # The plug-in's folder goes on sys.path, as a script's does, so that it can import its
+    # sibling modules (at import time or later, inside search) as ``module:Class`` can.
+    folder = str(path.parent)
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
     try:
         module_spec.loader.exec_module(module)
     except Exception as error:
         del sys.modules[name]
-        raise ValueError(f"agent {spec!r}: {path} fails to import: {error}") from error
+        raise ValueError(f"agent {spec!r}: {path} fails to import: "
+                         f"{type(error).__name__}: {error}") from error
     return module
 
 
@@ -206,9 +216,27 @@ def make(name: str, **kwargs) -> SearchAgent:
         cls, kwargs = PyramidSearch, {"layers": int(match.group(1)), **kwargs}
     else:
         cls = resolve(name)
+    _check_arguments(name, cls, kwargs)
     try:
         return cls(**kwargs)
-    except TypeError as error:
+    except TypeError as error:  # an argument passed on (**kwargs) to a class that lacks it
         if "unexpected keyword argument" not in str(error):  # a bug, not a bad argument name
             raise
         raise ValueError(f"agent {name!r} does not take these arguments: {error}") from None
+
+
+def _check_arguments(name: str, cls: type, kwargs: dict) -> None:
+    """Refuse arguments ``cls`` does not take (an unknown name, a missing required one, any
+    at all for a class without ``__init__``) before building it, so that a TypeError raised
+    inside the constructor stays the bug it is."""
+    try:
+        signature = inspect.signature(cls)
+    except (TypeError, ValueError):  # no signature to read (a C type): let the call decide
+        return
+    try:
+        signature.bind(**kwargs)
+    except TypeError as error:
+        variadic = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
+        taken = ", ".join(p.name for p in signature.parameters.values() if p.kind not in variadic)
+        raise ValueError(f"agent {name!r} does not take these arguments: {error} (it takes: "
+                         f"{taken or 'no arguments'})") from None

@@ -214,3 +214,93 @@ def test_a_plugin_file_path_resolves(tmp_path):
 def test_unresolvable_plugins_name_what_is_missing(spec, message):
     with pytest.raises(ValueError, match=message):
         make(spec)
+
+
+NO_INIT = textwrap.dedent(
+    """
+    import numpy as np
+    from agents.search.base import SearchAgent, SearchResult
+
+    class BareAgent(SearchAgent):
+        def search(self, obs):
+            return SearchResult(np.array([0, 0, 0, 50, 30], np.float32), 0.0, 0, 0.0, [])
+
+    class NeedsWidth(BareAgent):
+        def __init__(self, width):
+            self.width = width
+    """
+)
+
+
+@pytest.fixture
+def module_dir(tmp_path, monkeypatch):
+    """A temporary folder on sys.path; the modules written there are forgotten after."""
+    monkeypatch.syspath_prepend(str(tmp_path))
+    before = set(sys.modules)
+    yield tmp_path
+    for name in set(sys.modules) - before:
+        if name.startswith(("plugin_", "pyramid_grasp_plugin_")):
+            del sys.modules[name]
+
+
+@pytest.mark.parametrize("form", ["module", "file"])
+@pytest.mark.parametrize("cls, kwargs, message", [
+    ("BareAgent", {"width": 3}, "does not take these arguments.*width.*no arguments"),
+    ("NeedsWidth", {}, "does not take these arguments.*missing.*width.*it takes: width"),
+    ("NeedsWidth", {"width": 3, "colour": 1}, "does not take.*colour"),
+])
+def test_arguments_a_plugin_class_does_not_take_are_one_line(module_dir, form, cls, kwargs,
+                                                             message):
+    (module_dir / "plugin_bare.py").write_text(NO_INIT)
+    spec = ("plugin_bare" if form == "module" else str(module_dir / "plugin_bare.py"))
+    with pytest.raises(ValueError, match=message) as caught:
+        make(f"{spec}:{cls}", **kwargs)
+    assert "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize("form", ["module", "file"])
+@pytest.mark.parametrize("source, message", [
+    ("def broken(:\n", "fails to import: SyntaxError"),
+    ("raise RuntimeError('no licence')\n", "fails to import: RuntimeError: no licence"),
+])
+def test_a_plugin_that_fails_to_import_is_one_line(module_dir, form, source, message):
+    (module_dir / "plugin_broken.py").write_text(source)
+    spec = ("plugin_broken" if form == "module" else str(module_dir / "plugin_broken.py"))
+    with pytest.raises(ValueError, match=message) as caught:
+        make(f"{spec}:Agent")
+    assert "\n" not in str(caught.value)
+
+
+def test_a_plugin_file_imports_its_sibling_modules(tmp_path):
+    plugins = tmp_path / "plugins"
+    plugins.mkdir()
+    (plugins / "plugin_widths.py").write_text("WIDTH = 61.0\n")
+    (plugins / "plugin_lazy.py").write_text("HEIGHT = 33.0\n")
+    (plugins / "sibling_agent.py").write_text(textwrap.dedent(
+        """
+        import numpy as np
+        from agents.search.base import SearchAgent, SearchResult
+        from plugin_widths import WIDTH
+
+        class CornerAgent(SearchAgent):
+            def search(self, obs):
+                from plugin_lazy import HEIGHT  # imported later, inside search
+
+                rect = np.array([0, 0, 0, WIDTH, HEIGHT], np.float32)
+                return SearchResult(rect, 0.0, 0, 0.0, [])
+        """
+    ))
+    runner = textwrap.dedent(
+        """
+        import sys
+        from agents.search import make
+        print(make(sys.argv[1]).act({}).tolist())
+        """
+    )
+    (tmp_path / "runner.py").write_text(runner)
+    import subprocess
+
+    done = subprocess.run([sys.executable, str(tmp_path / "runner.py"),
+                           f"{plugins / 'sibling_agent.py'}:CornerAgent"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert done.stdout.strip() == "[0.0, 0.0, 0.0, 61.0, 33.0]", done.stderr
