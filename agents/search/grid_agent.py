@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import abc
 import time
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -15,6 +16,9 @@ from agents.search.clearance import PARALLEL_MIN_RECTANGLES, FingerClearance
 from agents.search.pyramid_image import ImageLayer, crop_layer
 from agents.search.scoring import DefaultScorer
 from agents.search.space import DEFAULT_SIZES, Grid, SearchSpace
+
+# A first scan of more candidates than this takes minutes on a CPU: say so before it starts.
+LARGE_SEARCH = 10**6
 
 # Extra pixels around the farthest patch corner, so feature filters (normals:
 # Gaussian sigma 1.5 px plus +-2 px differences) see real image at the patch
@@ -117,6 +121,7 @@ class GridSearchAgent(SearchAgent):
             Grid(self.space, self.fixed_area, self.coarsest_stride)  # raises if k is too big
         self.threshold_option = check_threshold(threshold)
         self._threshold: float | None = None
+        self._warned_large = False
 
     def scorers(self) -> tuple:
         """The scorers this agent searches with (subclasses with more override it)."""
@@ -184,8 +189,22 @@ class GridSearchAgent(SearchAgent):
         if area is None:
             return None
         grid = Grid(self.space, area, self.coarsest_stride, self.reachable(area, depth, intrinsics))
+        self._warn_if_large(grid)
         bounds = area.padded_bounds(self.space.reach + PATCH_PAD, depth.shape)
         return grid, crop_layer(rgb, depth, intrinsics, bounds)
+
+    def _warn_if_large(self, grid: Grid) -> None:
+        """Warn (once per agent) when the first full scan of ``grid`` is over LARGE_SEARCH."""
+        count = grid.count(self.coarsest_stride)
+        if count <= LARGE_SEARCH or self._warned_large:
+            return
+        self._warned_large = True
+        space = self.space
+        warnings.warn(
+            f"{self.name}: {count:,} candidates to score on this frame ({grid.nx} x {grid.ny} "
+            f"centres at k={space.step} px, {grid.n_angles} angles at alpha={space.alpha:g} "
+            f"deg, {grid.n_sizes} sizes), over {LARGE_SEARCH:,}: this search takes minutes; a "
+            "larger step or alpha makes it faster", stacklevel=4)
 
     def reachable(self, area: SearchArea, depth, intrinsics):
         """The clearance check on this depth image (None when off or no table is found)."""

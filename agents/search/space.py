@@ -120,6 +120,12 @@ class Grid:
             return idx
         return idx[np.asarray(self.reachable(self.rectangles(idx)), dtype=bool)]
 
+    def count(self, stride: int = 1) -> int:
+        """How many candidates :meth:`full` considers with this stride (before the
+        reachability check), computed without building them."""
+        return (len(_covering(self.nx, stride)) * len(_covering(self.ny, stride))
+                * self.n_angles * self.n_sizes)
+
     def full(self, stride: int = 1) -> np.ndarray:
         """Every (reachable) candidate of the grid with centre stride ``stride``, ``(N, 4)``
         int indices.

@@ -1,5 +1,7 @@
 """Grid agents' "nothing graspable" threshold: off by default, a number or the calibrated one."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -57,3 +59,41 @@ def test_calibrated_needs_an_evaluator_with_a_threshold():
 def test_a_bad_threshold_is_refused_when_the_agent_is_made(bad):
     with pytest.raises(ValueError, match="threshold"):
         make("pyramid-3", evaluator=Constant(0.0), threshold=bad)
+
+
+class _Stop(Exception):
+    pass
+
+
+def _stop_scorer(layer, rectangles):
+    raise _Stop(len(rectangles))
+
+
+@pytest.mark.parametrize("name", ["global", "cascade"])
+def test_a_search_of_over_a_million_candidates_warns_before_it_starts(name):
+
+
+    # 61 x 51 centres (k=1) x 360 angles (alpha=0.5) x 1 size = 1,119,960 candidates.
+    kwargs = {"scorer": _stop_scorer, "coarse_scorer": _stop_scorer} if name == "cascade" else {
+        "scorer": _stop_scorer}
+    agent = make(name, step=1, alpha=0.5, sizes=((50, 30),), area=(200, 150, 260, 200),
+                 clearance=False, **kwargs)
+    with pytest.warns(UserWarning, match=r"1,119,960 candidates.*alpha=0.5.*takes minutes"):
+        with pytest.raises(_Stop):  # the warning came before any scoring
+            agent.search(observation())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # once per agent
+        with pytest.raises(_Stop):
+            agent.search(observation())
+
+
+def test_the_default_searches_do_not_warn():
+
+
+    for name in ("global", "cascade", "pyramid-3"):
+        agent = make(name, scorer=_stop_scorer, **(
+            {"coarse_scorer": _stop_scorer} if name == "cascade" else {}), clearance=False)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            with pytest.raises(_Stop):
+                agent.search(observation())
