@@ -12,7 +12,8 @@ multiply-adds a candidate with colour)::
 
 (ReLU between layers). The score is the logit (higher = more graspable; its sigmoid is the
 predicted lift probability). A rectangle the env could not place (no depth reading under
-its central strip) scores :data:`NO_DEPTH_SCORE`. Trained by
+its central strip) scores :data:`~agents.evaluators.features.NO_DEPTH_SCORE`, the rule
+of every shipped evaluator. Trained by
 :mod:`agents.learning.cnn_training` (``python -m agents.train --model cnn``).
 """
 
@@ -26,7 +27,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.evaluators.features import checked_scores
+from agents.evaluators.features import NO_DEPTH_SCORE, checked_rectangles, checked_scores
 from agents.evaluators.sae import EvaluatorFileError
 from agents.evaluators.weight_files import check_header, read_torch_file
 from agents.perception import crops as crop_spec
@@ -40,8 +41,6 @@ FORMAT_VERSION = 1
 _REQUIRED_KEYS = ("format", "format_version", "config", "state_dict", "summary")
 SCALAR_SCALE_M = 0.1
 """The scalars (metres) are divided by this before they enter the network."""
-NO_DEPTH_SCORE = -30.0
-"""Score of a rectangle without a depth reading under its strip (a sure failure)."""
 ROWS_PER_PASS = 512
 """Candidates per forward pass: bounds the activations (16 x 16 x 16 floats a row)."""
 PASS_ROUNDING = (8, 64)
@@ -188,7 +187,7 @@ class CNNEvaluator:
             raise ValueError("observation must be a dict with 'rgb', 'depth' and "
                              f"'intrinsics', got {type(observation).__name__}")
         return grasp_crops(observation["rgb"], observation["depth"], observation["intrinsics"],
-                           rectangles, colour=self.colour)
+                           checked_rectangles(rectangles), colour=self.colour)
 
     def score_crops(self, crops: np.ndarray, scalars: np.ndarray) -> np.ndarray:
         """Logits ``(N,)`` float32 of crops and scalars (rows split over the scoring

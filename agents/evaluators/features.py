@@ -7,6 +7,10 @@ A *feature evaluator* (the SAE, a user's network on the same patches) has ``inpu
 and scores them chunk by chunk on a few threads (:func:`agents.threads.score_rows`): the one
 path the searches and :meth:`PatchFeatureEvaluator.score_rectangles` share, so a user's call
 scores exactly as a search does on the same channel map.
+
+Every shipped evaluator follows one rule where it has nothing to judge: a rectangle with no
+depth reading under it scores :data:`NO_DEPTH_SCORE` (a sure failure), so a search on a
+frame without depth never answers with confidence.
 """
 
 from __future__ import annotations
@@ -18,11 +22,17 @@ import numpy as np
 from agents.perception.channels import channel_map
 from agents.perception.patches import patch_features
 from agents.perception.sampling import group_order
-from agents.perception.spec import FEATURE_DIM
+from agents.perception.spec import FEATURE_DIM, NORMAL_CHANNEL, PATCH_SIZE
 from agents.threads import score_rows
 
 DEFAULT_CHUNK_SIZE = 4096
 """Rectangles per feature batch, to bound memory (4,096 x 4,032 float32 is 66 MB)."""
+
+NO_DEPTH_SCORE = -30.0
+"""Score (a logit) of a rectangle without a depth reading under it: a sure failure."""
+
+# The normals of a patch are unit vectors where it has depth and 0 where it has none.
+_NORMALS = slice(NORMAL_CHANNEL * PATCH_SIZE**2, (NORMAL_CHANNEL + 3) * PATCH_SIZE**2)
 
 _SCRATCH = threading.local()
 
@@ -68,6 +78,23 @@ def checked_scores(scores, count: int, evaluator, dtype=np.float32) -> np.ndarra
     return values
 
 
+def checked_rectangles(rectangles) -> np.ndarray:
+    """``rectangles`` as an ``(N, 5)`` float32 array, or a one-line ValueError saying what
+    they must be (a wrong shape is never reshaped into rows it does not have)."""
+    try:
+        values = np.asarray(rectangles, dtype=np.float32)
+    except (TypeError, ValueError):
+        values = None
+    if values is not None and values.shape == (0,):
+        return values.reshape(0, 5)  # an empty list: no rectangles
+    if values is None or values.ndim != 2 or values.shape[1] != 5:
+        got = (f"shape {values.shape}" if values is not None
+               else f"{type(rectangles).__name__} {str(rectangles)[:40]!r}")
+        raise ValueError("rectangles must be an (N, 5) array of [cx, cy, angle, width, "
+                         f"height] rows (pixels, radians), got {got}")
+    return values
+
+
 def is_feature_evaluator(evaluator) -> bool:
     """Whether ``evaluator`` scores patch features (``score`` and ``input_dim``)."""
     return callable(getattr(evaluator, "score", None)) and \
@@ -92,10 +119,13 @@ def score_patch_rectangles(evaluator, channels: np.ndarray, rectangles: np.ndarr
     (0, 0) is ``origin`` in the whole image, see :func:`~agents.perception.patches.
     patch_features`).
 
+    A rectangle whose patch has no depth reading scores :data:`NO_DEPTH_SCORE`.
+
     Raises:
-        ValueError: The evaluator's answer is not one finite score a rectangle.
+        ValueError: ``rectangles`` are not ``(N, 5)``; the evaluator's answer is not one
+            finite score a rectangle.
     """
-    rectangles = np.asarray(rectangles, dtype=np.float32).reshape(-1, 5)
+    rectangles = checked_rectangles(rectangles)
     scores = np.empty(len(rectangles), dtype=np.float32)
     buffer = _feature_buffer(min(len(rectangles), chunk_size), FEATURE_DIM)
     # Chunks of whole (angle, size) groups: the features resample each group's region
@@ -107,6 +137,8 @@ def score_patch_rectangles(evaluator, channels: np.ndarray, rectangles: np.ndarr
         patch_features(channels, rectangles[part], out=out, fast=True, origin=origin)
         # On threads that never spin: the same speed whoever imported torch first.
         scores[part] = checked_scores(score_rows(evaluator, out), len(part), evaluator)
+        blind = ~out[:, _NORMALS].any(axis=1)
+        scores[part[blind]] = NO_DEPTH_SCORE
     return scores
 
 

@@ -104,3 +104,39 @@ def test_a_search_scores_with_a_plugged_in_evaluator():
     cnn = TinyCNN()
     result = make("pyramid-3", evaluator=cnn).search(obs)
     assert cnn.calls >= 3 and result.evaluations > 0 and np.isfinite(result.score)
+
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    """Every shipped kind of evaluator: both SAE sizes, the CNN, a user's feature network."""
+    return {"paper": load("paper"), "small": load("small"), "cnn": load("cnn"),
+            "features": PatchFeatureEvaluator(TinyCNN())}
+
+
+@pytest.mark.parametrize("rectangles, got", [
+    (np.zeros((3, 4)), r"shape \(3, 4\)"), (np.zeros((5, 4)), r"shape \(5, 4\)"),
+    ("abc", "str 'abc'"), (np.zeros(5), r"shape \(5,\)"), ([[1, 2, 3, 4, "x"]], "list"),
+])
+def test_rectangles_that_are_not_n_by_5_are_one_line_for_every_evaluator(frame, shipped,
+                                                                          rectangles, got):
+    obs, _ = frame
+    for evaluator in shipped.values():
+        with pytest.raises(ValueError, match=r"rectangles must be an \(N, 5\) array.*" + got):
+            evaluator.score_rectangles(obs, rectangles)
+
+
+def test_a_rectangle_without_depth_scores_a_sure_failure_for_every_evaluator(frame, shipped):
+    from agents.evaluators.features import NO_DEPTH_SCORE
+
+    obs, rects = frame
+    blind = {**obs, "depth": np.zeros_like(obs["depth"])}
+    holed = {**obs, "depth": obs["depth"].copy()}
+    cx, cy = rects[0, :2].astype(int)
+    holed["depth"][cy - 60 : cy + 60, cx - 60 : cx + 60] = 0.0  # under the first rectangle
+    far = np.array([[60, 60, 0.0, 50, 28]], np.float32)  # a corner of the table, with depth
+    for name, evaluator in shipped.items():
+        assert np.all(evaluator.score_rectangles(blind, rects) == NO_DEPTH_SCORE), name
+        scores = evaluator.score_rectangles(holed, np.concatenate([rects[:1], far]))
+        assert scores[0] == NO_DEPTH_SCORE and scores[1] != NO_DEPTH_SCORE, name
+        assert np.all(evaluator.score_rectangles(obs, rects) > NO_DEPTH_SCORE), name
