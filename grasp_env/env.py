@@ -33,7 +33,7 @@ from grasp_env.objects.splits import resolve_objects
 from grasp_env.randomization import Randomizer
 from grasp_env.robots import DEFAULT_ROBOT, Motion, Robot, resolve_robot
 from grasp_env.scene import Scene, build_scene
-from grasp_env.sensors import make_depth_model
+from grasp_env.sensors import checked_depth, make_depth_model
 from grasp_env.sensors.kinect import KINECT_V1
 from grasp_env.tasks.base import EpisodeRecord, Failure, Outcome, Simulation, Task
 from grasp_env.tasks.single import SETTLE_SECONDS, SingleObjectTask
@@ -110,6 +110,7 @@ class GraspEnv(gym.Env):
         self.hand = self.robot.hand
         self.task = task
         self.depth_model = make_depth_model(depth_noise)
+        self._depth_model_name = depth_noise
         self.randomizer = Randomizer(randomize, self.depth_model)  # checks the setting
         self._randomization = {}
         self.object_mass = object_mass
@@ -442,7 +443,8 @@ class GraspEnv(gym.Env):
         renderer.enable_depth_rendering()  # the same scene, read back as depth
         depth = renderer.render().astype(np.float32)
         renderer.disable_depth_rendering()
-        return rgb, self.depth_model.apply(depth, self.intrinsics, rng)
+        sensed = self.depth_model.apply(depth, self.intrinsics, rng)
+        return rgb, checked_depth(self._depth_model_name, self.depth_model, sensed, depth.shape)
 
     def _overview_frame(self, data: mujoco.MjData) -> np.ndarray:
         slot = self._slot

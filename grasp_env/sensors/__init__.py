@@ -3,7 +3,9 @@
 A depth model is any object with ``max_range_m`` (its farthest reading, which bounds the
 observation space) and ``apply(depth, intrinsics, rng) -> depth``, which turns the clean
 metric planar depth that MuJoCo renders into what the sensor reports (0 = no reading),
-drawing every random number from ``rng``. The env picks one by name
+drawing every random number from ``rng``. The env checks every answer against its
+observation space (:func:`checked_depth`: the camera's shape, float metres in
+``[0, max_range_m]``) and names the model when one is off. The env picks one by name
 (``gym.make(..., depth_noise=NAME)``):
 
 * ``"kinect"``: :class:`~grasp_env.sensors.kinect.KinectNoise`, structured-light Kinect v1
@@ -33,6 +35,7 @@ from grasp_env.sensors.kinect import KinectNoise
 
 __all__ = [
     "CleanDepth",
+    "checked_depth",
     "DepthModel",
     "KinectNoise",
     "available_depth_models",
@@ -97,4 +100,32 @@ def make_depth_model(name: str) -> DepthModel:
         raise ValueError(
             f"depth model {name!r} built {model!r}, which lacks max_range_m or apply()"
         )
+    max_range = getattr(model, "max_range_m", None)
+    if (not isinstance(max_range, int | float | np.floating | np.integer)
+            or isinstance(max_range, bool) or not np.isfinite(max_range) or max_range <= 0):
+        raise ValueError(f"depth model {name!r}: max_range_m must be a finite number of metres "
+                         f"> 0 (it bounds the observation space), got {max_range!r}")
     return model
+
+
+def checked_depth(name: str, model: DepthModel, depth, shape: tuple[int, int]) -> np.ndarray:
+    """What depth model ``name`` answered, as the observation space holds it (``shape``
+    float32 metres in ``[0, max_range_m]``, 0 = no reading), or a one-line ValueError
+    naming the model and what is wrong (a user's model must not feed agents another
+    shape, unit or range)."""
+    what = f"depth model {name!r} ({type(model).__name__}).apply"
+    if not isinstance(depth, np.ndarray):
+        raise ValueError(f"{what} returned {type(depth).__name__}, not a {shape} array")
+    if depth.shape != tuple(shape):
+        raise ValueError(f"{what} returned shape {depth.shape}; the camera's is {tuple(shape)}")
+    if depth.dtype.kind != "f":
+        raise ValueError(f"{what} returned dtype {depth.dtype}; depth is float metres")
+    depth = depth.astype(np.float32, copy=False)
+    low, high = float(depth.min(initial=0.0)), float(depth.max(initial=0.0))
+    if not (np.isfinite(low) and np.isfinite(high)):  # min/max carry any NaN or infinity
+        raise ValueError(f"{what} returned non-finite depth (NaN or infinite); write 0 where "
+                         "there is no reading")
+    if low < 0.0 or high > model.max_range_m:
+        raise ValueError(f"{what} returned depth in [{low:.3g}, {high:.3g}] m, outside [0, "
+                         f"max_range_m={model.max_range_m:g}] (0 = no reading)")
+    return depth

@@ -52,3 +52,52 @@ def test_bad_names_and_factories_are_refused():
     register_depth_model("hollow_test_sensor", object, overwrite=True)
     with pytest.raises(ValueError, match="lacks max_range_m or apply"):
         make_depth_model("hollow_test_sensor")
+
+
+class ShiftySensor:
+    """A user's sensor whose answer the test picks (``ShiftySensor.answer(depth)``)."""
+
+    max_range_m = 2.0
+    answer = staticmethod(lambda depth: depth)
+
+    def apply(self, depth, intrinsics, rng):
+        return ShiftySensor.answer(np.where(depth < 2.0, depth, 0.0).astype(np.float32))
+
+
+@pytest.fixture(scope="module")
+def shifty_env():
+    register_depth_model("shifty_test_sensor", ShiftySensor, overwrite=True)
+    env = PyramidGraspEnv(object="comb", depth_noise="shifty_test_sensor")
+    yield env
+    env.close()
+
+
+@pytest.mark.parametrize("answer, message", [
+    (lambda d: d[::2, ::2], r"returned shape \(240, 320\); the camera's is \(480, 640\)"),
+    (lambda d: None, "returned NoneType, not a"),
+    (lambda d: d.tolist(), "returned list"),
+    (lambda d: d - 1.0, r"returned depth in \[-0\.\d+, 0\] m, outside \[0, max_range_m=2\]"),
+    (lambda d: d * 3.0, r"returned depth in \[0, 2\.\d+\] m, outside \[0, max_range_m=2\]"),
+    (lambda d: np.where(d > 0, np.nan, d), "returned non-finite depth"),
+    (lambda d: (d * 1000).astype(np.int32), "returned dtype int32; depth is float metres"),
+])
+def test_a_depth_model_that_answers_outside_the_observation_space_is_named(
+        shifty_env, monkeypatch, answer, message):
+    monkeypatch.setattr(ShiftySensor, "answer", staticmethod(answer))
+    with pytest.raises(ValueError, match=r"depth model 'shifty_test_sensor' \(ShiftySensor\)"
+                                         r"\.apply " + message) as caught:
+        shifty_env.reset(seed=0)
+    assert "\n" not in str(caught.value)
+    monkeypatch.setattr(ShiftySensor, "answer", staticmethod(lambda d: d))
+    obs, _ = shifty_env.reset(seed=0)  # the env is intact
+    assert shifty_env.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize("max_range", [-1.0, 0.0, float("nan"), "3", None])
+def test_a_depth_model_without_a_positive_range_is_refused_when_made(max_range):
+    class Ranged(FlatSensor):
+        max_range_m = max_range
+
+    register_depth_model("ranged_test_sensor", Ranged, overwrite=True)
+    with pytest.raises(ValueError, match="'ranged_test_sensor': max_range_m must be a finite"):
+        PyramidGraspEnv(object="comb", depth_noise="ranged_test_sensor")
