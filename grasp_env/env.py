@@ -83,6 +83,9 @@ class GraspEnv(gym.Env):
     # autoreset would spend every other vector step (and its action) on a reset.
     metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 25,
                 "autoreset_mode": AutoresetMode.SAME_STEP}
+    # The keys ``reset(options=...)`` takes: none, an episode is its seed's (a subclass that
+    # reads options names them here, so that every other key is still refused).
+    reset_options: frozenset[str] = frozenset()
 
     def __init__(
         self,
@@ -191,6 +194,7 @@ class GraspEnv(gym.Env):
 
     # -- Gymnasium API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._check_reset_options(options)
         super().reset(seed=seed)
         renderer_allowed()  # a forked child must not reach a renderer its parent made
         rng = self.np_random
@@ -217,6 +221,21 @@ class GraspEnv(gym.Env):
             "randomization": copy.deepcopy(self._randomization),
         }
         return self._copy_obs(self._record.obs), info
+
+    def _check_reset_options(self, options) -> None:
+        """Refuse options that are not a dict, or name a key this env does not read (they
+        would be ignored without a word)."""
+        if options is None:
+            return
+        if not isinstance(options, dict):
+            raise ValueError(f"reset options must be a dict or None, got "
+                             f"{type(options).__name__} {options!r}")
+        unknown = sorted(map(repr, set(options) - self.reset_options))
+        if unknown:
+            takes = (f"it takes {sorted(self.reset_options)}" if self.reset_options
+                     else "it takes none: an episode is set by its seed and the env's arguments")
+            raise ValueError(f"{type(self).__name__}.reset: unknown option(s) "
+                             f"{', '.join(unknown)}; {takes}")
 
     def _observe(self, slot: _SceneSlot, names, rng: np.random.Generator) -> EpisodeRecord:
         """Render the Kinect frame of the scene as it is and record what a grasp planned on

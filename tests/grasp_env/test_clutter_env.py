@@ -204,3 +204,14 @@ def test_compiled_scenes_are_bounded_and_rebuilt_identically():
     assert np.array_equal(first["depth"], again["depth"])
     assert np.array_equal(first["rgb"], again["rgb"])
     env.close()
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"layout": "packed"}, r"PyramidGraspClutterEnv.reset: unknown option\(s\) 'layout'"),
+    (3, "reset options must be a dict or None, got int 3"),
+])
+def test_reset_options_it_does_not_take_are_refused(options, message):
+    env = gym.make("PyramidGraspClutter-v0", layout="pile", objects="paper")
+    with pytest.raises(ValueError, match=message):
+        env.reset(seed=0, options=options)  # refused before any scene is built
+    env.close()

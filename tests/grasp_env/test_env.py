@@ -341,3 +341,17 @@ def test_textures_change_the_colour_image_only(name):
     np.testing.assert_array_equal(textured["depth"], flat["depth"])
     assert np.abs(textured["rgb"].astype(int) - flat["rgb"].astype(int)).mean() > 1.0
     env.close()
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"object": "comb"}, r"unknown option\(s\) 'object'; it takes none"),
+    ({"seed": 3, "layout": "pile"}, r"unknown option\(s\) 'layout', 'seed'"),
+    ("comb", "reset options must be a dict or None, got str 'comb'"),
+    ([("object", "comb")], "reset options must be a dict or None, got list"),
+])
+def test_reset_options_it_does_not_take_are_refused(flashlight, options, message):
+    obs, _ = flashlight.reset(seed=0)
+    with pytest.raises(ValueError, match=message):
+        flashlight.reset(seed=1, options=options)
+    again, _ = flashlight.reset(seed=0, options={})  # no options at all is fine
+    np.testing.assert_array_equal(again["depth"], obs["depth"])
