@@ -38,6 +38,7 @@ from grasp_env.sensors.kinect import KINECT_V1
 from grasp_env.tasks.base import EpisodeRecord, Failure, Outcome, Simulation, Task
 from grasp_env.tasks.single import SETTLE_SECONDS, SingleObjectTask
 from grasp_env.timing import Timing
+from grasp_env.vector import warn_if_built_to_drop_actions
 
 # Every value info["failure"] can take besides None (the members of Failure, as strings).
 FAILURE_REASONS = tuple(failure.value for failure in Failure)
@@ -109,6 +110,7 @@ class GraspEnv(gym.Env):
             raise ValueError(f"camera_jitter must be True or False, got {camera_jitter!r}")
         if object_mass is not None:
             object_mass = _number("object_mass", object_mass, minimum=0.0, inclusive=False)
+        warn_if_built_to_drop_actions(type(self).__name__)
         self.robot = resolve_robot(robot)
         self.hand = self.robot.hand
         self.task = task

@@ -1,5 +1,7 @@
 """grasp_env.vector: gym.make_vec of the one-step envs spends no action on a reset."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -35,3 +37,30 @@ def test_the_env_declares_same_step_autoreset():
 def test_a_vector_env_needs_a_count():
     with pytest.raises(ValueError, match="num_envs"):
         make_vector_env("PyramidGrasp-v0", 0)
+
+
+ACTION = np.array([[319.5, 239.5, 0.0, 60.0, 30.0]], np.float32)
+
+
+def _grasps_executed(envs, steps=2):
+    """Of ``steps`` real vector steps, how many executed their grasp (a finished episode)."""
+    envs.reset(seed=0)
+    return sum(bool(envs.step(ACTION)[2][0]) for _ in range(steps))
+
+
+def test_sync_make_vec_with_next_step_autoreset_warns_that_it_drops_actions():
+    with pytest.warns(UserWarning, match="every other step's action is dropped.*SAME_STEP"):
+        envs = gym.make_vec("PyramidGrasp-v0", num_envs=1, vectorization_mode="sync",
+                            object="cosmetic", depth_noise="none")
+    assert _grasps_executed(envs) == 1  # what the warning says: the second step was a reset
+    envs.close()
+
+
+def test_sync_make_vec_with_same_step_autoreset_executes_every_grasp_without_a_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        envs = gym.make_vec("PyramidGrasp-v0", num_envs=1, vectorization_mode="sync",
+                            vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
+                            object="cosmetic", depth_noise="none")
+        assert _grasps_executed(envs) == 2
+    envs.close()
