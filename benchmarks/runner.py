@@ -25,6 +25,7 @@ from benchmarks import clutter_rounds, single_object
 from benchmarks.agent_specs import build_agents, evaluator_record, parse_agent_spec
 from benchmarks.fingerprint import agent_digest, code_fingerprint, object_digest, package_versions
 from benchmarks.results import SCHEMA_VERSION, check_resumable, invocation, load, record_key
+from grasp_env._gl import check_renderer
 from grasp_env.files import exclusive_lock, write_atomically
 
 
@@ -147,6 +148,8 @@ def run(cfg, argv: list[str] | None = None, module: str = "benchmarks.compare_se
         try:
             if not cfg.clutter:  # splits and gen:A..B spelled out: the scenes are objects
                 cfg.objects = tuple(cfg.object_names())
+            if cfg.backend == "local":  # a bad MUJOCO_GL: one line, not a worker's traceback
+                check_renderer()
             prepare(cfg)
             config = config_record(cfg)
             previous_results(out / "results.json", config)  # refuse, writing nothing

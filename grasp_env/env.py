@@ -23,7 +23,7 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle
 from gymnasium.vector import AutoresetMode
 
-from grasp_env._gl import renderer_allowed
+from grasp_env._gl import make_renderer, renderer_allowed
 from grasp_env.execution import SimulationUnstable
 from grasp_env.geometry.camera import pose_from_mujoco
 from grasp_env.geometry.grasp_pose import NoDepthError, rectangle_to_pose
@@ -180,7 +180,7 @@ class GraspEnv(gym.Env):
                 data=data,
                 motion=motion,
                 sim=Simulation(scene, data, motion, self.hand, self.model_of, self._restore),
-                kinect=mujoco.Renderer(scene.model, self.camera.height, self.camera.width),
+                kinect=make_renderer(scene.model, self.camera.height, self.camera.width),
                 base_cam_pos=scene.model.cam_pos[cam].copy(),
                 base_cam_quat=scene.model.cam_quat[cam].copy(),
             )
@@ -470,8 +470,7 @@ class GraspEnv(gym.Env):
     def _overview_frame(self, data: mujoco.MjData) -> np.ndarray:
         slot = self._slot
         if slot.overview is None:
-            renderer_allowed()
-            slot.overview = mujoco.Renderer(slot.scene.model, self.camera.height, self.camera.width)
+            slot.overview = make_renderer(slot.scene.model, self.camera.height, self.camera.width)
         slot.overview.update_scene(data, camera=slot.scene.overview_camera)
         return slot.overview.render().copy()
 

@@ -54,6 +54,7 @@ from agents.learning.cornell import cornell_scene_files, write_cornell_files
 from agents.perception.channels import channel_map
 from agents.perception.patches import patch_features
 from agents.perception.spec import FEATURE_DIM
+from grasp_env._gl import check_renderer
 from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.execution import sleep_at_rest
@@ -586,6 +587,8 @@ def main(argv=None) -> int:
     try:
         with warnings.catch_warnings():  # restores showwarning on the way out
             warnings.showwarning = _one_line_warning
+            if config.backend == "local":  # a bad MUJOCO_GL: one line, before any file
+                check_renderer()
             stats = generate(config)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
