@@ -35,6 +35,7 @@ def test_the_first_renderer_names_the_fix(backend, cause):
         done.stderr[-2000:]
 
 
+@pytest.mark.slow
 def test_the_command_lines_say_it_in_one_line_before_any_work(tmp_path):
     done = _run("glfw", "benchmarks/compare_search.py", "--objects", "comb", "--seeds", "1",
                 "--agents", "random", "--out", str(tmp_path / "bench"))
