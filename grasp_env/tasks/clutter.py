@@ -67,6 +67,9 @@ PACKED_HALF = (0.22, 0.17)
 PACKED_GAP = 0.01
 PACKED_TRIES = 200  # positions tried per object before the whole layout is drawn again
 PACKED_RESTARTS = 20
+# A packed request is tried at make time on this many draws (a fixed seed), each given this
+# many restarts: a request that fits none of them would spend ~20 s failing at reset.
+FIT_CHECK_DRAWS, FIT_CHECK_RESTARTS = 4, 5
 # A request fits if the smallest objects it could draw fill at most this share of the pile
 # box's volume (hull volumes; they heap above the walls too) or of the packed area
 # (footprints grown by half the gap).
@@ -169,6 +172,25 @@ class ClutterTask:
                 f"n_objects={n} do not fit a {self.layout} layout: the {n} smallest objects "
                 f"one could draw take {need:.3g} {what[1]} of {what[0]}, {what[2]} holds at "
                 f"most {room:.3g} ({CAPACITY[self.layout]:.0%}); ask for fewer objects")
+        if self.layout == "packed":
+            self._check_packs(models)
+
+    def _check_packs(self, models: Sequence[ObjectModel]) -> None:
+        """Raise ValueError unless one of a few draws of a round stands apart in the packed
+        area (the reset's own placement, on the footprints alone: no simulation)."""
+        rng = np.random.default_rng(0)
+        footprints = [footprint_of(model.hulls) for model in models]
+        for _ in range(FIT_CHECK_DRAWS):
+            chosen = rng.choice(len(models), size=self.n_objects, replace=False)
+            order = sorted(chosen, key=lambda i: -footprints[i].area)
+            if _pack([footprints[i] for i in order], rng, FIT_CHECK_RESTARTS) is not None:
+                return
+        raise ValueError(
+            f"n_objects={self.n_objects} could not be stood apart in the packed layout's "
+            f"{2 * PACKED_HALF[0]:.2f} x {2 * PACKED_HALF[1]:.2f} m area in any of "
+            f"{FIT_CHECK_DRAWS} draws of {list(self.choices)[:6]}"
+            f"{'...' if len(self.choices) > 6 else ''}; ask for fewer objects or use "
+            "layout='pile'")
 
     # -- the round's scene --------------------------------------------------------------------
     def scene_objects(self, rng: np.random.Generator) -> tuple[str, ...]:
@@ -242,28 +264,10 @@ class ClutterTask:
         return steps + settle(scene, data, chosen, SETTLE_S)
 
     def _place_packed(self, scene, data, rng, chosen) -> int:
-        area = shapely.box(-PACKED_HALF[0], -PACKED_HALF[1], PACKED_HALF[0], PACKED_HALF[1])
         footprints = {i: _footprint(_vertices(scene, i)) for i in chosen}
         order = sorted(chosen, key=lambda i: -footprints[i].area)
-        for _ in range(PACKED_RESTARTS):
-            placed, poses = [], []
-            for index in order:
-                footprint = footprints[index]
-                for _ in range(PACKED_TRIES):
-                    yaw = rng.uniform(-np.pi, np.pi)
-                    xy = rng.uniform(-np.array(PACKED_HALF), PACKED_HALF)
-                    shape = affinity.translate(
-                        affinity.rotate(footprint, yaw, origin=(0, 0), use_radians=True), *xy)
-                    if area.contains(shape) and all(
-                            shape.distance(other) >= PACKED_GAP for other in placed):
-                        placed.append(shape)
-                        poses.append((xy, yaw))
-                        break
-                else:
-                    break
-            if len(poses) == len(chosen):
-                break
-        else:
+        poses = _pack([footprints[i] for i in order], rng)
+        if poses is None:
             names = [scene.objects[i].name for i in chosen]
             raise LayoutError(f"could not stand {names} apart in the packed area in "
                               f"{PACKED_RESTARTS} tries")
@@ -513,6 +517,32 @@ def _footprint(vertices: np.ndarray) -> shapely.Geometry:
 
 def _hull_volume(model: ObjectModel) -> float:
     return total_volume(model.hulls)
+
+
+def _pack(footprints: Sequence[shapely.Geometry], rng: np.random.Generator,
+          restarts: int = PACKED_RESTARTS) -> list | None:
+    """``(xy, yaw)`` of each footprint (in this order) inside the packed area, each at least
+    :data:`PACKED_GAP` from the others, by random tries (:data:`PACKED_TRIES` per object, the
+    whole layout drawn again up to ``restarts`` times); None when none worked."""
+    area = shapely.box(-PACKED_HALF[0], -PACKED_HALF[1], PACKED_HALF[0], PACKED_HALF[1])
+    for _ in range(restarts):
+        placed, poses = [], []
+        for footprint in footprints:
+            for _ in range(PACKED_TRIES):
+                yaw = rng.uniform(-np.pi, np.pi)
+                xy = rng.uniform(-np.array(PACKED_HALF), PACKED_HALF)
+                shape = affinity.translate(
+                    affinity.rotate(footprint, yaw, origin=(0, 0), use_radians=True), *xy)
+                if area.contains(shape) and all(
+                        shape.distance(other) >= PACKED_GAP for other in placed):
+                    placed.append(shape)
+                    poses.append((xy, yaw))
+                    break
+            else:
+                break
+        if len(poses) == len(footprints):
+            return poses
+    return None
 
 
 def _footprint_area(model: ObjectModel) -> float:

@@ -215,3 +215,11 @@ def test_reset_options_it_does_not_take_are_refused(options, message):
     with pytest.raises(ValueError, match=message):
         env.reset(seed=0, options=options)  # refused before any scene is built
     env.close()
+
+
+def test_a_packed_request_no_draw_of_which_stands_apart_is_refused_when_made():
+    # 10 of the paper's objects pass the area bound (the 10 smallest fill under half the
+    # area) but no draw of them stands apart: the reset failed after 20 draws (~22 s).
+    with pytest.raises(ValueError, match="n_objects=10 could not be stood apart in the packed "
+                                         "layout's 0.44 x 0.34 m area in any of 4 draws"):
+        PyramidGraspClutterEnv(layout="packed", n_objects=10, objects="paper")
