@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,3 +78,22 @@ def test_every_python_command_of_the_readme_exists():
                                   capture_output=True, text=True, timeout=300,
                                   env={"MUJOCO_GL": "egl", "PATH": "/usr/bin:/bin"})
             assert done.returncode == 0 and "usage:" in done.stdout, (line, done.stderr[-500:])
+
+
+@pytest.mark.parametrize("tilt", [(0.02, -0.01), (0.3, 0.2), (0.0, 0.7)])
+def test_the_readme_agent_finds_the_object_under_a_tilted_camera(tilt):
+    # "Depth below the median minus 1 cm" picked a strip of the table nearest the camera.
+    from tests.agents.search.synthetic import KINECT, table_depth
+
+    code = next(b for b in blocks(README, "python") if "class MyAgent" in b)
+    namespace = {}
+    exec(compile(code, "README.md", "exec"), namespace)  # the block, verbatim
+    rng = np.random.default_rng(0)
+    depth = table_depth(0.8, tilt)
+    depth[300:351, 400:461] -= 0.04  # a 4 cm high box, its centre at (430, 325)
+    depth += rng.normal(0.0, 0.0015, depth.shape).astype(np.float32)
+    depth[rng.random(depth.shape) < 0.02] = 0.0  # Kinect-like holes
+    obs = {"rgb": np.zeros((*depth.shape, 3), np.uint8), "depth": depth,
+           "intrinsics": KINECT.copy()}
+    rect = namespace["MyAgent"]().act(obs)
+    assert np.hypot(rect[0] - 430, rect[1] - 325) < 3, rect

@@ -93,6 +93,7 @@ REFERENCE_SHARE, PERTURBED_SHARE, TABLE_SHARE = 0.15, 0.45, 0.05
 # beyond on both sides. (learning does not import search, so these are the dataset's own.)
 JAW_HEIGHT_PX = 28.0
 SAMPLED_WIDTH_PX = (30.0, 72.0)
+SCENE_BAR_TRIALS = 500  # a scene of at least this many trials shows its own progress
 OBJECT_ABOVE_TABLE = 0.008  # metres: depth this much nearer than the table is "object"
 
 
@@ -366,7 +367,12 @@ def label_scene(config: DatasetConfig, scene_index: int) -> tuple[dict[str, np.n
     references = env.reference_rectangles(with_owners=False)
     rng = np.random.default_rng([seed, 1])  # the sampler's own stream
     rects = candidate_rectangles(obs, references, config.trials_per_scene, rng)
-    infos = [env.execute_rectangle(r) for r in rects]
+    # A scene of many trials takes minutes: its own bar where one worker labels in this
+    # process, under the shards' bar (several workers' bars would interleave).
+    alone = config.workers == 1 and config.backend == "local"
+    trials = tqdm(rects, desc=f"scene {scene_index}", unit="trial", leave=False,
+                  mininterval=1.0, disable=not alone or len(rects) < SCENE_BAR_TRIALS)
+    infos = [env.execute_rectangle(r) for r in trials]
     names = ([name] * len(rects) if kind == "single"
              else [i["grasped_object"] or "" for i in infos])
     labels = np.array([i["success"] for i in infos], np.uint8)
@@ -425,11 +431,13 @@ def _label_shard(config: DatasetConfig, shard_index: int) -> LabelledShard:
                 records["rectangles"][~good],
             )))
     merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    scenes = config.shard_scenes(shard_index)
     frames = shards.encode_frames({
-        "scene_index": np.array(config.shard_scenes(shard_index), np.int64),
+        "scene_index": np.array(scenes, np.int64),
         "rgb": np.stack([o["rgb"] for o in observations]),
         "depth": np.stack([o["depth"] for o in observations]),
         "intrinsics": np.stack([o["intrinsics"] for o in observations]).astype(np.float64),
+        "shard_digest": np.array([shards.records_digest(merged)] * len(scenes)),
     })
     return LabelledShard(shard_index, merged, frames, tuple(cornell))
 
@@ -475,13 +483,14 @@ def planned_fields(config: DatasetConfig, scene_index: int) -> dict:
     return plan
 
 
-def check_shard_plan(config: DatasetConfig, shard_index: int, records: dict) -> None:
+def check_shard_plan(config: DatasetConfig, shard_index: int, records: dict,
+                     scenes: range | None = None) -> None:
     """Raise ValueError, naming the shard's file, unless ``records`` hold exactly the scenes
-    this run would make in shard ``shard_index`` (scene by scene, in order: seed, kind,
-    look, object; clutter trials an object of the run or none): a shard of another seed,
-    another dataset or other options is never taken for one of this run's."""
+    this run would make in shard ``shard_index`` (or ``scenes`` of them; scene by scene, in
+    order: seed, kind, look, object; clutter trials an object of the run or none): a shard
+    of another seed, another dataset or other options is never taken for one of this run's."""
     path = shards.shard_path(config.out, shard_index)
-    scenes = config.shard_scenes(shard_index)
+    scenes = config.shard_scenes(shard_index) if scenes is None else scenes
     expected = len(scenes) * config.trials_per_scene
     rows = len(records["labels"])
     if rows != expected:
@@ -506,10 +515,13 @@ def check_shard_plan(config: DatasetConfig, shard_index: int, records: dict) -> 
                                  "or use another --out")
 
 
-def _check_resumable(config: DatasetConfig) -> None:
+def _check_resumable(config: DatasetConfig) -> int | None:
+    """Refuse a rerun into a dataset of other options, naming each that differs; return the
+    dataset's scene count when this run extends it (more ``--scenes``, all else the same:
+    scene ``i`` depends on ``--seed + i`` and the options alone), else None."""
     out, wanted = config.out, config.record()
     if not (out / shards.META_FILENAME).exists():
-        return
+        return None
     meta = shards.read_meta(out)
     recorded = meta.get("config")
     version = meta.get("label_version", (recorded or {}).get("labels_version"))
@@ -518,15 +530,43 @@ def _check_resumable(config: DatasetConfig) -> None:
             f"{out} holds a dataset of label version {version}; this code labels version "
             f"{LABELS_VERSION} (other candidates, outcomes or fields): use another --out"
         )
-    if isinstance(recorded, dict) and "sleep_tolerance" not in recorded:
+    if not isinstance(recorded, dict):
+        raise ValueError(f"{out}/{shards.META_FILENAME} records no options; use another --out")
+    if "sleep_tolerance" not in recorded:
         # Made before the option: every body simulated, which --sleep-tolerance 0 repeats
         # bit for bit (labels, failures and lift heights of a 1,152-trial mix sample).
         recorded = recorded | {"sleep_tolerance": 0.0}
-    if recorded != wanted:
-        raise ValueError(
-            f"{out} holds a dataset made with other arguments or labelling rules ({recorded}); "
-            "use another --out or the same arguments to resume"
-        )
+    differ = [key for key in sorted(set(recorded) | set(wanted))
+              if recorded.get(key) != wanted.get(key) and key != "split"]
+    if differ == ["scenes"] and isinstance(recorded["scenes"], int) \
+            and recorded["scenes"] < config.scenes:
+        return recorded["scenes"]
+    if differ:
+        raise ValueError(f"{out} holds a dataset made with other options: "
+                         f"{'; '.join(_difference(key, recorded, wanted) for key in differ)}; "
+                         "use the dataset's options to resume (or more --scenes to extend it), "
+                         "or another --out")
+    return None
+
+
+def _difference(key: str, recorded: dict, wanted: dict) -> str:
+    """One differing option of a resume, by its flag: the dataset's value, then this run's."""
+    def shown(value):
+        text = " ".join(value) if isinstance(value, list | tuple) else repr(value)
+        return text if len(text) <= 60 else text[:57] + "..."
+
+    if key == "objects":  # the resolved names; say what was asked for too
+        return (f"--objects {shown(recorded.get('split'))} ({len(recorded.get(key) or [])} "
+                f"objects), now {shown(wanted.get('split'))} ({len(wanted[key])} objects)")
+    if key == "object_files":
+        changed = sorted(name for name in set(recorded.get(key) or {}) | set(wanted[key])
+                         if (recorded.get(key) or {}).get(name) != wanted[key].get(name))
+        return f"--objects mesh files changed since: {shown([Path(n).name for n in changed])}"
+    if key == "scenes" and isinstance(recorded.get(key), int) and recorded[key] > wanted[key]:
+        return (f"--scenes {recorded[key]} in the dataset, now {wanted[key]} (a dataset is "
+                "extended, never shrunk)")
+    flag = "--" + key.replace("_", "-")
+    return f"{flag} {shown(recorded.get(key))} in the dataset, now {shown(wanted.get(key))}"
 
 
 def generate(config: DatasetConfig) -> dict:
@@ -543,7 +583,11 @@ def generate(config: DatasetConfig) -> dict:
 
 def _generate(config: DatasetConfig) -> dict:
     out = config.out
-    _check_resumable(config)
+    extends = _check_resumable(config)
+    if extends is not None:
+        print(f"extending {out} from {extends} to {config.scenes} scenes (the {extends} made "
+              "are kept; a shard they left part-filled is labelled again, whole)",
+              file=sys.stderr)
     n_shards = -(-config.scenes // config.scenes_per_shard)
     done = shards.finished_shards(out, feature_dim=FEATURE_DIM, with_frames=True)
     for index in sorted(done):  # a whole shard, but is it this run's? (before meta changes)
@@ -551,7 +595,17 @@ def _generate(config: DatasetConfig) -> dict:
             raise ValueError(f"{shards.shard_path(out, index)}: this run makes {n_shards} "
                              "shards: it belongs to another dataset; remove it or use another "
                              "--out")
-        check_shard_plan(config, index, shards.read_shard(shards.shard_path(out, index)))
+        shard = shards.read_shard(shards.shard_path(out, index))
+        held = np.unique(shard["scene_index"])
+        planned = config.shard_scenes(index)
+        if len(held) < len(planned) and np.array_equal(held, planned[: len(held)]):
+            # The last shard of a smaller dataset being extended: this run's plan for its
+            # scenes, checked, then labelled again whole (the same trials, and the new ones).
+            check_shard_plan(config, index, shard, planned[: len(held)])
+            done.discard(index)
+            continue
+        check_shard_plan(config, index, shard)
+        shards.check_frames_belong(out, index, shard, shards.load_frames(out, index))
     record = config.record()
     shards.write_meta(out, {"config": record, "label_version": LABELS_VERSION,
                             "objects": record["objects"], "split": record["split"],

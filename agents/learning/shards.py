@@ -21,6 +21,7 @@ reads every shard back and leaves out, with a warning, one that does not load.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -81,7 +82,12 @@ FRAME_FIELDS: dict[str, FieldSpec] = {
     "rgb": FieldSpec(np.uint8, (*FRAME_SIZE, 3), "u"),
     "depth": FieldSpec(np.float32, FRAME_SIZE, "f"),
     "intrinsics": FieldSpec(np.float64, (3, 3), "f"),
+    # records_digest of the shard these frames belong to (on every row): a frames file is
+    # never taken for another shard's, even one of the same scene numbers.
+    "shard_digest": FieldSpec("U", (), "U"),
 }
+# Frames files written before the digest lack it (read without it, bound by scene numbers).
+OPTIONAL_FRAME_FIELDS = frozenset({"shard_digest"})
 
 
 def shard_path(directory: str | os.PathLike, shard_index: int) -> Path:
@@ -176,8 +182,38 @@ def write_shard(
     return path
 
 
+def records_digest(records: Mapping[str, Any], feature_dim: int = FEATURE_DIM) -> str:
+    """SHA-256 of a shard's arrays as stored (validated and cast, in :data:`SHARD_FIELDS`
+    order, dtype and shape included): what a frames file names as its shard."""
+    arrays = _validate_records(records, feature_dim, "records", OPTIONAL_FIELDS)
+    digest = hashlib.sha256()
+    for name, array in arrays.items():
+        digest.update(f"{name}:{array.dtype.str}:{array.shape}".encode())
+        digest.update(np.ascontiguousarray(array).tobytes())
+    return digest.hexdigest()
+
+
+def check_frames_belong(directory: str | os.PathLike, shard_index: int,
+                        shard: Mapping[str, np.ndarray],
+                        frames: Mapping[str, np.ndarray]) -> None:
+    """Raise ValueError, naming the frames file, unless ``frames`` are those of ``shard``
+    (shard ``shard_index``'s arrays): the same scenes and, where the file records it, the
+    shard's digest (a frames file copied from another dataset holds other images)."""
+    path = frames_path(directory, shard_index)
+    scenes = np.unique(shard["scene_index"])
+    if not np.array_equal(np.sort(frames["scene_index"]), scenes):
+        raise ValueError(f"{path}: scenes {frames['scene_index'].tolist()}, its shard's rows "
+                         f"hold {scenes.tolist()}")
+    if "shard_digest" in frames:
+        held = set(frames["shard_digest"].tolist())
+        if held != {records_digest(shard, shard["features"].shape[1])}:
+            raise ValueError(f"{path}: these frames belong to another shard than "
+                             f"{shard_path(directory, shard_index).name} (another dataset's, "
+                             "copied?): its trials were not planned on them")
+
+
 def _validate_frames(frames: Mapping[str, Any], source: str) -> dict[str, np.ndarray]:
-    out = _validate_fields(frames, FRAME_FIELDS, frozenset(), 0, source)
+    out = _validate_fields(frames, FRAME_FIELDS, OPTIONAL_FRAME_FIELDS, 0, source)
     if len(np.unique(out["scene_index"])) != len(out["scene_index"]):
         raise ValueError(f"{source}: a scene_index appears twice")
     for name in ("depth", "intrinsics"):
@@ -261,11 +297,7 @@ def iter_scenes(directory: str | os.PathLike
     for index in sorted(_shard_files(directory)):
         shard = read_shard(shard_path(directory, index))
         frames = load_frames(directory, index)
-        rows = np.unique(shard["scene_index"])
-        if not np.array_equal(np.sort(frames["scene_index"]), rows):
-            raise ValueError(f"{frames_path(directory, index)}: scenes "
-                             f"{frames['scene_index'].tolist()}, its shard's rows hold "
-                             f"{rows.tolist()}")
+        check_frames_belong(directory, index, shard, frames)
         for k, scene in enumerate(frames["scene_index"]):
             mask = shard["scene_index"] == scene
             observation = {"rgb": frames["rgb"][k], "depth": frames["depth"][k],
@@ -305,9 +337,9 @@ def finished_shards(
             if expected_rows is not None and rows != expected_rows(index):
                 raise ValueError(f"{path}: {rows} records, expected {expected_rows(index)}")
             if with_frames:
-                scenes = np.unique(shard["scene_index"])
-                frames = load_frames(directory, index)["scene_index"]
-                if not np.array_equal(np.sort(frames), scenes):
+                frames = load_frames(directory, index)
+                if not np.array_equal(np.sort(frames["scene_index"]),
+                                      np.unique(shard["scene_index"])):
                     raise ValueError(f"{frames_path(directory, index)}: other scenes than "
                                      f"its shard's")
         except ValueError as error:

@@ -230,3 +230,23 @@ def test_bad_write_arguments_raise(tmp_path):
         cornell_indices(tmp_path / "absent")
     with pytest.raises(ValueError, match="depth_from"):
         read_cornell_scene(SCENE_DIR, 100, depth_from="x")
+
+
+def test_the_docs_range_conversion_is_what_a_range_reader_of_the_export_sees(tmp_path):
+    """docs/evaluators.md gives the planar-to-range conversion for a Cornell-trained network
+    (GG-CNN's depth generator makes range images from the clouds); it must be exact."""
+    import re
+
+    from tests.agents.search.synthetic import KINECT, table_depth
+
+    docs = (Path(__file__).resolve().parents[3] / "docs" / "evaluators.md").read_text()
+    snippet = re.search(r"planar.*?```\n(.*?)```", docs, re.DOTALL).group(1)
+    depth = table_depth(0.8, (0.3, 0.2))
+    depth[::7, ::5] = 0.0  # no reading there
+    write_cornell_scene(tmp_path, 3, np.zeros((*depth.shape, 3), np.uint8), depth, KINECT,
+                        np.zeros((0, 5)), np.zeros((0, 5)))
+    namespace = {"np": np, "depth": depth.astype(np.float64), "K": KINECT.astype(np.float64)}
+    exec(snippet, namespace)
+    ranged = read_cornell_scene(tmp_path, 3, depth_from="range").depth
+    np.testing.assert_allclose(namespace["distance"], ranged, atol=2e-4)  # 7 digits of mm
+    assert np.abs(namespace["distance"] - depth).max() > 0.1  # planar is not range

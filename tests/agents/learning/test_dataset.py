@@ -81,8 +81,10 @@ def test_resume_completes_a_partial_run_without_duplicates(tiny_dataset, tmp_pat
 
 def test_rerun_with_other_arguments_is_refused(tiny_dataset):
     out, config, _ = tiny_dataset
-    with pytest.raises(ValueError, match="other arguments"):
+    with pytest.raises(ValueError, match="other options: --trials-per-scene 8 in the "
+                                         "dataset, now 9; use the dataset's options") as caught:
         generate(replace(config, trials_per_scene=9))
+    assert len(str(caught.value)) < 300  # the option, not the dataset's whole config
 
 
 @pytest.mark.parametrize(
@@ -392,7 +394,7 @@ def test_a_mesh_replaced_at_the_same_path_is_another_dataset(tmp_path):
     generate(config)
     assert list(shards.read_meta(config.out)["config"]["object_files"]) == [str(mesh)]
     trimesh.creation.box((0.03, 0.06, 0.05)).export(mesh)  # other content, same path
-    with pytest.raises(ValueError, match="other arguments"):
+    with pytest.raises(ValueError, match="--objects mesh files changed since: .*block.obj"):
         generate(replace(config))
 
 
@@ -436,7 +438,7 @@ def test_a_bad_sleep_tolerance_is_refused(tmp_path, tolerance):
 def test_the_trial_physics_is_part_of_the_dataset(tiny_dataset):
     out, config, _ = tiny_dataset
     assert shards.read_meta(out)["config"]["sleep_tolerance"] == config.sleep_tolerance
-    with pytest.raises(ValueError, match="other arguments"):
+    with pytest.raises(ValueError, match="--sleep-tolerance 0.01 in the dataset, now 0.0"):
         generate(replace(config, sleep_tolerance=0.0))  # every body simulated: other labels
 
 
@@ -449,7 +451,63 @@ def test_a_dataset_made_before_the_sleep_option_resumes_with_every_body_simulate
     del meta["config"]["sleep_tolerance"]
     shards.write_meta(old, meta)
     shards.shard_path(old, 1).unlink()
-    with pytest.raises(ValueError, match="other arguments"):
+    with pytest.raises(ValueError, match="--sleep-tolerance 0.0 in the dataset, now 0.01"):
         generate(replace(config, out=old))  # sleeping bodies would label otherwise
     stats = generate(replace(config, out=old, sleep_tolerance=0.0))
     assert stats["new_trials"] == 8
+
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"objects": ("comb", "cosmetic")}, "--objects flashlight cosmetic .2 objects., now comb "
+                                        "cosmetic"),
+    ({"seed": 3, "cornell": False}, "--cornell True in the dataset, now False; --seed 0 in the "
+                                    "dataset, now 3"),
+    ({"scenes": 1}, "--scenes 2 in the dataset, now 1 .a dataset is extended, never shrunk"),
+])
+def test_a_resume_with_other_options_names_each_that_differs(tiny_dataset, change, message):
+    out, config, _ = tiny_dataset
+    with pytest.raises(ValueError, match=message):
+        generate(replace(config, **change))
+
+
+def test_frames_copied_in_from_another_dataset_are_refused_naming_them(tiny_dataset, tmp_path):
+    out, config, _ = tiny_dataset
+    other = replace(config, out=tmp_path / "seed50", seed=50, scenes=1)
+    generate(other)
+    mixed = tmp_path / "mixed"
+    shutil.copytree(out, mixed)
+    shutil.copy(other.out / "frames_00000.npz", mixed / "frames_00000.npz")  # same scene 0
+    with pytest.raises(ValueError, match=r"frames_00000\.npz: these frames belong to another "
+                                         r"shard than shard_00000\.npz"):
+        generate(replace(config, out=mixed))
+    with pytest.raises(ValueError, match=r"frames_00000\.npz: these frames belong"):
+        list(shards.iter_scenes(mixed))
+
+
+def test_a_dataset_is_extended_with_more_scenes_without_loss_or_duplicates(tmp_path):
+    config = DatasetConfig(scenes=3, trials_per_scene=4, objects=OBJECTS, scenes_per_shard=2,
+                           cornell=False, out=tmp_path / "grow")
+    generate(config)  # shard 0: scenes 0, 1; shard 1: scene 2 alone
+    first, before = shards.shard_path(config.out, 0).read_bytes(), shards.load_dataset(config.out)
+    stats = generate(replace(config, scenes=5))  # shard 1 now holds 2, 3; shard 2 scene 4
+    assert stats["new_trials"] == 12  # shard 1 again, whole (8), and shard 2 (4)
+    assert shards.shard_path(config.out, 0).read_bytes() == first
+    after = shards.load_dataset(config.out)
+    assert np.array_equal(np.bincount(after["scene_index"]), [4] * 5)  # each scene once
+    for field in ("labels", "rectangles", "features", "object", "scene_seed"):
+        np.testing.assert_array_equal(after[field][:12], before[field])  # nothing lost
+    assert shards.read_meta(config.out)["config"]["scenes"] == 5
+    assert len(list(shards.iter_scenes(config.out))) == 5  # frames bound to their shards
+    assert generate(replace(config, scenes=5))["new_trials"] == 0
+
+
+def test_a_scene_of_many_trials_shows_its_own_progress(monkeypatch, capsys, tmp_path):
+    from agents.learning import dataset
+
+    monkeypatch.setattr(dataset, "SCENE_BAR_TRIALS", 3)
+    config = DatasetConfig(scenes=1, trials_per_scene=3, objects=OBJECTS, out=tmp_path / "x")
+    label_scene(config, 0)
+    assert "scene 0:" in capsys.readouterr().err
+    label_scene(replace(config, workers=2), 0)  # several workers: their bars would interleave
+    assert "scene 0:" not in capsys.readouterr().err
