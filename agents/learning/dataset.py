@@ -51,6 +51,7 @@ from tqdm import tqdm
 from agents.backends import check_backend, run_tasks
 from agents.learning import shards
 from agents.learning.cornell import cornell_scene_files, write_cornell_files
+from agents.learning.resume import check_resumable
 from agents.perception.channels import channel_map
 from agents.perception.patches import patch_features
 from agents.perception.spec import FEATURE_DIM
@@ -515,60 +516,6 @@ def check_shard_plan(config: DatasetConfig, shard_index: int, records: dict,
                                  "or use another --out")
 
 
-def _check_resumable(config: DatasetConfig) -> int | None:
-    """Refuse a rerun into a dataset of other options, naming each that differs; return the
-    dataset's scene count when this run extends it (more ``--scenes``, all else the same:
-    scene ``i`` depends on ``--seed + i`` and the options alone), else None."""
-    out, wanted = config.out, config.record()
-    if not (out / shards.META_FILENAME).exists():
-        return None
-    meta = shards.read_meta(out)
-    recorded = meta.get("config")
-    version = meta.get("label_version", (recorded or {}).get("labels_version"))
-    if version != LABELS_VERSION:
-        raise ValueError(
-            f"{out} holds a dataset of label version {version}; this code labels version "
-            f"{LABELS_VERSION} (other candidates, outcomes or fields): use another --out"
-        )
-    if not isinstance(recorded, dict):
-        raise ValueError(f"{out}/{shards.META_FILENAME} records no options; use another --out")
-    if "sleep_tolerance" not in recorded:
-        # Made before the option: every body simulated, which --sleep-tolerance 0 repeats
-        # bit for bit (labels, failures and lift heights of a 1,152-trial mix sample).
-        recorded = recorded | {"sleep_tolerance": 0.0}
-    differ = [key for key in sorted(set(recorded) | set(wanted))
-              if recorded.get(key) != wanted.get(key) and key != "split"]
-    if differ == ["scenes"] and isinstance(recorded["scenes"], int) \
-            and recorded["scenes"] < config.scenes:
-        return recorded["scenes"]
-    if differ:
-        raise ValueError(f"{out} holds a dataset made with other options: "
-                         f"{'; '.join(_difference(key, recorded, wanted) for key in differ)}; "
-                         "use the dataset's options to resume (or more --scenes to extend it), "
-                         "or another --out")
-    return None
-
-
-def _difference(key: str, recorded: dict, wanted: dict) -> str:
-    """One differing option of a resume, by its flag: the dataset's value, then this run's."""
-    def shown(value):
-        text = " ".join(value) if isinstance(value, list | tuple) else repr(value)
-        return text if len(text) <= 60 else text[:57] + "..."
-
-    if key == "objects":  # the resolved names; say what was asked for too
-        return (f"--objects {shown(recorded.get('split'))} ({len(recorded.get(key) or [])} "
-                f"objects), now {shown(wanted.get('split'))} ({len(wanted[key])} objects)")
-    if key == "object_files":
-        changed = sorted(name for name in set(recorded.get(key) or {}) | set(wanted[key])
-                         if (recorded.get(key) or {}).get(name) != wanted[key].get(name))
-        return f"--objects mesh files changed since: {shown([Path(n).name for n in changed])}"
-    if key == "scenes" and isinstance(recorded.get(key), int) and recorded[key] > wanted[key]:
-        return (f"--scenes {recorded[key]} in the dataset, now {wanted[key]} (a dataset is "
-                "extended, never shrunk)")
-    flag = "--" + key.replace("_", "-")
-    return f"{flag} {shown(recorded.get(key))} in the dataset, now {shown(wanted.get(key))}"
-
-
 def generate(config: DatasetConfig) -> dict:
     """Generate (or resume) a dataset; returns counts and the measured trial rate."""
     config.check()
@@ -583,7 +530,7 @@ def generate(config: DatasetConfig) -> dict:
 
 def _generate(config: DatasetConfig) -> dict:
     out = config.out
-    extends = _check_resumable(config)
+    extends = check_resumable(config, LABELS_VERSION)
     if extends is not None:
         print(f"extending {out} from {extends} to {config.scenes} scenes (the {extends} made "
               "are kept; a shard they left part-filled is labelled again, whole)",
