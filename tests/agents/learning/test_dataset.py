@@ -476,6 +476,7 @@ def test_a_dataset_made_before_the_sleep_option_resumes_with_every_body_simulate
 
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("change, message", [
     ({"objects": ("comb", "cosmetic")}, "--objects flashlight cosmetic .2 objects., now comb "
                                         "cosmetic"),
@@ -489,6 +490,7 @@ def test_a_resume_with_other_options_names_each_that_differs(tiny_dataset, chang
         generate(replace(config, **change))
 
 
+@pytest.mark.slow
 def test_frames_copied_in_from_another_dataset_are_refused_naming_them(tiny_dataset, tmp_path):
     out, config, _ = tiny_dataset
     other = replace(config, out=tmp_path / "seed50", seed=50, scenes=1)
@@ -503,6 +505,7 @@ def test_frames_copied_in_from_another_dataset_are_refused_naming_them(tiny_data
         list(shards.iter_scenes(mixed))
 
 
+@pytest.mark.slow
 def test_a_dataset_is_extended_with_more_scenes_without_loss_or_duplicates(tmp_path):
     config = DatasetConfig(scenes=3, trials_per_scene=4, objects=OBJECTS, scenes_per_shard=2,
                            cornell=False, out=tmp_path / "grow")
