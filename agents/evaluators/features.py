@@ -31,8 +31,9 @@ DEFAULT_CHUNK_SIZE = 4096
 NO_DEPTH_SCORE = -30.0
 """Score (a logit) of a rectangle without a depth reading under it: a sure failure."""
 
-# The normals of a patch are unit vectors where it has depth and 0 where it has none.
-_NORMALS = slice(NORMAL_CHANNEL * PATCH_SIZE**2, (NORMAL_CHANNEL + 3) * PATCH_SIZE**2)
+# A patch's normals are unit vectors facing the camera where it has depth (their z is never
+# 0 there) and 0 where it has none: its normal_z channel alone says whether it has any.
+_NORMAL_Z = slice((NORMAL_CHANNEL + 2) * PATCH_SIZE**2, (NORMAL_CHANNEL + 3) * PATCH_SIZE**2)
 
 _SCRATCH = threading.local()
 
@@ -137,7 +138,7 @@ def score_patch_rectangles(evaluator, channels: np.ndarray, rectangles: np.ndarr
         patch_features(channels, rectangles[part], out=out, fast=True, origin=origin)
         # On threads that never spin: the same speed whoever imported torch first.
         scores[part] = checked_scores(score_rows(evaluator, out), len(part), evaluator)
-        blind = ~out[:, _NORMALS].any(axis=1)
+        blind = ~out[:, _NORMAL_Z].any(axis=1)
         scores[part[blind]] = NO_DEPTH_SCORE
     return scores
 

@@ -95,7 +95,7 @@ def _import_module(module_name: str, spec: str):
         ) from error
     except Exception as error:  # a syntax error or a failing statement of the plug-in
         raise ValueError(f"agent {spec!r}: module {module_name!r} fails to import: "
-                         f"{type(error).__name__}: {error}") from error
+                         f"{_one_line(error)}") from error
 
 
 def _import_file(path_text: str, spec: str):
@@ -119,8 +119,13 @@ def _import_file(path_text: str, spec: str):
     except Exception as error:
         del sys.modules[name]
         raise ValueError(f"agent {spec!r}: {path} fails to import: "
-                         f"{type(error).__name__}: {error}") from error
+                         f"{_one_line(error)}") from error
     return module
+
+
+def _one_line(error: BaseException) -> str:
+    """``Type: message`` of a plug-in's import error, on one line."""
+    return " ".join(f"{type(error).__name__}: {error}".split())
 
 
 def resolve(name: str) -> type[SearchAgent]:
