@@ -23,7 +23,7 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle
 from gymnasium.vector import AutoresetMode
 
-from grasp_env._gl import renderer_allowed
+from grasp_env._gl import make_renderer, renderer_allowed
 from grasp_env.execution import SimulationUnstable
 from grasp_env.geometry.camera import pose_from_mujoco
 from grasp_env.geometry.grasp_pose import NoDepthError, rectangle_to_pose
@@ -34,11 +34,12 @@ from grasp_env.randomization import Randomizer
 from grasp_env.rgbd import render_rgbd
 from grasp_env.robots import DEFAULT_ROBOT, Motion, Robot, resolve_robot
 from grasp_env.scene import Scene, build_scene
-from grasp_env.sensors import make_depth_model
+from grasp_env.sensors import checked_depth, make_depth_model
 from grasp_env.sensors.kinect import KINECT_V1
 from grasp_env.tasks.base import EpisodeRecord, Failure, Outcome, Simulation, Task
 from grasp_env.tasks.single import SETTLE_SECONDS, SingleObjectTask
 from grasp_env.timing import Timing
+from grasp_env.vector import warn_if_built_to_drop_actions
 
 # Every value info["failure"] can take besides None (the members of Failure, as strings).
 FAILURE_REASONS = tuple(failure.value for failure in Failure)
@@ -84,6 +85,9 @@ class GraspEnv(gym.Env):
     # autoreset would spend every other vector step (and its action) on a reset.
     metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 25,
                 "autoreset_mode": AutoresetMode.SAME_STEP}
+    # The keys ``reset(options=...)`` takes: none, an episode is its seed's (a subclass that
+    # reads options names them here, so that every other key is still refused).
+    reset_options: frozenset[str] = frozenset()
 
     def __init__(
         self,
@@ -107,10 +111,12 @@ class GraspEnv(gym.Env):
             raise ValueError(f"camera_jitter must be True or False, got {camera_jitter!r}")
         if object_mass is not None:
             object_mass = _number("object_mass", object_mass, minimum=0.0, inclusive=False)
+        warn_if_built_to_drop_actions(type(self).__name__)
         self.robot = resolve_robot(robot)
         self.hand = self.robot.hand
         self.task = task
         self.depth_model = make_depth_model(depth_noise)
+        self._depth_model_name = depth_noise
         self.randomizer = Randomizer(randomize, self.depth_model)  # checks the setting
         self._randomization = {}
         self.object_mass = object_mass
@@ -175,7 +181,7 @@ class GraspEnv(gym.Env):
                 data=data,
                 motion=motion,
                 sim=Simulation(scene, data, motion, self.hand, self.model_of, self._restore),
-                kinect=mujoco.Renderer(scene.model, self.camera.height, self.camera.width),
+                kinect=make_renderer(scene.model, self.camera.height, self.camera.width),
                 base_cam_pos=scene.model.cam_pos[cam].copy(),
                 base_cam_quat=scene.model.cam_quat[cam].copy(),
             )
@@ -191,6 +197,7 @@ class GraspEnv(gym.Env):
 
     # -- Gymnasium API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._check_reset_options(options)
         super().reset(seed=seed)
         renderer_allowed()  # a forked child must not reach a renderer its parent made
         rng = self.np_random
@@ -217,6 +224,21 @@ class GraspEnv(gym.Env):
             "randomization": copy.deepcopy(self._randomization),
         }
         return self._copy_obs(self._record.obs), info
+
+    def _check_reset_options(self, options) -> None:
+        """Refuse options that are not a dict, or name a key this env does not read (they
+        would be ignored without a word)."""
+        if options is None:
+            return
+        if not isinstance(options, dict):
+            raise ValueError(f"reset options must be a dict or None, got "
+                             f"{type(options).__name__} {options!r}")
+        unknown = sorted(map(repr, set(options) - self.reset_options))
+        if unknown:
+            takes = (f"it takes {sorted(self.reset_options)}" if self.reset_options
+                     else "it takes none: an episode is set by its seed and the env's arguments")
+            raise ValueError(f"{type(self).__name__}.reset: unknown option(s) "
+                             f"{', '.join(unknown)}; {takes}")
 
     def _observe(self, slot: _SceneSlot, names, rng: np.random.Generator) -> EpisodeRecord:
         """Render the Kinect frame of the scene as it is and record what a grasp planned on
@@ -439,13 +461,13 @@ class GraspEnv(gym.Env):
     def _render_kinect(self, slot: _SceneSlot, rng: np.random.Generator):
         # One render for both where exact (grasp_env/rgbd.py): the depth pass was a third of it.
         rgb, depth = render_rgbd(slot.kinect, slot.data, slot.scene.kinect_camera)
-        return rgb, self.depth_model.apply(depth, self.intrinsics, rng)
+        sensed = self.depth_model.apply(depth, self.intrinsics, rng)
+        return rgb, checked_depth(self._depth_model_name, self.depth_model, sensed, depth.shape)
 
     def _overview_frame(self, data: mujoco.MjData) -> np.ndarray:
         slot = self._slot
         if slot.overview is None:
-            renderer_allowed()
-            slot.overview = mujoco.Renderer(slot.scene.model, self.camera.height, self.camera.width)
+            slot.overview = make_renderer(slot.scene.model, self.camera.height, self.camera.width)
         slot.overview.update_scene(data, camera=slot.scene.overview_camera)
         return slot.overview.render().copy()
 
