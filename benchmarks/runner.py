@@ -34,6 +34,7 @@ from benchmarks.fingerprint import (
     plugin_sources,
 )
 from benchmarks.results import SCHEMA_VERSION, check_resumable, invocation, load, record_key
+from grasp_env._gl import check_renderer
 from grasp_env.files import exclusive_lock, write_atomically
 
 LOADING_BAR_DELAY_S = 2.0
@@ -209,6 +210,8 @@ def run(cfg, argv: list[str] | None = None, module: str = "benchmarks.compare_se
         try:
             if not cfg.clutter:  # splits and gen:A..B spelled out: the scenes are objects
                 cfg.objects = tuple(cfg.object_names())
+            if cfg.backend == "local":  # a bad MUJOCO_GL: one line, not a worker's traceback
+                check_renderer()
             config = config_record(cfg, prepare(cfg))
             for spec, missed in config["fingerprint"]["unfollowed"].items():
                 print(f"warning: agent {spec!r} may depend on what the fingerprint does not "

@@ -51,9 +51,11 @@ from tqdm import tqdm
 from agents.backends import check_backend, run_tasks
 from agents.learning import shards
 from agents.learning.cornell import cornell_scene_files, write_cornell_files
+from agents.learning.resume import check_resumable
 from agents.perception.channels import channel_map
 from agents.perception.patches import patch_features
 from agents.perception.spec import FEATURE_DIM
+from grasp_env._gl import check_renderer
 from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.execution import sleep_at_rest
@@ -92,6 +94,7 @@ REFERENCE_SHARE, PERTURBED_SHARE, TABLE_SHARE = 0.15, 0.45, 0.05
 # beyond on both sides. (learning does not import search, so these are the dataset's own.)
 JAW_HEIGHT_PX = 28.0
 SAMPLED_WIDTH_PX = (30.0, 72.0)
+SCENE_BAR_TRIALS = 500  # a scene of at least this many trials shows its own progress
 OBJECT_ABOVE_TABLE = 0.008  # metres: depth this much nearer than the table is "object"
 
 
@@ -366,7 +369,12 @@ def label_scene(config: DatasetConfig, scene_index: int) -> tuple[dict[str, np.n
     references = env.reference_rectangles(with_owners=False)
     rng = np.random.default_rng([seed, 1])  # the sampler's own stream
     rects = candidate_rectangles(obs, references, config.trials_per_scene, rng)
-    infos = [env.execute_rectangle(r) for r in rects]
+    # A scene of many trials takes minutes: its own bar where one worker labels in this
+    # process, under the shards' bar (several workers' bars would interleave).
+    alone = config.workers == 1 and config.backend == "local"
+    trials = tqdm(rects, desc=f"scene {scene_index}", unit="trial", leave=False,
+                  mininterval=1.0, disable=not alone or len(rects) < SCENE_BAR_TRIALS)
+    infos = [env.execute_rectangle(r) for r in trials]
     names = ([name] * len(rects) if kind == "single"
              else [i["grasped_object"] or "" for i in infos])
     labels = np.array([i["success"] for i in infos], np.uint8)
@@ -425,11 +433,13 @@ def _label_shard(config: DatasetConfig, shard_index: int) -> LabelledShard:
                 records["rectangles"][~good],
             )))
     merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    scenes = config.shard_scenes(shard_index)
     frames = shards.encode_frames({
-        "scene_index": np.array(config.shard_scenes(shard_index), np.int64),
+        "scene_index": np.array(scenes, np.int64),
         "rgb": np.stack([o["rgb"] for o in observations]),
         "depth": np.stack([o["depth"] for o in observations]),
         "intrinsics": np.stack([o["intrinsics"] for o in observations]).astype(np.float64),
+        "shard_digest": np.array([shards.records_digest(merged)] * len(scenes)),
     })
     return LabelledShard(shard_index, merged, frames, tuple(cornell))
 
@@ -475,13 +485,14 @@ def planned_fields(config: DatasetConfig, scene_index: int) -> dict:
     return plan
 
 
-def check_shard_plan(config: DatasetConfig, shard_index: int, records: dict) -> None:
+def check_shard_plan(config: DatasetConfig, shard_index: int, records: dict,
+                     scenes: range | None = None) -> None:
     """Raise ValueError, naming the shard's file, unless ``records`` hold exactly the scenes
-    this run would make in shard ``shard_index`` (scene by scene, in order: seed, kind,
-    look, object; clutter trials an object of the run or none): a shard of another seed,
-    another dataset or other options is never taken for one of this run's."""
+    this run would make in shard ``shard_index`` (or ``scenes`` of them; scene by scene, in
+    order: seed, kind, look, object; clutter trials an object of the run or none): a shard
+    of another seed, another dataset or other options is never taken for one of this run's."""
     path = shards.shard_path(config.out, shard_index)
-    scenes = config.shard_scenes(shard_index)
+    scenes = config.shard_scenes(shard_index) if scenes is None else scenes
     expected = len(scenes) * config.trials_per_scene
     rows = len(records["labels"])
     if rows != expected:
@@ -506,29 +517,6 @@ def check_shard_plan(config: DatasetConfig, shard_index: int, records: dict) -> 
                                  "or use another --out")
 
 
-def _check_resumable(config: DatasetConfig) -> None:
-    out, wanted = config.out, config.record()
-    if not (out / shards.META_FILENAME).exists():
-        return
-    meta = shards.read_meta(out)
-    recorded = meta.get("config")
-    version = meta.get("label_version", (recorded or {}).get("labels_version"))
-    if version != LABELS_VERSION:
-        raise ValueError(
-            f"{out} holds a dataset of label version {version}; this code labels version "
-            f"{LABELS_VERSION} (other candidates, outcomes or fields): use another --out"
-        )
-    if isinstance(recorded, dict) and "sleep_tolerance" not in recorded:
-        # Made before the option: every body simulated, which --sleep-tolerance 0 repeats
-        # bit for bit (labels, failures and lift heights of a 1,152-trial mix sample).
-        recorded = recorded | {"sleep_tolerance": 0.0}
-    if recorded != wanted:
-        raise ValueError(
-            f"{out} holds a dataset made with other arguments or labelling rules ({recorded}); "
-            "use another --out or the same arguments to resume"
-        )
-
-
 def generate(config: DatasetConfig) -> dict:
     """Generate (or resume) a dataset; returns counts and the measured trial rate."""
     config.check()
@@ -543,7 +531,11 @@ def generate(config: DatasetConfig) -> dict:
 
 def _generate(config: DatasetConfig) -> dict:
     out = config.out
-    _check_resumable(config)
+    extends = check_resumable(config, LABELS_VERSION)
+    if extends is not None:
+        print(f"extending {out} from {extends} to {config.scenes} scenes (the {extends} made "
+              "are kept; a shard they left part-filled is labelled again, whole)",
+              file=sys.stderr)
     n_shards = -(-config.scenes // config.scenes_per_shard)
     done = shards.finished_shards(out, feature_dim=FEATURE_DIM, with_frames=True)
     for index in sorted(done):  # a whole shard, but is it this run's? (before meta changes)
@@ -551,7 +543,17 @@ def _generate(config: DatasetConfig) -> dict:
             raise ValueError(f"{shards.shard_path(out, index)}: this run makes {n_shards} "
                              "shards: it belongs to another dataset; remove it or use another "
                              "--out")
-        check_shard_plan(config, index, shards.read_shard(shards.shard_path(out, index)))
+        shard = shards.read_shard(shards.shard_path(out, index))
+        held = np.unique(shard["scene_index"])
+        planned = config.shard_scenes(index)
+        if len(held) < len(planned) and np.array_equal(held, planned[: len(held)]):
+            # The last shard of a smaller dataset being extended: this run's plan for its
+            # scenes, checked, then labelled again whole (the same trials, and the new ones).
+            check_shard_plan(config, index, shard, planned[: len(held)])
+            done.discard(index)
+            continue
+        check_shard_plan(config, index, shard)
+        shards.check_frames_belong(out, index, shard, shards.load_frames(out, index))
     record = config.record()
     shards.write_meta(out, {"config": record, "label_version": LABELS_VERSION,
                             "objects": record["objects"], "split": record["split"],
@@ -591,6 +593,8 @@ def main(argv=None) -> int:
     try:
         with warnings.catch_warnings():  # restores showwarning on the way out
             warnings.showwarning = _one_line_warning
+            if config.backend == "local":  # a bad MUJOCO_GL: one line, before any file
+                check_renderer()
             stats = generate(config)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)

@@ -122,6 +122,12 @@ class Grid:
         passed = timed("clearance", self.reachable, self.rectangles(idx))
         return idx[np.asarray(passed, dtype=bool)]
 
+    def count(self, stride: int = 1) -> int:
+        """How many candidates :meth:`full` considers with this stride (before the
+        reachability check), computed without building them."""
+        return (len(_covering(self.nx, stride)) * len(_covering(self.ny, stride))
+                * self.n_angles * self.n_sizes)
+
     def full(self, stride: int = 1) -> np.ndarray:
         """Every (reachable) candidate of the grid with centre stride ``stride``, ``(N, 4)``
         int indices.
