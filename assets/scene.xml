@@ -1,7 +1,7 @@
 <!--
   The PyramidGrasp table scene: a floor, a table whose top is at z = 0.75 m, a Kinect v1
   looking straight down from 0.8 m above the table and an overview camera for videos. The
-  robot (grasp_env.robots: the gantry gripper, gripper.xml, by default), its home keyframe
+  robot (grasp_env.robots: the gantry gripper, robots/gantry/gantry.xml, by default), its home keyframe
   and the objects are added at run time (grasp_env.scene.build_scene).
 -->
 <mujoco model="pyramid_grasp_scene">

@@ -24,7 +24,6 @@ from gymnasium.utils import EzPickle
 from gymnasium.vector import AutoresetMode
 
 from grasp_env._gl import renderer_allowed
-from grasp_env.execution import SimulationUnstable
 from grasp_env.geometry.camera import pose_from_mujoco
 from grasp_env.geometry.grasp_pose import NoDepthError, rectangle_to_pose
 from grasp_env.geometry.rectangles import wrap_angle
@@ -32,6 +31,7 @@ from grasp_env.objects import PAPER_OBJECTS, load_object
 from grasp_env.objects.splits import resolve_objects
 from grasp_env.randomization import Randomizer
 from grasp_env.robots import DEFAULT_ROBOT, Motion, Robot, resolve_robot
+from grasp_env.robots.motion import SimulationUnstable
 from grasp_env.scene import Scene, build_scene
 from grasp_env.sensors import make_depth_model
 from grasp_env.sensors.kinect import KINECT_V1
@@ -210,7 +210,7 @@ class GraspEnv(gym.Env):
         self._closed = False
         info = {
             **task_info,
-            "robot": self.robot.name,
+            **self._robot_info(),
             "camera_pose": self._record.camera_pose.copy(),
             "timing": Timing(settle_s=settle_s, render_s=self._record.render_s),
             "randomization": copy.deepcopy(self._randomization),
@@ -245,6 +245,11 @@ class GraspEnv(gym.Env):
             render_s=render_s,
         )
 
+    def _robot_info(self) -> dict:
+        """The robot's name and its hand as plain numbers in metres (what an agent searches
+        with: :meth:`grasp_env.hand.HandGeometry.from_dict` reads it back)."""
+        return {"robot": self.robot.name, "hand": self.hand.as_dict()}
+
     def step(self, action):
         self._check_episode("step()")
         if self._record.over:
@@ -269,6 +274,7 @@ class GraspEnv(gym.Env):
                 render_s=self._record.render_s)
         self._record.over = over
         info.update(self.task.step_info(slot.sim, over))
+        info.update(self._robot_info())
         info["randomization"] = copy.deepcopy(self._randomization)
         reward = self.task.reward(outcome)
         return self._copy_obs(self._record.obs), reward, bool(terminated), truncated, info
@@ -345,7 +351,7 @@ class GraspEnv(gym.Env):
 
     def _refusal(self, pose) -> Failure | None:
         """Why a grasp pose cannot be attempted at all, or None."""
-        if pose.opening > self.hand.max_opening:
+        if self.hand.too_wide(pose.opening):
             return Failure.TOO_WIDE
         return self._slot.motion.refusal(pose)
 
@@ -514,9 +520,13 @@ class PyramidGraspEnv(GraspEnv, EzPickle):
     and ``arm_collision``: :class:`grasp_env.tasks.base.Failure`, a ``str`` enum),
     ``grasp_pose`` (``position``, ``yaw``, ``opening``), ``object``, ``timing``
     (``render_s``, ``execute_s``, ``sim_steps``, ``motion_seconds``: the simulated seconds
-    of the robot's motion). ``reset`` returns ``object``, ``robot``, ``camera_pose`` (4x4
-    camera-to-world, OpenCV axes) and ``timing``. Both carry ``randomization``: the
-    values drawn for the episode (empty for ``randomize="none"``).
+    of the robot's motion). ``reset`` returns ``object``, ``camera_pose`` (4x4
+    camera-to-world, OpenCV axes) and ``timing``. Both carry ``robot`` (its name),
+    ``hand`` (the robot's hand as plain numbers in metres: ``max_opening``,
+    ``pad_thickness``, ``pad_length``, ``pad_height``, ``palm_height``, ``palm_half_size``
+    and the grasp rule's ``grasp_depth``, ``pad_floor_clearance``, ``opening_margin``; the
+    same as ``env.unwrapped.hand``, a :class:`grasp_env.hand.HandGeometry`) and
+    ``randomization``: the values drawn for the episode (empty for ``randomize="none"``).
 
     ## Arguments
     - ``object``: ``"random"`` (default: one of the paper's six, drawn at each reset), a

@@ -1,19 +1,20 @@
 """The default robot's hand, under the names the search and object modules import.
 
-The hand's geometry and its grasp rule live in :class:`grasp_env.robots.base.HandGeometry`;
-each robot gives its own (``Robot.hand``). :func:`gripper_geometry` is the default robot's
-(the gantry gripper, read from ``assets/gripper.xml``), and the constants are the rule's
-default numbers. Importing this module loads no simulator.
+The hand's geometry and its grasp rule live in :class:`grasp_env.hand.HandGeometry`;
+each robot gives its own (``Robot.hand``). :func:`gripper_geometry` is the reference hand
+(the gantry gripper's, read from ``assets/robots/gantry/gantry.xml``), and the constants
+are the rule's default numbers. Importing this module loads no simulator.
 """
 
 from __future__ import annotations
 
-from grasp_env.robots.base import (
+from grasp_env.hand import (
     GRASP_DEPTH,
     OPENING_MARGIN,
     PAD_FLOOR_CLEARANCE,
     HandGeometry,
 )
+from grasp_env.hand_mjcf import reference_hand
 
 GripperGeometry = HandGeometry  # the name of the earlier API
 
@@ -22,7 +23,5 @@ __all__ = ["GRASP_DEPTH", "OPENING_MARGIN", "PAD_FLOOR_CLEARANCE", "GripperGeome
 
 
 def gripper_geometry() -> HandGeometry:
-    """The default robot's hand (:func:`grasp_env.robots.default_hand`)."""
-    from grasp_env.robots import default_hand
-
-    return default_hand()
+    """The reference hand (:func:`grasp_env.hand_mjcf.reference_hand`: the default robot's)."""
+    return reference_hand()

@@ -1,10 +1,10 @@
 """Building the MuJoCo scene and naming its parts.
 
 :func:`build_scene` composes ``scene.xml`` (the table, the cameras, the floor and the
-light), a robot's MJCF (:mod:`grasp_env.robots`: the gantry gripper's ``gripper.xml`` by
-default, attached under the prefix ``"<robot>/"``) and N objects, each added as a free body
-by :func:`add_object`, and compiles the whole once. :class:`Scene` gives small named
-accessors so no other module does raw index arithmetic on ``MjModel``.
+light), a robot's MJCF (one of :mod:`grasp_env.robots`, given; attached under the prefix
+``"<robot>/"``) and N objects, each added as a free body by :func:`add_object`, and
+compiles the whole once. :class:`Scene` gives small named accessors so no other module
+does raw index arithmetic on ``MjModel``.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -20,8 +21,10 @@ from grasp_env.geometry.camera import PinholeCamera
 from grasp_env.objects import ObjectModel
 from grasp_env.objects.meshes import MAX_EXTENT, hull_mesh, mass_properties
 from grasp_env.paths import asset_path
-from grasp_env.robots import DEFAULT_ROBOT, Robot, make_robot
 from grasp_env.sensors.kinect import KINECT_V1
+
+if TYPE_CHECKING:
+    from grasp_env.robots.base import Robot
 
 COLLISION_FRICTION = (0.8, 0.01, 0.0001)
 VISUAL_GROUP = 2  # Menagerie's convention: visual geoms in group 2, collision geoms in 3
@@ -64,7 +67,7 @@ class Scene:
     tcp_site: int
     box_mocap: int | None = None
     """The mocap index of the pile box's walls (:func:`build_scene` with ``box=``), or None."""
-    robot: str = DEFAULT_ROBOT
+    robot: str = ""
     """The name of the robot the scene was built with."""
 
     # -- taking objects out of the scene and the pile box in and out --------------------------
@@ -119,10 +122,11 @@ def build_scene(
     objects: Sequence[ObjectModel],
     camera: PinholeCamera = KINECT_V1,
     box: tuple[float, float, float] | None = None,
-    robot: Robot | None = None,
+    *,
+    robot: Robot,
 ) -> Scene:
-    """Compile ``scene.xml`` with ``robot`` (default: the gantry) and each of ``objects``
-    added as a free body.
+    """Compile ``scene.xml`` with ``robot`` (a :class:`grasp_env.robots.base.Robot`, passed
+    down: the scene imports no robot) and each of ``objects`` added as a free body.
 
     The ``kinect`` camera renders ``camera`` (its field of view and the offscreen buffer
     are set from it, so the rendered image is the one its intrinsics describe). The bodies
@@ -133,7 +137,6 @@ def build_scene(
     """
     if not objects:
         raise ValueError("a scene needs at least one object")
-    robot = make_robot(DEFAULT_ROBOT) if robot is None else robot
     spec = mujoco.MjSpec.from_file(str(asset_path("scene.xml")))
     spec.camera("kinect").fovy = camera.fovy_degrees
     spec.visual.global_.offwidth = camera.width

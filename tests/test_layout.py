@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("grasp_env", "agents", "benchmarks")
+PACKAGES = ("grasp_env", "agents", "benchmarks", "tools")
 
 
 def module_name(path: Path) -> str:
@@ -22,11 +22,13 @@ def module_name(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def imports(path: Path, top_level_only: bool) -> set[str]:
-    """The project modules ``path`` imports (absolute imports; the project has no others)."""
-    tree = ast.parse(path.read_text())
-    nodes = tree.body if top_level_only else ast.walk(tree)
+def imports(path: Path, top_level_only: bool, type_checking: bool = False) -> set[str]:
+    """The project modules ``path`` imports (absolute imports; the project has no others):
+    at module level only, or anywhere (in functions too); those under
+    ``if TYPE_CHECKING:`` (run only by type checkers) with ``type_checking``."""
     found = set()
+    tree = ast.parse(path.read_text())
+    nodes = ast.walk(tree) if type_checking else _nodes(tree.body, top_level_only)
     for node in nodes:
         if isinstance(node, ast.Import):
             names = [alias.name for alias in node.names]
@@ -39,12 +41,37 @@ def imports(path: Path, top_level_only: bool) -> set[str]:
     return found
 
 
+def _type_checking_only(node) -> bool:
+    test = getattr(node, "test", None)
+    return isinstance(node, ast.If) and (
+        (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING")
+        or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"))
+
+
+def _nodes(body, top_level_only: bool):
+    for node in body:
+        if _type_checking_only(node):
+            yield from _nodes(node.orelse, top_level_only)
+            continue
+        if top_level_only and isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef
+                                         | ast.Lambda):
+            continue
+        yield node
+        yield from _nodes(ast.iter_child_nodes(node), top_level_only)
+
+
 def _exists(name: str) -> bool:
     base = ROOT.joinpath(*name.split("."))
     return base.with_suffix(".py").is_file() or (base / "__init__.py").is_file()
 
 
 MODULES = {module_name(p): p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")}
+# Import cycles being taken apart on another branch (the arch helper, issue 33): listed so
+# that no new one slips in meanwhile; each must go when its branch lands.
+KNOWN_CYCLES = (
+    frozenset({"agents.evaluators", "agents.evaluators.cnn", "agents.evaluators.sae"}),
+    frozenset({"agents.learning.cnn_training", "agents.learning.train"}),
+)
 
 # (importer prefix, forbidden prefixes)
 RULES = [
@@ -54,6 +81,12 @@ RULES = [
     ("agents.evaluators", ("agents.search", "agents.learning")),
     ("agents.search", ("agents.learning",)),
     ("agents.learning", ("agents.search",)),
+    # The hand is data passed down: the grasp rule, the geometry and the objects take it.
+    ("grasp_env.hand", ("grasp_env.robots", "grasp_env.objects", "grasp_env.geometry",
+                        "grasp_env.scene", "grasp_env.env", "grasp_env.tasks")),
+    ("grasp_env.geometry", ("grasp_env.robots", "grasp_env.objects", "grasp_env.tasks")),
+    ("grasp_env.objects", ("grasp_env.robots", "grasp_env.tasks", "grasp_env.scene")),
+    ("grasp_env.scene", ("grasp_env.tasks", "grasp_env.env")),
 ]
 
 
@@ -66,36 +99,63 @@ def test_dependencies_run_one_way(importer, forbidden):
     broken = [
         f"{name} imports {target}"
         for name, path in MODULES.items() if _under(name, importer)
-        for target in imports(path, top_level_only=False)
+        for target in imports(path, top_level_only=False, type_checking=True)
         if any(_under(target, f) for f in forbidden)
     ]
     assert not broken, broken
 
 
-def test_no_import_cycles():
-    graph = {name: {t for t in imports(path, top_level_only=True) if t != name}
-             for name, path in MODULES.items()}
-    # A package's __init__ importing its own submodules is how packages work, not a cycle.
-    for name, targets in graph.items():
-        targets -= {t for t in targets if _under(t, name) and MODULES[name].name == "__init__.py"}
-    state: dict[str, int] = {}
+def import_cycles(graph: dict[str, set[str]]) -> list[frozenset[str]]:
+    """The modules that import each other round a circle: ``graph``'s strongly connected
+    components of more than one module (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
     stack: list[str] = []
+    cycles = []
 
     def visit(node):
-        state[node] = 1
+        index[node] = low[node] = len(index)
         stack.append(node)
         for target in graph.get(node, ()):
-            if state.get(target) == 1:
-                raise AssertionError("import cycle: " + " -> ".join(
-                    stack[stack.index(target):] + [target]))
-            if target not in state:
+            if target not in index:
                 visit(target)
-        stack.pop()
-        state[node] = 2
+                low[node] = min(low[node], low[target])
+            elif target in stack:
+                low[node] = min(low[node], index[target])
+        if low[node] == index[node]:
+            component = set()
+            while not component or node not in component:
+                component.add(stack.pop())
+            if len(component) > 1:
+                cycles.append(frozenset(component))
 
     for node in graph:
-        if node not in state:
+        if node not in index:
             visit(node)
+    return cycles
+
+
+def test_no_import_cycles():
+    """No two modules import each other, directly or round a circle, at module level or in
+    a function (a deferred import hides a cycle, it does not break one); a package's
+    ``__init__`` importing its submodules counts too, as they may import the package."""
+    graph = {name: {t for t in imports(path, top_level_only=False) if t != name}
+             for name, path in MODULES.items()}
+    cycles = import_cycles(graph)
+    new = [sorted(c) for c in cycles if c not in KNOWN_CYCLES]
+    assert not new, f"import cycles: {new}"
+    gone = [sorted(c) for c in KNOWN_CYCLES if c not in cycles]
+    assert not gone, f"these cycles are gone: take them out of KNOWN_CYCLES: {gone}"
+
+
+def test_the_cycle_check_finds_a_circle_through_a_deferred_import(tmp_path):
+    module = tmp_path / "m.py"
+    module.write_text("import typing\nif typing.TYPE_CHECKING:\n    import grasp_env.env\n"
+                      "def f():\n    import grasp_env.scene\n")
+    assert imports(module, top_level_only=False) == {"grasp_env.scene"}
+    assert imports(module, top_level_only=True) == set()
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [
+        frozenset("abc")]
 
 
 CHECK = """
@@ -107,6 +167,8 @@ assert not loaded, f"importing {module} loaded {{loaded}}"
 
 
 @pytest.mark.parametrize("module, heavy", [
+    ("grasp_env.hand", ("mujoco", "torch", "numba")),
+    ("grasp_env.hand_mjcf", ("mujoco", "torch", "numba")),
     ("grasp_env.geometry.rectangles", ("mujoco", "torch")),
     ("grasp_env.geometry.camera", ("mujoco", "torch")),
     ("grasp_env.geometry.grasp_pose", ("mujoco", "torch")),

@@ -13,7 +13,7 @@ from grasp_env.paths import asset_path
 from agents.evaluators.sae import default_weights_path
 here = pathlib.Path(grasp_env.__file__).resolve().parent
 assert str(here).startswith({target!r}), here
-for part in ("scene.xml", "gripper.xml"):
+for part in ("scene.xml", "robots/gantry/gantry.xml"):
     assert asset_path(part).is_file(), part
 assert default_weights_path("main").is_file()
 assert grasp_env.load_object("ycb:037_scissors").hulls

@@ -56,11 +56,11 @@ from agents.perception.patches import patch_features
 from agents.perception.spec import FEATURE_DIM
 from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
-from grasp_env.execution import sleep_at_rest
 from grasp_env.files import check_output_dir, exclusive_lock
 from grasp_env.geometry.rectangles import wrap_angle
 from grasp_env.objects import list_objects, load_object
 from grasp_env.objects.splits import generated_seed, resolve_objects, split_of
+from grasp_env.robots.motion import sleep_at_rest
 from grasp_env.sensors import available_depth_models
 
 # Bumped whenever the same options would label other candidates or outcomes. 2: reference
@@ -140,7 +140,7 @@ class DatasetConfig:
     """Also write each scene in the Cornell layout."""
     sleep_tolerance: float = 0.01
     """Bodies at rest below this speed (m/s, rad/s) sleep during the trials, untouched
-    (grasp_env.execution.sleep_at_rest: about 2x cheaper trials); 0: every body is simulated
+    (grasp_env.robots.motion.sleep_at_rest: about 2x cheaper trials); 0: every body is simulated
     throughout (the path before it)."""
 
     def check(self) -> None:

@@ -21,12 +21,12 @@ Channels (:data:`CHANNELS`): ``height``, the depth relative to the grasp height,
 of :data:`HEIGHT_SCALE_M` and positive towards the camera (above the surface the jaws close
 around), clipped to +-:data:`HEIGHT_CLIP`, 0 where nothing was read; ``valid``, the share of
 the bilinear support with a depth reading; then (with colour) red, green, blue in
-``[-0.5, 0.5]``. The grasp height is the env's own rule (:func:`grasp_env.geometry.
-grasp_pose.surface_height`): the :data:`~grasp_env.geometry.grasp_pose.SURFACE_PERCENTILE`
-percentile of the surface under the central strip's samples
-(:func:`~grasp_env.geometry.grasp_pose.strip_points`, the same samples and rounding), read
-here in camera depth (the complementary percentile of the depths: the camera looks down at
-the table, so height above it falls as depth grows; the observation carries no camera pose).
+``[-0.5, 0.5]``. The grasp height is the grasp rule's surface (:mod:`grasp_env.hand`, its
+kernel :func:`grasp_env.hand_kernel.strip_surface`: the central strip's samples, rounding
+and percentile), read here in camera depth: the complementary percentile of the depths (the
+camera looks down at the table, so height above it falls as depth grows). Under a tilted
+camera that differs a little from the env's percentile of world heights; the crops keep it
+because the shipped CNN was trained on it and the crop carries no camera pose.
 A rectangle whose strip has no reading gets NaN (the env would refuse that grasp as
 ``no_depth``).
 
@@ -43,7 +43,7 @@ import types
 import numba
 import numpy as np
 
-from grasp_env.geometry.grasp_pose import SURFACE_PERCENTILE, strip_points
+from grasp_env import hand_kernel
 
 CROP_SIZE = 32
 """Crop side, pixels."""
@@ -66,13 +66,6 @@ def channels(colour: bool) -> tuple[str, ...]:
     return DEPTH_CHANNELS + (COLOUR_CHANNELS if colour else ())
 
 
-@functools.cache
-def strip_offsets() -> np.ndarray:
-    """``(K, 2)`` float64 offsets of the env's central-strip samples of a unit rectangle
-    (along, across), from :func:`~grasp_env.geometry.grasp_pose.strip_points` itself."""
-    return np.ascontiguousarray(strip_points((0.0, 0.0), np.array([1.0, 0.0]), 1.0, 1.0))
-
-
 @numba.njit(cache=True)
 def _padded_source(rgb, depth, colour):
     """``(H + 2, W + 2, C)`` float32 of what the crops interpolate, with a border of zeros:
@@ -93,42 +86,26 @@ def _padded_source(rgb, depth, colour):
     return out
 
 
-def _crop_kernel(source, depth, origin, rectangles, offsets, percentile, focal, out, scalars,
-                 surface):
+def _crop_kernel(source, depth, origin, rectangles, focal, out, scalars, surface):
     rows, cols = depth.shape
     size = out.shape[2]
     planes = source.shape[2]
-    n_offsets = offsets.shape[0]
+    buffer_size = hand_kernel.STRIP_ALONG * hand_kernel.STRIP_ACROSS
     for r in numba.prange(rectangles.shape[0]):
         cx, cy, angle, width, height = (rectangles[r, 0], rectangles[r, 1], rectangles[r, 2],
                                         rectangles[r, 3], rectangles[r, 4])
         dx, dy = np.cos(angle), -np.sin(angle)
         nx, ny = -dy, dx
-        # The grasp height (as camera depth): the env's strip samples, rounded as it does
-        # (in the whole frame's pixels: np.rint rounds ties to even, so not shift-invariant).
-        values = np.empty(n_offsets, np.float64)
-        count = 0
-        for k in range(n_offsets):
-            u = offsets[k, 0] * width
-            v = offsets[k, 1] * height
-            px = int(np.rint(origin[0] + cx + u * dx + v * nx) - origin[0])
-            py = int(np.rint(origin[1] + cy + u * dy + v * ny) - origin[1])
-            if 0 <= px < cols and 0 <= py < rows:
-                z = depth[py, px]
-                if np.isfinite(z) and z > 0:
-                    values[count] = z
-                    count += 1
-        if count == 0:
+        # The grasp height (as camera depth): the grasp rule's strip, rounded in the whole
+        # frame's pixels (np.rint rounds ties to even, so not shift-invariant).
+        top = hand_kernel.strip_surface(depth, rectangles[r], origin[0], origin[1], 0.0,
+                                        hand_kernel.DEPTH_QUANTILE, np.empty(buffer_size))
+        if not top == top:
             surface[r] = np.nan
             out[r] = 0.0
             scalars[r, 0] = 0.0
             scalars[r, 1] = 0.0
             continue
-        ordered = np.sort(values[:count])
-        position = (100.0 - percentile) / 100.0 * (count - 1)
-        low = int(np.floor(position))
-        high = min(low + 1, count - 1)
-        top = ordered[low] + (position - low) * (ordered[high] - ordered[low])
         surface[r] = top
         scalars[r, 0] = width * top / focal[0]
         scalars[r, 1] = height * top / focal[1]
@@ -265,8 +242,8 @@ def grasp_crops(rgb, depth, intrinsics, rectangles, colour: bool = True,
         rectangles[:, 0] -= x0
         rectangles[:, 1] -= y0
     kernel = _crops_parallel if n >= PARALLEL_MIN_CROPS else _crops_serial
-    kernel(source, sub_depth, np.array([x0 + origin[0], y0 + origin[1]], np.float64), rectangles,
-           strip_offsets(), float(SURFACE_PERCENTILE), focal, out, scalars, surface)
+    kernel(source, sub_depth, np.array([x0 + origin[0], y0 + origin[1]], np.int64), rectangles,
+           focal, out, scalars, surface)
     return out, scalars, surface
 
 

@@ -4,16 +4,16 @@ An evaluator scores the 24 x 24 patch inside a rectangle; it never sees the grou
 where the open pads come down beside it. In clutter that ground is often a neighbour,
 and the descent stops on it. Grasp planners check this before they score (Dex-Net's and
 VGN's collision checks); this is that check on the depth image alone, with the robot's
-hand (a :class:`grasp_env.robots.base.HandGeometry`: the default robot's, or
+hand (a :class:`grasp_env.hand.HandGeometry`: the default robot's, or
 ``FingerClearance(hand)`` / :meth:`FingerClearance.for_robot` for another).
 
-For a rectangle it predicts what the grasp script will do: the surface height is read
-from the rectangle's central strip (the samples, rounding and percentile of
-:func:`grasp_env.geometry.grasp_pose.surface_height`: fewer samples move that percentile
-by centimetres where the strip straddles an edge), the grasp is placed where the
-rectangle's rays meet that height, the pads go the hand's ``grasp_depth`` below it
-(never below its pad floor), and the jaws open as
-:meth:`~grasp_env.robots.base.HandGeometry.half_opening` says. The rectangle is clear when
+For a rectangle it predicts what the grasp script will do, by the grasp rule of
+:mod:`grasp_env.hand` (its numba kernel, :mod:`grasp_env.hand_kernel`): the surface height
+read from the rectangle's central strip (the env's samples, rounding and percentile: fewer
+samples move that percentile by centimetres where the strip straddles an edge), the grasp
+placed where the rectangle's rays meet that height, the pads the hand's ``grasp_depth``
+below it (never below its pad floor), the jaws opened as
+:meth:`~grasp_env.hand.HandGeometry.half_opening` says. The rectangle is clear when
 no more than one sample of either pad's footprint, nor of the palm's, lies under a
 surface above that pad's (palm's) bottom.
 
@@ -34,9 +34,9 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from grasp_env.geometry.grasp_pose import CENTRAL_STRIP, SAMPLES, SURFACE_PERCENTILE
+from grasp_env import hand_kernel
 from grasp_env.gripper import gripper_geometry
-from grasp_env.robots.base import HandGeometry
+from grasp_env.hand import SAMPLES, HandGeometry
 
 # Footprint sample spacing (metres): a pad's grid finds a 1 cm scissor blade, the palm's
 # (which only tall neighbours reach) anything 1.5 cm wide.
@@ -72,9 +72,6 @@ class ClearanceParameters(NamedTuple):
     palm_half_z: float
     tolerance: float
     min_hits: float
-    strip_fraction_along: float
-    strip_fraction_across: float
-    quantile: float
 
 
 class SampleCounts(NamedTuple):
@@ -94,7 +91,7 @@ class FingerClearance:
     """The clearance rule for one hand.
 
     Attributes:
-        gripper: The hand (:class:`~grasp_env.robots.base.HandGeometry`); None = the
+        gripper: The hand (:class:`~grasp_env.hand.HandGeometry`); None = the
             default robot's (read on first use).
         tolerance: Heights up to this far above a pad's (or the palm's) bottom count as
             clear: Kinect depth noise at 0.8 m is ~2 mm. (The grasp script calls a descent
@@ -140,9 +137,7 @@ class FingerClearance:
             pad_length=float(g.pad_length), palm_height=float(g.palm_height),
             palm_half_x=float(g.palm_half_size[0]), palm_half_y=float(g.palm_half_size[1]),
             palm_half_z=float(g.palm_half_size[2]), tolerance=float(self.tolerance),
-            min_hits=float(self.min_hits), strip_fraction_along=float(CENTRAL_STRIP[0]),
-            strip_fraction_across=float(CENTRAL_STRIP[1]),
-            quantile=float(SURFACE_PERCENTILE / 100.0))
+            min_hits=float(self.min_hits))
 
     def sample_counts(self) -> SampleCounts:
         """Sample grids (along, across) of the strip, a pad's footprint and the palm's; the
@@ -324,17 +319,6 @@ def _top_view(depth, heights, camera, basis, u0, v0, u1, v1, lowest, frame, rows
 
 
 @numba.njit(cache=True, inline="always")
-def _height_at(heights, x, y):
-    """The height the pixel nearest ``(x, y)`` sees (``np.rint``, as the env rounds); NaN
-    outside the image."""
-    u, v = int(np.rint(x)), int(np.rint(y))
-    rows, cols = heights.shape
-    if u < 0 or v < 0 or u >= cols or v >= rows:
-        return np.nan
-    return heights[v, u]
-
-
-@numba.njit(cache=True, inline="always")
 def _on_ray(camera, plane, x, y, height):
     """Camera-frame point ``(X, Y, Z)`` where the ray of pixel ``(x, y)`` is ``height``
     above the table."""
@@ -346,86 +330,12 @@ def _on_ray(camera, plane, x, y, height):
     return t * rx, t * ry, t
 
 
-@numba.njit(cache=True, inline="always")
-def _select(values, count, rank):
-    """The ``rank``-th smallest of ``values[:count]`` (reorders them; Hoare's selection)."""
-    lo, hi = 0, count - 1
-    while lo < hi:
-        pivot = values[(lo + hi) // 2]
-        i, j = lo, hi
-        while i <= j:
-            while values[i] < pivot:
-                i += 1
-            while values[j] > pivot:
-                j -= 1
-            if i <= j:
-                values[i], values[j] = values[j], values[i]
-                i += 1
-                j -= 1
-        if rank <= j:
-            hi = j
-        elif rank >= i:
-            lo = i
-        else:
-            break
-    return values[rank]
-
-
-@numba.njit(cache=True, inline="always")
-def _percentile(values, count, quantile):
-    """``np.percentile(values[:count], 100 quantile)`` (linear interpolation)."""
-    rank = quantile * (count - 1)
-    low = int(np.floor(rank))
-    below = _select(values, count, low)
-    if low + 1 >= count:
-        return below
-    above = values[low + 1]  # selection left only larger values above ``low``
-    for i in range(low + 2, count):
-        above = min(above, values[i])
-    return below + (rank - low) * (above - below)
-
-
-@numba.njit(cache=True, inline="always")
-def _linspace_half(i, n):
-    """``np.linspace(-0.5, 0.5, n)[i]``, bit for bit."""
-    if n == 1:
-        return -0.5
-    return 0.5 if i == n - 1 else i * (1.0 / (n - 1)) + -0.5
-
-
-@numba.njit(cache=True, inline="always")
-def _surface_height(heights, rectangle, rows, columns, strip_along, strip_across, quantile,
-                    buffer):
-    """The surface the jaws close around, as the env reads it: the high percentile of the
-    heights under the rectangle's central strip; NaN where none of it has a reading."""
-    cx, cy, angle, width, height = rectangle
-    ax, ay = np.cos(angle), -np.sin(angle)
-    count = 0
-    # The points in the env's own float operations (np.linspace, then s along + t across,
-    # then the centre), so that they round to the same pixels at .5 ties.
-    for i in range(rows):
-        s = _linspace_half(i, rows) * width * strip_along
-        for j in range(columns):
-            t = _linspace_half(j, columns) * height * strip_across
-            h = _height_at(heights, (s * ax + t * -ay) + cx, (s * ay + t * ax) + cy)
-            if h == h:
-                buffer[count] = h
-                count += 1
-    if count == 0:
-        return np.nan
-    return _percentile(buffer, count, quantile)
 
 
 @numba.njit(cache=True)
 def _surface_heights(heights, rectangles, p, samples):
-    """:func:`_surface_height` of every rectangle."""
-    out = np.empty(len(rectangles))
-    buffer = np.empty(samples.strip_along * samples.strip_across)
-    for k in range(len(rectangles)):
-        out[k] = _surface_height(heights, rectangles[k], samples.strip_along,
-                                 samples.strip_across, p.strip_fraction_along,
-                                 p.strip_fraction_across, p.quantile, buffer)
-    return out
+    """The rule's surface (:func:`grasp_env.hand_kernel.strip_surface`) of every rectangle."""
+    return hand_kernel.strip_surfaces(heights, rectangles, 0, 0, -np.inf, hand_kernel.QUANTILE)
 
 
 @numba.njit(cache=True, inline="always")
@@ -456,9 +366,8 @@ def _check(heights, top, frame, camera, plane, basis, rectangle, p, samples, buf
     """Whether one rectangle is clear (see the module docstring; ``p``: a
     :class:`ClearanceParameters`, ``samples``: a :class:`SampleCounts`)."""
     max_opening, pad_thickness, tolerance = p.max_opening, p.pad_thickness, p.tolerance
-    surface = _surface_height(heights, rectangle, samples.strip_along, samples.strip_across,
-                              p.strip_fraction_along, p.strip_fraction_across, p.quantile,
-                              buffer)
+    surface = hand_kernel.strip_surface(heights, rectangle, 0, 0, -np.inf,
+                                        hand_kernel.QUANTILE, buffer)
     if not surface == surface:
         return False  # nothing under the rectangle: the env cannot place this grasp
     cx, cy, angle, width = rectangle[0], rectangle[1], rectangle[2], rectangle[3]
@@ -474,14 +383,12 @@ def _check(heights, top, frame, camera, plane, basis, rectangle, p, samples, buf
     along_x = basis[0, 0] * dx + basis[0, 1] * dy + basis[0, 2] * dz
     along_y = basis[1, 0] * dx + basis[1, 1] * dy + basis[1, 2] * dz
     opening = np.sqrt(along_x**2 + along_y**2)  # both ends at one height: all of it lies flat
-    if not 0 < opening <= max_opening:
+    if not opening > 0 or hand_kernel.too_wide(opening, max_opening):
         return False  # the env refuses a grasp wider than the jaws open (too_wide)
     axis_x, axis_y = along_x / opening, along_y / opening
-    pad_centre = max(surface - p.grasp_depth, p.pad_floor)  # HandGeometry.grasp_height
+    pad_centre = hand_kernel.grasp_height(surface, p.grasp_depth, p.pad_floor)
     pad_bottom = pad_centre - p.pad_half_height
-    # HandGeometry.half_opening: the inner faces this far out, the pad centres half a pad
-    # further.
-    reach = min(0.5 * (opening + p.opening_margin), 0.5 * max_opening) + 0.5 * pad_thickness
+    reach = hand_kernel.pad_reach(opening, p.opening_margin, max_opening, pad_thickness)
     for side in (-1.0, 1.0):
         if _blocked(top, frame, centre_x + side * reach * axis_x, centre_y + side * reach * axis_y,
                     axis_x, axis_y, pad_thickness, p.pad_length, samples.pad_along,

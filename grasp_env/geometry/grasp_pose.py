@@ -8,23 +8,12 @@ image alone, as a real robot would: nothing here knows the simulator.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from grasp_env.geometry import camera
 from grasp_env.geometry.rectangles import closing_direction, wrap_angle
-
-if TYPE_CHECKING:
-    from grasp_env.robots.base import HandGeometry
-
-# The grasp surface is the top of what lies under the rectangle's central strip: a high
-# percentile of the heights of the deprojected samples is robust to Kinect speckle but still
-# finds thin tops.
-SURFACE_PERCENTILE = 90.0
-# Fraction of the rectangle (along, across the closing axis) searched for the surface.
-CENTRAL_STRIP = (0.5, 0.8)
-SAMPLES = (15, 9)
+from grasp_env.hand import HandGeometry, strip_percentile, strip_pixels
 
 
 class NoDepthError(ValueError):
@@ -66,29 +55,16 @@ class GraspPose:
         }
 
 
-def strip_points(centre, along, width: float, height: float, fractions=CENTRAL_STRIP,
-                 samples=SAMPLES) -> np.ndarray:
-    """``(n, 2)`` points of a ``samples`` grid spanning ``fractions`` of a rectangle of
-    ``width`` along the unit vector ``along`` and ``height`` across it, about ``centre``:
-    the points whose depth :func:`surface_height` reads (in pixels here; the grasp hints
-    use the same strip in metres on the object)."""
-    across = np.array([-along[1], along[0]])
-    s = np.linspace(-0.5, 0.5, samples[0]) * width * fractions[0]
-    t = np.linspace(-0.5, 0.5, samples[1]) * height * fractions[1]
-    grid = s[:, None, None] * along + t[None, :, None] * across
-    return grid.reshape(-1, 2) + np.asarray(centre, dtype=np.float64)
-
-
 def surface_height(
     rectangle: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray, camera_pose: np.ndarray
 ) -> float:
-    """Robust world height of the surface under the rectangle's central strip.
+    """Robust world height of the surface under the rectangle's central strip (the grasp
+    rule's surface, :mod:`grasp_env.hand`, on the deprojected samples' world heights).
 
     Raises:
         NoDepthError: if no pixel of the strip has a reading.
     """
-    cx, cy, angle, width, height = rectangle
-    pts = np.rint(strip_points((cx, cy), closing_direction(angle), width, height)).astype(int)
+    pts = strip_pixels(rectangle)
     h, w = depth.shape
     inside = (pts[:, 0] >= 0) & (pts[:, 0] < w) & (pts[:, 1] >= 0) & (pts[:, 1] < h)
     pts = pts[inside]
@@ -97,7 +73,7 @@ def surface_height(
     if not np.any(good):
         raise NoDepthError("no depth reading under the rectangle")
     world = camera.to_world(camera.deproject(pts[good], z[good], intrinsics), camera_pose)
-    return float(np.percentile(world[:, 2], SURFACE_PERCENTILE))
+    return float(strip_percentile(world[:, 2]))
 
 
 def _rays_to_height(pixels: np.ndarray, height: float, intrinsics, camera_pose) -> np.ndarray:
@@ -124,7 +100,7 @@ def rectangle_to_pose(
         depth: ``(H, W)`` planar depth in metres, 0 where there is no reading.
         intrinsics: ``(3, 3)`` pinhole matrix.
         camera_pose: ``(4, 4)`` camera-to-world transform, OpenCV axes.
-        hand: The robot's hand (:class:`grasp_env.robots.base.HandGeometry`): with it the
+        hand: The robot's hand (:class:`grasp_env.hand.HandGeometry`): with it the
             pose carries where the hand's TCP goes and how far its jaws open
             (:meth:`GraspPose.for_hand`).
         table_z: The table top's world height (the hand's pad floor stands on it).

@@ -10,7 +10,7 @@ with random proportions. Every object
 * is at most :data:`MAX_EXTENT` and at least :data:`MIN_EXTENT` along every axis of its
   bounding box, and can be closed on by the jaws somewhere: its narrow side (a bowl's or
   a rim's wall, a mug's handle, a tool's handle) is a fraction of the jaws' opening, read
-  from :func:`grasp_env.gripper.gripper_geometry`;
+  from :func:`grasp_env.hand_mjcf.reference_hand`;
 * weighs its volume times a drawn density, kept within :data:`MASS_RANGE`;
 * has a colour from its seed (:func:`~grasp_env.objects.visuals.seeded_colour`) and grasp
   hints derived from its geometry (:func:`~grasp_env.objects.grasp_hints.derive_grasps`),
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from grasp_env.gripper import gripper_geometry
+from grasp_env.hand_mjcf import reference_hand
 from grasp_env.objects.grasp_hints import GraspHint, derive_grasps
 from grasp_env.objects.meshes import ObjectLoadError, hull_mesh, total_volume, validate_mesh
 from grasp_env.objects.paper import box, frustum_x, frustum_z, rest_and_centre
@@ -92,7 +92,7 @@ def generate(seed: int) -> GeneratedObject:
     """The object of ``seed`` (see the module docstring). Deterministic in ``seed``."""
     seed = check_seed(seed)
     family = family_of(seed)
-    grip = GRASPABLE_FRACTION * gripper_geometry().max_opening
+    grip = GRASPABLE_FRACTION * reference_hand().max_opening
     for attempt in range(MAX_ATTEMPTS):
         rng = np.random.default_rng([seed, attempt])
         pieces, parts = _BUILDERS[family](rng, grip)

@@ -3,7 +3,7 @@
 An object's grasps are :class:`GraspHint` s in its own frame. The paper's objects name
 their grasp spots by hand (:func:`grasps_at`); scans and user meshes get them from the
 geometry (:func:`derive_grasps`). Either way :func:`evaluate_grasps` checks a spot against
-the robot's hand (a :class:`grasp_env.robots.base.HandGeometry`: every function here takes
+the robot's hand (a :class:`grasp_env.hand.HandGeometry`: every function here takes
 ``hand=``, None meaning the default robot's) and computes the grasp's height
 and opening: pad centres sit :data:`~grasp_env.gripper.GRASP_DEPTH` below the highest
 surface between the jaws, never lower than the gripper's ``pad_floor`` above the table,
@@ -26,10 +26,10 @@ import numpy as np
 import shapely
 from scipy.spatial import ConvexHull
 
-from grasp_env.geometry.grasp_pose import CENTRAL_STRIP, SURFACE_PERCENTILE, strip_points
 from grasp_env.geometry.rectangles import wrap_angle
+from grasp_env.hand import CENTRAL_STRIP, HandGeometry, strip_percentile, strip_points
+from grasp_env.hand_mjcf import reference_hand
 from grasp_env.objects.meshes import hull_mesh, mass_properties
-from grasp_env.robots.base import HandGeometry
 
 MIN_CONTACT_HEIGHT = 0.004  # object material the pads must cover vertically
 HINT_POINT_SPACING = 0.004  # surface sampling of the hulls for grasp analysis
@@ -73,9 +73,7 @@ class GraspHint:
 def _hand(hand: HandGeometry | None) -> HandGeometry:
     """``hand``, or the default robot's where None."""
     if hand is None:
-        from grasp_env.robots import default_hand
-
-        return default_hand()
+        return reference_hand()
     return hand
 
 
@@ -96,8 +94,7 @@ def jaw_half_opening(opening, hand: HandGeometry | None = None):
     """How far each pad's inner face stands from the grasp centre while the script
     descends on that rectangle: its width plus the script's margin, within the jaws."""
     hand = _hand(hand)
-    return np.minimum((reference_opening(opening, hand) + hand.opening_margin) / 2,
-                      hand.jaw_clearance)
+    return hand.half_opening(reference_opening(opening, hand))
 
 
 def footprint_of(hulls) -> shapely.Geometry:
@@ -210,19 +207,6 @@ class _Solid:
         return shapely.convex_hull(shapely.multipoints(xy[order], indices=owner[order]))
 
 
-def _masked_percentile(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Each row's :data:`SURFACE_PERCENTILE` of its masked values (numpy's linear rule;
-    ``nanpercentile`` loops over the rows in Python)."""
-    count = np.maximum(mask.sum(axis=1), 1)
-    ordered = np.sort(np.where(mask, values, np.inf), axis=1)
-    position = (count - 1) * SURFACE_PERCENTILE / 100
-    below = np.floor(position).astype(int)
-    above = np.minimum(below + 1, count - 1)
-    rows = np.arange(len(values))
-    low, high = ordered[rows, below], ordered[rows, above]
-    return low + (high - low) * (position - below)
-
-
 def _axes(yaw):
     closing = np.array([np.cos(yaw), np.sin(yaw)])
     return closing, np.array([-closing[1], closing[0]])
@@ -237,7 +221,7 @@ def _seen_surface(solid: _Solid, xy, yaw: float, opening: float,
     hand = _hand(hand)
     points = strip_points(np.asarray(xy)[:2], closing, float(reference_opening(opening, hand)),
                           hand.pad_length)
-    return float(np.percentile(solid.top_heights(points), SURFACE_PERCENTILE))
+    return float(strip_percentile(solid.top_heights(points)))
 
 
 def seen_surface_height(hulls, hint: GraspHint, hand: HandGeometry | None = None) -> float:
@@ -323,9 +307,7 @@ def hand_grasps(model, hand: HandGeometry | None = None) -> tuple[GraspHint, ...
     keeps those that fit its jaws (:func:`max_hint_opening`) and clear the object with its
     pads and palm, ranked again (:func:`rank_grasps`). Computed once per model and hand."""
     hand = _hand(hand)
-    from grasp_env.robots import default_hand
-
-    if hand == default_hand():
+    if hand == reference_hand():
         return model.grasps
     return _hand_grasps(model, hand)
 
@@ -506,7 +488,7 @@ def part_grasps(hulls, *, yaw_step_deg: float = 15.0, limit: int = PART_GRASPS,
             opening, shift = hi - lo, (lo + hi) / 2
             widths = reference_opening(opening, gripper)
             strip = np.abs(u - shift[:, None]) <= widths[:, None] * (CENTRAL_STRIP[0] / 2)
-            top = _masked_percentile(samples.reshape(k, -1),
+            top = strip_percentile(samples.reshape(k, -1),
                                      (strip[:, :, None] & in_strip_v).reshape(k, -1))
         # The part's outline as each pad sees it: per row across the pads, the column
         # where that row first (last) meets the part.

@@ -1,4 +1,4 @@
-"""The robot seam: what a robot gives the env, and the hand's grasp rule in one place.
+"""The robot seam: what a robot gives the env.
 
 A robot is one module under :mod:`grasp_env.robots` (copy :mod:`grasp_env.robots.template`)
 providing a :class:`Robot`:
@@ -6,11 +6,10 @@ providing a :class:`Robot`:
 - its MJCF (:attr:`Robot.mjcf`), attached to the table scene by
   :func:`grasp_env.scene.build_scene` under the prefix ``"<name>/"`` (so every part of it is
   named ``"<name>/<part>"``; :meth:`Robot.part` spells it);
-- its hand's geometry (:attr:`Robot.hand`, a :class:`HandGeometry`): the one home of the
-  pad and palm footprints, the opening rule, the grasp-height rule and the footprint's
-  reach, read by :func:`grasp_env.geometry.grasp_pose.rectangle_to_pose`, the grasp hints
-  (:mod:`grasp_env.objects.grasp_hints`), the reference rectangles of the tasks and the
-  finger-clearance check of the search agents (``agents.search.clearance``);
+- its hand's geometry (:attr:`Robot.hand`, a :class:`grasp_env.hand.HandGeometry`, read
+  from its model): the sizes the grasp rule of :mod:`grasp_env.hand` works with, passed
+  down as data to the grasp pose, the grasp hints, the tasks' reference rectangles and the
+  search agents (the env publishes it as ``env.unwrapped.hand`` and ``info["hand"]``);
 - its motion (:meth:`Robot.motion`, a :class:`Motion` per compiled scene): what it refuses
   before any simulation and how it executes the grasp phases (approach, descend, close,
   lift, hold) and clears the way afterwards.
@@ -24,105 +23,26 @@ from __future__ import annotations
 import abc
 import functools
 from collections.abc import Callable
-from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
+from grasp_env.hand import HandGeometry
+
 if TYPE_CHECKING:
     import mujoco
 
-    from grasp_env.execution import ExecutionResult
     from grasp_env.geometry.grasp_pose import GraspPose
+    from grasp_env.robots.motion import ExecutionResult
     from grasp_env.scene import Scene
     from grasp_env.tasks.base import Failure
-
-# The grasp rule's default numbers (the gantry gripper's; a hand may set its own).
-GRASP_DEPTH = 0.02  # pad centres go this far below the surface the jaws close around ...
-PAD_FLOOR_CLEARANCE = 0.002  # ... but the pad bottoms stay this far above the table
-OPENING_MARGIN = 0.01  # the jaws open this much wider than the grasp asks
-
-
-@dataclass(frozen=True)
-class HandGeometry:
-    """A parallel-jaw hand's sizes (metres) and its grasp rule.
-
-    The hand's frame is its tool centre point (TCP): the point midway between the pad
-    centres, z up, the jaws closing along x.
-
-    Attributes:
-        max_opening: Distance between the pads' inner faces when fully open.
-        pad_thickness: Pad extent along the closing direction.
-        pad_length: Pad extent across the closing direction (the rectangle's ``height``).
-        pad_height: Pad extent along the vertical.
-        palm_height: Height of the palm's centre above the TCP (the palm collides, so a
-            grasp that lowers it onto the object is blocked).
-        palm_half_size: The palm box's half sizes: along the closing direction, across it,
-            vertical.
-        grasp_depth: The pad centres go this far below the surface the jaws close around ...
-        pad_floor_clearance: ... but the pad bottoms stay this far above the table.
-        opening_margin: The jaws open this much wider than the grasp asks.
-    """
-
-    max_opening: float
-    pad_thickness: float
-    pad_length: float
-    pad_height: float
-    palm_height: float
-    palm_half_size: tuple[float, float, float]
-    grasp_depth: float = GRASP_DEPTH
-    pad_floor_clearance: float = PAD_FLOOR_CLEARANCE
-    opening_margin: float = OPENING_MARGIN
-
-    def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            values = value if isinstance(value, tuple) else (value,)
-            if f.name == "palm_half_size" and len(values) != 3:
-                raise ValueError(f"HandGeometry.palm_half_size must be 3 numbers, got {value!r}")
-            for v in values:
-                if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) \
-                        or v < 0:
-                    raise ValueError(f"HandGeometry.{f.name} must be finite numbers >= 0 "
-                                     f"metres, got {value!r}")
-        if self.max_opening <= 0 or self.pad_length <= 0 or self.pad_height <= 0:
-            raise ValueError("HandGeometry: max_opening, pad_length and pad_height must be > 0")
-
-    @property
-    def jaw_clearance(self) -> float:
-        """Distance from the TCP to each open pad's inner face."""
-        return self.max_opening / 2
-
-    @property
-    def pad_floor(self) -> float:
-        """Lowest height of the pad centres above the table."""
-        return self.pad_height / 2 + self.pad_floor_clearance
-
-    @property
-    def footprint_reach(self) -> float:
-        """How far (metres, on the table) the open hand's footprint (pads and palm)
-        reaches from the grasp centre."""
-        return float(max(np.hypot(self.max_opening / 2 + self.pad_thickness,
-                                  self.pad_length / 2),
-                         np.hypot(*self.palm_half_size[:2])))
-
-    def half_opening(self, opening):
-        """How far each open pad's inner face stands from the TCP when the jaws open for a
-        grasp of ``opening`` (metres): :attr:`opening_margin` wider, at most fully open."""
-        return np.minimum(0.5 * (np.asarray(opening) + self.opening_margin), self.max_opening / 2)
-
-    def grasp_height(self, surface_z, table_z: float = 0.0):
-        """Height of the pad centres (the TCP) for a grasp whose jaws close around
-        ``surface_z`` (a number or an array of them)."""
-        return np.maximum(np.asarray(surface_z) - self.grasp_depth, table_z + self.pad_floor)
-
 
 @runtime_checkable
 class Motion(Protocol):
     """A robot's motion on one compiled scene (:meth:`Robot.motion`).
 
-    Every method that simulates raises :class:`grasp_env.execution.SimulationUnstable`
+    Every method that simulates raises :class:`grasp_env.robots.motion.SimulationUnstable`
     when MuJoCo warns or the state turns non-finite.
 
     Attributes:

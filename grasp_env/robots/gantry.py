@@ -1,21 +1,25 @@
 """``robot="gantry"``: the parallel-jaw gripper on a Cartesian gantry (the default robot).
 
-The gripper (``assets/gripper.xml``) rides slides x, y and z and a yaw hinge anchored at
-the table centre, so its joint targets are the grasp pose itself: no inverse kinematics,
+The gripper (``assets/robots/gantry/gantry.xml``) rides slides x, y and z and a yaw hinge
+anchored at the table centre, so its joint targets are the grasp pose itself: no inverse kinematics,
 no arm to collide, a reach of the gantry's travel. A floating hand is the convention of
 VGN and GIGA; :class:`GantryMotion` runs the classic top-down script (open, approach,
-descend, close, lift, hold) with the shared phases of :mod:`grasp_env.execution`.
+descend, close, lift, hold) with the shared phases of :mod:`grasp_env.robots.motion`.
 """
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 
 import mujoco
 import numpy as np
 
-from grasp_env.execution import (
+from grasp_env.geometry.grasp_pose import GraspPose
+from grasp_env.hand import HandGeometry
+from grasp_env.hand_mjcf import hand_from_mjcf
+from grasp_env.paths import asset_path
+from grasp_env.robots.base import Robot
+from grasp_env.robots.motion import (
     APPROACH,
     CLOSE,
     DESCEND,
@@ -29,9 +33,6 @@ from grasp_env.execution import (
     ExecutionResult,
     PhaseRunner,
 )
-from grasp_env.geometry.grasp_pose import GraspPose
-from grasp_env.paths import asset_path
-from grasp_env.robots.base import HandGeometry, Robot
 from grasp_env.scene import Scene
 from grasp_env.tasks.base import Failure
 
@@ -45,7 +46,7 @@ class GantryRobot(Robot):
     """The gantry gripper (see the module docstring)."""
 
     name = "gantry"
-    mjcf = asset_path("gripper.xml")
+    mjcf = asset_path("robots/gantry/gantry.xml")
 
     @property
     def hand(self) -> HandGeometry:
@@ -56,35 +57,6 @@ class GantryRobot(Robot):
 
     def motion(self, scene: Scene, frame_callback=None, frame_every: int = 20) -> GantryMotion:
         return GantryMotion(scene, self, frame_callback, frame_every)
-
-
-@functools.cache
-def hand_from_mjcf(path: str) -> HandGeometry:
-    """A parallel-jaw hand's :class:`~grasp_env.robots.base.HandGeometry` from its MJCF: the
-    geoms ``left_pad`` and ``palm`` and the slide joints ``left_finger`` and
-    ``right_finger`` (each joint's position is its pad's inner face), with the hand's frame
-    the TCP's. Compiled once per file."""
-    model = mujoco.MjSpec.from_file(path).compile()
-    pad, palm = (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
-                 for name in ("left_pad", "palm"))
-    fingers = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-               for name in ("left_finger", "right_finger")]
-    if min(pad, palm, *fingers) < 0:
-        raise RuntimeError(f"{path} lacks the 'left_pad' or 'palm' geom or the finger joints")
-    half = model.geom_size[pad]
-    # A finger's joint position is its pad's inner face (the pad sits half its thickness
-    # out): what max_opening, the grasp script and the clearance check all assume.
-    if abs(model.geom_pos[pad][0] - half[0]) > 1e-9:
-        raise RuntimeError(f"{path}: 'left_pad' must sit half its thickness from its finger's "
-                           "joint, so that the joint position is the pad's inner face")
-    return HandGeometry(
-        max_opening=float(sum(model.jnt_range[j][1] for j in fingers)),
-        pad_thickness=float(2 * half[0]),
-        pad_length=float(2 * half[1]),
-        pad_height=float(2 * half[2]),
-        palm_height=float(model.geom_pos[palm][2]),  # the hand's frame is the TCP's
-        palm_half_size=tuple(float(v) for v in model.geom_size[palm]),
-    )
 
 
 class GantryMotion(PhaseRunner):
@@ -125,7 +97,7 @@ class GantryMotion(PhaseRunner):
     def run(self, data: mujoco.MjData, pose: GraspPose,
             settled_object_z: np.ndarray) -> ExecutionResult:
         """Execute the grasp and measure what it did; raises
-        :class:`~grasp_env.execution.SimulationUnstable`."""
+        :class:`~grasp_env.robots.motion.SimulationUnstable`."""
         self._steps = 0
         result = ExecutionResult()
         if pose.tcp is None:
@@ -159,7 +131,7 @@ class GantryMotion(PhaseRunner):
         """Open the jaws, rise to the home height and go home (put there: nothing is that
         high), leaving the objects where that leaves them (the next attempt of a clutter
         episode starts from there); returns the physics steps run. Raises
-        :class:`~grasp_env.execution.SimulationUnstable`."""
+        :class:`~grasp_env.robots.motion.SimulationUnstable`."""
         self._steps = 0
         home = self.scene.model.key_ctrl[self.scene.home_key][self._act]
         opened = data.ctrl[self._act].copy()

@@ -30,7 +30,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from grasp_env.execution import (
+from grasp_env.geometry.grasp_pose import GraspPose
+from grasp_env.hand import HandGeometry
+from grasp_env.paths import asset_path
+from grasp_env.robots.base import Robot
+from grasp_env.robots.motion import (
     APPROACH,
     CLOSE,
     DESCEND,
@@ -45,9 +49,6 @@ from grasp_env.execution import (
     ExecutionResult,
     PhaseRunner,
 )
-from grasp_env.geometry.grasp_pose import GraspPose
-from grasp_env.paths import asset_path
-from grasp_env.robots.base import HandGeometry, Robot
 from grasp_env.scene import Scene
 from grasp_env.tasks.base import Failure
 
@@ -169,7 +170,7 @@ def _remove_folder(folder: Path, owner: int) -> None:
 
 @functools.cache
 def panda_hand() -> HandGeometry:
-    """The Panda hand's :class:`~grasp_env.robots.base.HandGeometry`, read from its MJCF:
+    """The Panda hand's :class:`~grasp_env.hand.HandGeometry`, read from its MJCF:
     the pads ``left_pad``/``right_pad``, the finger travel and the palm (the hand's
     collision mesh, as its bounding box in the TCP's frame)."""
     model = mujoco.MjModel.from_xml_path(str(SOURCE_MJCF))
@@ -475,7 +476,7 @@ class PandaMotion(PhaseRunner):
     def run(self, data: mujoco.MjData, pose: GraspPose,
             settled_object_z: np.ndarray) -> ExecutionResult:
         """Execute the grasp and measure what it did; raises
-        :class:`~grasp_env.execution.SimulationUnstable`, and ValueError for a pose that
+        :class:`~grasp_env.robots.motion.SimulationUnstable`, and ValueError for a pose that
         :meth:`refusal` refuses."""
         self._steps = 0
         result = ExecutionResult()
@@ -508,7 +509,7 @@ class PandaMotion(PhaseRunner):
         """Open the jaws, rise straight up (as far as the arm reaches, at most to the home
         height) and go home (put there: above everything, the way home crosses nothing),
         leaving the objects where that leaves them; returns the physics steps run. Raises
-        :class:`~grasp_env.execution.SimulationUnstable`."""
+        :class:`~grasp_env.robots.motion.SimulationUnstable`."""
         self._steps = 0
         arm = data.ctrl[self._act[:7]].copy()
         try:

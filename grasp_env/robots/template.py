@@ -6,15 +6,15 @@ To add a hand or an arm (say a Robotiq 2F-85 on the gantry, or another arm):
    at z = 0.75 m, its centre at the origin; hinge and slide joints; angles in radians):
    the pads are geoms ``left_pad`` / ``right_pad``, the TCP (midway between the pad
    centres, z up, closing along x) a site ``tcp``, and a ``palm`` geom if the hand's
-   geometry is read from the model (:func:`grasp_env.robots.gantry.hand_from_mjcf`).
+   geometry is read from the model (:func:`grasp_env.hand_mjcf.hand_from_mjcf`).
    Ship it under ``assets/`` (with its licence, as the YCB scans are).
 2. **Robot.** Subclass :class:`grasp_env.robots.base.Robot`: ``name``, ``mjcf``, ``hand``
-   (a :class:`~grasp_env.robots.base.HandGeometry`, read from the MJCF or given),
+   (a :class:`~grasp_env.hand.HandGeometry`, read from the MJCF or given),
    ``home()`` (every joint and actuator, out of the camera's view, hand open) and
    ``motion()``.
 3. **Motion.** A :class:`~grasp_env.robots.base.Motion`: ``refusal(pose)`` (reach, IK:
    decided before any simulation), ``run(data, pose, settled_z)`` (the grasp phases, built
-   on :class:`grasp_env.execution.PhaseRunner`) and ``retreat(data)``. A hand on the gantry
+   on :class:`grasp_env.robots.motion.PhaseRunner`) and ``retreat(data)``. A hand on the gantry
    reuses :class:`~grasp_env.robots.gantry.GantryMotion`, as this template does.
 4. **Register** it: ``register_robot("name", factory)`` (:mod:`grasp_env.robots`; a
    built-in one gets its line in ``grasp_env/robots/__init__.py``). The envs then take
@@ -23,8 +23,8 @@ To add a hand or an arm (say a Robotiq 2F-85 on the gantry, or another arm):
    hand.
 
 :class:`TemplateRobot` is a working example: the gantry with a hand of other sizes (its
-MJCF is ``gripper.xml`` with the pads and the finger travel changed), which the tests
-register as a toy robot.
+MJCF is ``assets/robots/gantry/gantry.xml`` with the pads and the finger travel changed),
+which the tests register as a toy robot.
 """
 
 from __future__ import annotations
@@ -35,9 +35,11 @@ from pathlib import Path
 
 import mujoco
 
+from grasp_env.hand import HandGeometry
+from grasp_env.hand_mjcf import hand_from_mjcf
 from grasp_env.paths import asset_path
-from grasp_env.robots.base import HandGeometry, Robot
-from grasp_env.robots.gantry import HOME_CTRL, HOME_QPOS, GantryMotion, hand_from_mjcf
+from grasp_env.robots.base import Robot
+from grasp_env.robots.gantry import HOME_CTRL, HOME_QPOS, GantryMotion
 
 
 class TemplateRobot(Robot):
@@ -75,9 +77,9 @@ class TemplateRobot(Robot):
 
 @functools.cache
 def _resized_gripper(pad_length: float, finger_travel: float) -> Path:
-    """``gripper.xml`` with these pad and finger sizes, written once per process and size
+    """The gantry's MJCF with these pad and finger sizes, written once per process and size
     (the pads keep their thickness, so each finger's joint stays its pad's inner face)."""
-    spec = mujoco.MjSpec.from_file(str(asset_path("gripper.xml")))
+    spec = mujoco.MjSpec.from_file(str(asset_path("robots/gantry/gantry.xml")))
     spec.compiler.degree = False
     for pad in ("left_pad", "right_pad"):
         geom = spec.geom(pad)

@@ -29,9 +29,10 @@ import numpy as np
 if TYPE_CHECKING:  # the type names only: importing this module loads no simulator
     import mujoco
 
-    from grasp_env.execution import ExecutionResult
+    from grasp_env.hand import HandGeometry
     from grasp_env.objects import ObjectModel
-    from grasp_env.robots.base import HandGeometry, Motion
+    from grasp_env.robots.base import Motion
+    from grasp_env.robots.motion import ExecutionResult
     from grasp_env.scene import Scene
 
 SUCCESS_LIFT = 0.05  # success: lifted at least this far above its settled height, and held
@@ -122,7 +123,7 @@ class Simulation:
         scene: The compiled scene (:class:`grasp_env.scene.Scene`).
         data: Its simulation state.
         motion: The robot's motion on this scene (:class:`grasp_env.robots.base.Motion`).
-        hand: The robot's hand (:class:`grasp_env.robots.base.HandGeometry`).
+        hand: The robot's hand (:class:`grasp_env.hand.HandGeometry`).
         model_of: The env's (cached) :class:`~grasp_env.objects.ObjectModel` of a name.
         restore: Puts ``data`` back in the state the current frame was rendered in.
     """

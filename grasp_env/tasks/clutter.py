@@ -27,8 +27,9 @@ import numpy as np
 import shapely
 from shapely import affinity
 
-from grasp_env.execution import SimulationUnstable, check_duration, warning_summary
 from grasp_env.geometry.grasp_pose import pose_to_rectangle
+from grasp_env.hand import HandGeometry
+from grasp_env.hand_mjcf import reference_hand
 from grasp_env.objects import ObjectModel
 from grasp_env.objects.grasp_hints import (
     COLLISION_MARGIN,
@@ -41,7 +42,7 @@ from grasp_env.objects.grasp_hints import (
 )
 from grasp_env.objects.meshes import total_volume
 from grasp_env.objects.splits import resolve_objects
-from grasp_env.robots.base import HandGeometry
+from grasp_env.robots.motion import SimulationUnstable, check_duration, warning_summary
 from grasp_env.scene import Scene
 from grasp_env.tasks.base import (
     AfterAttempt,
@@ -213,7 +214,7 @@ class ClutterTask:
     def spawn(self, scene: Scene, data: mujoco.MjData, rng: np.random.Generator,
               chosen: Sequence[int]) -> int:
         """Lay out the ``chosen`` bodies (the others parked) and let them settle; returns the
-        physics steps run. Raises :class:`~grasp_env.execution.SimulationUnstable`."""
+        physics steps run. Raises :class:`~grasp_env.robots.motion.SimulationUnstable`."""
         for index in range(len(scene.objects)):
             scene.park(data, index)
         if self.layout == "pile":
@@ -419,9 +420,7 @@ def reference_rectangles(
         ``(N, 5)`` float32 rectangles and the ``(N,)`` index (into ``models``) of the
         object of each.
     """
-    from grasp_env.robots import default_hand
-
-    hand = default_hand() if hand is None else hand
+    hand = reference_hand() if hand is None else hand
     width, height = image_size
     placed = [_in_table_frame(model, pos, rot, table_z)
               for model, (pos, rot) in zip(models, poses, strict=True)]
@@ -452,7 +451,7 @@ def reference_rectangles(
 
 def settle(scene: Scene, data: mujoco.MjData, indices: Sequence[int], max_seconds: float) -> int:
     """Step until the objects ``indices`` are at rest, for at most ``max_seconds``; returns
-    the steps run. Raises :class:`~grasp_env.execution.SimulationUnstable`, and ValueError
+    the steps run. Raises :class:`~grasp_env.robots.motion.SimulationUnstable`, and ValueError
     for a ``max_seconds`` beyond :data:`MAX_SETTLE_S`."""
     check_duration("max_seconds", max_seconds, MAX_SETTLE_S)
     model = scene.model

@@ -8,11 +8,12 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from grasp_env.execution import ExecutionResult, check_duration, warning_summary
 from grasp_env.geometry.grasp_pose import pose_to_rectangle
+from grasp_env.hand import HandGeometry
+from grasp_env.hand_mjcf import reference_hand
 from grasp_env.objects import ObjectModel
 from grasp_env.objects.grasp_hints import hand_grasps, reference_opening, seen_surface_heights
-from grasp_env.robots.base import HandGeometry
+from grasp_env.robots.motion import ExecutionResult, check_duration, warning_summary
 from grasp_env.tasks.base import AfterAttempt, EpisodeRecord, Outcome, Simulation, judge
 
 SETTLE_SECONDS = 0.5  # default simulated time the object settles before the frame
@@ -152,9 +153,7 @@ def reference_rectangles(
     Returns:
         ``(N, 5)`` float32 rectangles and the ``(N,)`` index of the object of each.
     """
-    from grasp_env.robots import default_hand
-
-    hand = default_hand() if hand is None else hand
+    hand = reference_hand() if hand is None else hand
     width, height = image_size
     rects, owners = [], []
     for index, (model, (pos, rot)) in enumerate(zip(models, poses, strict=True)):

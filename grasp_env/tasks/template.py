@@ -9,7 +9,7 @@ running each grasp with the robot. To add one:
 2. ``scene_objects``: the bodies the scene holds (one compiled scene per distinct tuple, so
    a fixed tuple never recompiles); ``scene_box`` if it needs the pile box.
 3. ``initialize_episode``: place the episode's objects and let physics settle them (bounded
-   durations: :func:`grasp_env.execution.check_duration`); return ``reset``'s task info.
+   durations: :func:`grasp_env.robots.motion.check_duration`); return ``reset``'s task info.
 4. ``judge`` (usually :func:`~grasp_env.tasks.base.judge`), ``attempt_info``,
    ``after_attempt`` (what the scene does after an attempt; ``new_frame=True`` makes the env
    render the next frame), ``episode_end``, ``step_info``, ``reward``.
@@ -29,7 +29,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from grasp_env.execution import ExecutionResult, SimulationUnstable
+from grasp_env.robots.motion import ExecutionResult, SimulationUnstable
 from grasp_env.tasks.base import AfterAttempt, EpisodeRecord, Failure, Outcome, Simulation, judge
 from grasp_env.tasks.clutter import SETTLE_S, settle
 from grasp_env.tasks.single import SingleObjectTask, reference_rectangles

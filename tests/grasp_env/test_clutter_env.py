@@ -9,6 +9,7 @@ import grasp_env  # noqa: F401  (registers the envs)
 from grasp_env.clutter_env import PyramidGraspClutterEnv
 from grasp_env.env import FAILURE_REASONS
 from grasp_env.objects import PAPER_OBJECTS, load_object
+from grasp_env.robots import make_robot
 from grasp_env.scene import build_scene, parking_spot
 from grasp_env.tasks.clutter import WORKSPACE_HALF, ClutterTask
 
@@ -131,7 +132,7 @@ def test_consecutive_failures_and_attempt_limit_truncate():
 
 def test_fallen_objects_are_parked_and_the_rest_stay():
     task = ClutterTask(layout="packed", n_objects=2, objects=["comb", "cosmetic"])
-    scene = build_scene([load_object(name) for name in task.bodies])
+    scene = build_scene([load_object(name) for name in task.bodies], robot=make_robot("gantry"))
     import mujoco
 
     data = mujoco.MjData(scene.model)

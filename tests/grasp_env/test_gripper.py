@@ -10,7 +10,7 @@ from grasp_env.paths import asset_path
 
 
 def test_sizes_are_the_mjcf_values():
-    root = ET.parse(asset_path("gripper.xml")).getroot()
+    root = ET.parse(asset_path("robots/gantry/gantry.xml")).getroot()
     pad = root.find(".//default[@class='pad']/geom")
     half = [float(v) for v in pad.get("size").split()]
     finger = root.find(".//default[@class='finger']/joint")

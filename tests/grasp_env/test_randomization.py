@@ -9,6 +9,7 @@ import pytest
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.objects import load_object
 from grasp_env.randomization import FACTORS, PRESETS, TABLE_MATERIALS, Randomizer, resolve
+from grasp_env.robots import make_robot
 from grasp_env.scene import build_scene
 from grasp_env.sensors import make_depth_model
 
@@ -57,7 +58,7 @@ def test_kinect_noise_needs_the_kinect_model_unless_a_preset_asks():
 
 
 def test_none_draws_nothing_and_changes_nothing():
-    scene = build_scene([load_object("comb")])
+    scene = build_scene([load_object("comb")], robot=make_robot("gantry"))
     rng = np.random.default_rng(5)
     before = rng.bit_generator.state
     model_before = (scene.model.mat_rgba.copy(), scene.model.light_dir.copy())
@@ -70,7 +71,7 @@ def test_none_draws_nothing_and_changes_nothing():
 
 
 def test_every_factor_is_applied_and_restored_before_the_next_draw():
-    scene = build_scene([load_object("scissors")])
+    scene = build_scene([load_object("scissors")], robot=make_robot("gantry"))
     model = scene.model
     original = {
         "diffuse": model.light_diffuse.copy(),

@@ -7,6 +7,7 @@ import pytest
 from grasp_env import scene
 from grasp_env.objects import list_objects, load_object
 from grasp_env.randomization import TABLE_MATERIALS
+from grasp_env.robots import make_robot
 from grasp_env.scene import add_object, build_scene
 
 
@@ -33,7 +34,7 @@ def test_add_object_builds_named_visual_and_collision_geoms():
 
 def test_a_scene_holds_several_objects_each_with_its_own_body_and_geoms():
     models = [load_object("comb"), load_object("cosmetic"), load_object("comb")]
-    built = build_scene(models)
+    built = build_scene(models, robot=make_robot("gantry"))
     assert [o.name for o in built.objects] == ["comb", "cosmetic", "comb"]
     assert len({o.body for o in built.objects}) == 3
     starts = sorted(o.qpos.start for o in built.objects)
@@ -55,12 +56,12 @@ def test_a_scene_holds_several_objects_each_with_its_own_body_and_geoms():
 
 def test_a_scene_without_objects_is_refused():
     with pytest.raises(ValueError, match="at least one object"):
-        build_scene([])
+        build_scene([], robot=make_robot("gantry"))
 
 
 @pytest.mark.parametrize("name", list_objects())
 def test_every_scene_compiles_and_steps_without_warnings(name):
-    scene = build_scene([load_object(name)])
+    scene = build_scene([load_object(name)], robot=make_robot("gantry"))
     model = scene.model
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, scene.home_key)
@@ -79,7 +80,7 @@ def test_the_kinect_renders_the_camera_its_intrinsics_describe():
     from grasp_env.sensors.kinect import KINECT_V1
 
     for camera in (KINECT_V1, PinholeCamera(width=320, height=200, focal_px=300.0)):
-        built = build_scene([load_object("comb")], camera)
+        built = build_scene([load_object("comb")], camera, robot=make_robot("gantry"))
         fy = 0.5 * camera.height / np.tan(np.radians(built.model.cam_fovy[built.kinect_camera]) / 2)
         assert fy == pytest.approx(camera.focal_px, rel=1e-12)
         assert built.model.vis.global_.offwidth == camera.width
@@ -88,7 +89,7 @@ def test_the_kinect_renders_the_camera_its_intrinsics_describe():
 
 def test_visual_geoms_carry_their_materials_and_textures():
     models = [load_object("shovel"), load_object("ycb:005_tomato_soup_can")]
-    model = build_scene(models).model
+    model = build_scene(models, robot=make_robot("gantry")).model
     rgb = int(mujoco.mjtTextureRole.mjTEXROLE_RGB)
     for i, obj in enumerate(models):
         for k, visual in enumerate(obj.visual):

@@ -38,7 +38,7 @@
       </default>
       <default class="finger">
         <joint type="slide" axis="0 1 0" range="0 0.04" armature="0.01" damping="1"/>
-        <!-- The project's pad (assets/gripper.xml): condim 4, friction 1, stiff contact,
+        <!-- The project's pad (assets/robots/gantry/gantry.xml): condim 4, friction 1, stiff contact,
              priority 1 so its friction wins. -->
         <default class="pad">
           <geom type="box" size="0.0105 0.005 0.009" condim="4" friction="1.0 0.02 0.0001"
@@ -158,7 +158,7 @@
   </worldbody>
 
   <!-- Menagerie's hand: one actuator on a "split" tendon, the fingers kept symmetric by a
-       joint equality. The grip servo is the project's (assets/gripper.xml): kp 2000,
+       joint equality. The grip servo is the project's (assets/robots/gantry/gantry.xml): kp 2000,
        30 N limit, commanded closed so it saturates into a force controller. -->
   <tendon>
     <fixed name="split">

@@ -7,7 +7,7 @@ import pytest
 import grasp_env  # noqa: F401  (registers the envs)
 from agents.search import make
 from agents.search.area import find_search_area
-from agents.search.clearance import FingerClearance, _percentile
+from agents.search.clearance import FingerClearance
 from agents.search.space import Grid, SearchSpace
 from grasp_env.geometry.grasp_pose import NoDepthError, surface_height
 from grasp_env.gripper import OPENING_MARGIN, gripper_geometry
@@ -279,15 +279,6 @@ def test_a_tall_neighbour_off_the_optical_axis_is_seen_from_a_search_areas_bound
     assert not rule.view(depth, KINECT, plane)([rect])[0]
     assert not rule.view(depth, KINECT, plane, bounds)([rect])[0]
     assert rule.view(ray_cast([low]), KINECT, plane, bounds)([rect])[0]
-
-
-def test_the_surface_percentile_is_numpys():
-    rng = np.random.default_rng(0)
-    for count in (1, 2, 7, 135):
-        values = rng.choice([0.0, 0.01, 0.02, 0.05], size=count) + rng.normal(0, 1e-3, count)
-        for data in (values, np.round(values, 2)):  # ties too
-            buffer = np.array(data)
-            assert _percentile(buffer, count, 0.9) == pytest.approx(np.percentile(data, 90))
 
 
 def test_a_bigger_gripper_is_blocked_where_the_simulated_one_is_not():

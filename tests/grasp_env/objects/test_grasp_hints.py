@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 import trimesh
 
-from grasp_env.execution import PRE_GRASP_CLEARANCE
 from grasp_env.gripper import GRASP_DEPTH, gripper_geometry
 from grasp_env.objects import catalogue, list_objects, load_object
 from grasp_env.objects.grasp_hints import (
@@ -19,6 +18,7 @@ from grasp_env.objects.grasp_hints import (
     seen_surface_height,
     surface_points,
 )
+from grasp_env.robots.motion import PRE_GRASP_CLEARANCE
 
 CUP = {"outer": 0.045, "wall": 0.004, "height": 0.09}
 

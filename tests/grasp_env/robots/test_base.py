@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from grasp_env.hand import GRASP_DEPTH, OPENING_MARGIN
 from grasp_env.robots import (
     DEFAULT_ROBOT,
     HandGeometry,
@@ -14,7 +15,6 @@ from grasp_env.robots import (
     register_robot,
     resolve_robot,
 )
-from grasp_env.robots.base import GRASP_DEPTH, OPENING_MARGIN
 
 HAND = HandGeometry(max_opening=0.1, pad_thickness=0.01, pad_length=0.04, pad_height=0.03,
                     palm_height=0.08, palm_half_size=(0.07, 0.03, 0.012))

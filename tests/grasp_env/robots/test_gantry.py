@@ -24,7 +24,7 @@ def test_the_scene_holds_the_gantry_under_its_prefix_and_its_home_keyframe():
 
 
 def test_the_motion_refuses_poses_beyond_the_gantrys_travel():
-    scene = build_scene([load_object("comb")])
+    scene = build_scene([load_object("comb")], robot=make_robot("gantry"))
     motion = make_robot("gantry").motion(scene)
     near = GraspPose(np.array([0.1, 0.1, 0.76]), 0.0, 0.03)
     far = GraspPose(np.array([0.45, 0.0, 0.76]), 0.0, 0.03)
@@ -33,7 +33,7 @@ def test_the_motion_refuses_poses_beyond_the_gantrys_travel():
 
 
 def test_a_grasp_on_bare_table_closes_on_nothing_and_counts_its_steps():
-    scene = build_scene([load_object("comb")])
+    scene = build_scene([load_object("comb")], robot=make_robot("gantry"))
     data = mujoco.MjData(scene.model)
     mujoco.mj_resetDataKeyframe(scene.model, data, scene.home_key)
     data.qpos[scene.objects[0].qpos] = [0.0, 0.0, scene.table_z + 0.003, 1, 0, 0, 0]

@@ -7,9 +7,10 @@ import pytest
 import trimesh
 
 from grasp_env.env import PyramidGraspEnv
-from grasp_env.execution import ExecutionResult
 from grasp_env.objects import catalogue, load_object
 from grasp_env.objects.grasp_hints import reference_opening
+from grasp_env.robots import make_robot
+from grasp_env.robots.motion import ExecutionResult
 from grasp_env.scene import build_scene
 from grasp_env.tasks.base import SUCCESS_LIFT
 from grasp_env.tasks.single import SingleObjectTask, reference_rectangles
@@ -33,7 +34,7 @@ def test_success_rule(result, success, failure):
 
 def test_spawn_places_the_object_in_its_box_and_is_seeded():
     task = SingleObjectTask(["comb", "cosmetic"], spawn_half_extent=(0.05, 0.02))
-    scene = build_scene([load_object("comb")])
+    scene = build_scene([load_object("comb")], robot=make_robot("gantry"))
     data = mujoco.MjData(scene.model)
     placed = []
     for _ in range(2):

@@ -1,13 +1,13 @@
-"""grasp_env.execution: every simulated duration is bounded before any step runs."""
+"""grasp_env.robots.motion: every simulated duration is bounded before any step runs."""
 
 import numpy as np
 import pytest
 
-from grasp_env import execution
-from grasp_env.execution import MAX_PHASE_SECONDS, check_duration
 from grasp_env.geometry.grasp_pose import GraspPose
 from grasp_env.objects import load_object
 from grasp_env.robots import gantry, make_robot
+from grasp_env.robots import motion as execution
+from grasp_env.robots.motion import MAX_PHASE_SECONDS, check_duration
 from grasp_env.scene import build_scene
 from grasp_env.tasks.clutter import MAX_SETTLE_S, settle
 
@@ -25,7 +25,7 @@ def test_a_duration_within_the_bound_passes():
 def test_an_endless_phase_is_refused_before_it_simulates(monkeypatch):
     import mujoco
 
-    scene = build_scene([load_object("comb")])
+    scene = build_scene([load_object("comb")], robot=make_robot("gantry"))
     data = mujoco.MjData(scene.model)
     mujoco.mj_resetDataKeyframe(scene.model, data, scene.home_key)
     motion = make_robot("gantry").motion(scene)
