@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.search.registry import hand_agent
 from agents.threads import single_threaded_torch
 from benchmarks import plots
 from benchmarks.agent_specs import build_agents
@@ -40,6 +41,7 @@ def play_round(env, agent, seed: int, agent_seed: int) -> tuple[dict, np.ndarray
     round's first frame."""
     obs, info = env.reset(seed=seed)
     first_frame = obs
+    hand_agent(agent, info["hand"])  # agents grasp with the env's hand
     agent.reset(seed=agent_seed)
     attempts, first, ended = [], None, None
     last = {}
@@ -104,13 +106,13 @@ def clutter_task(payload):
     config, (scene, seed), out, video, specs = payload
     from grasp_env.clutter_env import PyramidGraspClutterEnv
 
-    key = ("clutter", config.depth_noise, config.randomize, scene, config.n_objects,
-           config.objects, video)
+    key = ("clutter", config.depth_noise, config.randomize, config.robot, scene,
+           config.n_objects, config.objects, video)
     if key not in _WORKER_STATE:
         _WORKER_STATE.clear()
         _WORKER_STATE[key] = PyramidGraspClutterEnv(
             layout=scene, n_objects=config.n_objects, objects=clutter_objects(config.objects),
-            depth_noise=config.depth_noise, randomize=config.randomize,
+            depth_noise=config.depth_noise, randomize=config.randomize, robot=config.robot,
             render_mode="rgb_array_list" if video else None)
     env = _WORKER_STATE[key]
     agents = build_agents(specs, config.evaluator)
@@ -125,14 +127,14 @@ def clutter_task(payload):
 
 
 def first_frame(scene: str, seed: int, objects, n_objects: int, depth_noise: str,
-                randomize: str) -> np.ndarray:
+                randomize: str, robot: str = "gantry") -> np.ndarray:
     """Round ``seed``'s initial colour image re-rendered (no search), for a resumed run that
     did not play that round itself."""
     from grasp_env.clutter_env import PyramidGraspClutterEnv
 
     env = PyramidGraspClutterEnv(layout=scene, n_objects=n_objects,
                                  objects=clutter_objects(objects), depth_noise=depth_noise,
-                                 randomize=randomize)
+                                 randomize=randomize, robot=robot)
     obs, _ = env.reset(seed=seed)
     env.close()
     return obs["rgb"]

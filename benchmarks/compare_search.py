@@ -118,6 +118,9 @@ class Config:
     """Save a video of each execution."""
     depth_noise: str = "kinect"
     """The env's depth model (see grasp_env.sensors)."""
+    robot: str = "gantry"
+    """The robot that grasps (grasp_env.robots: gantry, panda, or one registered); the
+    agents search with its hand."""
     randomize: Literal["none", "light", "full"] = "none"
     """The env's randomization preset (grasp_env.randomization), drawn from each scene's seed."""
     evaluator: Annotated[str | None, names("paper", "SIZE|FILE|main=X,cascade=Y")] = None
@@ -181,6 +184,10 @@ class Config:
             raise ValueError(f"--objects names {repeated[0]!r} twice")
         check_output_dir(self.out)
         evaluator_record(self.evaluator)  # a malformed --evaluator; files are checked later
+        from grasp_env.robots import available_robots
+
+        if self.robot not in available_robots():
+            raise ValueError(f"--robot must be one of {available_robots()}, got {self.robot!r}")
         if self.depth_noise not in available_depth_models():
             raise ValueError(f"--depth-noise must be one of {available_depth_models()}, "
                              f"got {self.depth_noise!r}")

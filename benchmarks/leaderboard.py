@@ -79,6 +79,8 @@ class Config:
     """With --backend ray: the cluster to join."""
     evaluator: Annotated[str | None, names("paper", "SIZE|FILE|main=X,cascade=Y")] = None
     """The grid agents' evaluator (as compare_search's)."""
+    robot: str = "gantry"
+    """The robot that grasps in every suite (as compare_search's)."""
 
     def __post_init__(self):
         if self.out is None:
@@ -95,7 +97,8 @@ class Config:
                 config = compare_search.Config(
                     **options, agents=self.agents, suite=f"{suite}/{part.name}",
                     out=str(Path(self.out) / suite / part.name), workers=self.workers,
-                    backend=self.backend, address=self.address, evaluator=self.evaluator)
+                    backend=self.backend, address=self.address, evaluator=self.evaluator,
+                    robot=self.robot)
                 found.append((suite, part, config))
         return found
 

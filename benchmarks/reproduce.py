@@ -85,6 +85,7 @@ def rerun_config(recorded: dict, args: Config) -> compare_search.Config:
         seeds=args.seeds or f"{start}..{stop}", out=args.out, workers=args.workers,
         backend=args.backend, execute=recorded["execute"],
         depth_noise=recorded["depth_noise"], randomize=recorded["randomize"],
+        robot=recorded["robot"],
         evaluator=",".join(f"{k}={v}" for k, v in stages.items()), suite=recorded["suite"])
     config.check()
     unknown = [a for a in config.agents if a not in recorded["agents"]]

@@ -27,8 +27,9 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-SCHEMA_VERSION = 2
-"""1: the unversioned files before (clutter records had ``"object": "pile"``)."""
+SCHEMA_VERSION = 3
+"""1: the unversioned files before (clutter records had ``"object": "pile"``); 2: before
+``config.robot`` and ``config.hand`` (read as the gantry's: :func:`migrated`)."""
 SCENES = ("single", "pile", "packed")
 ENDINGS = ("cleared", "truncated", "nothing_found")
 MAX_SEED = 2**32 - 1
@@ -70,6 +71,9 @@ CONFIG = {
     "execute": Field("bool", "whether chosen rectangles were executed"),
     "depth_noise": Field("str", "the depth model"),
     "randomize": Field("str", "the randomization preset"),
+    "robot": Field("str", "the robot that grasped (grasp_env.robots)"),
+    "hand": Field("object", "its hand, as the agents searched with it: sizes and grasp rule "
+                  "in metres (grasp_env.hand.HandGeometry.as_dict)"),
     "evaluator": Field("object", "the grid agents' evaluators per stage and the SHA-256 of "
                        "every weight file among them"),
     "fingerprint": Field("object", "code: SHA-256 of the packages, assets and run rules; "
@@ -275,7 +279,20 @@ def load(path: str | Path) -> dict:
         payload = json.loads(path.read_text(), parse_constant=_no_constant)
     except (OSError, UnicodeDecodeError, ValueError) as error:
         raise ValueError(f"{path} is not a results file ({error})") from None
-    return validate(payload, str(path))
+    return validate(migrated(payload), str(path))
+
+
+def migrated(payload):
+    """``payload`` in this schema where an older one is read unchanged: schema 2 had no
+    ``config.robot`` or ``config.hand``, as every run of it was the gantry's."""
+    if isinstance(payload, dict) and payload.get("schema_version") == 2 \
+            and isinstance(payload.get("config"), dict):
+        from grasp_env.robots import make_robot
+
+        config = {"robot": "gantry", "hand": make_robot("gantry").hand.as_dict(),
+                  **payload["config"]}
+        return {**payload, "schema_version": SCHEMA_VERSION, "config": config}
+    return payload
 
 
 def _no_constant(name: str):
@@ -286,7 +303,7 @@ def _no_constant(name: str):
 
 # Settings a resume must match exactly (objects, agents and seeds may differ: runs are added).
 SAME_SETTINGS = ("protocol_version", "scene", "n_objects", "execute", "depth_noise",
-                 "randomize", "evaluator")
+                 "randomize", "robot", "hand", "evaluator")
 
 
 def check_resumable(previous: dict, config: dict, source: str) -> dict:

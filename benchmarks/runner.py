@@ -44,7 +44,8 @@ def _single_report(out, config, inv, summary, runs, images, scenes, cfg):
     for obj in cfg.objects:
         rgb = images.get(obj)
         if rgb is None and any(r.get("object") == obj and r["seed"] == first for r in runs):
-            rgb = single_object.first_frame(obj, first, cfg.depth_noise, cfg.randomize)
+            rgb = single_object.first_frame(obj, first, cfg.depth_noise, cfg.randomize,
+                                            cfg.robot)
         if rgb is not None:
             frames[obj] = {"rgb": rgb, "rectangles": single_object.rectangles_at(
                 runs, obj, first, cfg.agents)}
@@ -56,7 +57,7 @@ def _clutter_report(out, config, inv, summary, runs, images, scenes, cfg):
     rgb = images.get(cfg.scene)
     if rgb is None and any(r["seed"] == first for r in runs):
         rgb = clutter_rounds.first_frame(cfg.scene, first, cfg.objects, cfg.n_objects,
-                                         cfg.depth_noise, cfg.randomize)
+                                         cfg.depth_noise, cfg.randomize, cfg.robot)
     image = None if rgb is None else {
         "rgb": rgb, "rectangles": clutter_rounds.first_rectangles(runs, first, cfg.agents)}
     clutter_rounds.write_report(out, config, inv, summary, image, scenes)
@@ -97,6 +98,7 @@ def select_runs(runs: list[dict], scenes, agents, seeds) -> tuple[list[dict], in
 def config_record(cfg) -> dict:
     """The ``config`` section (:data:`benchmarks.results.CONFIG`) of a run of ``cfg``."""
     from benchmarks.protocol import PROTOCOL_VERSION
+    from grasp_env.robots import make_robot
 
     objects = {o: object_digest(o) for o in cfg.object_names()}
     agents = {s: agent_digest(parse_agent_spec(s)[0]) for s in cfg.agents}
@@ -105,6 +107,7 @@ def config_record(cfg) -> dict:
         "objects": list(cfg.objects), "n_objects": cfg.n_objects if cfg.clutter else None,
         "agents": list(cfg.agents), "seeds": list(cfg.seed_range), "execute": cfg.execute,
         "depth_noise": cfg.depth_noise, "randomize": cfg.randomize,
+        "robot": cfg.robot, "hand": make_robot(cfg.robot).hand.as_dict(),
         "evaluator": evaluator_record(cfg.evaluator),
         "fingerprint": {"code": code_fingerprint(),
                         "objects": {k: v for k, v in objects.items() if v},

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.search.registry import hand_agent
 from agents.threads import single_threaded_torch
 from benchmarks import paper_figures as paper
 from benchmarks import plots
@@ -48,9 +49,10 @@ def video_path(out: Path, obj: str, spec: str, seed: int) -> Path:
 def run_scene(env, agents: dict, obj: str, seed: int, execute: bool, out: Path, video: bool
               ) -> tuple[list[dict], dict]:
     """All agents on one scene; returns the run records and the image with rectangles."""
-    obs, _ = env.reset(seed=seed)
+    obs, reset_info = env.reset(seed=seed)
     runs, drawn = [], {}
     for spec, agent in agents.items():
+        hand_agent(agent, reset_info["hand"])  # agents grasp with the env's hand
         agent.reset(seed=episode_seed(obj, seed))
         with single_threaded_torch():  # plug-ins' torch too: see agents.threads
             result = agent.search(obs)
@@ -108,7 +110,7 @@ def scene_task(payload):
     config, (obj, seed), out, video, specs = payload
     from grasp_env.env import PyramidGraspEnv
 
-    key = (config.depth_noise, config.randomize, video)
+    key = (config.depth_noise, config.randomize, config.robot, video)
     if key not in _WORKER_STATE:
         _WORKER_STATE.clear()
         _WORKER_STATE[key] = {}
@@ -119,16 +121,17 @@ def scene_task(payload):
     if obj not in envs:
         envs[obj] = PyramidGraspEnv(object=obj, depth_noise=config.depth_noise,
                                     render_mode="rgb_array_list" if video else None,
-                                    randomize=config.randomize)
+                                    randomize=config.randomize, robot=config.robot)
     return run_scene(envs[obj], agents, obj, seed, config.execute, Path(out), video)
 
 
-def first_frame(obj: str, seed: int, depth_noise: str, randomize: str) -> np.ndarray:
+def first_frame(obj: str, seed: int, depth_noise: str, randomize: str,
+                robot: str = "gantry") -> np.ndarray:
     """Scene ``(obj, seed)``'s colour image re-rendered (no search), for a resumed run that
     did not play that scene itself."""
     from grasp_env.env import PyramidGraspEnv
 
-    env = PyramidGraspEnv(object=obj, depth_noise=depth_noise, randomize=randomize)
+    env = PyramidGraspEnv(object=obj, depth_noise=depth_noise, randomize=randomize, robot=robot)
     obs, _ = env.reset(seed=seed)
     env.close()
     return obs["rgb"]

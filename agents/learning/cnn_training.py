@@ -42,7 +42,7 @@ from tqdm.auto import tqdm
 from agents.evaluators.cnn import NO_DEPTH_SCORE, CNNEvaluator, GraspCNN
 from agents.learning.calibration import calibrate_threshold
 from agents.learning.sae_training import roc_auc
-from agents.learning.shards import iter_scenes
+from agents.learning.shards import iter_scenes, labelling_hands
 from agents.perception.crops import channels, grasp_crops
 from agents.perception.downsampling import down_observation
 
@@ -398,7 +398,8 @@ def train_cnn(config) -> dict[str, Any]:
             result["held_out"]["roc_auc"] >= GOAL_OBJECT_AUC_CNN)
     report = {
         "model": "cnn", "channels": list(channels(cnn_config.colour)),
-        "data": str(config.data), "records": int(len(data)),
+        "data": str(config.data), "labelled_by": labelling_hands(config.data),
+        "records": int(len(data)),
         "positive_rate": float(labels.mean()),
         "scenes": int(scene_ids(data.trials).max() + 1),
         "objects": sorted(str(o) for o in np.unique(data.trials["object"]) if o),

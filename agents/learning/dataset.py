@@ -60,6 +60,7 @@ from grasp_env.files import check_output_dir, exclusive_lock
 from grasp_env.geometry.rectangles import wrap_angle
 from grasp_env.objects import list_objects, load_object
 from grasp_env.objects.splits import generated_seed, resolve_objects, split_of
+from grasp_env.robots import available_robots, make_robot
 from grasp_env.robots.motion import sleep_at_rest
 from grasp_env.sensors import available_depth_models
 
@@ -136,6 +137,9 @@ class DatasetConfig:
     """With --backend ray: the cluster to join (auto: the one this machine is part of)."""
     depth_noise: str = "kinect"
     """The env's depth model (see grasp_env.sensors)."""
+    robot: str = "gantry"
+    """The robot whose lifts label the rectangles (grasp_env.robots); meta.json records its
+    hand, and the weights trained on the dataset carry it."""
     cornell: bool = True
     """Also write each scene in the Cornell layout."""
     sleep_tolerance: float = 0.01
@@ -183,6 +187,8 @@ class DatasetConfig:
         if self.depth_noise not in available_depth_models():
             raise ValueError(f"--depth-noise must be one of {available_depth_models()}, "
                              f"got {self.depth_noise!r}")
+        if self.robot not in available_robots():
+            raise ValueError(f"--robot must be one of {available_robots()}, got {self.robot!r}")
         if self.cornell and self.scenes > 10000:  # the layout numbers scenes pcd0000-pcd9999
             raise ValueError(f"--cornell writes at most 10000 scenes, got --scenes "
                              f"{self.scenes}; add --no-cornell")
@@ -218,7 +224,8 @@ class DatasetConfig:
         content = asdict(self)
         del content["out"], content["workers"], content["backend"], content["address"]
         return content | {"objects": list(self.object_names), "split": list(self.objects),
-                          "object_files": self.object_files, "labels_version": LABELS_VERSION}
+                          "object_files": self.object_files, "labels_version": LABELS_VERSION,
+                          "hand": make_robot(self.robot).hand.as_dict()}
 
 
 def _object_digest(name: str) -> str:
@@ -298,10 +305,12 @@ def _random_rects(cx, cy, rng: np.random.Generator) -> np.ndarray:
 _ENVS: dict = {}  # per worker process: one env per object, reused across shards
 
 
-def _env_for(name: str, depth_noise: str, randomize: str = "none") -> PyramidGraspEnv:
-    key = (name, depth_noise, randomize)
+def _env_for(name: str, depth_noise: str, randomize: str = "none",
+             robot: str = "gantry") -> PyramidGraspEnv:
+    key = (name, depth_noise, randomize, robot)
     if key not in _ENVS:
-        _ENVS[key] = PyramidGraspEnv(object=name, depth_noise=depth_noise, randomize=randomize)
+        _ENVS[key] = PyramidGraspEnv(object=name, depth_noise=depth_noise, randomize=randomize,
+                                     robot=robot)
     return _ENVS[key]
 
 
@@ -313,12 +322,13 @@ def scene_kind(config: DatasetConfig, scene_index: int) -> str:
 def _clutter_env_for(layout: str, config: DatasetConfig, randomize: str = "none"):
     from grasp_env.clutter_env import PyramidGraspClutterEnv
 
-    key = (layout, config.object_names, config.clutter_objects, config.depth_noise, randomize)
+    key = (layout, config.object_names, config.clutter_objects, config.depth_noise, randomize,
+           config.robot)
     if key not in _ENVS:
         _ENVS[key] = PyramidGraspClutterEnv(layout=layout, n_objects=config.clutter_objects,
                                             objects=list(config.object_names),
                                             depth_noise=config.depth_noise,
-                                            randomize=randomize)
+                                            randomize=randomize, robot=config.robot)
     return _ENVS[key]
 
 
@@ -358,7 +368,7 @@ def label_scene(config: DatasetConfig, scene_index: int) -> tuple[dict[str, np.n
     if kind == "single":
         names = config.object_names
         name = names[kind_ordinal(config, scene_index) % len(names)]
-        env = _env_for(name, config.depth_noise, look)
+        env = _env_for(name, config.depth_noise, look, config.robot)
     else:
         env = _clutter_env_for(kind, config, look)
     obs, _ = env.reset(seed=seed)
@@ -521,6 +531,10 @@ def _check_resumable(config: DatasetConfig) -> None:
         # Made before the option: every body simulated, which --sleep-tolerance 0 repeats
         # bit for bit (labels, failures and lift heights of a 1,152-trial mix sample).
         recorded = recorded | {"sleep_tolerance": 0.0}
+    if isinstance(recorded, dict) and "robot" not in recorded:
+        # Made before the option: the gantry labelled it.
+        recorded = recorded | {"robot": "gantry",
+                               "hand": make_robot("gantry").hand.as_dict()}
     if recorded != wanted:
         raise ValueError(
             f"{out} holds a dataset made with other arguments or labelling rules ({recorded}); "

@@ -52,7 +52,7 @@ from agents.evaluators.dense import (
 )
 from agents.learning.calibration import calibrate_threshold
 from agents.learning.sae_training import roc_auc
-from agents.learning.shards import iter_scenes, read_meta
+from agents.learning.shards import iter_scenes, labelling_hands, read_meta
 from grasp_env.files import write_atomically
 
 SHIFT = 8
@@ -476,6 +476,7 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
     threshold = calibration["score"]
     report: dict[str, Any] = {
         "data": [str(d) for d in config.data],
+        "labelled_by": labelling_hands(config.data),
         "test_data": [str(d) for d in config.test_data],
         "settings": config.record(),
         "scenes": {"fit": len(fit_scenes), "validation": len(val_scenes),

@@ -365,6 +365,24 @@ def read_meta(directory: str | os.PathLike) -> dict[str, Any]:
     return meta
 
 
+def labelling_hands(directories) -> list[dict[str, Any]]:
+    """The robots and hands whose lifts labelled the datasets at ``directories`` (one path
+    or several), once each: ``{"robot": name, "hand": its numbers in metres}`` from each
+    ``meta.json`` (a dataset made before ``--robot`` was the gantry's). Weight files trained
+    on them record it."""
+    from grasp_env.robots import make_robot
+
+    paths = [directories] if isinstance(directories, str | os.PathLike) else directories
+    found: list[dict[str, Any]] = []
+    for directory in paths:
+        config = read_meta(directory).get("config") or {}
+        robot = config.get("robot", "gantry")
+        entry = {"robot": robot, "hand": config.get("hand") or make_robot(robot).hand.as_dict()}
+        if entry not in found:
+            found.append(entry)
+    return found
+
+
 def read_shard(path: str | os.PathLike, feature_dim: int | None = None) -> dict[str, np.ndarray]:
     """Load and validate one shard file.
 

@@ -56,7 +56,7 @@ from agents.learning.sae_training import (
     pretrain,
     roc_auc,
 )
-from agents.learning.shards import load_dataset
+from agents.learning.shards import labelling_hands, load_dataset
 from agents.perception.spec import FEATURE_DIM
 from grasp_env.cli import names, parse
 
@@ -596,6 +596,7 @@ def train(config: TrainConfig) -> dict[str, Any]:
         "stage": config.stage,
         "hidden": list(config.hidden),
         "data": str(config.data),
+        "labelled_by": labelling_hands(config.data),
         "records": int(data["labels"].size),
         "positive_rate": float(data["labels"].mean()),
         "scenes": int(group_ids(data["scene_seed"], data["scene_index"]).max() + 1),

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.search.warm_up import warm_up_search
+from grasp_env.hand import HandGeometry
 
 
 @dataclass
@@ -63,10 +64,28 @@ class SearchResult:
 class SearchAgent(abc.ABC):
     """A grasp-search agent: observation in, one grasp rectangle out.
 
-    Agents see only the observation dict (``rgb``, ``depth``, ``intrinsics``).
+    Agents see the observation dict (``rgb``, ``depth``, ``intrinsics``) and the hand they
+    grasp with (:meth:`set_hand`: the runners hand them the env's, ``info["hand"]``).
+
+    Attributes:
+        hand: The hand the agent grasps with (a :class:`grasp_env.hand.HandGeometry`), or
+            None before one is given: the agent then plans for the reference hand (the
+            default robot's). Plug-ins read it here.
     """
 
     name: str = "agent"
+    hand: HandGeometry | None = None
+
+    def set_hand(self, hand) -> None:
+        """Grasp with ``hand`` from now on: a :class:`~grasp_env.hand.HandGeometry`, its
+        plain numbers (``info["hand"]`` of the env's reset and step), or None (the
+        reference hand). Runners call it after every ``env.reset``; agents whose search
+        follows the hand (its openings, its clearance) override it and call this one.
+
+        Raises:
+            ValueError: ``hand`` is neither.
+        """
+        self.hand = None if hand is None else HandGeometry.from_dict(hand)
 
     @abc.abstractmethod
     def search(self, obs: dict) -> SearchResult:

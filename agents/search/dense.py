@@ -8,8 +8,9 @@ of the best bin's quality inside the search area are ranked, each peak's angle i
 its bins and its opening from the maps, and the jaw size (the rectangle's height) is the
 gripper's pad length seen at the table. The best peak whose rectangle passes
 the finger-clearance check (:class:`~agents.search.clearance.FingerClearance`, the grid
-agents' own; each peak at its predicted opening, then wider: :data:`OPENING_STEPS`) becomes
-the grasp. ``evaluations`` counts the output pixels the network scored.
+agents' own; each peak at its predicted opening, then wider: :data:`OPENING_STEPS`, never
+wider than the agent's hand opens, :meth:`DenseAgent.set_hand`) becomes the grasp.
+``evaluations`` counts the output pixels the network scored.
 
 With a ``threshold`` the search answers ``found=False`` when that peak's quality (a
 probability) is below it: ``"calibrated"`` takes the weight file's, calibrated on
@@ -144,6 +145,7 @@ class DenseAgent(SearchAgent):
                  smoothing: float = DEFAULT_SMOOTHING):
         self.weights = weights
         self.threshold = _check_threshold(threshold)
+        self.clearance_follows_hand = clearance is True
         if clearance is True:
             clearance = FingerClearance()
         elif clearance is False or clearance is None:
@@ -193,11 +195,28 @@ class DenseAgent(SearchAgent):
         if self.clearance is not None:
             _warm_clearance(self.clearance)
 
+    def set_hand(self, hand) -> None:
+        """Grasp with ``hand`` (see :meth:`SearchAgent.set_hand`): the default clearance
+        checks its footprints, the jaw size is its pads' and no opening is wider than it
+        opens."""
+        super().set_hand(hand)
+        if self.clearance_follows_hand:
+            self.clearance = FingerClearance(self.hand)
+
+    def _geometry(self):
+        if self.clearance is not None:
+            return self.clearance.geometry()
+        return self.hand or FingerClearance().geometry()
+
     def jaw_height(self, intrinsics, table_distance: float) -> float:
         """The rectangle height (image pixels): the pad length seen at the table."""
-        rule = self.clearance or FingerClearance()
         focal = float(np.sqrt(intrinsics[0, 0] * intrinsics[1, 1]))
-        return float(rule.geometry().pad_length * focal / table_distance)
+        return float(self._geometry().pad_length * focal / table_distance)
+
+    def widest(self, intrinsics, table_distance: float) -> float:
+        """The widest rectangle (image pixels): the hand's full opening seen at the table."""
+        focal = float(np.sqrt(intrinsics[0, 0] * intrinsics[1, 1]))
+        return float(self._geometry().max_opening * focal / table_distance)
 
     def search(self, obs: dict) -> SearchResult:
         from agents.evaluators.dense import network_input, view_of
@@ -222,10 +241,15 @@ class DenseAgent(SearchAgent):
         rectangles, qualities = decode_maps(
             maps, view, self.jaw_height(intrinsics, float(plane[3])), bounds=bounds,
             smoothing=self.smoothing, peaks=self.peaks)
+        # No opening wider than the hand opens at the table (nearer, the same pixels are
+        # fewer metres): a prediction beyond it, and the wider tries, stop there.
+        widest = np.float32(self.widest(intrinsics, float(plane[3])))
+        rectangles[:, 3] = np.minimum(rectangles[:, 3], widest)
         if self.clearance is not None and len(rectangles):
             steps = np.asarray(OPENING_STEPS, np.float32)
             rectangles = np.repeat(rectangles, len(steps), axis=0)
-            rectangles[:, 3] *= np.tile(steps, len(qualities))
+            rectangles[:, 3] = np.minimum(rectangles[:, 3] * np.tile(steps, len(qualities)),
+                                          widest)
             qualities = np.repeat(qualities, len(steps))
             corners = rectangle_corners(rectangles).reshape(-1, 2)
             box = (*np.floor(corners.min(0)).astype(int), *np.ceil(corners.max(0)).astype(int))

@@ -14,7 +14,8 @@ from agents.search.base import LayerTrace, SearchAgent, SearchResult, validate_o
 from agents.search.clearance import PARALLEL_MIN_RECTANGLES, FingerClearance
 from agents.search.pyramid_image import ImageLayer, crop_layer
 from agents.search.scoring import DefaultScorer
-from agents.search.space import DEFAULT_SIZES, Grid, SearchSpace
+from agents.search.space import DEFAULT_SIZES, Grid, SearchSpace, frame_scale, hand_sizes
+from grasp_env.hand_mjcf import reference_hand
 
 # Extra pixels around the farthest patch corner, so feature filters (normals:
 # Gaussian sigma 1.5 px plus +-2 px differences) see real image at the patch
@@ -80,13 +81,17 @@ class GridSearchAgent(SearchAgent):
     Args:
         step: Centre step ``k`` in pixels (of the finest layer).
         alpha: Angle step in degrees.
-        sizes: Rectangle ``(width, height)`` pairs, full-resolution pixels.
+        sizes: Rectangle ``(width, height)`` pairs, full-resolution pixels; None (the
+            default): the paper's (:data:`~agents.search.space.DEFAULT_SIZES`) for the
+            reference hand at the reference camera, following the agent's hand
+            (:meth:`set_hand`) and each frame's scale (:meth:`space_for`).
         area: Fixed search area ``(x0, y0, x1, y1)``; None = find it on each depth image.
         area_config: Thresholds of the area finder.
         clearance: Skip the candidates whose open pads or palm would come down on
             something (:class:`~agents.search.clearance.FingerClearance`): True (the
-            default) checks with the simulated gripper's sizes, a ``FingerClearance``
-            with its own, False (or None) scores every candidate (the paper's search).
+            default) checks with the agent's hand (:meth:`set_hand`; the reference hand
+            before one is given), a ``FingerClearance`` with its own, False (or None)
+            scores every candidate (the paper's search).
         threshold: "Nothing graspable" below this score: a search whose best candidate
             scores less answers ``found=False`` (a NaN rectangle; ``score`` keeps the best
             one's). None (the default, the paper's search) never; ``"calibrated"`` the
@@ -97,10 +102,15 @@ class GridSearchAgent(SearchAgent):
 
     name = "grid"
 
-    def __init__(self, *, step: int = 4, alpha: float = 15.0, sizes=DEFAULT_SIZES, area=None,
+    def __init__(self, *, step: int = 4, alpha: float = 15.0, sizes=None, area=None,
                  area_config: AreaConfig | None = None,
                  clearance: FingerClearance | bool = True, threshold=None):
+        # The paper's sizes follow the hand and the frame's scale; given sizes are pixels.
+        self.sizes_follow_hand = sizes is None
+        sizes = DEFAULT_SIZES if sizes is None else sizes
         self.space = SearchSpace(step, alpha, tuple(map(tuple, np.asarray(sizes).tolist())))
+        self._spaces: dict = {}
+        self.clearance_follows_hand = clearance is True
         if area_config is not None and not isinstance(area_config, AreaConfig):
             raise ValueError(f"area_config must be an AreaConfig, got {area_config!r}")
         self.area_config = area_config or AreaConfig()
@@ -117,6 +127,31 @@ class GridSearchAgent(SearchAgent):
             Grid(self.space, self.fixed_area, self.coarsest_stride)  # raises if k is too big
         self.threshold_option = check_threshold(threshold)
         self._threshold: float | None = None
+
+    def set_hand(self, hand) -> None:
+        """Grasp with ``hand`` (see :meth:`SearchAgent.set_hand`): the default clearance
+        checks its footprints, the paper's sizes take its openings."""
+        super().set_hand(hand)
+        if self.clearance_follows_hand:
+            self.clearance = FingerClearance(self.hand)
+        self._spaces = {}
+
+    def space_for(self, focal: float, table_distance: float) -> SearchSpace:
+        """The search space on a frame of ``focal`` pixels whose table lies
+        ``table_distance`` metres away: the paper's sizes for :attr:`hand` at the frame's
+        scale (:func:`~agents.search.space.hand_sizes`; unchanged for the reference hand at
+        the reference camera), or the sizes given."""
+        if not self.sizes_follow_hand:
+            return self.space
+        scale = frame_scale(focal, table_distance)
+        key = (scale, self.hand)
+        if key not in self._spaces:
+            reference = reference_hand()
+            hand = self.hand or reference
+            widest = hand.max_opening * focal / table_distance
+            self._spaces[key] = replace(self.space, sizes=hand_sizes(
+                self.space.sizes, hand, reference, scale, widest))
+        return self._spaces[key]
 
     def scorers(self) -> tuple:
         """The scorers this agent searches with (subclasses with more override it)."""
@@ -183,18 +218,23 @@ class GridSearchAgent(SearchAgent):
                             self.space.step * self.coarsest_stride)
         if area is None:
             return None
-        grid = Grid(self.space, area, self.coarsest_stride, self.reachable(area, depth, intrinsics))
-        bounds = area.padded_bounds(self.space.reach + PATCH_PAD, depth.shape)
+        plane = area.plane
+        if plane is None and (self.clearance is not None or self.sizes_follow_hand):
+            # a fixed area: the table was never looked for
+            plane = find_search_area(depth, intrinsics, self.area_config).plane
+        space = self.space if plane is None else self.space_for(
+            float(np.sqrt(intrinsics[0, 0] * intrinsics[1, 1])), float(plane[3]))
+        grid = Grid(space, area, self.coarsest_stride,
+                    self.reachable(area, depth, intrinsics, space, plane))
+        bounds = area.padded_bounds(space.reach + PATCH_PAD, depth.shape)
         return grid, crop_layer(rgb, depth, intrinsics, bounds)
 
-    def reachable(self, area: SearchArea, depth, intrinsics):
-        """The clearance check on this depth image (None when off or no table is found)."""
-        if self.clearance is None:
+    def reachable(self, area: SearchArea, depth, intrinsics, space: SearchSpace, plane):
+        """The clearance check on this depth image whose table is ``plane`` (None when off
+        or no table is found)."""
+        if self.clearance is None or plane is None:
             return None
-        plane = area.plane
-        if plane is None:  # a fixed area: the table was never looked for
-            plane = find_search_area(depth, intrinsics, self.area_config).plane
-        bounds = area.padded_bounds(self.space.reach, depth.shape)  # the rectangles' reach
+        bounds = area.padded_bounds(space.reach, depth.shape)  # the rectangles' reach
         return self.clearance.view(depth, intrinsics, plane, bounds)
 
 

@@ -191,14 +191,35 @@ def evaluator_kwargs(name: str, option: str | None = None) -> dict:
     return kwargs
 
 
-def make(name: str, **kwargs) -> SearchAgent:
-    """Build an agent by name; ``kwargs`` go to its constructor.
+def make(name: str, hand=None, **kwargs) -> SearchAgent:
+    """Build an agent by name; ``kwargs`` go to its constructor, ``hand`` (the hand it
+    grasps with: a :class:`grasp_env.hand.HandGeometry` or ``info["hand"]``'s numbers;
+    None: the reference hand until one is set) to :meth:`SearchAgent.set_hand`.
 
     Examples: ``make("global")``, ``make("pyramid", layers=2)``, ``make("pyramid-3")``,
+    ``make("pyramid-3", hand=env.unwrapped.hand)``,
     ``make("random", seed=1)``, ``make("my_pkg.agents:MyAgent")``,
     ``make("cascade", evaluator="small")`` (the grid agents' ``evaluator``: ``"paper"``,
     the default, ``"small"``, a weight file or an Evaluator object).
     """
+    agent = _build(name, **kwargs)
+    if hand is not None:
+        set_hand = getattr(agent, "set_hand", None)
+        if set_hand is None:
+            raise ValueError(f"agent {name!r} takes no hand (it has no set_hand method)")
+        set_hand(hand)
+    return agent
+
+
+def hand_agent(agent, hand) -> None:
+    """Give ``agent`` the env's ``hand`` (``info["hand"]``) when it takes one: what every
+    runner does after ``env.reset``, so that no user wires the hand by hand."""
+    set_hand = getattr(agent, "set_hand", None)
+    if set_hand is not None and hand is not None:
+        set_hand(hand)
+
+
+def _build(name: str, **kwargs) -> SearchAgent:
     match = _PYRAMID_LAYERS.fullmatch(name) if isinstance(name, str) else None
     if match:
         if "layers" in kwargs:

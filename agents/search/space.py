@@ -22,6 +22,41 @@ from grasp_env.geometry.rectangles import wrap_angle
 # (width, height) in full-resolution pixels. From 0.8 m (fx = 525) 64 px is 9.8 cm, just
 # inside the gripper's 10 cm opening at table level; 28 px is the 4 cm pad length.
 DEFAULT_SIZES = ((36.0, 28.0), (50.0, 28.0), (64.0, 28.0))
+# The camera the paper's sizes are in pixels of: a focal length (px) and the table's distance
+# (m, the camera's height above it). Other frames scale them by their pixels per metre.
+REFERENCE_FOCAL = 525.0
+REFERENCE_TABLE_DISTANCE = 0.8
+# A frame's scale is rounded to this many steps per doubling (2^(1/4) = 19% apart): the
+# camera's jitter (a few cm of height) keeps the paper's pixel sizes exactly, and scales
+# of 0.5 and 2 are met exactly.
+SCALE_STEPS_PER_OCTAVE = 4
+
+
+def frame_scale(focal: float, table_distance: float) -> float:
+    """A frame's pixels per metre at the table over the reference camera's
+    (:data:`REFERENCE_FOCAL` px at :data:`REFERENCE_TABLE_DISTANCE` m), rounded to
+    :data:`SCALE_STEPS_PER_OCTAVE` steps per doubling."""
+    raw = (focal / table_distance) / (REFERENCE_FOCAL / REFERENCE_TABLE_DISTANCE)
+    steps = np.round(np.log2(raw) * SCALE_STEPS_PER_OCTAVE)
+    return float(2.0 ** (steps / SCALE_STEPS_PER_OCTAVE))
+
+
+def hand_sizes(sizes, hand, reference, scale: float, widest: float) -> tuple:
+    """``sizes`` (pixels for ``reference``, a hand, at the reference camera) for ``hand`` on
+    a frame of ``scale`` (:func:`frame_scale`): widths by the ratio of the hands' openings,
+    heights by that of their pad lengths, both by ``scale``; widths at most ``widest``
+    pixels (the hand's full opening at the table), so none is too wide. The same tuple
+    when nothing changes."""
+    opening = hand.max_opening / reference.max_opening * scale
+    jaw = hand.pad_length / reference.pad_length * scale
+    if opening == 1.0 and jaw == 1.0 and max(w for w, _ in sizes) <= widest:
+        return tuple(sizes)
+    out = []
+    for width, height in sizes:
+        size = (float(min(width * opening, widest)), float(height * jaw))
+        if size not in out:  # clipping may fold two widths into one
+            out.append(size)
+    return tuple(out)
 
 
 # Finer angle steps than this are below what a 24 x 24 patch resolves, and multiply the grid

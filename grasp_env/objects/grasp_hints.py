@@ -42,6 +42,8 @@ COLLISION_MARGIN = 0.003
 # Grasps clearing the object by this much are "safe" and ranked before tighter ones: the
 # nominal clearance of a reference rectangle is 1.5 cm, jaws wide open leave less.
 SAFE_CLEARANCE = 0.01
+# A hand other than the catalogue's with fewer fitting catalogue grasps than this gets its own.
+MIN_HAND_GRASPS = 2
 HEIGHTMAP_SPACING = 0.002  # grid of the top-down height map part grasps are searched on
 PART_STATION_SPACING = 0.008  # part grasps are tried at grid points this far apart ...
 PART_SEPARATION = 0.025  # ... and those kept lie at least this far from each other
@@ -305,7 +307,9 @@ def hand_grasps(model, hand: HandGeometry | None = None) -> tuple[GraspHint, ...
     """An object's catalogue grasps (``model.grasps``, planned for the default robot's hand)
     as ``hand`` can make them: the default hand's are returned as they are; another hand's
     keeps those that fit its jaws (:func:`max_hint_opening`) and clear the object with its
-    pads and palm, ranked again (:func:`rank_grasps`). Computed once per model and hand."""
+    pads and palm, ranked again (:func:`rank_grasps`), and where fewer than
+    :data:`MIN_HAND_GRASPS` do, adds the grasps derived for it (:func:`derive_grasps`), so
+    every object the hand can hold has references. Computed once per model and hand."""
     hand = _hand(hand)
     if hand == reference_hand():
         return model.grasps
@@ -315,7 +319,12 @@ def hand_grasps(model, hand: HandGeometry | None = None) -> tuple[GraspHint, ...
 @functools.lru_cache(maxsize=256)
 def _hand_grasps(model, hand: HandGeometry) -> tuple[GraspHint, ...]:
     fitting = [hint for hint in model.grasps if hint.opening < max_hint_opening(hand)]
-    return rank_grasps(model.hulls, fitting, hand)
+    ranked = rank_grasps(model.hulls, fitting, hand)
+    if len(ranked) < MIN_HAND_GRASPS:
+        # Planned for a wider hand, the catalogue's grasps all close across the object;
+        # a narrower hand may still hold it across a narrower side or by a part.
+        ranked = ranked + derive_grasps(model.hulls, hand=hand)
+    return ranked
 
 
 def _ranked(scored) -> tuple[GraspHint, ...]:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from benchmarks import compare_search, results, single_object
+from benchmarks import results as results_module
 
 RUN_KEYS = {"scene", "object", "agent", "seed", "seconds", "evaluations", "score", "success",
             "lift_height", "rectangle", "failure", "digest"}
@@ -27,10 +28,11 @@ def test_results_json_follows_the_schema(quick_run):
     out, _ = quick_run
     results = json.loads((out / "results.json").read_text())
     assert set(results) == {"schema_version", "config", "invocations", "runs", "summary"}
-    assert results["schema_version"] == 2
+    assert results["schema_version"] == results_module.SCHEMA_VERSION == 3
     config = results["config"]
     assert config["seeds"] == [0, 1] and "mujoco" in config["versions"]
     assert config["protocol_version"] == "1"
+    assert config["robot"] == "gantry" and config["hand"]["max_opening"] == 0.1
     assert "--quick" in results["invocations"][0]["command"]
     runs = results["runs"]
     assert len(runs) == 2 * 4  # two objects x four agents x one seed
@@ -106,6 +108,7 @@ def test_results_of_other_code_or_settings_are_not_resumed(quick_run, tmp_path, 
         (["--agents", "nowhere.module:Nothing"], "nowhere"),
         (["--agents", "pyramid:layers=0"], "layers"),
         (["--evaluator", "no_such_size"], "no_such_size: neither a shipped evaluator"),
+        (["--robot", "no_such_robot"], "--robot must be one of"),
     ],
 )
 def test_bad_arguments_exit_nonzero_and_write_nothing(tmp_path, capsys, argv, message):

@@ -88,7 +88,7 @@ def test_rerun_with_other_arguments_is_refused(tiny_dataset):
 @pytest.mark.parametrize(
     "change, message",
     [({"scenes": 0}, "scenes"), ({"trials_per_scene": 0}, "trials"), ({"objects": ()}, "objects"),
-     ({"workers": 0}, "workers")],
+     ({"workers": 0}, "workers"), ({"robot": "no_such_robot"}, "--robot must be one of")],
 )
 def test_bad_arguments_raise(tmp_path, change, message):
     config = DatasetConfig(**{"scenes": 1, "trials_per_scene": 1, "objects": OBJECTS,
@@ -453,3 +453,14 @@ def test_a_dataset_made_before_the_sleep_option_resumes_with_every_body_simulate
         generate(replace(config, out=old))  # sleeping bodies would label otherwise
     stats = generate(replace(config, out=old, sleep_tolerance=0.0))
     assert stats["new_trials"] == 8
+
+
+def test_meta_records_the_hand_whose_lifts_label_the_dataset(tiny_dataset):
+    from grasp_env.robots import make_robot
+
+    directory, _, _ = tiny_dataset
+    meta = shards.read_meta(directory)
+    assert meta["config"]["robot"] == "gantry"
+    assert meta["config"]["hand"] == make_robot("gantry").hand.as_dict()
+    assert shards.labelling_hands([directory, directory]) == [
+        {"robot": "gantry", "hand": make_robot("gantry").hand.as_dict()}]

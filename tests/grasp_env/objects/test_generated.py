@@ -82,7 +82,7 @@ def test_concave_families_are_made_of_several_pieces(objects):
 
 def test_the_narrow_side_follows_the_jaws(monkeypatch):
     narrow = dataclasses.replace(gripper_geometry(), max_opening=0.06)
-    monkeypatch.setattr(generated, "gripper_geometry", lambda: narrow)
+    monkeypatch.setattr(generated, "reference_hand", lambda: narrow)
     checked = 0
     for seed in range(60):
         family = family_of(seed)
