@@ -139,8 +139,8 @@ class GridSearchAgent(SearchAgent):
     def space_for(self, focal: float, table_distance: float) -> SearchSpace:
         """The search space on a frame of ``focal`` pixels whose table lies
         ``table_distance`` metres away: the paper's sizes for :attr:`hand` at the frame's
-        scale (:func:`~agents.search.space.hand_sizes`; unchanged for the reference hand at
-        the reference camera), or the sizes given."""
+        scale (:func:`~agents.search.space.hand_sizes`) and the centre step at that scale
+        (unchanged for the reference hand at the reference camera), or the sizes given."""
         if not self.sizes_follow_hand:
             return self.space
         scale = frame_scale(focal, table_distance)
@@ -149,8 +149,10 @@ class GridSearchAgent(SearchAgent):
             reference = reference_hand()
             hand = self.hand or reference
             widest = hand.max_opening * focal / table_distance
-            self._spaces[key] = replace(self.space, sizes=hand_sizes(
-                self.space.sizes, hand, reference, scale, widest))
+            # The centre step too: the same grid on the table at any resolution.
+            self._spaces[key] = replace(
+                self.space, step=max(1, int(round(self.space.step * scale))),
+                sizes=hand_sizes(self.space.sizes, hand, reference, scale, widest))
         return self._spaces[key]
 
     def scorers(self) -> tuple:

@@ -137,3 +137,11 @@ def test_a_hand_round_trips_through_plain_numbers_and_bad_ones_are_named():
         HandGeometry.from_dict({"max_opening": 0.1})
     with pytest.raises(ValueError, match="max_opening"):
         HandGeometry.from_dict({**HAND.as_dict(), "max_opening": -1.0})
+
+
+def test_the_catalogues_reference_hand_is_the_default_robots():
+    from grasp_env.hand_mjcf import reference_hand
+    from grasp_env.robots import DEFAULT_ROBOT, make_robot
+
+    assert reference_hand() == make_robot(DEFAULT_ROBOT).hand
+    assert make_robot(DEFAULT_ROBOT).mjcf.parent.name == DEFAULT_ROBOT  # assets/robots/gantry

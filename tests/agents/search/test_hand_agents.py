@@ -34,8 +34,9 @@ def test_the_papers_sizes_follow_the_hand_and_the_frames_scale():
     assert agent.space_for(525.0, 0.8).sizes == DEFAULT_SIZES  # the paper's, exactly
     assert agent.space_for(525.0, 0.84).sizes == DEFAULT_SIZES  # the camera's jitter
     assert frame_scale(262.5, 0.8) == 0.5 and frame_scale(1050.0, 0.8) == 2.0
-    half = agent.space_for(262.5, 0.8).sizes
-    np.testing.assert_allclose(half, np.array(DEFAULT_SIZES) / 2)
+    half = agent.space_for(262.5, 0.8)
+    np.testing.assert_allclose(half.sizes, np.array(DEFAULT_SIZES) / 2)
+    assert half.step == 2 and agent.space_for(1050.0, 0.8).step == 8  # 6 mm on the table
     agent.set_hand(SMALL)
     widths = np.array(agent.space_for(525.0, 0.8).sizes)[:, 0]
     assert widths.max() <= SMALL.max_opening * 525.0 / 0.8  # none too wide at the table
@@ -70,9 +71,9 @@ def test_no_shipped_agent_searches_a_rectangle_too_wide_for_the_robots_hand(robo
         env.close()
 
 
-def _frame_env(scale: float) -> PyramidGraspEnv:
-    """The comb's env rendering a Kinect of ``scale`` times its resolution (and focal)."""
-    env = PyramidGraspEnv(object="comb", camera_jitter=False)
+def _frame_env(obj: str, scale: float) -> PyramidGraspEnv:
+    """``obj``'s env rendering a Kinect of ``scale`` times its resolution (and focal)."""
+    env = PyramidGraspEnv(object=obj, camera_jitter=False)
     base = env.camera
     env.camera = PinholeCamera(int(base.width * scale), int(base.height * scale),
                                base.focal_px * scale)
@@ -81,24 +82,27 @@ def _frame_env(scale: float) -> PyramidGraspEnv:
 
 
 @pytest.mark.slow
-def test_a_frame_at_half_and_twice_the_resolution_gives_the_same_physical_grasp():
+@pytest.mark.parametrize("obj, same_spot", [("cosmetic", True), ("comb", False)])
+def test_a_frame_at_half_and_twice_the_resolution_finds_a_grasp_that_lifts(obj, same_spot):
+    """At 0.5x and 2x (consistent intrinsics) pyramid-3 finds a grasp and it lifts; on a
+    compact object it is the same spot, within a step of the coarser frame's grid each way
+    (a comb scores alike along its length: another spot on it, which lifts too)."""
     poses = {}
     for scale in (1.0, 0.5, 2.0):
-        env = _frame_env(scale)
+        env = _frame_env(obj, scale)
         obs, info = env.reset(seed=0)
         assert obs["depth"].shape == (int(480 * scale), int(640 * scale))
-        agent = agents.make("pyramid-3", hand=info["hand"])
-        result = agent.search(obs)
+        result = agents.make("pyramid-3", hand=info["hand"]).search(obs)
         assert result.found, scale
         poses[scale] = rectangle_to_pose(result.rectangle, obs["depth"], obs["intrinsics"],
                                          info["camera_pose"])
         _, _, _, _, step = env.step(result.rectangle)
         assert step["success"], (scale, step["failure"])
         env.close()
-    step_m = 4 * 0.8 / 525.0  # the grid's centre step (4 px at 1x) on the table
     for scale in (0.5, 2.0):
+        step_m = 4 * 0.8 / 525.0 / min(scale, 1.0)  # the coarser frame's centre step
         moved = np.linalg.norm(poses[scale].position[:2] - poses[1.0].position[:2])
-        assert moved <= 2 * step_m / min(scale, 1.0), (scale, moved)
+        assert moved <= np.sqrt(2) * step_m or not same_spot, (scale, moved)
 
 
 def test_the_env_publishes_its_robot_and_hand_at_reset_and_step():
