@@ -32,7 +32,7 @@ def clutter(seed=0):
 def payload(runs, scene="single"):
     config = {"protocol_version": "1", "suite": None, "scene": scene, "objects": ["flashlight"],
               "n_objects": None, "agents": ["global"], "seeds": [0, 3], "execute": True,
-              "depth_noise": "kinect", "randomize": "none",
+              "depth_noise": "kinect", "randomize": "none", "robot": "gantry", "hand": {},
               "evaluator": {"main": "paper", "cascade": "paper", "files": {}},
               "fingerprint": {"code": "0" * 64, "objects": {}, "agents": {}},
               "versions": {"python": "3.11.7", "mujoco": "4.2.0"}}
@@ -90,7 +90,7 @@ def test_a_malformed_record_is_refused_by_name(change, message):
 def test_a_file_of_the_old_schema_or_another_kind_is_refused():
     old = payload([single(0)])
     del old["schema_version"]
-    _refused(old, "results schema 1, not 2")
+    _refused(old, f"results schema 1, not {results.SCHEMA_VERSION}")
     _refused(payload([single(0)], scene="pile"), "a single run in a pile file")
 
 
