@@ -14,13 +14,15 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def single(seed=0, agent="global", **changes):
     record = {"scene": "single", "object": "flashlight", "agent": agent, "seed": seed,
-              "seconds": 0.1, "evaluations": 10, "score": 1.5, "success": True,
-              "lift_height": 0.15, "rectangle": [1.0, 2.0, 0.0, 30.0, 20.0], "failure": None}
+              "seconds": 0.1, "agent_seconds": 0.09, "evaluations": 10, "score": 1.5,
+              "success": True, "lift_height": 0.15, "rectangle": [1.0, 2.0, 0.0, 30.0, 20.0],
+              "failure": None, "error": None}
     return results.sealed(record | changes)
 
 
 def clutter(seed=0):
-    attempt = {"seconds": 0.1, "evaluations": 5, "score": 2.0, "executed": True,
+    attempt = {"seconds": 0.1, "agent_seconds": 0.09, "evaluations": 5, "score": 2.0,
+               "error": None, "executed": True,
                "success": True, "failure": None, "grasped_object": "comb",
                "rectangle": [1.0, 2.0, 0.0, 30.0, 20.0]}
     return results.sealed({
