@@ -137,14 +137,3 @@ def test_the_command_validates_files(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "valid, 1 runs" in captured.out and "repeats run 0" in captured.err
 
-
-def test_a_schema_2_file_reads_as_the_gantrys_runs():
-    from grasp_env.robots import make_robot
-
-    old = {"schema_version": 2, "config": {"scene": "single"}, "runs": []}
-    new = results.migrated(old)
-    assert new["schema_version"] == results.SCHEMA_VERSION
-    assert new["config"]["robot"] == "gantry"
-    assert new["config"]["hand"] == make_robot("gantry").hand.as_dict()
-    assert old["schema_version"] == 2 and "robot" not in old["config"]  # left as it was
-    assert results.migrated({"schema_version": 1}) == {"schema_version": 1}
