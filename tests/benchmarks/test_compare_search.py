@@ -111,7 +111,6 @@ def test_results_of_other_code_or_settings_are_not_resumed(quick_run, tmp_path, 
         (["--agents", "nowhere.module:Nothing"], "nowhere"),
         (["--agents", "pyramid:layers=0"], "layers"),
         (["--evaluator", "no_such_size"], "no_such_size: neither a shipped evaluator"),
-        (["--robot", "no_such_robot"], "--robot must be one of"),
     ],
 )
 def test_bad_arguments_exit_nonzero_and_write_nothing(tmp_path, capsys, argv, message):
@@ -128,6 +127,7 @@ def test_bad_arguments_exit_nonzero_and_write_nothing(tmp_path, capsys, argv, me
     (["--seeds", "-3"], "a count N or a range A..B"),
     (["--seeds", "4294967295..4294967300"], "seeds go up to 4294967295"),
     (["--out", ""], "--out must name a directory"),
+    (["--robot", "no_such_robot"], "--robot must be one of"),
 ])
 def test_bad_seeds_and_out_are_one_line_before_any_work(tmp_path, capsys, monkeypatch, argv,
                                                         message):
