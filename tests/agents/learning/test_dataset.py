@@ -432,7 +432,7 @@ def test_a_trial_under_the_datasets_physics_does_not_depend_on_the_trials_before
 def test_label_shard_leaves_the_process_as_it_found_it():
     import numba
 
-    from grasp_env import execution
+    from grasp_env.robots import motion as execution
 
     threads = numba.get_num_threads()
     config = DatasetConfig(scenes=1, trials_per_scene=2, objects=("cosmetic",), cornell=False)
@@ -473,6 +473,7 @@ def test_a_dataset_made_before_the_sleep_option_resumes_with_every_body_simulate
     assert stats["new_trials"] == 8
 
 
+@pytest.mark.slow
 def test_meta_records_the_hand_whose_lifts_label_the_dataset(tiny_dataset):
     from grasp_env.robots import make_robot
 
