@@ -27,11 +27,13 @@ from benchmarks.agent_specs import build_agents, display_names, evaluator_record
 from benchmarks.fingerprint import (
     agent_inputs,
     code_fingerprint,
+    object_collision,
     object_digest,
     package_versions,
     plugin_sources,
 )
 from benchmarks.results import SCHEMA_VERSION, check_resumable, invocation, load, record_key
+from grasp_env._gl import check_renderer
 from grasp_env.files import exclusive_lock, write_atomically
 
 LOADING_BAR_DELAY_S = 2.0
@@ -75,7 +77,7 @@ def _single_report(out, config, inv, summary, runs, images, scenes, cfg):
             frames[obj] = {"rgb": rgb, "rectangles": _relabelled(names, single_object.rectangles_at(
                 runs, obj, first, cfg.agents))}
     summary, config = _shown(names, summary, config)
-    single_object.write_report(out, config, inv, summary, frames, scenes)
+    single_object.write_report(out, config, inv, summary, frames, scenes, runs)
     _write_legend(out, names)
 
 
@@ -154,6 +156,7 @@ def config_record(cfg, built: dict | None = None) -> dict:
         "fingerprint": {"code": code_fingerprint(),
                         "objects": {k: v for k, v in objects.items() if v},
                         "agents": {k: v for k, v in agents.items() if v},
+                        "collision": {o: c for o in objects if (c := object_collision(o))},
                         "unfollowed": unfollowed},
         "versions": package_versions(),
     }
@@ -213,6 +216,8 @@ def run(cfg, argv: list[str] | None = None, module: str = "benchmarks.compare_se
         try:
             if not cfg.clutter:  # splits and gen:A..B spelled out: the scenes are objects
                 cfg.objects = tuple(cfg.object_names())
+            if cfg.backend == "local":  # a bad MUJOCO_GL: one line, not a worker's traceback
+                check_renderer()
             config = config_record(cfg, prepare(cfg))
             for spec, missed in config["fingerprint"]["unfollowed"].items():
                 print(f"warning: agent {spec!r} may depend on what the fingerprint does not "
