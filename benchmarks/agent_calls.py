@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.search.base import SearchResult
+from agents.search.registry import hand_agent
 from agents.threads import single_threaded_torch
 
 DEFAULT_SEARCH_TIMEOUT_S = 600.0
@@ -132,15 +133,21 @@ def _with_deadline(function, timeout: float | None, torch_single: bool = False) 
 
 
 def search(agent, obs: dict, action_space, timeout: float | None, seed: int | None = None,
-           reset: bool = True) -> Call:
-    """Reset ``agent`` with ``seed`` (unless not ``reset``: a clutter round resets it once)
-    and search ``obs``, guarded (see the module docstring); ``agent``: one of
-    :func:`build`'s; ``action_space``: the env's, which the answer must fit. Raises
-    :class:`SearchTimedOut` on a timeout (its ``call`` is the run to record)."""
+           reset: bool = True, hand=None) -> Call:
+    """Reset ``agent`` with ``seed`` (unless not ``reset``: a clutter round resets it once),
+    hand it the env's ``hand`` (``info["hand"]``: agents grasp with it, see
+    :func:`agents.search.registry.hand_agent`) and search ``obs``, guarded (see the module
+    docstring); ``agent``: one of :func:`build`'s; ``action_space``: the env's, which the
+    answer must fit. Raises :class:`SearchTimedOut` on a timeout (its ``call`` is the run
+    to record)."""
     if isinstance(agent, _LoadTimedOut):
         raise SearchTimedOut(Call(None, float(timeout), AGENT_TIMEOUT, str(agent)))
     if isinstance(agent, AgentError):
         return Call(None, 0.0, AGENT_ERROR, str(agent))
+    try:
+        hand_agent(agent, hand)
+    except Exception as error:  # noqa: BLE001
+        return Call(None, 0.0, AGENT_ERROR, f"set_hand(): {describe(error)}")
     try:
         if reset:
             agent.reset(seed=seed)

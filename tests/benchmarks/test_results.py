@@ -34,7 +34,7 @@ def clutter(seed=0):
 def payload(runs, scene="single"):
     config = {"protocol_version": "1", "suite": None, "scene": scene, "objects": ["flashlight"],
               "n_objects": None, "agents": ["global"], "seeds": [0, 3], "execute": True,
-              "depth_noise": "kinect", "randomize": "none",
+              "depth_noise": "kinect", "randomize": "none", "robot": "gantry", "hand": {},
               "evaluator": {"main": "paper", "cascade": "paper", "files": {}},
               "fingerprint": {"code": "0" * 64, "objects": {}, "agents": {}},
               "versions": {"python": "3.11.7", "mujoco": "4.2.0"}}
@@ -136,3 +136,4 @@ def test_the_command_validates_files(tmp_path, capsys):
     assert results.main([str(good), str(bad)]) == 1
     captured = capsys.readouterr()
     assert "valid, 1 runs" in captured.out and "repeats run 0" in captured.err
+
