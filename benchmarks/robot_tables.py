@@ -59,6 +59,16 @@ def _failures(runs: list[dict], agent: str) -> Counter:
     return found
 
 
+def _per_object(runs: list[dict]) -> dict:
+    """``{object: [lifts, runs]}`` over every agent's runs (single objects)."""
+    found: dict = {}
+    for r in runs:
+        counts = found.setdefault(r["object"], [0, 0])
+        counts[0] += bool(r["success"])
+        counts[1] += 1
+    return found
+
+
 def gather(parts: list) -> dict:
     """``{part: {"robots": [...], "agents": [...], "rows": {robot: {agent: figures}},
     "failures": {robot: {agent: Counter}}, "versus": {robot: {agent: McNemar}}, "seeds",
@@ -75,6 +85,8 @@ def gather(parts: list) -> dict:
         runs = _shown(config)
         entry["runs"][robot] = runs
         entry["failures"][robot] = {a: _failures(runs, a) for a in config.agents}
+        if not config.clutter:
+            entry.setdefault("objects_lifted", {})[robot] = _per_object(runs)
     for entry in found.values():
         first = entry["robots"][0]
         entry["versus"] = {}
@@ -149,6 +161,13 @@ def markdown(board: dict, speed: dict, repeats: int, command: str, commit: str |
     rows = [[name, agent, robot, *[str(e["failures"][robot][agent].get(k, 0)) for k in reasons]]
             for name, e in board.items() for agent in e["agents"] for robot in e["robots"]]
     lines += [table(rows, ["part", "agent", "robot", *[f"`{k}`" for k in reasons]]), ""]
+    lines += ["## Per object", "",
+              "Lifts over runs of every agent of the part together (single-object parts):", ""]
+    rows = [[name, f"`{obj}`", *[
+        "{}/{}".format(*e["objects_lifted"][r][obj]) if obj in e["objects_lifted"][r] else "n/a"
+        for r in robots]] for name, e in board.items() if "objects_lifted" in e
+        for obj in e["objects_lifted"][first]]
+    lines += [table(rows, ["part", "object", *robots]), ""]
     lines += ["## Time", "", "Search seconds, median [IQR] (clutter: per executed attempt):", ""]
     rows = []
     for name, e in board.items():
