@@ -24,6 +24,11 @@ from benchmarks.results import invocation, load
 from benchmarks.stats import mcnemar_exact
 from benchmarks.tables import cell, rate, table
 from grasp_env.files import write_atomically
+from grasp_env.tasks.base import Failure
+
+ALWAYS_COUNTED = (Failure.UNREACHABLE.value, Failure.ARM_COLLISION.value, Failure.TOO_WIDE.value)
+"""Reasons given a column even at zero: what an arm adds, and what the hand-aware search
+should never answer."""
 
 PROTOCOL_SEEDS = {"paper": protocol.SUITES["paper"][0].seeds,
                   "unseen": protocol.SUITES["unseen"][0].seeds,
@@ -152,8 +157,11 @@ def markdown(board: dict, speed: dict, repeats: int, command: str, commit: str |
                                               else " of 5 test-split objects")
         + (" (grasp success rate over the executed attempts)" if e["clutter"] else "")
         for name, e in board.items()) + ".", ""]
-    reasons = sorted({k for e in board.values() for r in e["failures"].values()
-                      for c in r.values() for k in c})
+    found = {k for e in board.values() for r in e["failures"].values() for c in r.values()
+             for k in c}
+    order = [f.value for f in Failure]  # the env's reasons in its order, then the runner's
+    reasons = sorted(found | set(ALWAYS_COUNTED),
+                     key=lambda k: (order.index(k) if k in order else len(order), k))
     lines += ["## Failures by reason", "",
               "Every failed attempt counted by the env's reason (`unreachable`: no joint "
               "configuration for the pose; `arm_collision`: a link other than the fingers "
@@ -161,6 +169,15 @@ def markdown(board: dict, speed: dict, repeats: int, command: str, commit: str |
     rows = [[name, agent, robot, *[str(e["failures"][robot][agent].get(k, 0)) for k in reasons]]
             for name, e in board.items() for agent in e["agents"] for robot in e["robots"]]
     lines += [table(rows, ["part", "agent", "robot", *[f"`{k}`" for k in reasons]]), ""]
+    clutter = [(name, e) for name, e in board.items() if e["clutter"]]
+    if clutter:
+        lines += ["## Clutter rounds", "", "Declutter rate: objects removed by grasping over "
+                  "the objects on the table, with its Wilson 95% interval.", ""]
+        rows = [[name, agent, robot, str(f["rounds"]), rate(f["declutter_rate"],
+                                                             f["declutter_ci"])]
+                for name, e in clutter for agent in e["agents"] for robot in e["robots"]
+                for f in [e["rows"][robot][agent]]]
+        lines += [table(rows, ["part", "agent", "robot", "rounds", "declutter rate"]), ""]
     lines += ["## Per object", "",
               "Lifts over runs of every agent of the part together (single-object parts):", ""]
     rows = [[name, f"`{obj}`", *[

@@ -29,6 +29,9 @@ def test_both_robots_ran_the_same_scenes_and_the_report_puts_them_side_by_side(r
     text = (report / "report.md").read_text()
     assert "| part | agent | gantry success | panda success | panda - gantry |" in text
     assert "A --quick smoke slice" in text and "## Failures by reason" in text
+    # What the arm adds, and what a hand-aware search never answers, counted even at zero.
+    assert "| `unreachable` | `too_wide` |" in text and "| `arm_collision` |" in text
+    assert "## Clutter rounds" in text and "| pile | pyramid-3 | panda | 1 |" in text
     assert "| reset (settle + RGB-D) |" in text and "panda / gantry" in text
     assert (report / "robots.png").stat().st_size > 10_000
 
