@@ -83,6 +83,7 @@ def gather(parts: list) -> dict:
         entry = found.setdefault(name, {"robots": [], "agents": list(config.agents),
                                         "rows": {}, "failures": {}, "runs": {},
                                         "seeds": config.seed_range, "clutter": config.clutter,
+                                        "look": config.randomize,
                                         "objects": len(config.object_names())
                                         if not config.clutter else None})
         entry["robots"].append(robot)
@@ -115,9 +116,12 @@ def _success(figures: dict, clutter: bool) -> tuple[float | None, tuple | None]:
 
 def _seeds_text(name: str, entry: dict) -> str:
     low, high = entry["seeds"]
-    what = "rounds" if entry["clutter"] else "seeds"
     count = high - low
-    text = f"{count} {what} ({low}-{high - 1})"
+    if entry["clutter"]:
+        text = f"{count} rounds ({low}-{high - 1}) of 5 test-split objects"
+    else:
+        look = "plain" if entry["look"] == "none" else f"randomized ({entry['look']})"
+        text = f"{count} seeds ({low}-{high - 1}) x {entry['objects']} objects, {look} look"
     full = PROTOCOL_SEEDS.get(name)
     if full is not None and count < full:
         text += f", fewer than protocol v1's {full}"
@@ -153,8 +157,7 @@ def markdown(board: dict, speed: dict, repeats: int, command: str, commit: str |
                            for t in tests]])
     lines += [table(rows, header), ""]
     lines += ["Scenes: " + "; ".join(
-        f"{name}: {_seeds_text(name, e)}" + (f" x {e['objects']} objects" if e["objects"]
-                                              else " of 5 test-split objects")
+        f"{name}: {_seeds_text(name, e)}"
         + (" (grasp success rate over the executed attempts)" if e["clutter"] else "")
         for name, e in board.items()) + ".", ""]
     found = {k for e in board.values() for r in e["failures"].values() for c in r.values()
