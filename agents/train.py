@@ -4,7 +4,7 @@ dense``, the dense network's (:mod:`agents.train_dense`; its options: ``--model 
 
 import sys
 
-from agents.learning.train import main
+from agents.learning.train import main as train_main
 
 
 def dense_arguments(argv: list[str]) -> list[str] | None:
@@ -17,10 +17,16 @@ def dense_arguments(argv: list[str]) -> list[str] | None:
     return None
 
 
-if __name__ == "__main__":
-    dense = dense_arguments(sys.argv[1:])
+def main(argv: list[str] | None = None) -> int:
+    """Entry point (``pyramid-grasp train`` too); returns the exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    dense = dense_arguments(argv)
     if dense is not None:
         from agents.train_dense import main as dense_main
 
-        sys.exit(dense_main(dense))
+        return dense_main(dense)
+    return train_main(argv)
+
+
+if __name__ == "__main__":
     sys.exit(main())

@@ -38,7 +38,7 @@ from typing import Annotated
 from agents.backends import check_backend, run_tasks
 from agents.learning.dataset import DatasetConfig, label_shard_task, write_labelled_shard
 from benchmarks import compare_search, single_object
-from grasp_env.cli import names, parse
+from grasp_env.cli import parse, seed_range, shared
 from grasp_env.files import write_atomically
 
 WORKERS = (1, 2)
@@ -55,20 +55,22 @@ class Config:
     """Dataset scenes per run (one per task)."""
     trials_per_scene: int = 16
     """Rectangles labelled per dataset scene."""
-    seeds: int = 8
-    """Comparison scenes per run (one per task)."""
+    # --seeds: the comparison's scenes per run (one per task).
+    seeds: Annotated[str, shared("seeds", "8")] = "8"
     rounds: int = 2
     """Times every run is made; its rate is the best round's."""
-    objects: Annotated[tuple[str, ...], names("flashlight")] = ("flashlight",)
-    """Objects taken in turn (one keeps the tasks alike, so rates compare)."""
+    # Objects taken in turn (one keeps the tasks alike, so rates compare).
+    objects: Annotated[tuple[str, ...], shared("objects", "flashlight")] = ("flashlight",)
 
     def check(self) -> None:
         """Raise ValueError on sizes with no steady state, or without Ray installed."""
         check_backend("ray", None)
         if self.rounds < 1:
             raise ValueError(f"--rounds must be >= 1, got {self.rounds}")
-        for name in ("scenes", "trials_per_scene", "seeds"):
-            if getattr(self, name) <= max(WORKERS):
+        sizes = {"scenes": self.scenes, "trials_per_scene": self.trials_per_scene,
+                 "seeds": len(seed_range(self.seeds))}
+        for name, size in sizes.items():
+            if size <= max(WORKERS):
                 raise ValueError(f"--{name.replace('_', '-')} must be > {max(WORKERS)} "
                                  "(the steady state starts after one task per worker)")
 
@@ -116,8 +118,9 @@ def dataset_rate(args: Config, backend: str, workers: int, folder: Path) -> Rate
 
 
 def comparison_rate(args: Config, backend: str, workers: int, folder: Path) -> Rate:
-    config = compare_search.Config(objects=args.objects, seeds=str(args.seeds), out=str(folder))
-    scenes = [(o, s) for s in range(args.seeds) for o in config.objects][:args.seeds]
+    seeds = seed_range(args.seeds)
+    config = compare_search.Config(objects=args.objects, seeds=args.seeds, out=folder)
+    scenes = [(o, s) for s in seeds for o in config.objects][:len(seeds)]
     runs: list[dict] = []
 
     def write(outcome):  # as compare_search's driver does after every scene
@@ -159,7 +162,8 @@ def main(argv=None) -> int:
     print(f"\n{os.cpu_count()} cpus, load average {load_before:.1f} before, "
           f"{os.getloadavg()[0]:.1f} after (the scaling goal presumes free cores); "
           f"dataset {args.scenes} scenes x {args.trials_per_scene} trials, comparison "
-          f"{args.seeds} scenes x {len(compare_search.DEFAULT_AGENTS)} agents, {args.objects}, "
+          f"{len(seed_range(args.seeds))} scenes x {len(compare_search.DEFAULT_AGENTS)} agents, "
+          f"{args.objects}, "
           f"best of {args.rounds} round(s)\n")
     print("| job | backend | workers | steady rate | x vs 1 worker | first result after |")
     print("|---|---|---|---|---|---|")

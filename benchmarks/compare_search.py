@@ -30,9 +30,9 @@ every one of its agents has run. ``--seeds`` is a count (seeds 0 to N - 1) or a 
 from __future__ import annotations
 
 import math
-import re
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Annotated, Literal
 
 import tyro
@@ -42,7 +42,8 @@ from agents.backends import check_backend
 from benchmarks.agent_calls import DEFAULT_SEARCH_TIMEOUT_S
 from benchmarks.agent_specs import check_distinct, evaluator_record, parse_agent_spec
 from benchmarks.results import MAX_SEED
-from grasp_env.cli import names, parse
+from grasp_env import cli
+from grasp_env.cli import names, parse, shared
 from grasp_env.files import check_output_dir
 
 DEFAULT_OBJECTS = grasp_env.PAPER_OBJECTS
@@ -64,30 +65,13 @@ half a day of work; split it over several --out."""
 SECONDS_PER_RUN = 0.35
 """A run's rough cost on the 2-core development VM with the shipped agents (the default
 comparison's 720 runs take about 4 minutes), for the estimate printed before a run."""
-_SEED_RANGE = re.compile(r"(\d+)\.\.(\d+)")
 
 
 def parse_seeds(text: str) -> tuple[int, int]:
-    """``"N"`` (seeds 0 to N - 1) or ``"A..B"`` (A to B - 1) as ``(start, stop)``; ValueError
-    naming ``--seeds`` for anything else, an empty range, more than :data:`MAX_SCENES` seeds
-    or a seed above :data:`benchmarks.results.MAX_SEED`."""
-    text = str(text).strip()
-    span = _SEED_RANGE.fullmatch(text)
-    if span:
-        start, stop = int(span.group(1)), int(span.group(2))
-    elif text.isdigit():
-        start, stop = 0, int(text)
-    else:
-        raise ValueError(f"--seeds must be a count N or a range A..B (seeds A to B - 1), "
-                         f"got {text!r}")
-    if stop <= start:
-        raise ValueError(f"--seeds {text} names no seed (a count >= 1, or A..B with A < B)")
-    if stop - start > MAX_SCENES:
-        raise ValueError(f"--seeds {text} asks for {stop - start:,} seeds; at most "
-                         f"{MAX_SCENES:,} in one command (split them over several --out)")
-    if stop - 1 > MAX_SEED:
-        raise ValueError(f"--seeds {text}: seeds go up to {MAX_SEED}")
-    return start, stop
+    """``--seeds`` (:func:`grasp_env.cli.parse_seeds`) as ``(start, stop)``, at most
+    :data:`MAX_SCENES` seeds (split more over several --out) and none above
+    :data:`benchmarks.results.MAX_SEED`."""
+    return cli.parse_seeds(text, most=MAX_SCENES, highest=MAX_SEED)
 
 
 @dataclass
@@ -97,29 +81,22 @@ class Config:
     scene: Literal["single", "pile", "packed"] = "single"
     """single: the paper's one-object scenes; pile or packed: clear-the-table rounds in clutter
     (PyramidGraspClutter-v0), every agent playing its own round from the same scene."""
-    objects: Annotated[tuple[str, ...] | None, names(
-        "the paper's six; --quick: flashlight cosmetic; clutter: catalogue")] = None
-    """Objects: paper names, ycb:* names, gen:<seed>, splits (train, test, paper, ycb,
-    catalogue) or mesh paths; in clutter what rounds draw from."""
+    objects: Annotated[tuple[str, ...] | None, shared(
+        "objects", "the paper's six; --quick: flashlight cosmetic; clutter: catalogue")] = None
+    # In clutter --objects is what rounds draw from.
     n_objects: Annotated[int | None, names("5; clutter --quick: 3", "N")] = None
     """Objects at the start of a clutter round."""
     agents: Annotated[tuple[str, ...] | None, names(
         "global cascade pyramid-2 pyramid-3; --quick: global pyramid-3", "SPEC [SPEC ...]")] = None
     """Agents: names, name:key=value,... (e.g. pyramid:layers=2) or module:Class."""
-    seeds: Annotated[str | None, names(f"{DEFAULT_SEEDS}; clutter: {CLUTTER_SEEDS}; --quick: 1",
-                                       "N|A..B")] = None
-    """Seeds: a count N (0 to N - 1) or a range A..B (A to B - 1); every agent sees the same
-    scene for a given (object, seed)."""
-    out: Annotated[str, names("results/compare_search", "DIR")] = "results/compare_search"
-    """Output directory; a rerun with the same one resumes."""
-    workers: int = 1
-    """Scenes run at once: local worker processes, or Ray tasks. They help only with a free
-    core per worker (and its memory): on a busy or 2-core machine 1 is faster, and timings
-    are fairest with 1."""
-    backend: Literal["local", "ray"] = "local"
-    """Where the scenes run: this machine's processes, or Ray (pip install ".[ray]")."""
-    address: Annotated[str | None, names("a new local Ray instance", "auto|HOST:PORT")] = None
-    """With --backend ray: the cluster to join (auto: the one this machine is part of)."""
+    # Every agent sees the same scene for a given (object, seed).
+    seeds: Annotated[str | None, shared(
+        "seeds", f"{DEFAULT_SEEDS}; clutter: {CLUTTER_SEEDS}; --quick: 1")] = None
+    out: Annotated[Path, shared("out", "results/compare_search")] = Path("results/compare_search")
+    # --workers: on a busy or 2-core machine 1 is faster, and timings are fairest with 1.
+    workers: Annotated[int, shared("workers", "1")] = 1
+    backend: Annotated[Literal["local", "ray"], shared("backend", "local")] = "local"
+    address: Annotated[str | None, shared("address", "a new local Ray instance")] = None
     quick: bool = False
     """A tiny run for smoke tests."""
     execute: bool = True
@@ -191,7 +168,7 @@ class Config:
         if not (self.search_timeout > 0 and math.isfinite(self.search_timeout)):
             raise ValueError(f"--search-timeout must be a number of seconds > 0, got "
                              f"{self.search_timeout:g}")
-        if not self.out.strip():
+        if not str(self.out).strip():
             raise ValueError("--out must name a directory, got an empty string")
         if self.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {self.workers}")

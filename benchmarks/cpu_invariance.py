@@ -22,7 +22,7 @@ import sys
 from dataclasses import dataclass
 from typing import Annotated
 
-from grasp_env.cli import names, parse
+from grasp_env.cli import parse, seed_range, shared
 
 # What each emulated host sets (a host's own llvmpipe would pick the width from its level).
 LEVEL_ENV = {
@@ -48,7 +48,7 @@ made = {spec: agents.make(spec) for spec in specs}
 out = {"pins": cpu_record()["pins"], "scenes": {}}
 for name in objects:
     env = PyramidGraspEnv(object=name, depth_noise="none")
-    for seed in range(seeds):
+    for seed in seeds:
         obs, _ = env.reset(seed=seed)
         scene = {"rgb": sha(obs["rgb"]), "depth": sha(obs["depth"])}
         for spec, agent in made.items():
@@ -62,7 +62,7 @@ print(json.dumps(out))
 """
 
 
-def run_level(level: str, objects, seeds: int, specs, pinned: bool) -> dict:
+def run_level(level: str, objects, seeds: list[int], specs, pinned: bool) -> dict:
     """The digests of one emulated host (see the module docstring)."""
     env = {k: v for k, v in os.environ.items() if k != "PYRAMID_GRASP_NATIVE_CPU"}
     env |= LEVEL_ENV[level] | {"MUJOCO_GL": env.get("MUJOCO_GL", "egl")}
@@ -93,10 +93,10 @@ class Config:
     """Render and score under emulated host SIMD levels and compare
     (python -m benchmarks.cpu_invariance)."""
 
-    objects: Annotated[tuple[str, ...], names("flashlight shovel")] = ("flashlight", "shovel")
-    """Objects (the textured ones are the ones whose pixels followed the level)."""
-    seeds: int = 2
-    """Seeds per object (0 to N - 1)."""
+    # The textured objects are the ones whose pixels followed the level.
+    objects: Annotated[tuple[str, ...], shared("objects", "flashlight shovel")] = (
+        "flashlight", "shovel")
+    seeds: Annotated[str, shared("seeds", "2")] = "2"
     levels: tuple[str, ...] = ("avx", "sse4.1", "ssse3")
     """Emulated host levels: avx, sse4.1, ssse3."""
     agents: tuple[str, ...] = ("pyramid-3",)
@@ -110,22 +110,21 @@ class Config:
             raise ValueError(f"--levels: unknown level {unknown[0]!r}; use {', '.join(LEVEL_ENV)}")
         if len(self.levels) < 2:
             raise ValueError("--levels needs two levels at least to compare")
-        if not 1 <= self.seeds <= 100:
-            raise ValueError(f"--seeds must be 1 to 100, got {self.seeds}")
+        seed_range(self.seeds, most=100)
 
 
 def main(argv=None) -> int:
     args = parse(Config, argv)
-    objects, specs = list(args.objects), list(args.agents)
+    objects, specs, seeds = list(args.objects), list(args.agents), list(seed_range(args.seeds))
     status = 0
     for pinned in (True, False) if args.unpinned else (True,):
-        runs = {level: run_level(level, objects, args.seeds, specs, pinned)
+        runs = {level: run_level(level, objects, seeds, specs, pinned)
                 for level in args.levels}
         digest = hashlib.sha256(json.dumps(runs[args.levels[0]]["scenes"],
                                            sort_keys=True).encode()).hexdigest()[:16]
         lines = differences(runs)
         label = "pinned" if pinned else "unpinned (PYRAMID_GRASP_NATIVE_CPU=1)"
-        print(f"{label}: {len(objects) * args.seeds} scenes x {len(args.levels)} levels "
+        print(f"{label}: {len(objects) * len(seeds)} scenes x {len(args.levels)} levels "
               f"({', '.join(args.levels)}), images and {', '.join(specs) or 'no agent'}: "
               + ("identical" if not lines else f"{len(lines)} scene-levels differ")
               + f" (digest of {args.levels[0]}: {digest})")

@@ -54,11 +54,11 @@ from agents.threads import single_threaded_torch
 from benchmarks.compare_search import DEFAULT_AGENTS, DEFAULT_OBJECTS
 from benchmarks.plots import log_ticks
 from benchmarks.search_speed import Clock, build
-from grasp_env.cli import names, parse
+from grasp_env.cli import names, parse, seed_range, shared
 from grasp_env.env import PyramidGraspEnv
 
 WIDE_HIDDEN = (1000, 500)
-QUICK = {"objects": ("cosmetic",), "seeds": 1, "repeats": 1}
+QUICK = {"objects": ("cosmetic",), "seeds": "1", "repeats": 1}
 DEFAULT_PLOT = Path("results/evaluator_cost/evaluator_cost.png")  # never a tracked file
 
 
@@ -139,10 +139,9 @@ def evaluators(clock: Clock | None = None) -> dict[str, dict]:
 class Config:
     """Speed-up of each search against evaluator cost (python benchmarks/evaluator_cost.py)."""
 
-    objects: Annotated[tuple[str, ...] | None, names("the paper's six; --quick: cosmetic")] = None
-    """Objects to search on."""
-    seeds: Annotated[int | None, names("1", "N")] = None
-    """Scenes per object."""
+    objects: Annotated[tuple[str, ...] | None, shared(
+        "objects", "the paper's six; --quick: cosmetic")] = None
+    seeds: Annotated[str | None, shared("seeds", "1")] = None
     repeats: Annotated[int | None, names("2; --quick: 1", "N")] = None
     """Rounds over every scene; a search's time is its fastest round."""
     plot: Annotated[Path | None, names(f"{DEFAULT_PLOT}; --quick: none", "PATH")] = None
@@ -154,16 +153,16 @@ class Config:
         quick = QUICK if self.quick else {}
         self.objects = tuple(self.objects or quick.get("objects", DEFAULT_OBJECTS))
         if self.seeds is None:
-            self.seeds = quick.get("seeds", 1)
+            self.seeds = quick.get("seeds", "1")
         if self.repeats is None:
             self.repeats = quick.get("repeats", 2)
         if self.plot is None and not self.quick:
             self.plot = DEFAULT_PLOT
 
     def check(self) -> None:
-        for name in ("seeds", "repeats"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
+        seed_range(self.seeds)
+        if self.repeats < 1:
+            raise ValueError(f"--repeats must be >= 1, got {self.repeats}")
         if self.plot is not None and self.plot.suffix.lower() not in (".png", ".svg", ".pdf"):
             raise ValueError(f"--plot must end in .png, .svg or .pdf, got {self.plot}")
 
@@ -173,9 +172,10 @@ def _rotated(items, by: int) -> list:
     return list(items[by:]) + list(items[:by])
 
 
-def run(objects, seeds: int, repeats: int, agents=DEFAULT_AGENTS) -> dict:
-    """``{evaluator: {"us_per_candidate": ..., "agents": {agent: figures}}}``; see the module
-    doc for what is timed and how."""
+def run(objects, seeds: int | range, repeats: int, agents=DEFAULT_AGENTS) -> dict:
+    """``{evaluator: {"us_per_candidate": ..., "agents": {agent: figures}}}`` on ``seeds``
+    (a range, or a count from 0); see the module doc for what is timed and how."""
+    seeds = range(seeds) if isinstance(seeds, int) else seeds
     if "global" not in agents:
         raise ValueError("the speed-ups are against global search: include it in agents")
     warm_up()
@@ -187,11 +187,11 @@ def run(objects, seeds: int, repeats: int, agents=DEFAULT_AGENTS) -> dict:
         agent.load()
     # (object, seed) -> (evaluator, agent) -> [(seconds, evaluations, network seconds)]
     runs: dict = {}
-    scenes = [(o, s) for o in objects for s in range(seeds)]
+    scenes = [(o, s) for o in objects for s in seeds]
     with tqdm(total=len(scenes) * repeats, desc="scene rounds", unit="round") as bar:
         for obj in objects:
             env = PyramidGraspEnv(object=obj)
-            observations = [env.reset(seed=s)[0] for s in range(seeds)]
+            observations = [env.reset(seed=s)[0] for s in seeds]
             env.close()
             for agent in built.values():
                 with single_threaded_torch():  # warm-up (lazy allocations): not timed
@@ -295,8 +295,9 @@ def plot(results: dict, path: Path, title: str) -> None:
 
 def main(argv=None) -> dict:
     args = parse(Config, argv)
-    results = run(args.objects, args.seeds, args.repeats)
-    scenes = f"{len(args.objects)} object(s) x {args.seeds} seed(s), fastest of {args.repeats}"
+    seeds = seed_range(args.seeds)
+    results = run(args.objects, seeds, args.repeats)
+    scenes = f"{len(args.objects)} object(s) x {len(seeds)} seed(s), fastest of {args.repeats}"
     print(f"speed-up against global search, same scenes ({scenes}); 2-core CPU, torch "
           f"{torch.__version__}")
     print(table(results))

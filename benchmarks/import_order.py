@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Annotated
 
 from benchmarks.compare_search import DEFAULT_AGENTS
-from grasp_env.cli import names, parse
+from grasp_env.cli import names, parse, seed_range, shared
 
 ORDERS = {"torch first": "import torch\nimport agents\n", "agents first": "import agents\n"
                                                                           "import torch\n"}
@@ -40,20 +40,19 @@ print("RESULT " + json.dumps({{"settings": thread_settings(), "seconds": seconds
 class Config:
     """Search times, torch imported before or after agents (python -m benchmarks.import_order)."""
 
-    objects: Annotated[tuple[str, ...], names("comb scissors")] = ("comb", "scissors")
-    """Objects to search on."""
+    objects: Annotated[tuple[str, ...], shared("objects", "comb scissors")] = ("comb", "scissors")
     agents: Annotated[tuple[str, ...], names("global cascade pyramid-2 pyramid-3",
                                              "SPEC [SPEC ...]")] = DEFAULT_AGENTS
     """Agents to time."""
-    seeds: int = 2
-    """Scenes per object."""
+    seeds: Annotated[str, shared("seeds", "2")] = "2"
     repeats: int = 2
     """Rounds over every scene inside one child (a search's time is its fastest)."""
     rounds: int = 2
     """Child processes per import order, alternating."""
 
     def check(self) -> None:
-        for name in ("seeds", "repeats", "rounds"):
+        seed_range(self.seeds)
+        for name in ("repeats", "rounds"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
 
@@ -61,7 +60,8 @@ class Config:
 def run_child(imports: str, config: Config) -> dict:
     """One fresh interpreter's search times and thread settings."""
     code = CHILD.format(imports=imports, objects=list(config.objects),
-                        agents=list(config.agents), seeds=config.seeds, repeats=config.repeats)
+                        agents=list(config.agents), seeds=list(seed_range(config.seeds)),
+                        repeats=config.repeats)
     env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
                           timeout=3600)
@@ -83,7 +83,8 @@ def main(argv=None) -> dict:
             for key, seconds in child["seconds"].items():
                 times[order].setdefault(key, []).append(seconds)
     print(f"{config.rounds} child processes per order, alternating; each: "
-          f"{config.seeds} seeds x {len(config.objects)} objects, fastest of {config.repeats}")
+          f"{len(seed_range(config.seeds))} seeds x {len(config.objects)} objects, fastest of "
+          f"{config.repeats}")
     print("| agent | torch first (s) | agents first (s) | torch first / agents first |")
     print("|---|---|---|---|")
     ratios = {}

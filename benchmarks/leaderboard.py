@@ -49,7 +49,7 @@ from benchmarks.plots import speed_success_figure
 from benchmarks.results import invocation, load
 from benchmarks.stats import mcnemar_exact, median_iqr, speedup_interval, wilson_interval
 from benchmarks.tables import cell, rate, table
-from grasp_env.cli import names, parse
+from grasp_env.cli import names, parse, shared
 from grasp_env.files import check_output_dir, write_atomically
 
 REFERENCE = "global"
@@ -65,30 +65,25 @@ class Config:
                                              "SPEC [SPEC ...]")] = compare_search.DEFAULT_AGENTS
     """Agents: names, name:key=value,..., module:Class or path/to/file.py:Class (global
     search, the reference, is added if missing)."""
-    suites: Annotated[tuple[str, ...], names(" ".join(protocol.SUITES), "SUITE [SUITE ...]")] = (
+    suites: Annotated[tuple[str, ...], shared("suites", " ".join(protocol.SUITES))] = (
         tuple(protocol.SUITES))
-    """Suites of protocol v1 (benchmarks.protocol)."""
     quick: bool = False
     """A smoke-size slice of every suite (not a result to cite)."""
-    out: Annotated[str | None, names(f"{DEFAULT_OUT}; --quick: {QUICK_OUT}", "DIR")] = None
-    """Output folder; a rerun with the same one resumes."""
-    workers: int = 1
-    """Scenes run at once; they help only with a free core per worker (on a busy or 2-core
-    machine 1 is faster), and timings are fairest with 1."""
+    out: Annotated[Path | None, shared("out", f"{DEFAULT_OUT}; --quick: {QUICK_OUT}")] = None
+    # --workers: on a busy or 2-core machine 1 is faster, and timings are fairest with 1.
+    workers: Annotated[int, shared("workers", "1")] = 1
     search_timeout: Annotated[float, names(f"{compare_search.DEFAULT_SEARCH_TIMEOUT_S:g}",
                                            "SECONDS")] = compare_search.DEFAULT_SEARCH_TIMEOUT_S
     """A search that does not return within this is recorded as agent_timeout and the run
     stops (rerun to resume)."""
-    backend: Literal["local", "ray"] = "local"
-    """Where the scenes run: this machine's processes, or Ray."""
-    address: Annotated[str | None, names("a new local Ray instance", "auto|HOST:PORT")] = None
-    """With --backend ray: the cluster to join."""
+    backend: Annotated[Literal["local", "ray"], shared("backend", "local")] = "local"
+    address: Annotated[str | None, shared("address", "a new local Ray instance")] = None
     evaluator: Annotated[str | None, names("paper", "SIZE|FILE|main=X,cascade=Y")] = None
     """The grid agents' evaluator (as compare_search's)."""
 
     def __post_init__(self):
         if self.out is None:
-            self.out = QUICK_OUT if self.quick else DEFAULT_OUT
+            self.out = Path(QUICK_OUT if self.quick else DEFAULT_OUT)
         if self.agents and REFERENCE not in self.agents:  # `--agents` alone: refused in check
             self.agents = (REFERENCE, *self.agents)
 
@@ -107,7 +102,7 @@ class Config:
         return found
 
     def check(self) -> None:
-        if not self.out.strip():
+        if not str(self.out).strip():
             raise ValueError("--out must name a directory, got an empty string")
         if not self.suites:
             raise ValueError("--suites must name at least one suite")

@@ -47,7 +47,7 @@ import tyro
 from benchmarks import compare_search, runner, scene_digest
 from benchmarks.fingerprint import RUN_RULES, code_fingerprint, package_versions
 from benchmarks.results import load
-from grasp_env.cli import names, parse
+from grasp_env.cli import names, parse, shared
 from grasp_env.files import check_output_dir, write_atomically
 
 TOLERANCE = 1e-4
@@ -76,30 +76,26 @@ class Config:
 
     directory: tyro.conf.Positional[str]
     """A folder holding a results.json (e.g. docs/compare_search)."""
-    objects: Annotated[tuple[str, ...] | None, names("the file's objects")] = None
-    """Objects to rerun (single-object results)."""
+    # The slice to rerun: --objects (single-object results), --agents, --seeds.
+    objects: Annotated[tuple[str, ...] | None, shared("objects", "the file's objects")] = None
     agents: Annotated[tuple[str, ...] | None, names("the file's agents", "SPEC [SPEC ...]")] = (
         None)
     """Agents to rerun."""
-    seeds: Annotated[str | None, names("the file's seeds", "N|A..B")] = None
-    """Seeds to rerun: a count N (0 to N - 1) or a range A..B."""
-    out: Annotated[str | None, names("results/reproduce/<DIR's name>", "DIR")] = None
-    """Where the rerun writes (a rerun with the same one resumes)."""
-    workers: int = 1
-    """Scenes run at once."""
-    backend: Literal["local", "ray"] = "local"
-    """Where the scenes run."""
+    seeds: Annotated[str | None, shared("seeds", "the file's seeds")] = None
+    out: Annotated[Path | None, shared("out", "results/reproduce/<DIR's name>")] = None
+    workers: Annotated[int, shared("workers", "1")] = 1
+    backend: Annotated[Literal["local", "ray"], shared("backend", "local")] = "local"
     limit: int = 10
     """Differences printed (all are in reproduce.json)."""
 
     def __post_init__(self):
         if self.out is None:
-            self.out = str(Path("results") / "reproduce" / Path(self.directory).resolve().name)
+            self.out = (Path("results") / "reproduce" / Path(self.directory).resolve().name)
 
     def check(self) -> None:
         if not (Path(self.directory) / "results.json").is_file():
             raise ValueError(f"{self.directory} holds no results.json")
-        if not self.out.strip():
+        if not str(self.out).strip():
             raise ValueError("--out must name a directory, got an empty string")
         if Path(self.out).resolve() == Path(self.directory).resolve():
             raise ValueError("--out must not be the directory being reproduced")

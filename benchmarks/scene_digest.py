@@ -32,11 +32,12 @@ from typing import Annotated
 import numpy as np
 
 from benchmarks.fingerprint import package_versions
-from grasp_env.cli import names, parse
+from grasp_env.cli import names, parse, seed_range, shared
 from grasp_env.files import write_atomically
 
 BLOCK = 16
 FORMAT = 2  # 1: before the CPU record and --blocks
+MAX_SEEDS = 100  # seeds one command digests per object
 
 
 def _sha(*arrays) -> str:
@@ -206,13 +207,11 @@ class Config:
     """Digest every stage of a scene, or compare two machines' digests
     (python -m benchmarks.scene_digest)."""
 
-    out: Annotated[str | None, names("none", "FILE")] = None
-    """Where to write this machine's digests (JSON)."""
-    objects: Annotated[tuple[str, ...], names("paper")] = ("paper",)
-    """Objects (names, splits, gen:<seed>, mesh paths)."""
-    seeds: int = 2
-    """Seeds per object (0 to N - 1)."""
-    blocks: Annotated[int | None, names("all")] = None
+    # --out: the JSON file of this machine's digests.
+    out: Annotated[Path | None, shared("out", "none")] = None
+    objects: Annotated[tuple[str, ...], shared("objects", "paper")] = ("paper",)
+    seeds: Annotated[str, shared("seeds", "2")] = "2"
+    blocks: Annotated[int | None, names("all", "N")] = None
     """Seeds (the first ones) whose images' block sums are kept: they place a difference
     but take 30 KB a scene."""
     compare: Annotated[tuple[str, ...] | None, names("none", "A.json B.json")] = None
@@ -225,8 +224,7 @@ class Config:
             raise ValueError("give --out FILE (or --compare A.json B.json)")
         if self.out and Path(self.out).is_dir():
             raise ValueError(f"--out {self.out} is a directory; give a file name")
-        if not 1 <= self.seeds <= 100:
-            raise ValueError(f"--seeds must be 1 to 100, got {self.seeds}")
+        seed_range(self.seeds, most=MAX_SEEDS)
         if self.blocks is not None and self.blocks < 0:
             raise ValueError(f"--blocks must be 0 or more, got {self.blocks}")
 
@@ -244,7 +242,7 @@ def main(argv=None) -> int:
         return 0 if all_identical(a, b) else 1
     from grasp_env.objects.splits import resolve_objects
 
-    payload = digests(resolve_objects(list(args.objects)), range(args.seeds), args.blocks)
+    payload = digests(resolve_objects(list(args.objects)), seed_range(args.seeds), args.blocks)
     try:
         write_atomically(args.out, json.dumps(payload, separators=(",", ":")))
     except OSError as error:

@@ -52,7 +52,7 @@ from agents.search.registry import evaluator_choices
 from agents.search.scoring import EvaluatorScorer
 from agents.threads import single_threaded_torch, thread_settings
 from benchmarks.compare_search import DEFAULT_AGENTS, DEFAULT_OBJECTS
-from grasp_env.cli import names, parse
+from grasp_env.cli import names, parse, seed_range, shared
 from grasp_env.env import PyramidGraspEnv
 
 
@@ -60,13 +60,11 @@ from grasp_env.env import PyramidGraspEnv
 class Config:
     """How fast is each grasp search (python -m benchmarks.search_speed)?"""
 
-    objects: Annotated[tuple[str, ...], names("the paper's six")] = DEFAULT_OBJECTS
-    """Objects to search on."""
+    objects: Annotated[tuple[str, ...], shared("objects", "the paper's six")] = DEFAULT_OBJECTS
     agents: Annotated[tuple[str, ...], names("global cascade pyramid-2 pyramid-3",
                                              "SPEC [SPEC ...]")] = DEFAULT_AGENTS
     """Agents to time."""
-    seeds: int = 5
-    """Scenes per object."""
+    seeds: Annotated[str, shared("seeds", "5")] = "5"
     repeats: int = 3
     """Rounds over every scene; a search's time is its fastest round."""
     evaluator: Annotated[str | None, names("paper", "SIZE|FILE|main=X,cascade=Y")] = None
@@ -78,9 +76,9 @@ class Config:
     """Also time each stage of the searches (see the module doc)."""
 
     def check(self) -> None:
-        for name in ("seeds", "repeats"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
+        seed_range(self.seeds)
+        if self.repeats < 1:
+            raise ValueError(f"--repeats must be >= 1, got {self.repeats}")
         evaluator_choices(self.evaluator)
 
 
@@ -244,14 +242,16 @@ def load_evaluators(option: str | None) -> dict:
             for stage, choice in evaluator_choices(option).items()}
 
 
-def run(objects, agents, seeds: int, repeats: int = 3, evaluator: str | None = None,
+def run(objects, agents, seeds, repeats: int = 3, evaluator: str | None = None,
         clearance: bool = True, breakdown: bool = False) -> dict:
     """``{(object, agent): figures}``; see the module doc for how searches are timed.
 
     The first object's figures hold ``first_search`` and ``second_search``: the seconds of
     the first search after ``load()`` and of a second one of the same scene. With
-    ``breakdown``, every object's hold ``stages`` (median seconds per stage).
+    ``breakdown``, every object's hold ``stages`` (median seconds per stage). ``seeds``: the
+    scenes' seeds, or a count of them from 0.
     """
+    seeds = range(seeds) if isinstance(seeds, int) else seeds
     warm_up()
     network, scoring = Clock(), Clock()
     stages = Stages() if breakdown else None
@@ -263,7 +263,7 @@ def run(objects, agents, seeds: int, repeats: int = 3, evaluator: str | None = N
     with instrumented(stages) if breakdown else contextlib.nullcontext():
         for obj in objects:
             env = PyramidGraspEnv(object=obj)
-            observations = [env.reset(seed=s)[0] for s in range(seeds)]
+            observations = [env.reset(seed=s)[0] for s in seeds]
             env.close()
             for a, agent in built.items():
                 # The first search after load(), then a second of the same scene: the two
@@ -274,7 +274,7 @@ def run(objects, agents, seeds: int, repeats: int = 3, evaluator: str | None = N
                         seconds = agent.search(observations[0]).seconds
                     if obj == objects[0]:
                         first.setdefault(a, []).append(seconds)
-            runs = {(a, s): [] for a in agents for s in range(seeds)}
+            runs = {(a, s): [] for a in agents for s in seeds}
             for round_ in range(repeats):
                 turn = list(agents[round_ % len(agents):]) + list(agents[:round_ % len(agents)])
                 for s, obs in enumerate(observations):
@@ -288,8 +288,8 @@ def run(objects, agents, seeds: int, repeats: int = 3, evaluator: str | None = N
                                  stages.finish(result.seconds, network.seconds))
                         runs[a, s].append((result, network.seconds, scoring.seconds, parts))
             for a in agents:
-                best = [min(runs[a, s], key=lambda r: r[0].seconds) for s in range(seeds)]
-                every = [r[0].seconds for s in range(seeds) for r in runs[a, s]]
+                best = [min(runs[a, s], key=lambda r: r[0].seconds) for s in seeds]
+                every = [r[0].seconds for s in seeds for r in runs[a, s]]
                 rows[obj, a] = {
                     "seconds": statistics.median(r.seconds for r, *_ in best),
                     "seconds_all_runs": statistics.median(every),
@@ -312,9 +312,10 @@ def _ratio(base, value) -> float:
 
 def main(argv=None):
     args = parse(Config, argv)
-    rows = run(args.objects, args.agents, args.seeds, args.repeats, args.evaluator,
+    seeds = seed_range(args.seeds)
+    rows = run(args.objects, args.agents, seeds, args.repeats, args.evaluator,
                args.clearance, args.breakdown)
-    print(f"median of {args.seeds} seeds per object, each the fastest of {args.repeats} "
+    print(f"median of {len(seeds)} seeds per object, each the fastest of {args.repeats} "
           "interleaved runs; ratios against global search, same scenes; evaluators "
           f"{evaluator_choices(args.evaluator)}; finger-clearance check "
           f"{'on' if args.clearance else 'off (the paper search)'}")

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import cv2
 import numpy as np
 
-from grasp_env.cli import parse
+from grasp_env.cli import parse, shared
 from grasp_env.clutter_env import PyramidGraspClutterEnv
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.files import write_atomically
@@ -31,8 +32,7 @@ class Config:
     """The single-object frame's object."""
     seed: int = 0
     """Both frames' seed."""
-    out: Path = Path("docs")
-    """Where the pictures go."""
+    out: Annotated[Path, shared("out", "docs")] = Path("docs")  # the pictures' folder
 
 
 def side_by_side(obs: dict) -> np.ndarray:

@@ -20,12 +20,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import cv2
 import numpy as np
 from tqdm import tqdm
 
-from grasp_env.cli import parse
+from grasp_env.cli import parse, shared
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.files import write_atomically
 from grasp_env.objects import PAPER_OBJECTS, resolve_objects
@@ -48,13 +49,11 @@ LABEL = 18  # px under each pair for the name
 class Config:
     """Draw docs/gallery.png (python tools/gallery.py)."""
 
-    out: Path = Path("docs/gallery.png")
-    """Where the image goes."""
+    out: Annotated[Path, shared("out", "docs/gallery.png")] = Path("docs/gallery.png")
     seed: int = 0
     """The first object's episode seed (the k-th object's is ``seed + k``)."""
-    objects: tuple[str, ...] = ()
-    """The objects shown (names, splits, gen: specs); default: the paper's six and six
-    YCB scans."""
+    objects: Annotated[tuple[str, ...], shared(
+        "objects", "the paper's six and six YCB scans")] = ()
     per_row: int = 6
     """Objects in a row."""
 

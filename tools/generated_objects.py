@@ -17,11 +17,12 @@ from __future__ import annotations
 import time
 from collections import defaultdict
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 from tqdm import tqdm
 
-from grasp_env.cli import parse
+from grasp_env.cli import parse, shared
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.objects import catalogue, resolve_objects
 from grasp_env.objects.generated import RANGES, family_of, range_of, seed_of
@@ -31,8 +32,8 @@ from grasp_env.objects.generated import RANGES, family_of, range_of, seed_of
 class Config:
     """Load time and reference-grasp lift rate of generated objects."""
 
-    objects: str = "gen:0..40"
-    """Generated objects, gen:<seed> or gen:<a>..<b> (gen-train: for the train range)."""
+    # --objects: generated ones only, gen:<seed> or gen:<a>..<b> (gen-train: the train range).
+    objects: Annotated[tuple[str, ...], shared("objects", "gen:0..40")] = ("gen:0..40",)
     families: tuple[str, ...] = ()
     """Only the objects of these families (default: every object)."""
     per_family: int = 0
@@ -44,7 +45,7 @@ class Config:
         names = resolve_objects(self.objects)
         if any(seed_of(name) is None for name in names):
             raise ValueError(f"--objects must name generated objects (gen:..., "
-                             f"gen-train:...), got {self.objects!r}")
+                             f"gen-train:...), got {' '.join(self.objects)!r}")
         known = {family for seeds in RANGES for family in seeds.families}
         unknown = sorted(set(self.families) - known)
         if unknown:
@@ -81,7 +82,7 @@ def main(argv=None) -> dict:
         taken[family] += 1
         names.append(name)
     if not names:
-        raise SystemExit(f"--objects {args.objects} holds no object of --families "
+        raise SystemExit(f"--objects {' '.join(args.objects)} holds no object of --families "
                          f"{' '.join(args.families)}")
     for name in tqdm(names, desc="generated objects"):
         catalogue._load_catalogue.cache_clear()  # time the build itself

@@ -56,7 +56,7 @@ from agents.perception.channels import channel_map
 from agents.perception.patches import patch_features
 from agents.perception.spec import FEATURE_DIM
 from grasp_env._gl import check_renderer
-from grasp_env.cli import names, parse
+from grasp_env.cli import parse, shared
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.execution import sleep_at_rest
 from grasp_env.files import check_output_dir, exclusive_lock
@@ -110,12 +110,9 @@ class DatasetConfig:
     """Number of scenes (one object each, objects taken in turn)."""
     trials_per_scene: int
     """Rectangles executed per scene."""
-    out: Path = Path("data/grasps")
-    """Dataset directory; a rerun with the same options resumes."""
-    objects: Annotated[tuple[str, ...], names("train", "SPEC [SPEC ...]")] = ("train",)
-    """Objects: split names (train, test, paper, ycb, catalogue), gen:SEED, gen:A..B,
-    catalogue names or mesh paths (grasp_env.objects.splits.resolve_objects). Single scenes
-    take them in turn; clutter scenes draw theirs from them."""
+    out: Annotated[Path, shared("out", "data/grasps")] = Path("data/grasps")
+    # Single scenes take --objects in turn; clutter scenes draw theirs from them.
+    objects: Annotated[tuple[str, ...], shared("objects", "train")] = ("train",)
     allow_test_objects: bool = False
     """Let test-split and test-range generated (gen:*) objects in: a training set must never
     hold them (meta.json records the choice). Generated training objects (gen-train:*) need
@@ -132,12 +129,9 @@ class DatasetConfig:
     """Base seed: scene i uses seed + i for the env and the candidate sampler."""
     scenes_per_shard: int = 4
     """Scenes written together in one shard (the unit of resume)."""
-    workers: int = 1
-    """Shards labelled at once: local worker processes, or Ray tasks (a cluster's CPUs)."""
-    backend: Literal["local", "ray"] = "local"
-    """Where the tasks run: this machine's processes, or Ray (pip install ".[ray]")."""
-    address: Annotated[str | None, names("a new local Ray instance", "auto|HOST:PORT")] = None
-    """With --backend ray: the cluster to join (auto: the one this machine is part of)."""
+    workers: Annotated[int, shared("workers", "1")] = 1  # shards labelled at once
+    backend: Annotated[Literal["local", "ray"], shared("backend", "local")] = "local"
+    address: Annotated[str | None, shared("address", "a new local Ray instance")] = None
     depth_noise: str = "kinect"
     """The env's depth model (see grasp_env.sensors)."""
     cornell: bool = True

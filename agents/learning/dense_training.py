@@ -31,7 +31,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import cv2
 import numpy as np
@@ -53,6 +53,7 @@ from agents.evaluators.dense import (
 from agents.learning.calibration import calibrate_threshold
 from agents.learning.sae_training import roc_auc
 from agents.learning.shards import iter_scenes, read_meta
+from grasp_env.cli import shared
 from grasp_env.files import write_atomically
 
 SHIFT = 8
@@ -291,8 +292,7 @@ class DenseTrainConfig:
 
     data: tuple[Path, ...]
     """Dataset directories (shards with frames) to train on; their scenes are split."""
-    out: Path
-    """Weight file to write (.pt)."""
+    out: Annotated[Path, shared("out", None)]  # the weight file to write (.pt)
     test_data: tuple[Path, ...] = ()
     """Dataset directories of held-out objects (test split, gen: objects): reported only."""
     colour: bool = False

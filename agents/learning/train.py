@@ -58,7 +58,7 @@ from agents.learning.sae_training import (
 )
 from agents.learning.shards import load_dataset
 from agents.perception.spec import FEATURE_DIM
-from grasp_env.cli import names, parse
+from grasp_env.cli import names, parse, shared
 
 GOAL_AUC = 0.95  # held-out scenes (the paper-size evaluator issue's goals)
 GOAL_ACCURACY = 0.85
@@ -415,8 +415,7 @@ class TrainConfig:
 
     data: Path
     """Dataset directory (shards; with --model cnn, their frames too)."""
-    out: Path
-    """Evaluator file to write (.pt)."""
+    out: Annotated[Path, shared("out", None)]  # the evaluator file to write (.pt)
     size: str = DEFAULT_SIZE
     """Named evaluator size: paper (Lenz et al.'s) or small."""
     stage: str = "main"

@@ -18,7 +18,8 @@ def test_a_differing_level_is_named_by_scene_and_stage():
 @pytest.mark.parametrize("argv, message", [
     (["--levels", "avx", "avx512"], "unknown level 'avx512'"),
     (["--levels", "avx"], "two levels at least"),
-    (["--seeds", "0"], "--seeds must be 1 to 100"),
+    (["--seeds", "0"], "--seeds 0 names no seed"),
+    (["--seeds", "0..101"], "at most 100"),
 ])
 def test_bad_arguments_are_refused(argv, message, capsys):
     with pytest.raises(SystemExit):
