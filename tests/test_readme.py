@@ -21,6 +21,18 @@ def blocks(text: str, language: str) -> list[str]:
     return re.findall(rf"```{language}\n(.*?)```", text, re.DOTALL)
 
 
+def command_argv(line: str) -> list[str] | None:
+    """A README command line as this interpreter runs it (``.venv/bin/python`` is
+    ``sys.executable``, ``.venv/bin/pyramid-grasp`` the console script beside it), or None
+    for a line that is neither (``./setup.sh``, a comment)."""
+    argv = line.split("#")[0].split()
+    if argv and argv[0].endswith("python"):
+        return [sys.executable, *argv[1:]]
+    if argv and argv[0].endswith("pyramid-grasp"):
+        return [str(Path(sys.executable).parent / "pyramid-grasp"), *argv[1:]]
+    return None
+
+
 def run_python(code: str, cwd: Path, timeout: int = 600) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True,
                           text=True, timeout=timeout, env={"MUJOCO_GL": "egl",
@@ -59,9 +71,9 @@ def test_the_plugin_command_runs_verbatim_from_a_users_directory(tmp_path):
     (tmp_path / "my_agent.py").write_text(agent)
     command = next(line for b in blocks(README, "bash") for line in b.splitlines()
                    if "my_agent:MyAgent" in line)
-    argv = command.split("#")[0].split()
-    assert argv[0].endswith("python")
-    done = subprocess.run([sys.executable, *argv[1:]], cwd=tmp_path, capture_output=True,
+    argv = command_argv(command)
+    assert argv is not None, command
+    done = subprocess.run(argv, cwd=tmp_path, capture_output=True,
                           text=True, timeout=900,
                           env={"MUJOCO_GL": "egl", "PATH": "/usr/bin:/bin"})
     assert done.returncode == 0, done.stderr[-3000:]
@@ -73,11 +85,11 @@ def test_the_plugin_command_runs_verbatim_from_a_users_directory(tmp_path):
 def test_every_python_command_of_the_readme_exists():
     for block in blocks(README, "bash"):
         for line in block.splitlines():
-            argv = line.split("#")[0].split()
-            if not argv or not argv[0].endswith("python") or "pytest" in argv:
+            argv = command_argv(line)
+            if argv is None or "pytest" in argv:
                 continue
-            target = argv[1:3] if argv[1] == "-m" else argv[1:2]
-            done = subprocess.run([sys.executable, *target, "--help"], cwd=ROOT,
+            target = argv[:3] if argv[1] == "-m" else argv[:2]
+            done = subprocess.run([*target, "--help"], cwd=ROOT,
                                   capture_output=True, text=True, timeout=300,
                                   env={"MUJOCO_GL": "egl", "PATH": "/usr/bin:/bin"})
             assert done.returncode == 0 and "usage:" in done.stdout, (line, done.stderr[-500:])
