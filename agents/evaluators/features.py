@@ -23,6 +23,7 @@ from agents.perception.channels import channel_map
 from agents.perception.patches import patch_features
 from agents.perception.sampling import group_order
 from agents.perception.spec import FEATURE_DIM, NORMAL_CHANNEL, PATCH_SIZE
+from agents.stages import timed
 from agents.threads import score_rows
 
 DEFAULT_CHUNK_SIZE = 4096
@@ -137,7 +138,8 @@ def score_patch_rectangles(evaluator, channels: np.ndarray, rectangles: np.ndarr
         out = buffer[: len(part)]
         patch_features(channels, rectangles[part], out=out, fast=True, origin=origin)
         # On threads that never spin: the same speed whoever imported torch first.
-        scores[part] = checked_scores(score_rows(evaluator, out), len(part), evaluator)
+        scores[part] = checked_scores(timed("network", score_rows, evaluator, out), len(part),
+                                      evaluator)
         blind = ~out[:, _NORMAL_Z].any(axis=1)
         scores[part[blind]] = NO_DEPTH_SCORE
     return scores
