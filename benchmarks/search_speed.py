@@ -209,7 +209,7 @@ def run(objects, agents, seeds, repeats: int = 3, evaluator: str | None = None,
         runs = {(a, s): [] for a in agents for s in seeds}
         for round_ in range(repeats):
             turn = list(agents[round_ % len(agents):]) + list(agents[:round_ % len(agents)])
-            for s, obs in enumerate(observations):
+            for s, obs in zip(seeds, observations):
                 for a in turn:
                     network.seconds = scoring.seconds = 0.0
                     times.reset()

@@ -8,7 +8,7 @@ from benchmarks import search_speed
 @pytest.mark.slow
 def test_small_run_prints_rows_ratios_and_goals(capsys):
     rows = search_speed.main(["--objects", "cosmetic", "--agents", "global", "pyramid-3",
-                              "--seeds", "1", "--repeats", "2"])
+                              "--seeds", "3..4", "--repeats", "2"])  # one seed, seed 3
     out = capsys.readouterr().out
     assert set(rows) == {("cosmetic", "global"), ("cosmetic", "pyramid-3")}
     pyramid, base = rows["cosmetic", "pyramid-3"], rows["cosmetic", "global"]
@@ -61,12 +61,14 @@ def test_breakdown_stages_add_up_to_the_search(capsys):
         assert row["first_search"] > 0 and row["second_search"] > 0
 
 
-def test_bad_counts_are_refused(capsys):
-    for flag in ("--seeds", "--repeats"):
-        with pytest.raises(SystemExit) as stop:
-            search_speed.main([flag, "0"])
-        assert stop.value.code == 2
-        assert f"{flag} must be >= 1" in capsys.readouterr().err
+@pytest.mark.parametrize("argv, message", [
+    (["--seeds", "0"], "--seeds 0 names no seed"), (["--seeds", "2..x"], "a count N or a range"),
+    (["--repeats", "0"], "--repeats must be >= 1")])
+def test_bad_counts_are_refused(argv, message, capsys):
+    with pytest.raises(SystemExit) as stop:
+        search_speed.main(argv)
+    assert stop.value.code == 2
+    assert message in capsys.readouterr().err
 
 
 def test_a_malformed_evaluator_is_refused(capsys):
