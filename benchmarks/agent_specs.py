@@ -6,31 +6,9 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
+from agents.search.specs import parse_agent_spec
 
-def parse_agent_spec(spec: str) -> tuple[str, dict]:
-    """Split ``"pyramid:layers=2,window=2"`` into ``("pyramid", {...})``.
-
-    Trailing ``:``-separated parts that contain ``=`` are keyword arguments; the rest is
-    the agent name, which may itself be a ``module:Class`` import string.
-    """
-    parts = spec.split(":")
-    kwargs: dict = {}
-    while len(parts) > 1 and "=" in parts[-1]:
-        for item in parts.pop().split(","):
-            key, _, value = item.partition("=")
-            if not key or not value:
-                raise ValueError(f"agent {spec!r}: bad argument {item!r} (want key=value)")
-            kwargs[key] = _literal(value)
-    return ":".join(parts), kwargs
-
-
-def _literal(text: str):
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text.lower(), text)
+__all__ = ["build_agents", "check_distinct", "evaluator_record", "parse_agent_spec"]
 
 
 def check_distinct(specs) -> None:

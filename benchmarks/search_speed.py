@@ -39,7 +39,8 @@ from typing import Annotated
 
 import numpy as np
 
-from agents.evaluators import load_evaluator
+from agents.evaluators import load
+from agents.evaluators.features import score_observation_patches
 from agents.perception.patches import warm_up
 from agents.search import CascadeSearch, make
 from agents.search import clearance as clearance_module
@@ -49,7 +50,6 @@ from agents.search import pyramid_image as image_module
 from agents.search import space as space_module
 from agents.search.grid_agent import GridSearchAgent
 from agents.search.registry import evaluator_choices
-from agents.search.scoring import EvaluatorScorer
 from agents.threads import single_threaded_torch, thread_settings
 from benchmarks.compare_search import DEFAULT_AGENTS, DEFAULT_OBJECTS
 from grasp_env.cli import names, parse
@@ -112,13 +112,30 @@ class Clock:
 
 
 class TimedEvaluator:
-    """An evaluator whose ``score`` calls are timed on ``clock``."""
+    """An evaluator whose ``score_rectangles`` calls are timed on ``scoring`` (with
+    ``stages``, as the features stage too) and, for a network on the patch features, whose
+    network's ``score`` calls are timed on ``network`` (the patch features cut through
+    this wrapper: :func:`~agents.evaluators.features.score_observation_patches`)."""
 
-    def __init__(self, evaluator, clock: Clock):
-        self.evaluator, self.clock = evaluator, clock
+    def __init__(self, evaluator, network: Clock, scoring: Clock, stages: "Stages | None" = None):
+        self.evaluator, self.network, self.scoring, self.stages = (evaluator, network, scoring,
+                                                                   stages)
+        self._patches = callable(getattr(evaluator, "score", None)) and \
+            hasattr(evaluator, "input_dim")
 
     def score(self, features):
-        return self.clock.timed(self.evaluator.score, features)
+        return self.network.timed(self.evaluator.score, features)
+
+    def score_rectangles(self, observation, rectangles):
+        if self.stages is None:
+            return self.scoring.timed(self._score_rectangles, observation, rectangles)
+        return self.stages.timed("features", self.scoring.timed, self._score_rectangles,
+                                 observation, rectangles)
+
+    def _score_rectangles(self, observation, rectangles):
+        if self._patches:
+            return score_observation_patches(self, observation, rectangles)
+        return self.evaluator.score_rectangles(observation, rectangles)
 
     def __getattr__(self, name):
         return getattr(self.evaluator, name)
@@ -204,21 +221,8 @@ def instrumented(stages: Stages):
             setattr(owner, name, function)
 
 
-class TimedScorer:
-    """A scorer (patch features + evaluator) whose calls are timed on ``clock`` (and, with
-    ``stages``, as the features stage)."""
-
-    def __init__(self, scorer, clock: Clock, stages: Stages | None = None):
-        self.scorer, self.clock, self.stages = scorer, clock, stages
-
-    def __call__(self, layer, rectangles):
-        if self.stages is None:
-            return self.clock.timed(self.scorer, layer, rectangles)
-        return self.stages.timed("features", self.clock.timed, self.scorer, layer, rectangles)
-
-
 def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = None,
-          clearance: bool = True, stages: Stages | None = None):
+          clearance: bool = True, stages: "Stages | None" = None):
     """Agent ``spec``; the grid agents score with ``evaluators`` (``{stage: Evaluator}``,
     default: the default size's), timed on the two clocks (and ``stages``), with or without
     their clearance check (other agents, plug-ins included, run as they are: their shares
@@ -228,19 +232,18 @@ def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = N
         return agent
     evaluators = evaluators or load_evaluators(None)
 
-    def scorer(stage: str):
-        evaluator = TimedEvaluator(evaluators[stage], network)
-        return TimedScorer(EvaluatorScorer(evaluator), scoring, stages)
+    def timed(stage: str):
+        return TimedEvaluator(evaluators[stage], network, scoring, stages)
 
-    kwargs = {"scorer": scorer("main"), "clearance": clearance}
+    kwargs = {"evaluator": timed("main"), "clearance": clearance}
     if isinstance(agent, CascadeSearch):
-        kwargs["coarse_scorer"] = scorer("cascade")
+        kwargs["coarse_evaluator"] = timed("cascade")
     return make(spec, **kwargs)
 
 
 def load_evaluators(option: str | None) -> dict:
     """``{stage: Evaluator}`` of an ``--evaluator`` option (sizes or weight files)."""
-    return {stage: load_evaluator(choice, stage)
+    return {stage: load(choice, stage)
             for stage, choice in evaluator_choices(option).items()}
 
 

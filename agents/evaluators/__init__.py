@@ -1,25 +1,23 @@
 """Grasp evaluators: an observation and candidate rectangles in, scores out (higher is more
 graspable).
 
-An evaluator (:class:`Evaluator`) answers ``score_rectangles(observation, rectangles (N, 5))
--> (N,) float32``, taking from the observation (``rgb``, ``depth``, ``intrinsics``, as the env
-gives them) whatever it needs. The search agents call nothing else, so a new kind of
-evaluator is one class, passed as ``make(name, evaluator=...)``; a search hands it each
-layer of its pyramid as an observation of that layer's pixels (rectangles in those pixels).
+An evaluator (:class:`Evaluator`) answers one question, ``score_rectangles(observation,
+rectangles (N, 5)) -> (N,) float32``, taking from the observation (``rgb``, ``depth``,
+``intrinsics``, as the env gives them) whatever it needs. The search agents call nothing
+else, so a new kind of evaluator is one class, passed as ``make(name, evaluator=...)``; a
+search hands it each layer of its pyramid as an observation of that layer's pixels
+(rectangles in those pixels, see :mod:`agents.search.scoring`).
 
-A *feature evaluator* (``input_dim`` = :data:`agents.perception.spec.FEATURE_DIM` and
-``score(features (N, 4032)) -> (N,)``: a network on the built-in 7 x 24 x 24 patches) is an
-evaluator too: the searches cut the patches from their own channel map and call ``score``
-(from a few threads at once on disjoint rows, :func:`agents.threads.score_rows`; a torch
-module in inference mode is safe so), and :class:`~agents.evaluators.features.
-PatchFeatureEvaluator` gives it ``score_rectangles`` for a user's own calls.
+A network on the built-in 7 x 24 x 24 patches (``input_dim`` and ``score(features)``) is
+made an evaluator by the patch-feature adapter (:class:`PatchFeatureEvaluator`,
+:mod:`agents.evaluators.features`); the SAE's ``score_rectangles`` is that adapter.
 
 * :mod:`~agents.evaluators.sae`: the paper's stacked sparse auto-encoder, its named sizes
-  (``"paper"``, the default, and ``"small"``), its weight file format and the shipped
-  weights (:func:`load_default`; :func:`load_evaluator` takes a size or a file).
-* :mod:`~agents.evaluators.cnn`: a GQ-CNN-like network on grasp-aligned crops
-  (``"cnn"``).
-* :func:`load`: any of them by name or weight file.
+  (``"paper"``, the default, and ``"small"``) and its weight file format.
+* :mod:`~agents.evaluators.cnn`: a GQ-CNN-like network on grasp-aligned crops (``"cnn"``).
+* :mod:`~agents.evaluators.dense`: the dense agent's fully convolutional network
+  (``"dense"``; per-pixel maps of a frame, not an evaluator of rectangles).
+* :func:`load`: any of them by name or weight file (the file says which it holds).
 """
 
 from __future__ import annotations
@@ -32,10 +30,9 @@ import numpy as np
 
 from agents.evaluators.features import PatchFeatureEvaluator, checked_scores
 
-# The SAE's names load torch: they are imported on first use (``import agents`` stays light).
-_SAE_NAMES = ("DEFAULT_SIZE", "EVALUATOR_SIZES", "STAGES", "EvaluatorFileError",
-              "GraspEvaluator", "StackedSparseAutoencoder", "default_weights_path",
-              "load_default", "load_evaluator")
+# The networks load torch: they are imported on first use (``import agents`` stays light).
+_SAE_NAMES = ("DEFAULT_SIZE", "EVALUATOR_SIZES", "STAGES", "GraspEvaluator",
+              "StackedSparseAutoencoder", "default_weights_path", "load_default")
 
 __all__ = [
     "DEFAULT_SIZE",
@@ -44,7 +41,6 @@ __all__ = [
     "STAGES",
     "Evaluator",
     "EvaluatorFileError",
-    "FeatureEvaluator",
     "GraspEvaluator",
     "PatchFeatureEvaluator",
     "StackedSparseAutoencoder",
@@ -52,15 +48,14 @@ __all__ = [
     "default_weights_path",
     "load",
     "load_default",
-    "load_evaluator",
+    "shipped_path",
 ]
 
 
 class Evaluator(abc.ABC):
     """What a search asks of a grasp evaluator (a structural check: no need to subclass).
 
-    ``isinstance(x, Evaluator)`` holds for any object with ``score_rectangles``, and for a
-    feature evaluator (``input_dim`` and ``score``), which the searches score on patches.
+    ``isinstance(x, Evaluator)`` holds for any object with ``score_rectangles``.
     """
 
     @abc.abstractmethod
@@ -70,32 +65,9 @@ class Evaluator(abc.ABC):
 
     @classmethod
     def __subclasshook__(cls, other):
-        if cls is Evaluator:
-            if _has(other, "score_rectangles") or (_has(other, "score")
-                                                   and _has(other, "input_dim")):
-                return True
-        return NotImplemented
-
-
-class FeatureEvaluator(abc.ABC):
-    """A network on the built-in patch features: ``input_dim`` and ``score(features)``."""
-
-    input_dim: int
-
-    @abc.abstractmethod
-    def score(self, features: np.ndarray) -> np.ndarray:
-        """Scores of ``(N, input_dim)`` float features, shape ``(N,)`` float32."""
-
-    @classmethod
-    def __subclasshook__(cls, other):
-        if cls is FeatureEvaluator and _has(other, "score") and _has(other, "input_dim"):
+        if cls is Evaluator and any("score_rectangles" in vars(base) for base in other.__mro__):
             return True
         return NotImplemented
-
-
-def _has(cls, name: str) -> bool:
-    return any(name in vars(base) or name in getattr(base, "__annotations__", {})
-               for base in cls.__mro__)
 
 
 def __getattr__(name: str):
@@ -103,41 +75,71 @@ def __getattr__(name: str):
         from agents.evaluators import sae
 
         return getattr(sae, name)
+    if name == "EvaluatorFileError":
+        from agents.evaluators.weight_files import EvaluatorFileError
+
+        return EvaluatorFileError
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 SHIPPED_SAE_SIZES = ("paper", "small")
 """The SAE sizes (:data:`agents.evaluators.sae.EVALUATOR_SIZES`, checked against it in the
 tests: this module names them without loading torch)."""
-NAMES = (*SHIPPED_SAE_SIZES, "cnn")
-"""The shipped evaluators :func:`load` names: the SAE sizes and the CNN."""
+NAMES = (*SHIPPED_SAE_SIZES, "cnn", "dense")
+"""The shipped networks :func:`load` names: the SAE sizes, the CNN and the dense network."""
+STAGE_NAMES = ("main", "cascade")
+"""An SAE size's two networks (:data:`agents.evaluators.sae.STAGES`)."""
+
+
+def shipped_path(name: str, stage: str = "main") -> Path:
+    """The weight file of the shipped network ``name`` (:data:`NAMES`; ``stage`` picks an
+    SAE size's network, the others have one).
+
+    Raises:
+        ValueError: An unknown name or stage.
+    """
+    if stage not in STAGE_NAMES:
+        raise ValueError(f"stage must be one of {list(STAGE_NAMES)}, got {stage!r}")
+    if name == "cnn":
+        from agents.evaluators.cnn import default_cnn_path
+
+        return default_cnn_path()
+    if name == "dense":
+        from agents.evaluators.dense import default_weights_path as dense_path
+
+        return dense_path()
+    from agents.evaluators.sae import default_weights_path
+
+    return default_weights_path(stage, name)  # raises on an unknown size
 
 
 def load(spec: str | os.PathLike = "paper", stage: str = "main"):
-    """The evaluator ``spec`` names: ``"paper"`` or ``"small"`` (that SAE size's ``stage``
-    network), ``"cnn"`` (the shipped grasp-aligned CNN; it has one stage) or the path of a
-    weight file of either kind (told apart by the format it records).
+    """The network ``spec`` names: ``"paper"`` or ``"small"`` (that SAE size's ``stage``
+    network), ``"cnn"`` (the shipped grasp-aligned CNN), ``"dense"`` (the dense agent's
+    network, a :class:`~agents.evaluators.dense.DenseGraspModel`) or the path of a weight
+    file of any of these kinds (the file's ``format`` says which). All but the dense network
+    are :class:`Evaluator` s; the CNN and the dense network have one stage.
 
     Raises:
         ValueError: ``spec`` is none of these, or an unknown stage.
         EvaluatorFileError: A weight file that is missing or does not load (naming it).
     """
-    from agents.evaluators.sae import (
-        EVALUATOR_SIZES,
-        STAGES,
-        EvaluatorFileError,
-        GraspEvaluator,
-        load_default,
-    )
+    from agents.evaluators.weight_files import EvaluatorFileError, file_kind
 
-    if stage not in STAGES:
-        raise ValueError(f"stage must be one of {list(STAGES)}, got {stage!r}")
-    if isinstance(spec, str) and spec in EVALUATOR_SIZES:
+    if stage not in STAGE_NAMES:
+        raise ValueError(f"stage must be one of {list(STAGE_NAMES)}, got {stage!r}")
+    if isinstance(spec, str) and spec in SHIPPED_SAE_SIZES:
+        from agents.evaluators.sae import load_default
+
         return load_default(stage, spec)
     if isinstance(spec, str) and spec == "cnn":
         from agents.evaluators.cnn import load_default_cnn
 
         return load_default_cnn()
+    if isinstance(spec, str) and spec == "dense":
+        from agents.evaluators.dense import load_dense
+
+        return load_dense()
     if not isinstance(spec, str | os.PathLike) or not str(spec):
         raise ValueError(f"evaluator must be one of {list(NAMES)} or a weight file path, "
                          f"got {spec!r}")
@@ -145,8 +147,15 @@ def load(spec: str | os.PathLike = "paper", stage: str = "main"):
     if not path.exists():
         raise EvaluatorFileError(f"{spec}: neither a shipped evaluator ({', '.join(NAMES)}) "
                                  "nor an existing weight file")
-    from agents.evaluators.cnn import is_cnn_file, load_cnn
+    kind = file_kind(path)
+    if kind == "cnn":
+        from agents.evaluators.cnn import load_cnn
 
-    if is_cnn_file(path):
         return load_cnn(path)
+    if kind == "dense":
+        from agents.evaluators.dense import DenseGraspModel
+
+        return DenseGraspModel.load(path)
+    from agents.evaluators.sae import GraspEvaluator
+
     return GraspEvaluator.load(path)

@@ -27,15 +27,19 @@ import torch
 from torch import nn
 
 from agents.evaluators.features import checked_scores
-from agents.evaluators.sae import EvaluatorFileError
-from agents.evaluators.weight_files import check_header, read_torch_file
+from agents.evaluators.weight_files import (
+    CNN_FORMAT,
+    EvaluatorFileError,
+    check_header,
+    read_torch_file,
+)
 from agents.perception import crops as crop_spec
 from agents.perception.crops import SCALARS, grasp_crops
 from agents.threads import score_rows, single_threaded_torch
 from grasp_env.files import write_atomically
 from grasp_env.paths import asset_path
 
-FORMAT = "pyramid-grasp/cnn-evaluator"
+FORMAT = CNN_FORMAT
 FORMAT_VERSION = 1
 _REQUIRED_KEYS = ("format", "format_version", "config", "state_dict", "summary")
 SCALAR_SCALE_M = 0.1

@@ -40,11 +40,16 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.evaluators.weight_files import check_header, read_torch_file
+from agents.evaluators.weight_files import (
+    DENSE_FORMAT,
+    EvaluatorFileError,
+    check_header,
+    read_torch_file,
+)
 from grasp_env.files import write_atomically
 from grasp_env.paths import asset_path
 
-FORMAT = "pyramid-grasp/dense-grasp-net"
+FORMAT = DENSE_FORMAT
 FORMAT_VERSION = 1
 INPUT_SIZE = 160
 """Side of the network's input (pixels) when the search area fits in it."""
@@ -66,7 +71,7 @@ angle step); bin ``k`` is centred on :func:`bin_angles`'s ``k``-th angle."""
 _REQUIRED_KEYS = ("format", "format_version", "config", "state_dict", "threshold", "summary")
 
 
-class DenseFileError(ValueError):
+class DenseFileError(EvaluatorFileError):
     """A dense-network weight file is missing, unreadable or not what it should be."""
 
 

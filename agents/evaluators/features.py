@@ -1,12 +1,14 @@
-"""Scoring rectangles with an evaluator of the 7 x 24 x 24 patch features, and the check
-every evaluator's answer passes.
+"""The patch-feature adapter: ``score_rectangles`` for a network on the 7 x 24 x 24 patch
+features, and the check every evaluator's answer passes.
 
-A *feature evaluator* (the SAE, a user's network on the same patches) has ``input_dim``
-(:data:`~agents.perception.spec.FEATURE_DIM`) and ``score(features (N, input_dim)) -> (N,)``.
-:func:`score_patch_rectangles` cuts the patches of a batch of rectangles from a channel map
-and scores them chunk by chunk on a few threads (:func:`agents.threads.score_rows`): the one
-path the searches and :meth:`PatchFeatureEvaluator.score_rectangles` share, so a user's call
-scores exactly as a search does on the same channel map.
+A network on the patches (the SAE, a user's own) has ``input_dim``
+(:data:`~agents.perception.spec.FEATURE_DIM`) and ``score(features (N, input_dim)) -> (N,)``;
+it is no evaluator by itself. :func:`score_observation_patches` makes it one: it cuts the
+patches of the rectangles from the observation's channel map (the map of the search's window
+when the observation carries one, computed once a window) and scores them chunk by chunk on
+a few threads (:func:`agents.threads.score_rows`). The SAE's ``score_rectangles`` and
+:class:`PatchFeatureEvaluator` (a user's network) are this one path, so a user's call scores
+exactly as a search does on the same channel map.
 """
 
 from __future__ import annotations
@@ -68,12 +70,6 @@ def checked_scores(scores, count: int, evaluator, dtype=np.float32) -> np.ndarra
     return values
 
 
-def is_feature_evaluator(evaluator) -> bool:
-    """Whether ``evaluator`` scores patch features (``score`` and ``input_dim``)."""
-    return callable(getattr(evaluator, "score", None)) and \
-        getattr(evaluator, "input_dim", None) is not None
-
-
 def check_feature_evaluator(evaluator) -> None:
     """ValueError unless ``evaluator`` scores features of :data:`FEATURE_DIM` values."""
     if not callable(getattr(evaluator, "score", None)):
@@ -110,8 +106,42 @@ def score_patch_rectangles(evaluator, channels: np.ndarray, rectangles: np.ndarr
     return scores
 
 
+def score_observation_patches(network, observation, rectangles,
+                              chunk_size: int = DEFAULT_CHUNK_SIZE) -> np.ndarray:
+    """``(N,)`` float32 scores by ``network`` (``score(features)``) of the patch features of
+    ``(N, 5)`` rectangles in ``observation``'s pixels.
+
+    A search's observation carries ``"layer"`` (the :class:`~agents.search.pyramid_image.
+    ImageLayer` of its pixels) and ``"window"`` (the layer the search cut from it): the
+    patches are then cut from the window's channel map (computed once a window and kept), the
+    rectangles moved into its pixels; any other observation dict gets the channel map of its
+    whole frame.
+    """
+    window, layer = _search_views(observation)
+    rectangles = np.asarray(rectangles, dtype=np.float32).reshape(-1, 5)
+    if window is None:
+        return score_patch_rectangles(network, observation_channels(observation), rectangles,
+                                      chunk_size=chunk_size)
+    if window is not layer:
+        rectangles = window.from_image(layer.to_image(rectangles)).astype(np.float32)
+    return score_patch_rectangles(network, window.channels, rectangles, origin=window.anchor,
+                                  chunk_size=chunk_size)
+
+
+def _search_views(observation):
+    """``(window, layer)`` of a search's observation, ``(None, None)`` for a plain one."""
+    if not isinstance(observation, dict):
+        return None, None
+    window, layer = observation.get("window"), observation.get("layer")
+    if window is None or layer is None:
+        return None, None
+    return window, layer
+
+
 class PatchFeatureEvaluator:
-    """:meth:`score_rectangles` for a feature evaluator (a user's network on the patches).
+    """An :class:`~agents.evaluators.Evaluator` of a network on the patch features (a
+    user's network; the SAE is one already): ``score_rectangles`` by
+    :func:`score_observation_patches`.
 
     Args:
         evaluator: ``input_dim`` = :data:`FEATURE_DIM` and ``score(features) -> (N,)``.
@@ -129,12 +159,20 @@ class PatchFeatureEvaluator:
     def name(self) -> str:
         return describe(self.evaluator)
 
+    @property
+    def threshold(self) -> float | None:
+        """The network's calibrated "nothing graspable" score, None if it has none."""
+        value = getattr(self.evaluator, "threshold", None)
+        return None if value is None else float(value)
+
+    def __repr__(self) -> str:
+        return f"PatchFeatureEvaluator({self.name})"
+
     def score_rectangles(self, observation: dict, rectangles) -> np.ndarray:
-        """``(N,)`` float32 scores of ``(N, 5)`` rectangles in ``observation``'s pixels, on
-        the channel map of the whole frame (a search reuses its layer's map instead)."""
-        channels = observation_channels(observation)
-        return score_patch_rectangles(self.evaluator, channels, rectangles,
-                                      chunk_size=self.chunk_size)
+        """``(N,)`` float32 scores of ``(N, 5)`` rectangles in ``observation``'s pixels
+        (:func:`score_observation_patches`)."""
+        return score_observation_patches(self.evaluator, observation, rectangles,
+                                         self.chunk_size)
 
 
 def observation_channels(observation) -> np.ndarray:

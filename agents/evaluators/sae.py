@@ -35,8 +35,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.evaluators.features import observation_channels, score_patch_rectangles
-from agents.evaluators.weight_files import check_header, read_torch_file
+from agents.evaluators.features import score_observation_patches
+from agents.evaluators.weight_files import (
+    SAE_FORMAT,
+    EvaluatorFileError,
+    check_header,
+    read_torch_file,
+)
 from agents.perception.spec import FEATURE_DIM
 from grasp_env.files import write_atomically
 from grasp_env.paths import asset_path
@@ -149,7 +154,7 @@ class StackedSparseAutoencoder(nn.Module):
 
 
 
-FORMAT = "pyramid-grasp/sae-evaluator"
+FORMAT = SAE_FORMAT
 FORMAT_VERSION = 1
 STAGES = ("main", "cascade")
 """The two networks of a size: the main evaluator and the cascade's first stage."""
@@ -161,9 +166,8 @@ EVALUATOR_SIZES: dict[str, dict[str, tuple[int, int]]] = {
 DEFAULT_SIZE = "paper"
 _REQUIRED_KEYS = ("format", "format_version", "config", "state_dict", "normalisation", "summary")
 
-
-class EvaluatorFileError(ValueError):
-    """An evaluator weight file is missing, unreadable, or does not match what is expected."""
+__all__ = ["DEFAULT_SIZE", "EVALUATOR_SIZES", "STAGES", "EvaluatorFileError", "GraspEvaluator",
+           "StackedSparseAutoencoder", "check_size", "default_weights_path", "load_default"]
 
 
 class GraspEvaluator:
@@ -176,8 +180,8 @@ class GraspEvaluator:
             ``chunk_size * input_dim * 4`` bytes beyond the input.
         source: The weight file it was loaded from (named in error messages).
 
-    It is a feature evaluator (``input_dim``, :meth:`score`) and an
-    :class:`~agents.evaluators.Evaluator` (:meth:`score_rectangles`).
+    An :class:`~agents.evaluators.Evaluator` (:meth:`score_rectangles`: the patch features
+    of the rectangles, scored by :meth:`score`, the network on ``(N, input_dim)`` features).
     """
 
     def __init__(
@@ -269,9 +273,10 @@ class GraspEvaluator:
 
     def score_rectangles(self, observation: dict, rectangles) -> np.ndarray:
         """Scores ``phi`` of ``(N, 5)`` rectangles in ``observation``'s pixels, shape
-        ``(N,)`` float32: the patch features of the whole frame's channel map, scored as a
-        search scores them (a search reuses its own layer's map)."""
-        return score_patch_rectangles(self, observation_channels(observation), rectangles)
+        ``(N,)`` float32: their patch features (:func:`~agents.evaluators.features.
+        score_observation_patches`: the search's window's channel map when the observation
+        carries one, else the whole frame's), scored by :meth:`score`."""
+        return score_observation_patches(self, observation, rectangles)
 
     def probability(self, features: np.ndarray) -> np.ndarray:
         """``P(graspable)`` = sigmoid(phi), shape ``(N,)`` float32."""
@@ -388,29 +393,3 @@ def load_default(stage: str = "main", size: str = DEFAULT_SIZE) -> GraspEvaluato
             f"`python -m agents.train --data DIR --size {size} --stage {stage} --out {path}`"
         )
     return GraspEvaluator.load(path, hidden=EVALUATOR_SIZES[size][stage])
-
-
-def load_evaluator(choice: str | os.PathLike = DEFAULT_SIZE, stage: str = "main"):
-    """The evaluator a ``choice`` names: a size (its shipped ``stage`` network), ``"cnn"`` or
-    a weight file of either kind (:func:`agents.evaluators.load`).
-
-    Raises:
-        ValueError: ``choice`` is neither a size nor an existing file
-            (:class:`EvaluatorFileError`, naming it, for a file that does not load).
-    """
-    if isinstance(choice, str) and choice in EVALUATOR_SIZES:
-        return load_default(stage, choice)
-    from agents.evaluators.cnn import is_cnn_file
-
-    if choice == "cnn" or (isinstance(choice, str | os.PathLike) and is_cnn_file(choice)):
-        from agents.evaluators import load
-
-        return load(choice, stage)
-    if not isinstance(choice, str | os.PathLike):
-        raise ValueError(f"evaluator must be a size ({', '.join(EVALUATOR_SIZES)}) or a weight "
-                         f"file path, got {choice!r}")
-    if not Path(choice).exists():
-        raise EvaluatorFileError(
-            f"{choice}: neither an evaluator size ({', '.join(EVALUATOR_SIZES)}) nor an "
-            "existing weight file")
-    return GraspEvaluator.load(choice)

@@ -10,6 +10,16 @@ from typing import Any
 
 import torch
 
+SAE_FORMAT = "pyramid-grasp/sae-evaluator"
+CNN_FORMAT = "pyramid-grasp/cnn-evaluator"
+DENSE_FORMAT = "pyramid-grasp/dense-grasp-net"
+FORMATS = {SAE_FORMAT: "sae", CNN_FORMAT: "cnn", DENSE_FORMAT: "dense"}
+"""What each network weight file says it holds (its ``format``): the kind of network."""
+
+
+class EvaluatorFileError(ValueError):
+    """A network weight file is missing, unreadable, or does not match what is expected."""
+
 
 def read_torch_file(path: Path, kind: str, error: type[Exception]) -> Any:
     """The object a torch weight file holds; ``error`` (naming ``path`` and ``kind``, e.g.
@@ -41,3 +51,16 @@ def check_header(payload: Any, path: Path, form: str, version: int, required: Se
         raise error(f"{path}: format {payload['format']!r} version "
                     f"{payload['format_version']!r}, expected {form!r} version {version}")
     return payload
+
+
+def file_kind(path: Path) -> str | None:
+    """The kind of network (:data:`FORMATS`: ``"sae"``, ``"cnn"`` or ``"dense"``) the weight
+    file at ``path`` says it holds; None when it names none of them (its own loader's
+    checks then say what is wrong).
+
+    Raises:
+        EvaluatorFileError: Not a readable torch file.
+    """
+    payload = read_torch_file(path, "evaluator weight file", EvaluatorFileError)
+    form = payload.get("format") if isinstance(payload, dict) else None
+    return FORMATS.get(form) if isinstance(form, str) else None

@@ -1,4 +1,4 @@
-"""Grasp-search agents behind one interface: global, cascade, pyramid and random.
+"""Grasp-search agents behind one interface: global, cascade, pyramid, dense and random.
 
 >>> from agents.search import make
 >>> agent = make("pyramid", layers=3)          # doctest: +SKIP
@@ -9,12 +9,12 @@ from agents.search.area import AreaConfig, SearchArea, find_search_area
 from agents.search.base import LayerTrace, SearchAgent, SearchResult
 from agents.search.cascade import CascadeSearch
 from agents.search.clearance import FingerClearance
+from agents.search.dense import DenseAgent
 from agents.search.global_search import GlobalSearch
 from agents.search.pyramid import PyramidSearch, gamma
 from agents.search.pyramid_image import ImageLayer, build_pyramid, crop_layer
 from agents.search.random_agent import RandomAgent
 from agents.search.registry import ENTRY_POINT_GROUP, available, make
-from agents.search.scoring import DefaultScorer, EvaluatorScorer, Scorer
 from agents.search.space import DEFAULT_SIZES, Grid, SearchSpace
 
 __all__ = [
@@ -22,8 +22,7 @@ __all__ = [
     "ENTRY_POINT_GROUP",
     "AreaConfig",
     "CascadeSearch",
-    "DefaultScorer",
-    "EvaluatorScorer",
+    "DenseAgent",
     "FingerClearance",
     "GlobalSearch",
     "Grid",
@@ -31,7 +30,6 @@ __all__ = [
     "LayerTrace",
     "PyramidSearch",
     "RandomAgent",
-    "Scorer",
     "SearchAgent",
     "SearchArea",
     "SearchResult",

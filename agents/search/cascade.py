@@ -7,7 +7,7 @@ import time
 
 from agents.search.base import SearchResult
 from agents.search.grid_agent import GridSearchAgent, layer_trace, top_indices
-from agents.search.scoring import is_size_name, resolve_scorer, score_batch
+from agents.search.scoring import is_size_name, score_batch, scorer_for
 
 
 class CascadeSearch(GridSearchAgent):
@@ -17,26 +17,25 @@ class CascadeSearch(GridSearchAgent):
 
     Args:
         top_k: Candidates passed from the first to the second stage (>= 1).
-        scorer / evaluator: Second-stage (main) scorer or evaluator (an Evaluator, a size
-            name or a weight file); default: the default size's main evaluator.
-        coarse_scorer / coarse_evaluator: First-stage scorer or evaluator; default: the
-            cascade network of ``evaluator``'s size when that is a size name ("small" gives
-            16-8), else of the default size (50-50).
+        evaluator: Second-stage (main) evaluator (an Evaluator, a shipped one's name or a
+            weight file); default: the default size's main evaluator.
+        coarse_evaluator: First-stage evaluator; default: the cascade network of
+            ``evaluator``'s size when that is a size name ("small" gives 16-8), else of the
+            default size (50-50).
         **grid: :class:`~agents.search.grid_agent.GridSearchAgent` options.
     """
 
     name = "cascade"
 
-    def __init__(self, *, top_k: int = 100, scorer=None, evaluator=None, coarse_scorer=None,
-                 coarse_evaluator=None, **grid):
+    def __init__(self, *, top_k: int = 100, evaluator=None, coarse_evaluator=None, **grid):
         if not isinstance(top_k, numbers.Integral) or isinstance(top_k, bool) or top_k < 1:
             raise ValueError(f"cascade top_k must be an integer >= 1, got {top_k!r}")
         super().__init__(**grid)
         self.top_k = int(top_k)
-        self.scorer = resolve_scorer(scorer, evaluator, "main")
-        if coarse_scorer is None and coarse_evaluator is None and is_size_name(evaluator):
+        self.scorer = scorer_for(evaluator, "main")
+        if coarse_evaluator is None and is_size_name(evaluator):
             coarse_evaluator = evaluator  # a size is a pair: main + its own first stage
-        self.coarse_scorer = resolve_scorer(coarse_scorer, coarse_evaluator, "cascade")
+        self.coarse_scorer = scorer_for(coarse_evaluator, "cascade")
 
     def scorers(self) -> tuple:
         return (self.coarse_scorer, self.scorer)

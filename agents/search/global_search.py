@@ -6,25 +6,24 @@ import time
 
 from agents.search.base import SearchResult
 from agents.search.grid_agent import GridSearchAgent, layer_trace
-from agents.search.scoring import resolve_scorer, score_batch
+from agents.search.scoring import score_batch, scorer_for
 
 
 class GlobalSearch(GridSearchAgent):
     """Scores every candidate of the grid (step ``k``, all angles and sizes); best wins.
 
     Args:
-        scorer: ``scorer(layer, rectangles) -> scores``; default: the main evaluator.
-        evaluator: Alternatively an :class:`~agents.evaluators.Evaluator`, a size name
-            (``"paper"``, the default, or ``"small"``) or an evaluator weight file.
+        evaluator: An :class:`~agents.evaluators.Evaluator`, a shipped one's name
+            (``"paper"``, the default, ``"small"``, ``"cnn"``) or an evaluator weight file.
         **grid: :class:`~agents.search.grid_agent.GridSearchAgent` options
             (``step``, ``alpha``, ``sizes``, ``area``, ``area_config``).
     """
 
     name = "global"
 
-    def __init__(self, *, scorer=None, evaluator=None, **grid):
+    def __init__(self, *, evaluator=None, **grid):
         super().__init__(**grid)
-        self.scorer = resolve_scorer(scorer, evaluator, "main")
+        self.scorer = scorer_for(evaluator, "main")
 
     def search_grid(self, grid, layer, start: float) -> SearchResult:
         idx = grid.full()

@@ -10,7 +10,7 @@ import numpy as np
 from agents.search.base import SearchResult
 from agents.search.grid_agent import PATCH_PAD, GridSearchAgent, layer_trace, top_indices
 from agents.search.pyramid_image import ImageLayer, build_pyramid
-from agents.search.scoring import resolve_scorer, score_batch
+from agents.search.scoring import score_batch, scorer_for
 
 # The top layer must keep every rectangle at least this many of its pixels across: a
 # smaller one is a blur of one or two pixels that no evaluator can rank.
@@ -67,14 +67,13 @@ class PyramidSearch(GridSearchAgent):
             top layer; None = all angles (Algorithm 1 loops over every beta per layer).
         size_window: Neighbouring sizes refined below the top layer; None = all.
         top_m: Rectangles carried from each layer to the next (>= 1).
-        scorer / evaluator: Scorer, or an Evaluator, a size name ("paper", the default, or
-            "small") or an evaluator weight file; default: the main evaluator.
+        evaluator: An :class:`~agents.evaluators.Evaluator`, a shipped one's name
+            ("paper", the default, "small", "cnn") or an evaluator weight file.
         **grid: :class:`~agents.search.grid_agent.GridSearchAgent` options.
     """
 
     def __init__(self, *, layers: int = 3, window: int = 1, angle_window: int | None = 1,
-                 size_window: int | None = 0, top_m: int = 1, scorer=None, evaluator=None,
-                 **grid):
+                 size_window: int | None = 0, top_m: int = 1, evaluator=None, **grid):
         for name, value in (("layers", layers), ("top_m", top_m)):
             if not isinstance(value, numbers.Integral) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"pyramid {name} must be an integer >= 1, got {value!r}")
@@ -93,7 +92,7 @@ class PyramidSearch(GridSearchAgent):
                 f"pyramid layers={self.layers}: its top layer would shrink the smallest "
                 f"rectangle side ({smallest:g} px) to {top:.2g} px, below {MIN_TOP_LAYER_PX} "
                 f"px; these sizes allow at most {most} layers")
-        self.scorer = resolve_scorer(scorer, evaluator, "main")
+        self.scorer = scorer_for(evaluator, "main")
 
     @property
     def coarsest_stride(self) -> int:

@@ -22,6 +22,7 @@ from agents.search.dense import DenseAgent
 from agents.search.global_search import GlobalSearch
 from agents.search.pyramid import PyramidSearch
 from agents.search.random_agent import RandomAgent
+from agents.search.specs import parse_agent_spec
 
 ENTRY_POINT_GROUP = "pyramid_grasp.agents"
 
@@ -197,8 +198,17 @@ def make(name: str, **kwargs) -> SearchAgent:
     Examples: ``make("global")``, ``make("pyramid", layers=2)``, ``make("pyramid-3")``,
     ``make("random", seed=1)``, ``make("my_pkg.agents:MyAgent")``,
     ``make("cascade", evaluator="small")`` (the grid agents' ``evaluator``: ``"paper"``,
-    the default, ``"small"``, a weight file or an Evaluator object).
+    the default, ``"small"``, a weight file or an Evaluator object), and any spec the
+    commands' ``--agents`` take (:mod:`agents.search.specs`), e.g.
+    ``make("pyramid-3:evaluator=cnn")``.
     """
+    if isinstance(name, str) and "=" in name:  # a command's spec: "pyramid-3:evaluator=cnn"
+        name, spec_kwargs = parse_agent_spec(name)
+        both = sorted(set(spec_kwargs) & set(kwargs))
+        if both:
+            raise ValueError(f"agent {name!r}: {', '.join(both)} given both in the spec and "
+                             "as keyword arguments")
+        kwargs = spec_kwargs | kwargs
     match = _PYRAMID_LAYERS.fullmatch(name) if isinstance(name, str) else None
     if match:
         if "layers" in kwargs:

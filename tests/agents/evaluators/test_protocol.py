@@ -11,7 +11,6 @@ from agents.evaluators import (
     NAMES,
     Evaluator,
     EvaluatorFileError,
-    FeatureEvaluator,
     PatchFeatureEvaluator,
     load,
     load_default,
@@ -23,7 +22,8 @@ from grasp_env.env import PyramidGraspEnv
 
 
 class TinyCNN:
-    """An untrained CNN on the 7 x 24 x 24 patches: the one file a new evaluator needs."""
+    """An untrained CNN on the 7 x 24 x 24 patches: the one class a new evaluator needs
+    (an evaluator through :class:`PatchFeatureEvaluator`)."""
 
     input_dim = FEATURE_DIM
 
@@ -43,9 +43,10 @@ class TinyCNN:
             return self.net(x).squeeze(1).numpy()
 
 
-def test_the_shipped_evaluator_and_a_cnn_are_evaluators():
+def test_the_shipped_evaluator_and_a_wrapped_cnn_are_evaluators():
     assert isinstance(load_default("main"), Evaluator)
-    assert isinstance(TinyCNN(), Evaluator) and isinstance(TinyCNN(), FeatureEvaluator)
+    assert isinstance(PatchFeatureEvaluator(TinyCNN()), Evaluator)
+    assert not isinstance(TinyCNN(), Evaluator)  # score(features) alone is no evaluator
     assert not isinstance(object(), Evaluator)
 
     class OfRectangles:
@@ -53,7 +54,25 @@ def test_the_shipped_evaluator_and_a_cnn_are_evaluators():
             return np.zeros(len(rectangles), np.float32)
 
     assert isinstance(OfRectangles(), Evaluator)
-    assert not isinstance(OfRectangles(), FeatureEvaluator)
+
+
+def test_every_shipped_weight_file_loads_through_the_one_loader():
+    from agents.evaluators.cnn import CNNEvaluator
+    from agents.evaluators.dense import DenseGraspModel
+    from agents.evaluators.sae import GraspEvaluator
+    from grasp_env.paths import asset_path
+
+    kinds = {"evaluator_cnn.pt": CNNEvaluator, "dense.pt": DenseGraspModel}
+    files = sorted(asset_path("weights").glob("*.pt"))
+    assert {f.name for f in files} >= {"evaluator_paper_main.pt", "evaluator_small_cascade.pt",
+                                       "evaluator_cnn.pt", "dense.pt"}
+    for path in files:
+        network = load(path)
+        assert isinstance(network, kinds.get(path.name, GraspEvaluator)), path.name
+        assert isinstance(network, Evaluator) == (path.name != "dense.pt"), path.name
+    # The names load the same files.
+    assert isinstance(load("dense"), DenseGraspModel) and isinstance(load("cnn"), CNNEvaluator)
+    assert set(NAMES) == {*EVALUATOR_SIZES, "cnn", "dense"}
 
 
 @pytest.fixture(scope="module")
@@ -102,5 +121,5 @@ def test_a_search_scores_with_a_plugged_in_evaluator():
     obs, _ = env.reset(seed=0)
     env.close()
     cnn = TinyCNN()
-    result = make("pyramid-3", evaluator=cnn).search(obs)
+    result = make("pyramid-3", evaluator=PatchFeatureEvaluator(cnn)).search(obs)
     assert cnn.calls >= 3 and result.evaluations > 0 and np.isfinite(result.score)

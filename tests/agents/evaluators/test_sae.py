@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from agents.evaluators import load
 from agents.evaluators.sae import (
     DEFAULT_SIZE,
     EVALUATOR_SIZES,
@@ -13,7 +14,6 @@ from agents.evaluators.sae import (
     StackedSparseAutoencoder,
     default_weights_path,
     load_default,
-    load_evaluator,
 )
 from agents.perception.spec import FEATURE_DIM
 from benchmarks.evaluator_speed import measure_throughput
@@ -141,11 +141,11 @@ def test_shipped_weights_of_every_size_load_score_and_round_trip(size, stage, fe
     assert shipped.hidden == EVALUATOR_SIZES[size][stage]
     phi = shipped.score(features[:50])
     assert phi.shape == (50,) and np.isfinite(phi).all() and np.std(phi) > 0
-    assert load_evaluator(size, stage).hidden == shipped.hidden
+    assert load(size, stage).hidden == shipped.hidden
     copy = GraspEvaluator.load(shipped.save(tmp_path / f"{size}_{stage}.pt"),
                                hidden=EVALUATOR_SIZES[size][stage])
     np.testing.assert_array_equal(copy.score(features[:50]), phi)
-    assert load_evaluator(tmp_path / f"{size}_{stage}.pt").hidden == shipped.hidden
+    assert load(tmp_path / f"{size}_{stage}.pt").hidden == shipped.hidden
 
 
 def test_a_file_of_other_layer_sizes_than_expected_is_refused_naming_it(evaluator, tmp_path):
@@ -161,14 +161,14 @@ def test_a_file_of_other_layer_sizes_than_expected_is_refused_naming_it(evaluato
         GraspEvaluator.load(tmp_path / "reshaped.pt")
 
 
-def test_load_evaluator_refuses_what_is_neither_a_size_nor_a_file(tmp_path):
-    with pytest.raises(ValueError, match="huge: neither an evaluator size"):
-        load_evaluator("huge")
-    with pytest.raises(ValueError, match="size.*or a weight file path, got 3"):
-        load_evaluator(3)
+def test_load_refuses_what_is_neither_a_name_nor_a_file(tmp_path):
+    with pytest.raises(ValueError, match="huge: neither a shipped evaluator"):
+        load("huge")
+    with pytest.raises(ValueError, match="or a weight file path, got 3"):
+        load(3)
     (tmp_path / "junk.pt").write_bytes(b"junk")
     with pytest.raises(EvaluatorFileError, match="junk.pt.*corrupt"):
-        load_evaluator(tmp_path / "junk.pt")
+        load(tmp_path / "junk.pt")
 
 
 def test_throughput_measurement_is_positive(evaluator):

@@ -1,4 +1,4 @@
-"""Synthetic observations and analytic scorers for the search tests."""
+"""Synthetic observations and analytic evaluators for the search tests."""
 
 import numpy as np
 
@@ -30,11 +30,12 @@ def observation(box=(260, 200, 330, 250), box_height=0.04, noise=0.0015, seed=0,
     return {"rgb": rgb, "depth": depth, "intrinsics": KINECT.copy()}
 
 
-class BumpScorer:
+class BumpEvaluator:
     """Smooth separable bump in full-image coordinates, maximal at ``target``.
 
-    Undoes the layer's scale and crop through ``layer.to_image`` and records every call
-    as ``(level, rectangles in layer pixels)``.
+    Undoes the search layer's scale and crop (the observation's ``"layer"``, see
+    :mod:`agents.search.scoring`) and records every call as ``(level, rectangles in the
+    pixels of the search's window)``.
     """
 
     def __init__(self, target, centre_sigma=40.0, angle_sigma=0.5, size_sigma=20.0):
@@ -52,9 +53,11 @@ class BumpScorer:
         size = ((r[:, 3] - t[3]) ** 2 + (r[:, 4] - t[4]) ** 2) / self.size_sigma**2
         return 20.0 * np.exp(-0.5 * (centre + angle + size))
 
-    def __call__(self, layer, rectangles):
-        self.calls.append((layer.level, np.array(rectangles)))
-        return self.full_resolution_score(layer.to_image(rectangles))
+    def score_rectangles(self, observation, rectangles):
+        layer, window = observation["layer"], observation["window"]
+        image = layer.to_image(rectangles)
+        self.calls.append((layer.level, window.from_image(image)))
+        return self.full_resolution_score(image)
 
 
 def grid_rectangles(area, step, alpha, sizes):

@@ -80,16 +80,15 @@ def test_plain_gymnasium_loop(spec, kwargs):
         assert sum(rewards) >= 1  # the centroid of an upright bottle is a fine grasp
 
 
-class RecordingScorer:
-    """An EvaluatorScorer that keeps every (rectangle in full-image pixels, score) it made."""
+class RecordingEvaluator:
+    """An evaluator that keeps every (rectangle in full-image pixels, score) it made."""
 
     def __init__(self, evaluator):
-        from agents.search import EvaluatorScorer
+        self.inner, self.scores = evaluator, {}
 
-        self.inner, self.scores = EvaluatorScorer(evaluator), {}
-
-    def __call__(self, layer, rectangles):
-        scores = self.inner(layer, rectangles)
+    def score_rectangles(self, observation, rectangles):
+        scores = self.inner.score_rectangles(observation, rectangles)
+        layer = observation["layer"]
         if layer.level == 0:
             for r, s in zip(layer.to_image(rectangles), scores, strict=True):
                 self.scores[tuple(np.round(r, 6))] = float(s)
@@ -102,9 +101,9 @@ def test_a_rectangle_scores_alike_in_the_pyramid_window_and_in_global_search(env
     evaluator = untrained_evaluator("main", 0)
     for seed in (0, 1):
         obs, _ = env.reset(seed=seed)
-        full, window = RecordingScorer(evaluator), RecordingScorer(evaluator)
-        make("global", scorer=full, clearance=False).search(obs)
-        make("pyramid-3", scorer=window, clearance=False).search(obs)
+        full, window = RecordingEvaluator(evaluator), RecordingEvaluator(evaluator)
+        make("global", evaluator=full, clearance=False).search(obs)
+        make("pyramid-3", evaluator=window, clearance=False).search(obs)
         assert len(window.scores) == 27
         for rectangle, score in window.scores.items():
             assert score == pytest.approx(full.scores[rectangle], abs=1e-3), rectangle

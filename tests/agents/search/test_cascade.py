@@ -3,21 +3,21 @@ import pytest
 
 from agents.search import CascadeSearch
 
-from .synthetic import BumpScorer, grid_rectangles, observation
+from .synthetic import BumpEvaluator, grid_rectangles, observation
 
 AREA = (200, 150, 300, 230)
 SIZES = ((50, 30), (70, 30), (90, 30))
-# The analytic scorers below test the search itself: the finger-clearance check (tested in
+# The analytic evaluators below test the search itself: the finger-clearance check (tested in
 # test_clearance.py) is off, so that every grid candidate is scored.
 GRID = {"sizes": SIZES, "clearance": False}
 
 
 def test_main_model_decides_among_the_coarse_top_k():
     # The small model prefers another spot; the main model's best must come from its top K.
-    coarse = BumpScorer([240, 190, 0.0, 70, 30], centre_sigma=15.0)
-    main = BumpScorer([252, 182, np.deg2rad(30), 50, 30])
+    coarse = BumpEvaluator([240, 190, 0.0, 70, 30], centre_sigma=15.0)
+    main = BumpEvaluator([252, 182, np.deg2rad(30), 50, 30])
     result = CascadeSearch(
-        **GRID, top_k=50, scorer=main, coarse_scorer=coarse, area=AREA, step=4
+        **GRID, top_k=50, evaluator=main, coarse_evaluator=coarse, area=AREA, step=4
     ).search(observation())
 
     every = grid_rectangles(AREA, 4, 15.0, SIZES)
@@ -32,12 +32,12 @@ def test_main_model_decides_among_the_coarse_top_k():
 
 
 def test_top_k_larger_than_the_grid_rescores_everything():
-    main = BumpScorer([252, 182, 0.0, 50, 30])
+    main = BumpEvaluator([252, 182, 0.0, 50, 30])
     agent = CascadeSearch(
         **GRID,
         top_k=10**6,
-        scorer=main,
-        coarse_scorer=BumpScorer([0, 0, 0, 1, 1]),
+        evaluator=main,
+        coarse_evaluator=BumpEvaluator([0, 0, 0, 1, 1]),
         area=AREA,
         step=10,
         alpha=45.0,
@@ -54,8 +54,8 @@ def test_bad_top_k_raises(top_k):
         CascadeSearch(
             **GRID,
             top_k=top_k,
-            scorer=BumpScorer([0, 0, 0, 1, 1]),
-            coarse_scorer=BumpScorer([0, 0, 0, 1, 1]),
+            evaluator=BumpEvaluator([0, 0, 0, 1, 1]),
+            coarse_evaluator=BumpEvaluator([0, 0, 0, 1, 1]),
         )
 
 

@@ -72,12 +72,11 @@ def test_wrong_units_are_refused_naming_the_problem(obs, agent, change, message)
 ])
 def test_nothing_above_the_table_is_found_quickly(obs, agent, depth):
     class Counting:
-        input_dim = 4032
         calls = 0
 
-        def score(self, features):
+        def score_rectangles(self, observation, rectangles):
             Counting.calls += 1
-            return np.zeros(len(features), np.float32)
+            return np.zeros(len(rectangles), np.float32)
 
     assert isinstance(Counting(), Evaluator)
     kwargs = {} if agent == "random" else {"evaluator": Counting()}

@@ -3,11 +3,11 @@ import pytest
 
 from agents.search import GlobalSearch, PyramidSearch, build_pyramid, crop_layer, gamma
 
-from .synthetic import BumpScorer, observation
+from .synthetic import BumpEvaluator, observation
 
 # The landscapes below were laid out for these sizes; pinned, so defaults may change.
 SIZES = ((50, 30), (70, 30), (90, 30))
-# The analytic scorers below test the search itself: the finger-clearance check (tested in
+# The analytic evaluators below test the search itself: the finger-clearance check (tested in
 # test_clearance.py) is off, so that every grid candidate is scored.
 GRID = {"sizes": SIZES, "clearance": False}
 
@@ -22,17 +22,17 @@ def test_finds_the_global_maximum_on_a_smooth_landscape(layers, ix, iy, degrees,
     target = [200 + 4 * ix, 150 + 4 * iy, np.deg2rad(degrees), width, 30]
     obs = observation()
     pyramid = PyramidSearch(
-        **GRID, layers=layers, scorer=BumpScorer(target), area=AREA
+        **GRID, layers=layers, evaluator=BumpEvaluator(target), area=AREA
     ).search(obs)
-    exhaustive = GlobalSearch(**GRID, scorer=BumpScorer(target), area=AREA).search(obs)
+    exhaustive = GlobalSearch(**GRID, evaluator=BumpEvaluator(target), area=AREA).search(obs)
     np.testing.assert_allclose(exhaustive.rectangle, pyramid.rectangle, atol=1e-5)
     assert pyramid.score == pytest.approx(exhaustive.score)
 
 
 def test_evaluations_equal_what_the_grids_imply():
     target = [200 + 4 * 17, 150 + 4 * 9, np.deg2rad(45), 70, 30]
-    scorer = BumpScorer(target)
-    result = PyramidSearch(**GRID, layers=3, scorer=scorer, area=AREA).search(observation())
+    bump = BumpEvaluator(target)
+    result = PyramidSearch(**GRID, layers=3, evaluator=bump, area=AREA).search(observation())
     # Top layer: centre step 4 px of layer 2 = 16 px over 161 x 121 px (41 x 31
     # fine centres); each coarse centre covers +-2 fine ones, so 40 / 4 = 10 columns
     # and ceil(30 / 4) = 8 rows cover them; 12 angles, 3 sizes.
@@ -41,21 +41,21 @@ def test_evaluations_equal_what_the_grids_imply():
     assert [t.candidates for t in result.trace] == [top, refine, refine]
     assert result.evaluations == top + 2 * refine
     assert [t.name for t in result.trace] == ["layer2", "layer1", "layer0"]
-    assert [level for level, _ in scorer.calls] == [2, 1, 0]  # one batched call per layer
+    assert [level for level, _ in bump.calls] == [2, 1, 0]  # one batched call per layer
 
 
 def test_rectangles_arrive_in_each_layers_pixels():
     target = [268, 186, 0.0, 70, 30]
-    scorer = BumpScorer(target)
-    PyramidSearch(**GRID, layers=3, scorer=scorer, area=AREA).search(observation())
-    for level, rects in scorer.calls:
+    bump = BumpEvaluator(target)
+    PyramidSearch(**GRID, layers=3, evaluator=bump, area=AREA).search(observation())
+    for level, rects in bump.calls:
         widths = np.unique(rects[:, 3])
         assert set(widths) <= {w / 2**level for w in (50, 70, 90)}
 
 
 def test_options_change_the_refinement_windows():
     target = [268, 186, 0.0, 70, 30]
-    scorer = BumpScorer(target)
+    bump = BumpEvaluator(target)
     result = PyramidSearch(
         **GRID,
         layers=2,
@@ -63,7 +63,7 @@ def test_options_change_the_refinement_windows():
         angle_window=None,
         size_window=None,
         top_m=1,
-        scorer=scorer,
+        evaluator=bump,
         area=AREA,
     ).search(observation())
     assert result.trace[1].candidates == 5 * 5 * 12 * 3
@@ -74,7 +74,7 @@ def test_options_change_the_refinement_windows():
         angle_window=0,
         size_window=0,
         top_m=4,
-        scorer=BumpScorer(target),
+        evaluator=BumpEvaluator(target),
         area=AREA,
     ).search(observation())
     assert many.trace[1].candidates == 4
@@ -90,7 +90,7 @@ def test_gamma_maps_a_layer_onto_the_next():
 
 def test_one_layer_is_global_search():
     target = [200 + 4 * 17, 150 + 4 * 9, np.deg2rad(45), 70, 30]
-    result = PyramidSearch(**GRID, layers=1, scorer=BumpScorer(target), area=AREA).search(
+    result = PyramidSearch(**GRID, layers=1, evaluator=BumpEvaluator(target), area=AREA).search(
         observation()
     )
     assert result.evaluations == 41 * 31 * 12 * 3
@@ -100,8 +100,9 @@ def test_one_layer_is_global_search():
 def test_pyramid_evaluates_far_fewer_candidates_than_global():
     target = [268, 186, 0.0, 70, 30]
     obs = observation()
-    pyramid = PyramidSearch(**GRID, layers=3, scorer=BumpScorer(target), area=AREA).search(obs)
-    exhaustive = GlobalSearch(**GRID, scorer=BumpScorer(target), area=AREA).search(obs)
+    pyramid = PyramidSearch(**GRID, layers=3, evaluator=BumpEvaluator(target),
+                            area=AREA).search(obs)
+    exhaustive = GlobalSearch(**GRID, evaluator=BumpEvaluator(target), area=AREA).search(obs)
     assert exhaustive.evaluations >= 10 * pyramid.evaluations
 
 
@@ -120,4 +121,4 @@ def test_pyramid_evaluates_far_fewer_candidates_than_global():
 )
 def test_bad_configuration_raises(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        PyramidSearch(**GRID, scorer=BumpScorer([0, 0, 0, 50, 30]), **kwargs)
+        PyramidSearch(**GRID, evaluator=BumpEvaluator([0, 0, 0, 50, 30]), **kwargs)

@@ -14,7 +14,7 @@ from agents.search import (
     make,
 )
 
-from .synthetic import BumpScorer
+from .synthetic import BumpEvaluator
 
 PLUGIN = textwrap.dedent(
     """
@@ -47,15 +47,32 @@ def plugin_module(tmp_path, monkeypatch):
 
 
 def test_builtin_names():
-    scorer = BumpScorer([0, 0, 0, 50, 30])
-    assert isinstance(make("global", scorer=scorer), GlobalSearch)
-    assert isinstance(make("cascade", scorer=scorer, coarse_scorer=scorer), CascadeSearch)
+    bump = BumpEvaluator([0, 0, 0, 50, 30])
+    assert isinstance(make("global", evaluator=bump), GlobalSearch)
+    assert isinstance(make("cascade", evaluator=bump, coarse_evaluator=bump), CascadeSearch)
     assert isinstance(make("random", seed=3), RandomAgent)
-    three = make("pyramid", scorer=scorer)
+    three = make("pyramid", evaluator=bump)
     assert isinstance(three, PyramidSearch) and three.layers == 3 and three.name == "pyramid-3"
-    assert make("pyramid", layers=2, scorer=scorer).layers == 2
-    assert make("pyramid-2", scorer=scorer).layers == 2
+    assert make("pyramid", layers=2, evaluator=bump).layers == 2
+    assert make("pyramid-2", evaluator=bump).layers == 2
     assert {"global", "cascade", "pyramid", "random"} <= set(available())
+
+
+def test_make_takes_every_spec_the_commands_take(plugin_module):
+    from benchmarks.agent_specs import build_agents
+
+    agent = make("pyramid-3:evaluator=small")
+    assert isinstance(agent, PyramidSearch) and agent.layers == 3
+    assert agent.scorer.size == "small"
+    assert make("pyramid:layers=2,window=2").window == 2
+    assert make("search_plugin_agents:CornerAgent:width=70").act({})[3] == 70.0
+    cnn = make("pyramid-3:evaluator=cnn")
+    assert cnn.scorer.size == "cnn"
+    # The same spec through a command's parser builds the same agent.
+    built = build_agents(["pyramid-3:evaluator=cnn"])["pyramid-3:evaluator=cnn"]
+    assert (type(built), built.layers, built.scorer.size) == (PyramidSearch, 3, "cnn")
+    with pytest.raises(ValueError, match="evaluator given both in the spec and as keyword"):
+        make("pyramid-3:evaluator=cnn", evaluator="small")
 
 
 def test_module_class_string(plugin_module):
@@ -93,13 +110,13 @@ def test_bad_import_strings_raise(plugin_module, spec, match):
 
 
 def test_bad_configuration_through_make():
-    scorer = BumpScorer([0, 0, 0, 50, 30])
+    bump = BumpEvaluator([0, 0, 0, 50, 30])
     with pytest.raises(ValueError, match="layers"):
-        make("pyramid", layers=0, scorer=scorer)
+        make("pyramid", layers=0, evaluator=bump)
     with pytest.raises(ValueError, match="alpha"):
-        make("global", alpha=0, scorer=scorer)
+        make("global", alpha=0, evaluator=bump)
     with pytest.raises(ValueError, match="already fixes"):
-        make("pyramid-2", layers=3, scorer=scorer)
+        make("pyramid-2", layers=3, evaluator=bump)
     with pytest.raises(ValueError, match="agent name"):
         make(None)
 
@@ -138,7 +155,7 @@ def test_make_takes_an_evaluator_size_or_weight_file(tmp_path):
 @pytest.mark.parametrize("value, message", [
     ("huge", "huge: neither a shipped evaluator"),
     ("/no/such/weights.pt", "weights.pt: neither a shipped evaluator"),
-    (3, "has neither score_rectangles"),
+    (3, "has no score_rectangles"),
 ])
 def test_a_bad_evaluator_is_a_clear_value_error(value, message):
     with pytest.raises(ValueError, match=message):

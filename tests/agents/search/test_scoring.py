@@ -1,13 +1,15 @@
-"""Scorers: the evaluator scorer, the default scorer and the checks on their answers."""
+"""Scorers: how a search asks its evaluator, the default scorer and the checks on the
+answers."""
 
 import numpy as np
 import pytest
 
+from agents.evaluators import PatchFeatureEvaluator
 from agents.perception.spec import FEATURE_DIM
 from agents.search.pyramid_image import crop_layer
-from agents.search.scoring import DefaultScorer, EvaluatorScorer, resolve_scorer, score_batch
+from agents.search.scoring import DefaultScorer, EvaluatorScorer, score_batch, scorer_for
 
-from .synthetic import BumpScorer, observation
+from .synthetic import BumpEvaluator, observation
 
 
 class SumEvaluator:
@@ -37,7 +39,7 @@ def test_score_batch_checks_length_and_finiteness_naming_the_scorer():
 
 
 class Broken:
-    """A feature evaluator answering NaN or the wrong number of scores."""
+    """A network on the patch features answering NaN or the wrong number of scores."""
 
     input_dim = FEATURE_DIM
     name = "broken-net"
@@ -73,6 +75,8 @@ def test_a_search_refuses_bad_scores_naming_the_evaluator(kind, answer, message,
     from agents import make
 
     evaluator = kind(answer)
+    if kind is Broken:
+        evaluator = PatchFeatureEvaluator(evaluator)
     kwargs = {"evaluator": evaluator, "clearance": False}
     if agent == "cascade":
         kwargs["coarse_evaluator"] = evaluator
@@ -101,25 +105,34 @@ def test_an_evaluator_of_rectangles_scores_each_layer_in_its_pixels():
     assert np.all(top_rects[:, 0] < top_shape[1]) and np.all(top_rects[:, 1] < top_shape[0])
 
 
-def test_resolve_scorer_choices():
-    scorer = BumpScorer([0, 0, 0, 1, 1])
-    assert resolve_scorer(scorer) is scorer
-    assert isinstance(resolve_scorer(evaluator=SumEvaluator()), EvaluatorScorer)
-    assert isinstance(resolve_scorer(stage="cascade"), DefaultScorer)
-    with pytest.raises(ValueError, match="not both"):
-        resolve_scorer(scorer, SumEvaluator())
-    with pytest.raises(ValueError, match="callable"):
-        resolve_scorer(scorer=3)
-    with pytest.raises(ValueError, match="score"):
+def test_scorer_for_choices():
+    bump = BumpEvaluator([0, 0, 0, 1, 1])
+    assert isinstance(scorer_for(bump), EvaluatorScorer) and scorer_for(bump).evaluator is bump
+    assert isinstance(scorer_for(PatchFeatureEvaluator(SumEvaluator())), EvaluatorScorer)
+    assert isinstance(scorer_for(stage="cascade"), DefaultScorer)
+    with pytest.raises(ValueError, match="no score_rectangles"):
+        scorer_for(3)
+    with pytest.raises(ValueError, match="no score_rectangles"):
         EvaluatorScorer(object())
+    # A network on the patches is no evaluator by itself: the message names the adapter.
+    with pytest.raises(ValueError, match="wrap it in agents.evaluators.PatchFeatureEvaluator"):
+        scorer_for(SumEvaluator())
 
     class Wide(SumEvaluator):
         input_dim = FEATURE_DIM + 1
 
     with pytest.raises(ValueError, match="input_dim=4033"):
-        EvaluatorScorer(Wide())
+        PatchFeatureEvaluator(Wide())
     with pytest.raises(ValueError, match="stage"):
         DefaultScorer("huge")
+
+
+def test_the_dense_network_is_refused_as_an_evaluator_of_rectangles():
+    from agents import make
+    from agents.evaluators import load
+
+    with pytest.raises(ValueError, match=r"dense agent's network.*make\('dense'\)"):
+        make("global", evaluator=load("dense"))
 
 
 def test_default_scorer_loads_once_on_demand():
@@ -135,8 +148,8 @@ def test_evaluator_scorer_chunks_give_the_same_scores():
     rng = np.random.default_rng(0)
     rects = np.column_stack([rng.uniform(60, 200, (40, 2)), rng.uniform(-1.5, 1.5, 40),
                              np.full(40, 50.0), np.full(40, 30.0)])
-    whole = EvaluatorScorer(SumEvaluator(), chunk_size=4096)(layer, rects)
-    chunked = EvaluatorScorer(SumEvaluator(), chunk_size=7)(layer, rects)
+    whole = EvaluatorScorer(PatchFeatureEvaluator(SumEvaluator(), chunk_size=4096))(layer, rects)
+    chunked = EvaluatorScorer(PatchFeatureEvaluator(SumEvaluator(), chunk_size=7))(layer, rects)
     assert whole.shape == (40,)
     np.testing.assert_allclose(whole, chunked, rtol=1e-5)
     assert np.ptp(whole) > 0
