@@ -12,19 +12,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from agents.learning.metrics import wilson_interval
+
+__all__ = ["mcnemar_exact", "median_iqr", "speedup_interval", "wilson_interval"]
+
 BOOTSTRAP_RESAMPLES = 2000
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float] | None:
-    """Wilson score interval (95% by default) of a rate of ``successes`` in ``n`` trials; None
-    without trials. Unlike the normal approximation it stays inside [0, 1] and is sound for
-    rates near 0 or 1 and small ``n``, the lift rates of this benchmark."""
-    if n <= 0:
-        return None
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
 
 
 def median_iqr(values: Sequence[float]) -> tuple[float, float, float] | None:

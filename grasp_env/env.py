@@ -35,7 +35,7 @@ from grasp_env.robots import DEFAULT_ROBOT, Motion, Robot, resolve_robot
 from grasp_env.scene import Scene, build_scene
 from grasp_env.sensors import make_depth_model
 from grasp_env.sensors.kinect import KINECT_V1
-from grasp_env.tasks.base import EpisodeRecord, Failure, Outcome, Simulation, Task
+from grasp_env.tasks.base import EpisodeRecord, Failure, Outcome, Simulation, Task, judge
 from grasp_env.tasks.single import SETTLE_SECONDS, SingleObjectTask
 from grasp_env.timing import Timing
 
@@ -256,9 +256,8 @@ class GraspEnv(gym.Env):
 
         t0 = time.perf_counter()
         after = self.task.after_attempt(slot.sim, outcome, info)
-        terminated, truncated = self.task.episode_end()
-        truncated = bool(truncated or (after.cut_short and not terminated))
-        over = bool(terminated or truncated)
+        terminated, truncated = bool(after.terminated), bool(after.truncated)
+        info.update(after.info)
         if after.new_frame:
             settle_s = time.perf_counter() - t0
             timing = info["timing"]
@@ -267,11 +266,10 @@ class GraspEnv(gym.Env):
                 execute_s=timing["execute_s"], sim_steps=timing["sim_steps"] + after.sim_steps,
                 motion_seconds=timing["motion_seconds"], settle_s=settle_s,
                 render_s=self._record.render_s)
-        self._record.over = over
-        info.update(self.task.step_info(slot.sim, over))
+        self._record.over = terminated or truncated
         info["randomization"] = copy.deepcopy(self._randomization)
-        reward = self.task.reward(outcome)
-        return self._copy_obs(self._record.obs), reward, bool(terminated), truncated, info
+        return (self._copy_obs(self._record.obs), float(after.reward), terminated, truncated,
+                info)
 
     def render(self):
         if self.render_mode is None or self._slot is None:
@@ -325,7 +323,7 @@ class GraspEnv(gym.Env):
             if info["failure"] is None:
                 result = self._run_grasp(pose)
                 steps = result.sim_steps
-                outcome = self.task.judge(result)
+                outcome = judge(result)
                 info.update(
                     success=outcome.success,
                     grasped=result.grasped,

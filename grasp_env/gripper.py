@@ -15,10 +15,8 @@ from grasp_env.robots.base import (
     HandGeometry,
 )
 
-GripperGeometry = HandGeometry  # the name of the earlier API
-
-__all__ = ["GRASP_DEPTH", "OPENING_MARGIN", "PAD_FLOOR_CLEARANCE", "GripperGeometry",
-           "HandGeometry", "gripper_geometry"]
+__all__ = ["GRASP_DEPTH", "OPENING_MARGIN", "PAD_FLOOR_CLEARANCE", "HandGeometry",
+           "gripper_geometry"]
 
 
 def gripper_geometry() -> HandGeometry:

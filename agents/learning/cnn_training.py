@@ -41,8 +41,15 @@ from tqdm.auto import tqdm
 
 from agents.evaluators.cnn import NO_DEPTH_SCORE, CNNEvaluator, GraspCNN
 from agents.learning.calibration import calibrate_threshold
-from agents.learning.sae_training import roc_auc
+from agents.learning.metrics import group_ids, roc_auc, threshold_metrics, top1_precision
 from agents.learning.shards import iter_scenes
+from agents.learning.trainer import (
+    check_scenes,
+    json_ready,
+    kinds_of_scene,
+    split_by_scene,
+    split_for_stopping,
+)
 from agents.perception.crops import channels, grasp_crops
 from agents.perception.downsampling import down_observation
 
@@ -292,24 +299,18 @@ def fit(data: CropSet, fit_rows: np.ndarray, stop_rows: np.ndarray, config: CNNC
 
 def metrics(scores: np.ndarray, labels: np.ndarray, scenes: np.ndarray) -> dict[str, Any]:
     """ROC AUC, accuracy / precision / recall of ``score > 0`` and top-1 per scene."""
-    from agents.learning.train import threshold_metrics, top1_precision
-
     return {"records": int(len(labels)), "positive_rate": float(labels.mean()),
             "roc_auc": roc_auc(scores, labels), **threshold_metrics(scores, labels),
             "top1_per_scene": top1_precision(scores, labels, scenes)}
 
 
 def scene_ids(trials: dict[str, np.ndarray]) -> np.ndarray:
-    from agents.learning.train import group_ids
-
     return group_ids(trials["scene_seed"], trials["scene_index"])
 
 
 def evaluate(model: GraspCNN, data: CropSet, rows: np.ndarray) -> dict[str, Any]:
     """Held-out figures of ``rows``: overall (full resolution), per scene kind and look, per
     pyramid level."""
-    from agents.learning.train import kinds_of_scene
-
     labels = data.trials["labels"]
     scenes = scene_ids(data.trials)
     scores = predict(model, data, rows)
@@ -364,12 +365,11 @@ def unseen_objects(train: CropSet, test: CropSet, name: str) -> CropSet:
 def train_cnn(config) -> dict[str, Any]:
     """Run the CNN training of :class:`agents.learning.train.TrainConfig` ``config``
     (``--model cnn``): fit, calibrate, report, save. Returns the report."""
-    from agents.learning.train import _json_ready, split_by_scene, split_for_stopping
-
-    cnn_config = CNNConfig(colour=config.colour, epochs=config.epochs_cnn,
+    cnn_config = CNNConfig(colour=config.colour,
+                           epochs=CNNConfig.epochs if config.epochs is None else config.epochs,
                            batch_size=config.batch_size, learning_rate=config.lr,
                            weight_decay=config.weight_decay, patience=config.patience,
-                           max_minutes=config.minutes_cnn)
+                           max_minutes=config.minutes)
     cnn_config.check()
     torch.set_num_threads(config.threads)
     started = time.perf_counter()
@@ -378,6 +378,7 @@ def train_cnn(config) -> dict[str, Any]:
         data, build_crop_set(path, cnn_config.colour, 1, config.progress), str(path)))
         for path in config.test_data]
     crop_seconds = time.perf_counter() - started
+    check_scenes(int(scene_ids(data.trials).max()) + 1, config.data, config.test_fraction)
     rng = np.random.default_rng(config.seed)
     train_rows, test_rows = split_by_scene(data.trials, config.test_fraction, rng)
     fit_rows, stop_rows = split_for_stopping(data.trials, train_rows, config.seed)
@@ -411,14 +412,14 @@ def train_cnn(config) -> dict[str, Any]:
         "seconds": {"crops": crop_seconds, "total": time.perf_counter() - started},
         "weights": str(config.out),
     }
-    evaluator = CNNEvaluator(model, summary=_json_ready(
+    evaluator = CNNEvaluator(model, summary=json_ready(
         {k: v for k, v in report.items() if k not in ("splits", "histories", "weights")}
         | {"held_out_scenes": scene_result["held_out"],
            "held_out_objects": {r["split"]: r["held_out"] for r in object_results}}))
     evaluator.save(config.out)
     config.report.mkdir(parents=True, exist_ok=True)
     plot_curves(history, config.report / "training_curves.png")
-    (config.report / "report.json").write_text(json.dumps(_json_ready(report), indent=2))
+    (config.report / "report.json").write_text(json.dumps(json_ready(report), indent=2))
     text = markdown(report)
     (config.report / "report.md").write_text(text)
     print(text)

@@ -51,8 +51,9 @@ from agents.evaluators.dense import (
     view_of,
 )
 from agents.learning.calibration import calibrate_threshold
-from agents.learning.sae_training import roc_auc
+from agents.learning.metrics import roc_auc
 from agents.learning.shards import iter_scenes, read_meta
+from agents.learning.trainer import check_numbers, check_output, check_scenes
 from grasp_env.files import write_atomically
 
 SHIFT = 8
@@ -287,7 +288,7 @@ def evaluate(scores: list[np.ndarray], scenes: SceneSet, threshold: float | None
 
 @dataclass
 class DenseTrainConfig:
-    """Train the dense grasp network (python -m agents.train_dense)."""
+    """Train the dense grasp network (python -m agents.train --model dense)."""
 
     data: tuple[Path, ...]
     """Dataset directories (shards with frames) to train on; their scenes are split."""
@@ -316,8 +317,9 @@ class DenseTrainConfig:
     """Share of scenes held out for the report."""
     validation_fraction: float = 0.1
     """Share of scenes that steer early stopping and calibrate the threshold."""
-    time_limit: float = 0.0
-    """Stop after this many minutes of training (0: none); the best epoch is kept."""
+    minutes: float | None = None
+    """Time budget of the training, minutes: it stops before the epoch that would start
+    past it, keeping the best epoch (default: none)."""
     seed: int = 0
     threads: int = 1
     """Torch intra-op threads. One: on the shared 2-core machine a training step of 16
@@ -351,8 +353,9 @@ class DenseTrainConfig:
             raise ValueError(f"--angle-bins must be >= 2, got {self.angle_bins}")
         if len(self.channels) != 3 or min(self.channels) < 1:
             raise ValueError(f"--channels must be three positive counts, got {self.channels}")
-        if self.lr <= 0 or self.weight_decay < 0 or self.time_limit < 0:
-            raise ValueError("--lr must be > 0, --weight-decay and --time-limit >= 0")
+        check_numbers(self, positive=("lr", "minutes"), not_negative=("weight_decay",))
+        check_output(self.out, "--out")
+        check_output(self.report, "--report", directory=True)
 
     def record(self) -> dict:
         """The options that define the training (a checkpoint resumes only under them)."""
@@ -403,6 +406,7 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
         part = load_scenes(directory, config.colour, True, find_area, config.progress)
         for name in ("images", "views", "trials", "info"):
             getattr(scenes, name).extend(getattr(part, name))
+    check_scenes(len(scenes), ", ".join(map(str, config.data)), config.test_fraction)
     fit, validation, test = split_scenes(scenes, config)
     fit_scenes = scenes.subset(fit)
     val_scenes = as_inputs(scenes.subset(validation))
@@ -432,7 +436,7 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
     for epoch in range(first_epoch, config.epochs):
         if best["epoch"] >= 0 and epoch - best["epoch"] > config.patience:
             break
-        if config.time_limit and (time.perf_counter() - started) / 60 > config.time_limit:
+        if config.minutes is not None and (time.perf_counter() - started) / 60 > config.minutes:
             break
         rng = np.random.default_rng([config.seed, 11, epoch])  # resumable: one per epoch
         net.train()
@@ -467,7 +471,7 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
                    "history": history, "best": best, "epoch": epoch}
         write_atomically(checkpoint_path, lambda file, p=payload: torch.save(p, file))
     if best["state"] is None:
-        raise ValueError("no epoch was trained (a --time-limit too short?)")
+        raise ValueError("no epoch was trained (a --minutes too short?)")
     net.load_state_dict(best["state"])
 
     val_logits = np.concatenate(trial_scores(net, val_scenes))

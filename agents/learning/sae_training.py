@@ -19,15 +19,16 @@ shuffling) and returns per-epoch histories.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 import torch
-from scipy.stats import rankdata
 from torch import nn
 from tqdm.auto import tqdm
 
 from agents.evaluators.sae import StackedSparseAutoencoder, as_tensor, init_linear
+from agents.learning.metrics import roc_auc
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,9 @@ class FinetuneConfig:
     patience: int = 3
     """With a ``stop_on`` split: stop after this many epochs without a better ROC AUC
     there, and keep the best epoch's weights."""
+    max_minutes: float | None = None
+    """Stop after the epoch that passes this much fine-tuning time (None: no limit); with a
+    ``stop_on`` split the best epoch so far is kept, as when stopping early."""
 
 
 def _check_positive(config) -> None:
@@ -208,20 +212,6 @@ def class_weights(labels: torch.Tensor) -> torch.Tensor:
 
 
 @torch.inference_mode()
-def roc_auc(scores, labels) -> float:
-    """Area under the ROC curve (Mann-Whitney U with average ranks for ties).
-
-    Returns NaN when only one class is present.
-    """
-    scores, labels = np.asarray(scores, np.float64), np.asarray(labels).astype(bool)
-    n_pos = int(labels.sum())
-    n_neg = labels.size - n_pos
-    if n_pos == 0 or n_neg == 0:
-        return float("nan")
-    ranks = rankdata(scores)  # 1-based, ties share their average rank
-    return float((ranks[labels].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
-
-
 def mean_bce(model: StackedSparseAutoencoder, features, labels, class_weight=None,
              chunk_size: int = 8192) -> float:
     """Mean binary cross-entropy of ``model`` on ``(features, labels)``, unweighted or with
@@ -298,6 +288,7 @@ def finetune(
         history["stop_auc"] = []
         stop_features, stop_labels = as_tensor(stop_on[0]), np.asarray(stop_on[1])
         best, best_state, waited = -1.0, None, 0
+    started = time.perf_counter()
     for epoch in tqdm(range(config.epochs), desc="fine-tune", disable=not progress,
                       leave=False):
         model.train()
@@ -326,6 +317,10 @@ def finetune(
                 waited += 1
                 if waited >= config.patience:
                     break
+        if config.max_minutes is not None and \
+                time.perf_counter() - started > 60 * config.max_minutes:
+            history["stopped_by_time"] = True
+            break
     if stop_on is not None and best_state is not None:
         model.load_state_dict(best_state)
     return history

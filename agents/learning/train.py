@@ -49,133 +49,28 @@ from agents.evaluators.sae import (
     StackedSparseAutoencoder,
 )
 from agents.learning.calibration import calibrate_threshold
-from agents.learning.sae_training import (
-    FinetuneConfig,
-    PretrainConfig,
-    finetune,
-    pretrain,
-    roc_auc,
-)
+from agents.learning.cnn_training import CNNConfig
+from agents.learning.metrics import group_ids, roc_auc, threshold_metrics, top1_precision
+from agents.learning.sae_training import FinetuneConfig, PretrainConfig, finetune, pretrain
 from agents.learning.shards import load_dataset
+from agents.learning.trainer import (
+    check_numbers,
+    check_output,
+    check_scenes,
+    json_ready,
+    kinds_of_scene,
+    scene_count,
+    single_object_rows,
+    split_by_object,
+    split_by_scene,
+    split_for_stopping,
+)
 from agents.perception.spec import FEATURE_DIM
 from grasp_env.cli import names, parse
 
 GOAL_AUC = 0.95  # held-out scenes (the paper-size evaluator issue's goals)
 GOAL_ACCURACY = 0.85
 GOAL_OBJECT_AUC = 0.92  # held-out objects
-
-
-# --- metrics ---------------------------------------------------------------------------
-
-
-def threshold_metrics(scores: np.ndarray, labels: np.ndarray, threshold: float = 0.0) -> dict:
-    """Accuracy, precision and recall of ``score > threshold`` (phi > 0 is P > 0.5)."""
-    predicted = np.asarray(scores) > threshold
-    labels = np.asarray(labels).astype(bool)
-    true_pos = int((predicted & labels).sum())
-    return {
-        "accuracy": float((predicted == labels).mean()),
-        "precision": true_pos / int(predicted.sum()) if predicted.any() else float("nan"),
-        "recall": true_pos / int(labels.sum()) if labels.any() else float("nan"),
-    }
-
-
-def group_ids(*keys: np.ndarray) -> np.ndarray:
-    """Dense integer id per row for the distinct combinations of ``keys``."""
-    stacked = np.stack([np.asarray(k) for k in keys], axis=1)
-    return np.unique(stacked, axis=0, return_inverse=True)[1].reshape(-1)
-
-
-def top1_precision(scores: np.ndarray, labels: np.ndarray, groups: np.ndarray) -> dict:
-    """How often the top-scored rectangle of each group (scene) is a successful grasp.
-
-    Returns:
-        ``precision`` over all groups, ``groups`` (count), and ``achievable``: the share
-        of groups holding at least one positive (the best any scorer can reach).
-    """
-    scores, labels, groups = map(np.asarray, (scores, labels, groups))
-    order = np.lexsort((-scores, groups))  # by group, best score first
-    sorted_groups = groups[order]
-    first = np.flatnonzero(np.r_[True, sorted_groups[1:] != sorted_groups[:-1]])
-    any_positive = np.maximum.reduceat(labels[order].astype(np.int64), first)
-    return {
-        "precision": float(labels[order[first]].mean()),
-        "groups": int(first.size),
-        "achievable": float(any_positive.mean()),
-    }
-
-
-# --- splits ----------------------------------------------------------------------------
-
-
-def split_by_scene(
-    data: dict[str, np.ndarray], test_fraction: float, rng: np.random.Generator
-) -> tuple[np.ndarray, np.ndarray]:
-    """Row indices (train, test), holding out ``test_fraction`` of the scenes."""
-    scenes = group_ids(data["scene_seed"], data["scene_index"])
-    n_scenes = int(scenes.max()) + 1
-    if n_scenes < 2:
-        raise ValueError("the dataset holds a single scene; a held-out-scene split needs >= 2")
-    n_test = min(n_scenes - 1, max(1, round(test_fraction * n_scenes)))
-    test_scenes = rng.choice(n_scenes, size=n_test, replace=False)
-    is_test = np.isin(scenes, test_scenes)
-    return np.flatnonzero(~is_test), np.flatnonzero(is_test)
-
-
-def split_by_object(
-    data: dict[str, np.ndarray], test_fraction: float, rng: np.random.Generator
-) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Row indices (train, test) and the held-out object names (>= 2 objects needed).
-
-    Only single-object scenes take part: a clutter scene shows several objects in every
-    trial's image, so it would put a held-out object into the training rows.
-    """
-    single = _single_object_rows(data)
-    objects = np.unique(data["object"][single])
-    if objects.size < 2:
-        raise ValueError(f"an object split needs >= 2 objects, got {objects.tolist()}")
-    n_test = min(objects.size - 1, max(1, round(test_fraction * objects.size)))
-    held_out = np.sort(rng.choice(objects, size=n_test, replace=False))
-    is_test = np.isin(data["object"], held_out)
-    return (np.flatnonzero(single & ~is_test), np.flatnonzero(single & is_test),
-            held_out.tolist())
-
-
-def _single_object_rows(data: dict[str, np.ndarray]) -> np.ndarray:
-    if "scene" not in data:  # a dataset of the Cornell layout or a test's: all single
-        return np.ones(data["labels"].size, bool)
-    return data["scene"] == "single"
-
-
-def kinds_of_scene(data: dict[str, np.ndarray], rows: np.ndarray) -> dict[str, np.ndarray]:
-    """``rows`` by scene kind (``single``, ``pile``, ``packed``) and by randomization
-    (``plain``, ``light``, ``full``), for the per-kind figures of a report."""
-    groups = {}
-    for field, rename in (("scene", {}), ("randomize", {"none": "plain"})):
-        if field not in data:
-            continue
-        values = data[field][rows]
-        for value in np.unique(values):
-            groups[rename.get(str(value), str(value))] = rows[values == value]
-    return groups
-
-
-STOPPING_FRACTION = 0.1  # of the training scenes, kept out of fitting for early stopping
-
-
-def split_for_stopping(data: dict[str, np.ndarray], train_rows: np.ndarray,
-                       seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """``train_rows`` split by scene into rows to fit on and the
-    :data:`STOPPING_FRACTION` of scenes fine-tuning stops on (none with fewer than 10
-    scenes: too few to steer by). The held-out split never steers training."""
-    scenes = group_ids(data["scene_seed"][train_rows], data["scene_index"][train_rows])
-    n_scenes = int(scenes.max()) + 1 if len(scenes) else 0
-    if n_scenes < 10:
-        return train_rows, train_rows[:0]
-    rng = np.random.default_rng([seed, 2])
-    stop = rng.choice(n_scenes, size=max(1, round(STOPPING_FRACTION * n_scenes)), replace=False)
-    held = np.isin(scenes, stop)
-    return train_rows[~held], train_rows[held]
 
 
 # --- training and evaluation -----------------------------------------------------------
@@ -283,7 +178,8 @@ def pretrain_config(config: TrainConfig) -> PretrainConfig:
 def finetune_config(config: TrainConfig) -> FinetuneConfig:
     """Fine-tuning settings from the command line."""
     return FinetuneConfig(
-        epochs=config.epochs_finetune,
+        epochs=FinetuneConfig.epochs if config.epochs is None else config.epochs,
+        max_minutes=config.minutes,
         batch_size=config.batch_size,
         learning_rate=config.lr,
         weight_decay=config.weight_decay,
@@ -395,17 +291,6 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _json_ready(value):
-    """NaN -> None so the JSON is standard."""
-    if isinstance(value, dict):
-        return {k: _json_ready(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_ready(v) for v in value]
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value
-
-
 # --- command line ----------------------------------------------------------------------
 
 
@@ -432,8 +317,12 @@ class TrainConfig:
     """Pre-training epochs per layer."""
     pretrain_samples: int = PretrainConfig.max_samples
     """Pre-train on a random subset of at most this many records."""
-    epochs_finetune: int = FinetuneConfig.epochs
-    """Fine-tuning epochs."""
+    epochs: Annotated[int | None,
+                      names(f"sae {FinetuneConfig.epochs}, cnn {CNNConfig.epochs}", "N")] = None
+    """Most epochs of the supervised fitting (the SAE's fine-tuning, the CNN's training)."""
+    minutes: float | None = None
+    """Time budget of the supervised fitting, minutes: it stops after the epoch that passes
+    it, keeping the best epoch (default: none)."""
     batch_size: int = 256
     lr: float = 1e-3
     """Adam(W) learning rate."""
@@ -441,14 +330,10 @@ class TrainConfig:
     patience: int = FinetuneConfig.patience
     """Training stops after this many epochs without a better ROC AUC on 10% of the
     training scenes kept out of fitting, and keeps the best epoch (cnn: 4 by default)."""
-    model: Literal["sae", "cnn"] = "sae"
-    """Which evaluator: sae (the paper's auto-encoder, --size and --stage) or cnn (the
-    grasp-aligned crop network)."""
-    epochs_cnn: int = 30
-    """Most epochs of the CNN (--model cnn)."""
-    minutes_cnn: float | None = None
-    """Time budget of the CNN's fitting, minutes: it stops after the epoch that passes it,
-    keeping the best epoch (--model cnn; default: none)."""
+    model: Literal["sae", "cnn", "dense"] = "sae"
+    """Which network: sae (the paper's auto-encoder, --size and --stage), cnn (the
+    grasp-aligned crop network) or dense (the dense agent's network; its options:
+    python -m agents.train --model dense --help)."""
     colour: bool = True
     """The CNN's crops have colour channels (--model cnn; --no-colour: height and validity
     only)."""
@@ -491,15 +376,19 @@ class TrainConfig:
         for path in self.test_data:
             if not Path(path).is_dir():
                 raise ValueError(f"--test-data {path}: no such dataset directory")
+        if self.model == "dense":
+            raise ValueError("--model dense is trained by python -m agents.train --model dense "
+                             "(agents.train_dense), which joins the dense agent's views")
         if self.model not in ("sae", "cnn"):
-            raise ValueError(f"--model must be sae or cnn, got {self.model!r}")
+            raise ValueError(f"--model must be sae, cnn or dense, got {self.model!r}")
         if self.test_data and self.model != "cnn":
             raise ValueError("--test-data is read by --model cnn only")
+        check_numbers(self, positive=("epochs", "epochs_pretrain", "pretrain_samples",
+                                      "batch_size", "patience", "threads", "lr", "minutes"),
+                      not_negative=("weight_decay", "lambda_sparse"))
+        if not 0 < self.test_fraction < 1:
+            raise ValueError("--test-fraction must be in (0, 1)")
         if self.model == "cnn":
-            if int(self.epochs_cnn) < 1 or int(self.patience) < 1 or int(self.batch_size) < 1:
-                raise ValueError("--epochs-cnn, --patience and --batch-size must be >= 1")
-            if not 0 < self.test_fraction < 1:
-                raise ValueError("--test-fraction must be in (0, 1)")
             return
         if self.size not in EVALUATOR_SIZES:
             raise ValueError(f"--size must be one of {list(EVALUATOR_SIZES)}, got {self.size!r}")
@@ -507,25 +396,6 @@ class TrainConfig:
             raise ValueError(f"--stage must be one of {list(STAGES)}, got {self.stage!r}")
         if len(self.hidden) != 2 or min(self.hidden) < 1:
             raise ValueError(f"--hidden must be two positive sizes, got {self.hidden}")
-        if not 0 < self.test_fraction < 1:
-            raise ValueError("--test-fraction must be in (0, 1)")
-
-
-def check_output(path: Path, option: str, directory: bool = False) -> None:
-    """ValueError unless ``path`` can be written as a file (``directory``: made as a folder):
-    it is no existing directory (a file), and no folder above it is a file."""
-    path = Path(path)
-    if not str(path).strip():
-        raise ValueError(f"{option} must name a path, got {str(path)!r}")
-    if directory and path.exists() and not path.is_dir():
-        raise ValueError(f"{option} {path}: exists and is not a directory")
-    if not directory and path.is_dir():
-        raise ValueError(f"{option} {path}: is a directory; name the weight file to write")
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise ValueError(f"{option} {path}: {parent} is a file, not a directory")
-            break
 
 
 def calibrate_file(config: TrainConfig) -> dict[str, Any]:
@@ -545,7 +415,7 @@ def calibrate_file(config: TrainConfig) -> dict[str, Any]:
         data = load_dataset(config.data)
         labels, scores = data["labels"], evaluator.score(data["features"])
     record = calibrate_threshold(scores, labels) | {"data": str(config.data)}
-    evaluator.summary = _json_ready(evaluator.summary | {"threshold": record})
+    evaluator.summary = json_ready(evaluator.summary | {"threshold": record})
     evaluator.save(config.out)
     score = "none reached" if record["score"] is None else f"{record['score']:.3f}"
     print(f"{config.out}: calibrated threshold {score} ({record['rule']}; "
@@ -569,13 +439,14 @@ def train(config: TrainConfig) -> dict[str, Any]:
             f"{config.data}: features have {data['features'].shape[1]} values, "
             f"the evaluator expects {FEATURE_DIM}"
         )
+    check_scenes(scene_count(data), config.data, config.test_fraction)
     rng = np.random.default_rng(config.seed)
     train_rows, test_rows = split_by_scene(data, config.test_fraction, rng)
     evaluator, scene_result = run_split("held-out scenes", data, train_rows, test_rows, config)
     results = [scene_result]
     objects = [o for o in np.unique(data["object"]).tolist() if o]  # "": clutter, none held
     object_result = None
-    if len(np.unique(data["object"][_single_object_rows(data)])) >= 2 and config.object_split:
+    if len(np.unique(data["object"][single_object_rows(data)])) >= 2 and config.object_split:
         train_rows, test_rows, held_out = split_by_object(data, config.test_fraction, rng)
         _, object_result = run_split(
             "held-out objects",
@@ -598,7 +469,7 @@ def train(config: TrainConfig) -> dict[str, Any]:
         "data": str(config.data),
         "records": int(data["labels"].size),
         "positive_rate": float(data["labels"].mean()),
-        "scenes": int(group_ids(data["scene_seed"], data["scene_index"]).max() + 1),
+        "scenes": scene_count(data),
         "objects": objects,
         "settings": {
             "pretrain": asdict(pretrain_config(config)),
@@ -611,12 +482,12 @@ def train(config: TrainConfig) -> dict[str, Any]:
         "model": str(config.out),
         "curves": str(curves),
     }
-    evaluator.summary = _json_ready(
+    evaluator.summary = json_ready(
         {k: v for k, v in report.items() if k not in ("splits", "model", "curves")}
         | {"held_out_scenes": scene_result["held_out"], "threshold": scene_result["threshold"]}
     )
     evaluator.save(config.out)
-    (config.report / "report.json").write_text(json.dumps(_json_ready(report), indent=2))
+    (config.report / "report.json").write_text(json.dumps(json_ready(report), indent=2))
     text = markdown(report)
     (config.report / "report.md").write_text(text)
     print(text)

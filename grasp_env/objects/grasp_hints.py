@@ -296,7 +296,7 @@ def grasp_clearance(hulls, hint: GraspHint, hand: HandGeometry | None = None) ->
     The pads stand open as the grasp's reference rectangle opens them (the object's
     width plus :data:`REFERENCE_CLEARANCE` plus the script's margin, within the jaws);
     their boxes swept from above down to the grasp height, and the palm's box
-    (``GripperGeometry.palm_half_size``) swept down to where it stands at the grasp height,
+    (``HandGeometry.palm_half_size``) swept down to where it stands at the grasp height,
     are compared with the hulls. The grasp height is the hint's and the one the grasp script's
     depth rule reads under the rectangle (camera straight above); the smaller clearance
     counts. 0 means they meet.

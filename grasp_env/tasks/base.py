@@ -1,17 +1,19 @@
 """The task seam: what an episode asks, apart from how the env simulates and senses it.
 
-The env (:class:`grasp_env.env.GraspEnv`) owns the simulation, the sensor and the robot;
-a :class:`Task` owns the rules, in dm_control's spirit: which objects a scene holds, how an
-episode is spawned and settled, how an attempt is judged, what happens to the scene after
-it, when the episode ends, the reward and the reference (known-good) grasps. The env's
-``reset`` and ``step`` do the common work and call the task's hooks at fixed points
-(Gymnasium's template method, as ``MujocoEnv.reset`` calls ``reset_model``):
+The env (:class:`grasp_env.env.GraspEnv`) owns the simulation, the sensor and the robot,
+and judges every attempt by the one success rule (:func:`judge`); a :class:`Task` owns the
+rules of an episode, in dm_control's spirit: which objects a scene holds, how an episode is
+spawned and settled, what an attempt reports and does to the scene (its reward, whether the
+episode ends, whether the next attempt needs a new frame) and the reference (known-good)
+grasps. The env's ``reset`` and ``step`` do the common work and call the task's hooks at
+fixed points (Gymnasium's template method, as ``MujocoEnv.reset`` calls ``reset_model``):
 
 ``reset``: ``scene_objects`` -> (scene compiled or reused, keyframe, camera pose,
 randomization) -> ``initialize_episode`` -> frame rendered.
-``step``: action checked -> grasp planned and run -> ``judge`` -> ``attempt_info`` ->
-``after_attempt`` -> ``episode_end`` -> (a new frame if the scene changed) -> ``step_info``,
-``reward``.
+``step``: action checked -> grasp planned, run and judged -> ``attempt_info`` ->
+``after_attempt`` (reward, termination, the task's info) -> a new frame if it asks for one.
+``execute_rectangle`` (an attempt that does not advance the episode) calls
+``attempt_info`` only; ``reference_rectangles`` is called on demand, once a frame.
 
 A new kind of episode is one new module beside :mod:`grasp_env.tasks.single` and
 :mod:`grasp_env.tasks.clutter`; :mod:`grasp_env.tasks.template` is the one to copy.
@@ -137,18 +139,30 @@ class Simulation:
 
 @dataclass(frozen=True)
 class AfterAttempt:
-    """What :meth:`Task.after_attempt` did to the scene.
+    """What :meth:`Task.after_attempt` answers: the step's result and what it did to the
+    scene.
 
     Attributes:
+        reward: The attempt's reward.
+        terminated: The episode reached its goal (Gymnasium's ``terminated``).
+        truncated: The episode was cut off (its limits, or a scene that broke).
+        info: The task's entries of ``step``'s ``info`` (they update the attempt's).
         new_frame: The scene changed: the env renders a new frame for the next attempt
             (False: the episode's frame stays, as in a one-grasp episode).
         sim_steps: Physics steps the hook ran.
-        cut_short: The scene broke and cannot go on: the episode is truncated.
     """
 
+    reward: float
+    terminated: bool
+    truncated: bool = False
+    info: dict = field(default_factory=dict)
     new_frame: bool = False
     sim_steps: int = 0
-    cut_short: bool = False
+
+
+def success_reward(outcome: Outcome | None) -> float:
+    """The built-in tasks' reward: 1 for a successful grasp, else 0."""
+    return 1.0 if outcome is not None and outcome.success else 0.0
 
 
 @runtime_checkable
@@ -176,31 +190,18 @@ class Task(Protocol):
         scene cannot be set up (the objects do not settle, no layout fits)."""
         ...
 
-    def judge(self, execution: ExecutionResult) -> Outcome:
-        """The verdict on what the grasp motion measured."""
-        ...
-
     def attempt_info(self, info: dict, outcome: Outcome | None, sim: Simulation) -> dict:
-        """The attempt's ``info`` as the task reports it (``outcome`` is None where the
-        grasp was refused or failed before the motion ran). Returns a new dict."""
+        """The attempt's ``info`` as the task reports it (``outcome``, by :func:`judge`, is
+        None where the grasp was refused or failed before the motion ran). Returns a new
+        dict; called by ``step`` and by ``execute_rectangle``."""
         ...
 
     def after_attempt(self, sim: Simulation, outcome: Outcome | None,
                       info: dict) -> AfterAttempt:
-        """Update the scene and the episode's counts after an attempt (``info`` may be
-        amended, e.g. its ``failure``); called once per ``step``."""
-        ...
-
-    def episode_end(self) -> tuple[bool, bool]:
-        """``(terminated, truncated)`` after the latest attempt."""
-        ...
-
-    def step_info(self, sim: Simulation, over: bool) -> dict:
-        """The task's entries of ``step``'s ``info`` (``over``: the episode just ended)."""
-        ...
-
-    def reward(self, outcome: Outcome | None) -> float:
-        """The attempt's reward."""
+        """The episode's answer to an attempt of ``step`` (``info``: the attempt's, from
+        :meth:`attempt_info`): update the scene and the episode's counts, and return the
+        reward, whether the episode ended, the task's ``info`` entries and whether the next
+        attempt needs a new frame."""
         ...
 
     def reference_rectangles(self, sim: Simulation,

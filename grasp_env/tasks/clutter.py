@@ -49,7 +49,7 @@ from grasp_env.tasks.base import (
     Failure,
     Outcome,
     Simulation,
-    judge,
+    success_reward,
 )
 
 LAYOUTS = ("pile", "packed")
@@ -140,8 +140,6 @@ class ClutterTask:
     def scene_box(self) -> tuple[float, float, float] | None:
         """The pile box the scene needs (:func:`grasp_env.scene.build_scene`), or None."""
         return PILE_BOX if self.layout == "pile" else None
-
-    box = scene_box
 
     def check_fits(self, models: Sequence[ObjectModel]) -> None:
         """Raise ValueError if no round of this task fits its layout; ``models`` are those of
@@ -293,9 +291,6 @@ class ClutterTask:
         return len(fallen)
 
     # -- the rules ----------------------------------------------------------------------------
-    judge = staticmethod(judge)
-    outcome = judge  # the name of the earlier API
-
     def attempt_info(self, info: dict, outcome: Outcome | None, sim: Simulation) -> dict:
         """``info`` with ``grasped_object``: the name of the object both pads closed on."""
         del sim
@@ -306,14 +301,17 @@ class ClutterTask:
 
     def after_attempt(self, sim: Simulation, outcome: Outcome | None,
                       info: dict) -> AfterAttempt:
-        """A lifted object is taken out; the robot clears the way (open, rise, home) and
-        what is left settles, for at most :data:`SETTLE_S`; objects that left the workspace
-        are taken out. A scene that blows up goes back to the frame's state (less the object
-        lifted out) and the round is cut short."""
+        """A lifted object is taken out (reward 1, else 0); the robot clears the way (open,
+        rise, home) and what is left settles, for at most :data:`SETTLE_S`; objects that
+        left the workspace are taken out, and the next attempt gets a new frame. A scene that
+        blows up goes back to the frame's state (less the object lifted out) and the round
+        is cut short (truncated). The round ends (:meth:`episode_end`) and its counts are
+        the info (:meth:`round_info`)."""
         rnd = self._state()
         scene, data = sim.scene, sim.data
         rnd["attempts"] += 1
         steps = 0
+        amended = {}
         if outcome is None or outcome.failure == Failure.SIM_UNSTABLE:
             sim.restore()  # nothing moved (or the state broke): go on from the frame's state
         cut_short = False
@@ -334,13 +332,18 @@ class ClutterTask:
                 scene.park(data, outcome.grasped_object)
                 mujoco.mj_forward(scene.model, data)
             cut_short = True
-            info["failure"] = info["failure"] or Failure.SIM_UNSTABLE
-            info["warning"] = str(error) or warning_summary(data)
+            amended["failure"] = info["failure"] or Failure.SIM_UNSTABLE
+            amended["warning"] = str(error) or warning_summary(data)
         success = bool(info["success"])
         rnd["successes"] += success
         rnd["failures_in_row"] = 0 if success else rnd["failures_in_row"] + 1
         rnd["fallen"] += self._take_out_fallen(scene, data, rnd["on_table"])
-        return AfterAttempt(new_frame=True, sim_steps=steps, cut_short=cut_short)
+        terminated, truncated = self.episode_end()
+        truncated = bool(truncated or (cut_short and not terminated))
+        return AfterAttempt(
+            reward=success_reward(outcome), terminated=terminated, truncated=truncated,
+            info={**amended, **self.round_info(sim, terminated or truncated)},
+            new_frame=True, sim_steps=steps)
 
     def episode_end(self) -> tuple[bool, bool]:
         """``(terminated, truncated)``: terminated when the table is clear; truncated after
@@ -351,8 +354,8 @@ class ClutterTask:
         return False, (rnd["attempts"] >= self.max_attempts
                        or rnd["failures_in_row"] >= self.max_consecutive_failures)
 
-    def step_info(self, sim: Simulation, over: bool) -> dict:
-        """The round's counts; at its end also ``grasp_success_rate`` and
+    def round_info(self, sim: Simulation, over: bool) -> dict:
+        """The round's counts; at its end (``over``) also ``grasp_success_rate`` and
         ``declutter_rate``."""
         rnd = self._state()
         info = {
@@ -365,11 +368,6 @@ class ClutterTask:
             info["grasp_success_rate"] = rnd["successes"] / rnd["attempts"]
             info["declutter_rate"] = rnd["removed"] / max(rnd["at_start"], 1)
         return info
-
-    @staticmethod
-    def reward(outcome: Outcome | None) -> float:
-        """1 for every object lifted, else 0."""
-        return 1.0 if outcome is not None and outcome.success else 0.0
 
     def _state(self) -> dict:
         if self._round is None:

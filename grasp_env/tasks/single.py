@@ -8,12 +8,18 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from grasp_env.execution import ExecutionResult, check_duration, warning_summary
+from grasp_env.execution import check_duration, warning_summary
 from grasp_env.geometry.grasp_pose import pose_to_rectangle
 from grasp_env.objects import ObjectModel
 from grasp_env.objects.grasp_hints import hand_grasps, reference_opening, seen_surface_heights
 from grasp_env.robots.base import HandGeometry
-from grasp_env.tasks.base import AfterAttempt, EpisodeRecord, Outcome, Simulation, judge
+from grasp_env.tasks.base import (
+    AfterAttempt,
+    EpisodeRecord,
+    Outcome,
+    Simulation,
+    success_reward,
+)
 
 SETTLE_SECONDS = 0.5  # default simulated time the object settles before the frame
 MAX_SETTLE_SECONDS = 10 * SETTLE_SECONDS  # longer is refused: MuJoCo's C loop cannot be stopped
@@ -53,10 +59,6 @@ class SingleObjectTask:
         self._drawn = self.object_choices[int(rng.integers(len(self.object_choices)))]
         return (self._drawn,)
 
-    def episode_objects(self, rng: np.random.Generator) -> tuple[str, ...]:
-        """The objects of a new episode's scene (:meth:`scene_objects`)."""
-        return self.scene_objects(rng)
-
     def spawn(self, scene, data: mujoco.MjData, rng: np.random.Generator) -> None:
         """Place the scene's objects (qpos, qvel) for physics to settle."""
         for obj in scene.objects:
@@ -81,14 +83,6 @@ class SingleObjectTask:
         return {"object": self._drawn}
 
     # -- the rules ---------------------------------------------------------------------------
-    @staticmethod
-    def judge(execution: ExecutionResult) -> Outcome:
-        """Success: an object grasped, lifted by :data:`~grasp_env.tasks.base.SUCCESS_LIFT`
-        and still held."""
-        return judge(execution)
-
-    outcome = judge  # the name of the earlier API
-
     def attempt_info(self, info: dict, outcome: Outcome | None, sim: Simulation) -> dict:
         """``info`` with ``object``: the episode's object, as it was named."""
         del outcome, sim
@@ -96,24 +90,9 @@ class SingleObjectTask:
 
     @staticmethod
     def after_attempt(sim: Simulation, outcome: Outcome | None, info: dict) -> AfterAttempt:
-        """Nothing changes: the episode is over."""
-        del sim, outcome, info
-        return AfterAttempt()
-
-    @staticmethod
-    def episode_end() -> tuple[bool, bool]:
-        """Every attempt ends the episode: one grasp per episode."""
-        return True, False
-
-    @staticmethod
-    def step_info(sim: Simulation, over: bool) -> dict:
-        del sim, over
-        return {}
-
-    @staticmethod
-    def reward(outcome: Outcome | None) -> float:
-        """1 for a successful grasp, else 0."""
-        return 1.0 if outcome is not None and outcome.success else 0.0
+        """One grasp per episode: it ends, 1 for a success, else 0; the scene stays."""
+        del sim, info
+        return AfterAttempt(reward=success_reward(outcome), terminated=True)
 
     # -- ground truth ------------------------------------------------------------------------
     def reference_rectangles(self, sim: Simulation,

@@ -2,20 +2,22 @@
 
 A task implements the :class:`grasp_env.tasks.base.Task` hooks; the env base
 (:class:`grasp_env.env.GraspEnv`) calls them (the order is in :mod:`grasp_env.tasks.base`)
-and does everything else: the scene, the camera, the randomization, the frames, planning and
-running each grasp with the robot. To add one:
+and does everything else: the scene, the camera, the randomization, the frames, planning,
+running and judging each grasp with the robot (:func:`~grasp_env.tasks.base.judge`). To add
+one:
 
 1. Copy this module to ``grasp_env/tasks/<name>.py`` and rename the class.
 2. ``scene_objects``: the bodies the scene holds (one compiled scene per distinct tuple, so
    a fixed tuple never recompiles); ``scene_box`` if it needs the pile box.
 3. ``initialize_episode``: place the episode's objects and let physics settle them (bounded
    durations: :func:`grasp_env.execution.check_duration`); return ``reset``'s task info.
-4. ``judge`` (usually :func:`~grasp_env.tasks.base.judge`), ``attempt_info``,
-   ``after_attempt`` (what the scene does after an attempt; ``new_frame=True`` makes the env
-   render the next frame), ``episode_end``, ``step_info``, ``reward``.
-5. ``reference_rectangles``: known-good grasps for ``sim.hand`` on the frame (the built-in
+4. ``attempt_info``: what an attempt's ``info`` reports of the task (e.g. its object).
+5. ``after_attempt``: what the scene does after an attempt, and the step's answer
+   (:class:`~grasp_env.tasks.base.AfterAttempt`: reward, terminated, truncated, the task's
+   info; ``new_frame=True`` makes the env render the next frame).
+6. ``reference_rectangles``: known-good grasps for ``sim.hand`` on the frame (the built-in
    tasks' functions take the hand).
-6. An env: subclass :class:`~grasp_env.env.GraspEnv` (and ``EzPickle``) with the task built
+7. An env: subclass :class:`~grasp_env.env.GraspEnv` (and ``EzPickle``) with the task built
    from its arguments and a Gymnasium docstring, or use ``GraspEnv(task)`` directly; register
    it with ``gymnasium.register`` as :mod:`grasp_env` does.
 
@@ -29,8 +31,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from grasp_env.execution import ExecutionResult, SimulationUnstable
-from grasp_env.tasks.base import AfterAttempt, EpisodeRecord, Failure, Outcome, Simulation, judge
+from grasp_env.execution import SimulationUnstable
+from grasp_env.tasks.base import (
+    AfterAttempt,
+    EpisodeRecord,
+    Failure,
+    Outcome,
+    Simulation,
+    success_reward,
+)
 from grasp_env.tasks.clutter import SETTLE_S, settle
 from grasp_env.tasks.single import SingleObjectTask, reference_rectangles
 
@@ -53,18 +62,13 @@ class RetryTask:
         self.object_names = self._single.object_names
         self.max_attempts = max_attempts
         self._attempts = 0
-        self._lifted = False
 
     def scene_objects(self, rng: np.random.Generator) -> tuple[str, ...]:
         return self._single.scene_objects(rng)
 
     def initialize_episode(self, sim: Simulation, rng: np.random.Generator) -> dict:
-        self._attempts, self._lifted = 0, False
+        self._attempts = 0
         return self._single.initialize_episode(sim, rng)
-
-    @staticmethod
-    def judge(execution: ExecutionResult) -> Outcome:
-        return judge(execution)
 
     def attempt_info(self, info: dict, outcome: Outcome | None, sim: Simulation) -> dict:
         return self._single.attempt_info(info, outcome, sim)
@@ -72,32 +76,26 @@ class RetryTask:
     def after_attempt(self, sim: Simulation, outcome: Outcome | None,
                       info: dict) -> AfterAttempt:
         """A failure leaves the object where it is for the next attempt: the robot goes
-        home, the object settles, and the env renders a new frame."""
+        home, the object settles, and the env renders a new frame. The episode ends with a
+        lift (terminated) or after ``max_attempts`` failures (truncated)."""
+        del info
         self._attempts += 1
-        self._lifted = outcome is not None and outcome.success
-        if self._lifted:
-            return AfterAttempt()
+        lifted = outcome is not None and outcome.success
+        truncated = not lifted and self._attempts >= self.max_attempts
+        answer = {"reward": success_reward(outcome), "terminated": lifted,
+                  "truncated": truncated, "info": {"attempts": self._attempts}}
+        if lifted:
+            return AfterAttempt(**answer)
         if outcome is None or outcome.failure == Failure.SIM_UNSTABLE:
             sim.restore()
-            return AfterAttempt(new_frame=outcome is not None)
+            return AfterAttempt(**answer, new_frame=outcome is not None)
         try:
             steps = sim.motion.retreat(sim.data)
             steps += settle(sim.scene, sim.data, range(len(sim.scene.objects)), SETTLE_S)
         except SimulationUnstable:
-            sim.restore()
-            return AfterAttempt(new_frame=True, cut_short=True)
-        return AfterAttempt(new_frame=True, sim_steps=steps)
-
-    def episode_end(self) -> tuple[bool, bool]:
-        return self._lifted, not self._lifted and self._attempts >= self.max_attempts
-
-    def step_info(self, sim: Simulation, over: bool) -> dict:
-        del sim, over
-        return {"attempts": self._attempts}
-
-    @staticmethod
-    def reward(outcome: Outcome | None) -> float:
-        return 1.0 if outcome is not None and outcome.success else 0.0
+            sim.restore()  # the scene broke: the episode cannot go on
+            return AfterAttempt(**{**answer, "truncated": True}, new_frame=True)
+        return AfterAttempt(**answer, new_frame=True, sim_steps=steps)
 
     def reference_rectangles(self, sim: Simulation,
                              record: EpisodeRecord) -> tuple[np.ndarray, np.ndarray]:

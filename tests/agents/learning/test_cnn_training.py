@@ -118,7 +118,7 @@ def test_training_learns_the_rule_calibrates_and_reports(datasets, tmp_path):
     train, test = datasets
     out = tmp_path / "cnn.pt"
     status = main(["--model", "cnn", "--data", str(train), "--out", str(out),
-                   "--test-data", str(test), "--epochs-cnn", "8", "--patience", "8",
+                   "--test-data", str(test), "--epochs", "8", "--patience", "8",
                    "--no-progress", "--test-fraction", "0.25"])
     assert status == 0
     evaluator = load(out)
@@ -145,7 +145,7 @@ def test_training_learns_the_rule_calibrates_and_reports(datasets, tmp_path):
 def test_held_out_objects_are_only_the_unseen_ones(datasets, tmp_path, capsys):
     train, test = datasets
     status = main(["--model", "cnn", "--data", str(train), "--out", str(tmp_path / "c.pt"),
-                   "--test-data", str(train), "--epochs-cnn", "1", "--no-progress"])
+                   "--test-data", str(train), "--epochs", "1", "--no-progress"])
     assert status == 2 and "never saw" in capsys.readouterr().err
     assert not (tmp_path / "c.pt").exists()
     seen = build_crop_set(train, colour=False, levels=1, progress=False)

@@ -124,7 +124,7 @@ def test_train_on_simulator_data_then_load_and_score(tiny_dataset, tmp_path):
     model = tmp_path / "evaluator.pt"
     code = train_main([
         "--data", str(out), "--out", str(model), "--epochs-pretrain", "1",
-        "--epochs-finetune", "2", "--no-object-split", "--no-progress", "--test-fraction", "0.5",
+        "--epochs", "2", "--no-object-split", "--no-progress", "--test-fraction", "0.5",
     ])
     assert code == 0 and model.exists()
     evaluator = GraspEvaluator.load(model)

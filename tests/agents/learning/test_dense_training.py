@@ -212,10 +212,10 @@ def test_bad_options_are_refused_before_work(tmp_path):
 
 
 def test_agents_train_hands_model_dense_to_this_command():
-    from agents.train import dense_arguments
+    from agents.train import split_model
 
-    assert dense_arguments(["--data", "d", "--model", "dense", "--out", "f"]) == [
-        "--data", "d", "--out", "f"]
-    assert dense_arguments(["--model=dense", "--data", "d"]) == ["--data", "d"]
-    assert dense_arguments(["--model", "cnn", "--data", "d"]) is None
-    assert dense_arguments(["--data", "d"]) is None
+    assert split_model(["--data", "d", "--model", "dense", "--out", "f"]) == (
+        "dense", ["--data", "d", "--out", "f"])
+    assert split_model(["--model=dense", "--data", "d"]) == ("dense", ["--data", "d"])
+    assert split_model(["--model", "cnn", "--data", "d"]) == ("cnn", ["--data", "d"])
+    assert split_model(["--data", "d"]) == ("sae", ["--data", "d"])

@@ -1,4 +1,5 @@
-"""Tests for agents/train.py: metrics, splits, and an end-to-end run of the CLI."""
+"""agents.learning.train (the SAE) and the metrics and splits it reports with; an end-to-end
+run of the command."""
 
 import json
 
@@ -7,16 +8,10 @@ import pytest
 import torch
 
 from agents.evaluators.sae import GraspEvaluator
+from agents.learning.metrics import group_ids, roc_auc, threshold_metrics, top1_precision
 from agents.learning.shards import write_meta, write_shard
-from agents.learning.train import (
-    group_ids,
-    main,
-    roc_auc,
-    split_by_object,
-    split_by_scene,
-    threshold_metrics,
-    top1_precision,
-)
+from agents.learning.train import main
+from agents.learning.trainer import split_by_object, split_by_scene
 from agents.perception.spec import FEATURE_DIM
 
 torch.set_num_threads(1)
@@ -114,7 +109,7 @@ def test_cli_trains_end_to_end_and_writes_model_report_and_curves(tmp_path, caps
         "8",
         "--epochs-pretrain",
         "2",
-        "--epochs-finetune",
+        "--epochs",
         "15",
         "--batch-size",
         "32",

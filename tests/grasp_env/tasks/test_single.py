@@ -11,7 +11,7 @@ from grasp_env.execution import ExecutionResult
 from grasp_env.objects import catalogue, load_object
 from grasp_env.objects.grasp_hints import reference_opening
 from grasp_env.scene import build_scene
-from grasp_env.tasks.base import SUCCESS_LIFT
+from grasp_env.tasks.base import SUCCESS_LIFT, judge
 from grasp_env.tasks.single import SingleObjectTask, reference_rectangles
 
 
@@ -25,10 +25,11 @@ from grasp_env.tasks.single import SingleObjectTask, reference_rectangles
 ])
 def test_success_rule(result, success, failure):
     task = SingleObjectTask(["comb"])
-    outcome = task.judge(result)
+    outcome = judge(result)
     assert (outcome.success, outcome.failure) == (success, failure)
-    assert task.reward(outcome) == (1.0 if success else 0.0)
-    assert task.episode_end() == (True, False)
+    after = task.after_attempt(None, outcome, {})
+    assert (after.reward, after.terminated, after.truncated) == (float(success), True, False)
+    assert (after.new_frame, after.info) == (False, {})  # one grasp: the frame stays
 
 
 def test_spawn_places_the_object_in_its_box_and_is_seeded():
@@ -38,7 +39,7 @@ def test_spawn_places_the_object_in_its_box_and_is_seeded():
     placed = []
     for _ in range(2):
         rng = np.random.default_rng(3)
-        names = task.episode_objects(rng)
+        names = task.scene_objects(rng)
         task.spawn(scene, data, rng)
         placed.append((names, data.qpos[scene.objects[0].qpos].copy()))
     assert placed[0][0] == placed[1][0] and placed[0][0][0] in ("comb", "cosmetic")

@@ -1,0 +1,76 @@
+"""The figures every training report and benchmark report computes: ROC AUC, accuracy /
+precision / recall at a threshold, top-1 precision per scene, and the Wilson interval of a
+rate. Pure functions of arrays (no torch); the threshold's calibration is
+:mod:`agents.learning.calibration`."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.stats import rankdata
+
+__all__ = ["group_ids", "roc_auc", "threshold_metrics", "top1_precision", "wilson_interval"]
+
+
+def roc_auc(scores, labels) -> float:
+    """Area under the ROC curve (Mann-Whitney U with average ranks for ties).
+
+    Returns NaN when only one class is present.
+    """
+    scores, labels = np.asarray(scores, np.float64), np.asarray(labels).astype(bool)
+    n_pos = int(labels.sum())
+    n_neg = labels.size - n_pos
+    if n_pos == 0 or n_neg == 0:
+        return float("nan")
+    ranks = rankdata(scores)  # 1-based, ties share their average rank
+    return float((ranks[labels].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def threshold_metrics(scores: np.ndarray, labels: np.ndarray, threshold: float = 0.0) -> dict:
+    """Accuracy, precision and recall of ``score > threshold`` (phi > 0 is P > 0.5)."""
+    predicted = np.asarray(scores) > threshold
+    labels = np.asarray(labels).astype(bool)
+    true_pos = int((predicted & labels).sum())
+    return {
+        "accuracy": float((predicted == labels).mean()),
+        "precision": true_pos / int(predicted.sum()) if predicted.any() else float("nan"),
+        "recall": true_pos / int(labels.sum()) if labels.any() else float("nan"),
+    }
+
+
+def group_ids(*keys: np.ndarray) -> np.ndarray:
+    """Dense integer id per row for the distinct combinations of ``keys``."""
+    stacked = np.stack([np.asarray(k) for k in keys], axis=1)
+    return np.unique(stacked, axis=0, return_inverse=True)[1].reshape(-1)
+
+
+def top1_precision(scores: np.ndarray, labels: np.ndarray, groups: np.ndarray) -> dict:
+    """How often the top-scored rectangle of each group (scene) is a successful grasp.
+
+    Returns:
+        ``precision`` over all groups, ``groups`` (count), and ``achievable``: the share
+        of groups holding at least one positive (the best any scorer can reach).
+    """
+    scores, labels, groups = map(np.asarray, (scores, labels, groups))
+    order = np.lexsort((-scores, groups))  # by group, best score first
+    sorted_groups = groups[order]
+    first = np.flatnonzero(np.r_[True, sorted_groups[1:] != sorted_groups[:-1]])
+    any_positive = np.maximum.reduceat(labels[order].astype(np.int64), first)
+    return {
+        "precision": float(labels[order[first]].mean()),
+        "groups": int(first.size),
+        "achievable": float(any_positive.mean()),
+    }
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float] | None:
+    """Wilson score interval (95% by default) of a rate of ``successes`` in ``n`` trials; None
+    without trials. Unlike the normal approximation it stays inside [0, 1] and is sound for
+    rates near 0 or 1 and small ``n``, the lift rates of this benchmark."""
+    if n <= 0:
+        return None
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))

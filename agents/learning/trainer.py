@@ -1,0 +1,160 @@
+"""The training skeleton every model shares (the SAE, the CNN, the dense network): the
+options checked before any work (:func:`check_output`, :func:`check_scenes`), the data split
+by scene (:func:`split_by_scene`, :func:`split_by_object`) with the training scenes that
+steer early stopping and calibrate the threshold (:func:`split_for_stopping`), the report's
+per-kind figures (:func:`kinds_of_scene`) and its JSON (:func:`json_ready`). The figures
+themselves are :mod:`agents.learning.metrics`; the threshold :mod:`agents.learning.calibration`.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from agents.learning.metrics import group_ids
+
+MIN_SCENES = 10
+"""Fewest scenes a dataset needs to train on: fewer leave no training scene to steer early
+stopping by and calibrate on, nor held-out scenes to report."""
+FEW_HELD_OUT_SCENES = 5
+"""Below this many held-out scenes a training warns that its held-out figures are noise."""
+
+
+def check_numbers(config, positive=(), not_negative=()) -> None:
+    """ValueError naming the command-line flag (``--batch-size``) of the first of
+    ``config``'s fields ``positive`` that is not > 0, or ``not_negative`` that is < 0 (a
+    field holding None is left out: its default applies)."""
+    for names, bad, rule in ((positive, lambda v: v <= 0, "> 0"),
+                             (not_negative, lambda v: v < 0, ">= 0")):
+        for name in names:
+            value = getattr(config, name)
+            if value is not None and (isinstance(value, bool) or bad(value)):
+                raise ValueError(f"--{name.replace('_', '-')} must be {rule}, got {value!r}")
+
+
+def scene_count(data: dict[str, np.ndarray]) -> int:
+    """Distinct ``(scene_seed, scene_index)`` scenes of the rows of ``data``."""
+    if not len(data["scene_seed"]):
+        return 0
+    return int(group_ids(data["scene_seed"], data["scene_index"]).max()) + 1
+
+
+def check_scenes(scenes: int, source, test_fraction: float) -> None:
+    """ValueError (naming ``source``) with fewer than :data:`MIN_SCENES` scenes; a warning on
+    stderr when ``test_fraction`` of them holds out fewer than :data:`FEW_HELD_OUT_SCENES`."""
+    if scenes < MIN_SCENES:
+        raise ValueError(f"{source}: {scenes} scenes; training needs at least {MIN_SCENES} "
+                         "(held-out scenes to report, training scenes to stop early and "
+                         "calibrate on); make a larger dataset with --scenes")
+    held_out = max(1, round(test_fraction * scenes))
+    if held_out < FEW_HELD_OUT_SCENES:
+        print(f"warning: {source}: {held_out} held-out scenes of {scenes}; the held-out "
+              f"figures rest on fewer than {FEW_HELD_OUT_SCENES} scenes", file=sys.stderr)
+
+
+def split_by_scene(
+    data: dict[str, np.ndarray], test_fraction: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Row indices (train, test), holding out ``test_fraction`` of the scenes."""
+    scenes = group_ids(data["scene_seed"], data["scene_index"])
+    n_scenes = int(scenes.max()) + 1
+    if n_scenes < 2:
+        raise ValueError("the dataset holds a single scene; a held-out-scene split needs >= 2")
+    n_test = min(n_scenes - 1, max(1, round(test_fraction * n_scenes)))
+    test_scenes = rng.choice(n_scenes, size=n_test, replace=False)
+    is_test = np.isin(scenes, test_scenes)
+    return np.flatnonzero(~is_test), np.flatnonzero(is_test)
+
+
+def split_by_object(
+    data: dict[str, np.ndarray], test_fraction: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Row indices (train, test) and the held-out object names (>= 2 objects needed).
+
+    Only single-object scenes take part: a clutter scene shows several objects in every
+    trial's image, so it would put a held-out object into the training rows.
+    """
+    single = single_object_rows(data)
+    objects = np.unique(data["object"][single])
+    if objects.size < 2:
+        raise ValueError(f"an object split needs >= 2 objects, got {objects.tolist()}")
+    n_test = min(objects.size - 1, max(1, round(test_fraction * objects.size)))
+    held_out = np.sort(rng.choice(objects, size=n_test, replace=False))
+    is_test = np.isin(data["object"], held_out)
+    return (np.flatnonzero(single & ~is_test), np.flatnonzero(single & is_test),
+            held_out.tolist())
+
+
+def single_object_rows(data: dict[str, np.ndarray]) -> np.ndarray:
+    if "scene" not in data:  # a dataset of the Cornell layout or a test's: all single
+        return np.ones(data["labels"].size, bool)
+    return data["scene"] == "single"
+
+
+def kinds_of_scene(data: dict[str, np.ndarray], rows: np.ndarray) -> dict[str, np.ndarray]:
+    """``rows`` by scene kind (``single``, ``pile``, ``packed``) and by randomization
+    (``plain``, ``light``, ``full``), for the per-kind figures of a report."""
+    groups = {}
+    for field, rename in (("scene", {}), ("randomize", {"none": "plain"})):
+        if field not in data:
+            continue
+        values = data[field][rows]
+        for value in np.unique(values):
+            groups[rename.get(str(value), str(value))] = rows[values == value]
+    return groups
+
+
+STOPPING_FRACTION = 0.1  # of the training scenes, kept out of fitting for early stopping
+
+
+def split_for_stopping(data: dict[str, np.ndarray], train_rows: np.ndarray,
+                       seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``train_rows`` split by scene into rows to fit on and the
+    :data:`STOPPING_FRACTION` of scenes fine-tuning stops on (none with fewer than 10
+    scenes: too few to steer by). The held-out split never steers training."""
+    scenes = group_ids(data["scene_seed"][train_rows], data["scene_index"][train_rows])
+    n_scenes = int(scenes.max()) + 1 if len(scenes) else 0
+    if n_scenes < 10:
+        return train_rows, train_rows[:0]
+    rng = np.random.default_rng([seed, 2])
+    stop = rng.choice(n_scenes, size=max(1, round(STOPPING_FRACTION * n_scenes)), replace=False)
+    held = np.isin(scenes, stop)
+    return train_rows[~held], train_rows[held]
+
+
+def check_output(path: Path, option: str, directory: bool = False) -> None:
+    """ValueError (one line naming ``option``) unless ``path`` can be written as a file
+    (``directory``: made as a folder), checked before any work: it is no existing directory
+    (a file), no folder above it is a file, and the nearest existing folder takes a file."""
+    path = Path(path)
+    if not str(path).strip():
+        raise ValueError(f"{option} must name a path, got {str(path)!r}")
+    if directory and path.exists() and not path.is_dir():
+        raise ValueError(f"{option} {path}: exists and is not a directory")
+    if not directory and path.is_dir():
+        raise ValueError(f"{option} {path}: is a directory; name the weight file to write")
+    for parent in ([path] if directory else []) + list(path.parents):
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(f"{option} {path}: {parent} is a file, not a directory")
+            try:  # what writing will do: a file in the nearest existing folder
+                with tempfile.TemporaryFile(dir=parent):
+                    pass
+            except OSError as error:
+                raise ValueError(f"{option} {path}: cannot write in {parent} "
+                                 f"({error.strerror or error})") from None
+            break
+
+
+def json_ready(value):
+    """NaN -> None so the JSON is standard."""
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
