@@ -63,7 +63,8 @@ DEFAULT_PLOT = Path("results/evaluator_cost/evaluator_cost.png")  # never a trac
 
 
 class PatchCNN:
-    """An untrained CNN :class:`~agents.evaluators.Evaluator` on the 7 x 24 x 24 patches.
+    """An untrained CNN on the 7 x 24 x 24 patches (an :class:`~agents.evaluators.Evaluator`
+    through the patch-feature adapter, here :class:`~benchmarks.search_speed.TimedEvaluator`).
 
     conv 3x3 7->16, ReLU, max-pool 2 (12 x 12), conv 3x3 16->32, ReLU, max-pool 2 (6 x 6),
     linear 1,152->64, ReLU, linear 64->1: about 2.6 MFLOP a candidate, against 1.7 for the

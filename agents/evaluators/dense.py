@@ -332,7 +332,7 @@ def load_dense(choice: str | os.PathLike | DenseGraspModel | None = None) -> Den
         path = default_weights_path()
         if not path.is_file():
             raise DenseFileError(f"{path}: dense-network weight file not found; train it with "
-                                 f"`python -m agents.train_dense --data DIR --out {path}`")
+                                 f"`python -m agents.train --model dense --data DIR --out {path}`")
         return DenseGraspModel.load(path)
     if not isinstance(choice, str | os.PathLike):
         raise ValueError(f"dense weights must be None, 'default', a weight file or a "

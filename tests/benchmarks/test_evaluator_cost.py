@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.evaluators import Evaluator
+from agents.evaluators import Evaluator, PatchFeatureEvaluator
 from agents.perception.spec import FEATURE_DIM
 from benchmarks import evaluator_cost
 
@@ -35,10 +35,10 @@ def test_quick_run_gives_finite_speedups_ordered_by_evaluations(tmp_path, capsys
     assert json.loads((tmp_path / "evaluator_cost.json").read_text()).keys() == results.keys()
 
 
-def test_the_cnn_is_a_seeded_evaluator():
+def test_the_cnn_is_a_seeded_network_on_the_patches():
     features = np.random.default_rng(0).normal(size=(600, FEATURE_DIM)).astype(np.float32)
     cnn = evaluator_cost.PatchCNN(seed=1)
-    assert isinstance(cnn, Evaluator)
+    assert isinstance(PatchFeatureEvaluator(cnn), Evaluator)  # through the adapter
     scores = cnn.score(features)  # more rows than one forward pass takes
     assert scores.shape == (600,) and np.std(scores) > 0
     np.testing.assert_array_equal(evaluator_cost.PatchCNN(seed=1).score(features), scores)
