@@ -121,14 +121,20 @@ def test_candidates_mix_references_perturbations_and_samples():
 
 def test_train_on_simulator_data_then_load_and_score(tiny_dataset, tmp_path):
     out, _, _ = tiny_dataset
+    data = shards.load_dataset(out)
+    # Training needs 10 scenes (agents.learning.trainer.MIN_SCENES): the two simulated
+    # scenes' trials, five times over under other scene seeds.
+    copies = tmp_path / "copies"
+    shards.write_meta(copies, {"generator": "test_dataset copies"})
+    for copy in range(5):
+        shards.write_shard(copies, copy, {**data, "scene_seed": data["scene_seed"] + 1000 * copy})
     model = tmp_path / "evaluator.pt"
     code = train_main([
-        "--data", str(out), "--out", str(model), "--epochs-pretrain", "1",
+        "--data", str(copies), "--out", str(model), "--epochs-pretrain", "1",
         "--epochs", "2", "--no-object-split", "--no-progress", "--test-fraction", "0.5",
     ])
     assert code == 0 and model.exists()
     evaluator = GraspEvaluator.load(model)
-    data = shards.load_dataset(out)
     scores = evaluator.score(data["features"])
     assert scores.shape == (16,) and np.all(np.isfinite(scores))
 
