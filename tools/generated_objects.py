@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm import tqdm
 
+from agents.learning.metrics import wilson_interval
 from grasp_env.cli import parse
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.objects import catalogue, resolve_objects
@@ -42,13 +43,6 @@ class Config:
             raise ValueError(f"--episodes must be 1-100, got {self.episodes}")
 
 
-def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of a success rate."""
-    centre = (successes + z * z / 2) / (n + z * z)
-    half = z * np.sqrt(successes * (n - successes) / n + z * z / 4) / (n + z * z)
-    return centre - half, centre + half
-
-
 def main(argv=None) -> dict:
     args = parse(Config, argv)
     loads, outcomes = [], defaultdict(list)
@@ -69,7 +63,7 @@ def main(argv=None) -> dict:
         tqdm.write(f"{name:>8} {family:<10} load {loads[-1]:.2f} s  {' '.join(results)}")
     n = sum(len(v) for v in outcomes.values())
     lifted = sum(v.count("lifted") for v in outcomes.values())
-    low, high = wilson(lifted, n)
+    low, high = wilson_interval(lifted, n)
     print(f"lifted by the reference grasp: {lifted}/{n} = {lifted / n:.0%} "
           f"[{low:.0%}, {high:.0%}]")
     for family, results in sorted(outcomes.items()):

@@ -20,10 +20,10 @@ Steps:
    validation ROC AUC (full resolution, no augmentation) has not improved for ``patience``
    epochs and keep the best epoch.
 4. Calibrate the "nothing graspable" threshold on the validation trials
-   (:mod:`agents.learning.calibration`), report held-out scenes (per scene kind, look and
-   pyramid level) and every ``--test-data`` dataset (held-out objects: the test split,
-   generated objects), on its single-object trials of objects absent from the training
-   data (the paper's six, in both splits, are left out there).
+   (:func:`agents.learning.metrics.calibrate_threshold`), report held-out scenes (per scene
+   kind, look and pyramid level) and every ``--test-data`` dataset (held-out objects: the
+   test split, generated objects), on its single-object trials of objects absent from the
+   training data (the paper's six, in both splits, are left out there).
 """
 
 from __future__ import annotations
@@ -40,8 +40,13 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from agents.evaluators.cnn import NO_DEPTH_SCORE, CNNEvaluator, GraspCNN
-from agents.learning.calibration import calibrate_threshold
-from agents.learning.metrics import group_ids, roc_auc, threshold_metrics, top1_precision
+from agents.learning.metrics import (
+    calibrate_threshold,
+    group_ids,
+    roc_auc,
+    threshold_metrics,
+    top1_precision,
+)
 from agents.learning.shards import iter_scenes
 from agents.learning.trainer import (
     check_scenes,

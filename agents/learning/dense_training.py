@@ -18,8 +18,8 @@ cropped (``--crop``) around a random trial.
 Scenes are split, never their trials: a share of them is held out for the report (held-out
 scenes), another share steers early stopping (the best epoch by ROC AUC of the quality at
 the trial pixels is kept) and calibrates the threshold, by the project's one rule
-(:mod:`agents.learning.calibration`) on the quality (a probability) at the validation
-trials' pixels. ``--test-data`` directories (held-out objects: the test split,
+(:func:`agents.learning.metrics.calibrate_threshold`) on the quality (a probability) at the
+validation trials' pixels. ``--test-data`` directories (held-out objects: the test split,
 ``gen:`` objects) are only ever reported on. Training checkpoints every epoch beside the
 report and resumes from it when rerun with the same options.
 """
@@ -50,8 +50,7 @@ from agents.evaluators.dense import (
     network_input,
     view_of,
 )
-from agents.learning.calibration import calibrate_threshold
-from agents.learning.metrics import roc_auc
+from agents.learning.metrics import calibrate_threshold, roc_auc
 from agents.learning.shards import iter_scenes, read_meta
 from agents.learning.trainer import check_numbers, check_output, check_scenes
 from grasp_env.files import write_atomically

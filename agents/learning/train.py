@@ -10,7 +10,8 @@
 (:data:`agents.evaluators.sae.EVALUATOR_SIZES`); ``--hidden H1 H2`` overrides them.
 ``--model cnn`` trains the CNN evaluator on the dataset's frames instead
 (:mod:`agents.learning.cnn_training`). Every trained evaluator records its calibrated
-"nothing graspable" threshold (:mod:`agents.learning.calibration`) in its weight file.
+"nothing graspable" threshold (:func:`agents.learning.metrics.calibrate_threshold`) in its
+weight file.
 
 Steps:
 
@@ -48,9 +49,14 @@ from agents.evaluators.sae import (
     GraspEvaluator,
     StackedSparseAutoencoder,
 )
-from agents.learning.calibration import calibrate_threshold
 from agents.learning.cnn_training import CNNConfig
-from agents.learning.metrics import group_ids, roc_auc, threshold_metrics, top1_precision
+from agents.learning.metrics import (
+    calibrate_threshold,
+    group_ids,
+    roc_auc,
+    threshold_metrics,
+    top1_precision,
+)
 from agents.learning.sae_training import FinetuneConfig, PretrainConfig, finetune, pretrain
 from agents.learning.shards import load_dataset
 from agents.learning.trainer import (

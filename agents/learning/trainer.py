@@ -3,7 +3,7 @@ options checked before any work (:func:`check_output`, :func:`check_scenes`), th
 by scene (:func:`split_by_scene`, :func:`split_by_object`) with the training scenes that
 steer early stopping and calibrate the threshold (:func:`split_for_stopping`), the report's
 per-kind figures (:func:`kinds_of_scene`) and its JSON (:func:`json_ready`). The figures
-themselves are :mod:`agents.learning.metrics`; the threshold :mod:`agents.learning.calibration`.
+and the threshold are :mod:`agents.learning.metrics`.
 """
 
 from __future__ import annotations

@@ -91,8 +91,8 @@ class GridSearchAgent(SearchAgent):
             scores less answers ``found=False`` (a NaN rectangle; ``score`` keeps the best
             one's). None (the default, the paper's search) never; ``"calibrated"`` the
             threshold calibrated on validation trials and stored in the (final-stage)
-            evaluator's weight file (:mod:`agents.learning.calibration`); or a number, in
-            the evaluator's score units.
+            evaluator's weight file (:func:`agents.learning.metrics.calibrate_threshold`); or
+            a number, in the evaluator's score units.
     """
 
     name = "grid"

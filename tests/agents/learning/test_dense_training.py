@@ -8,7 +8,6 @@ import torch
 
 from agents.evaluators.dense import INPUT_SIZE, DenseGraspModel, InputView
 from agents.learning import dense_training, shards
-from agents.learning.calibration import RULE
 from agents.learning.dense_training import (
     CANVAS,
     DenseTrainConfig,
@@ -19,6 +18,7 @@ from agents.learning.dense_training import (
     transformed_angles,
     trial_losses,
 )
+from agents.learning.metrics import RULE
 from agents.perception.spec import FEATURE_DIM
 from agents.search.dense import frame_area
 from agents.train_dense import main

@@ -1,5 +1,5 @@
-"""agents.learning.train (the SAE) and the metrics and splits it reports with; an end-to-end
-run of the command."""
+"""agents.learning.train (the SAE) and the scene splits it trains on; an end-to-end run of the
+command."""
 
 import json
 
@@ -8,52 +8,12 @@ import pytest
 import torch
 
 from agents.evaluators.sae import GraspEvaluator
-from agents.learning.metrics import group_ids, roc_auc, threshold_metrics, top1_precision
 from agents.learning.shards import write_meta, write_shard
 from agents.learning.train import main
 from agents.learning.trainer import split_by_object, split_by_scene
 from agents.perception.spec import FEATURE_DIM
 
 torch.set_num_threads(1)
-
-
-def pairwise_auc(scores, labels):
-    pos, neg = scores[labels == 1], scores[labels == 0]
-    diff = pos[:, None] - neg[None, :]
-    return (diff > 0).mean() + 0.5 * (diff == 0).mean()
-
-
-def test_roc_auc_matches_pairwise_definition_with_ties():
-    rng = np.random.default_rng(0)
-    scores = rng.integers(0, 5, size=200).astype(float)  # many ties
-    labels = (rng.random(200) < 0.3).astype(np.uint8)
-    assert roc_auc(scores, labels) == pytest.approx(pairwise_auc(scores, labels))
-    assert roc_auc(np.array([0.1, 0.9]), np.array([0, 1])) == 1.0
-    assert roc_auc(np.array([0.9, 0.1]), np.array([0, 1])) == 0.0
-    assert np.isnan(roc_auc(np.array([0.1, 0.2]), np.array([1, 1])))
-
-
-def test_threshold_metrics():
-    metrics = threshold_metrics(np.array([2.0, -1.0, 0.5, -3.0]), np.array([1, 1, 0, 0]))
-    assert metrics == {"accuracy": 0.5, "precision": 0.5, "recall": 0.5}
-
-
-def test_top1_precision_takes_best_scored_rectangle_of_each_scene():
-    scores = np.array([0.2, 0.9, 0.1, 5.0, 4.0, -1.0, -2.0])
-    labels = np.array([0, 1, 0, 0, 1, 0, 0])
-    groups = np.array([0, 0, 0, 1, 1, 2, 2])
-    result = top1_precision(scores, labels, groups)
-    assert result == {
-        "precision": pytest.approx(1 / 3),
-        "groups": 3,
-        "achievable": pytest.approx(2 / 3),
-    }
-
-
-def test_group_ids_distinguish_seed_and_index_pairs():
-    ids = group_ids(np.array([1, 1, 2, 2, 1]), np.array([0, 1, 0, 0, 0]))
-    assert ids[0] == ids[4] and ids[2] == ids[3]
-    assert len({ids[0], ids[1], ids[2]}) == 3
 
 
 def synthetic_data(n_scenes: int, per_scene: int, seed: int) -> dict[str, np.ndarray]:

@@ -89,3 +89,41 @@ def test_bad_numbers_are_named_by_their_flag(flags, message, tmp_path, capsys):
 def test_an_unknown_model_is_refused(capsys):
     assert main(["--model", "svm"]) == 2
     assert "--model must be one of sae, cnn, dense" in capsys.readouterr().err
+
+
+def test_the_trainers_and_evaluators_have_no_cycle_even_inside_functions():
+    # The cycles issue 33 found (train <-> cnn_training, evaluators.cnn <-> evaluators.sae)
+    # ran through imports inside functions, which tests/test_layout.py's check skips.
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[3]
+    files = [p for folder in ("agents/learning", "agents/evaluators")
+             for p in (root / folder).glob("*.py") if p.name != "__init__.py"]
+    modules = {".".join(p.relative_to(root).with_suffix("").parts): p for p in files}
+    graph = {}
+    for name, path in modules.items():
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                targets |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
+            elif isinstance(node, ast.Import):
+                targets |= {a.name for a in node.names}
+        graph[name] = (targets & set(modules)) - {name}
+
+    def reaches(start, goal, seen=()):
+        return any(t == goal or (t not in seen and reaches(t, goal, (*seen, t)))
+                   for t in graph[start])
+
+    cycles = [name for name in graph if reaches(name, name)]
+    assert not cycles, cycles
+
+
+def test_every_model_lists_the_shared_flags_in_its_help(capsys):
+    for model in ("sae", "cnn", "dense"):
+        with pytest.raises(SystemExit):
+            main(["--model", model, "--help"])
+        text = capsys.readouterr().out
+        for flag in ("--data", "--out", "--epochs", "--minutes", "--patience",
+                     "--test-fraction", "--seed", "--threads", "--report"):
+            assert flag in text, (model, flag)
