@@ -305,8 +305,8 @@ class ClutterTask:
         rise, home) and what is left settles, for at most :data:`SETTLE_S`; objects that
         left the workspace are taken out, and the next attempt gets a new frame. A scene that
         blows up goes back to the frame's state (less the object lifted out) and the round
-        is cut short (truncated). The round ends (:meth:`episode_end`) and its counts are
-        the info (:meth:`round_info`)."""
+        is cut short (truncated). The round ends (:meth:`_round_end`) and its counts are
+        the info (:meth:`_round_info`)."""
         rnd = self._state()
         scene, data = sim.scene, sim.data
         rnd["attempts"] += 1
@@ -338,14 +338,14 @@ class ClutterTask:
         rnd["successes"] += success
         rnd["failures_in_row"] = 0 if success else rnd["failures_in_row"] + 1
         rnd["fallen"] += self._take_out_fallen(scene, data, rnd["on_table"])
-        terminated, truncated = self.episode_end()
+        terminated, truncated = self._round_end()
         truncated = bool(truncated or (cut_short and not terminated))
         return AfterAttempt(
             reward=success_reward(outcome), terminated=terminated, truncated=truncated,
-            info={**amended, **self.round_info(sim, terminated or truncated)},
+            info={**amended, **self._round_info(sim, terminated or truncated)},
             new_frame=True, sim_steps=steps)
 
-    def episode_end(self) -> tuple[bool, bool]:
+    def _round_end(self) -> tuple[bool, bool]:
         """``(terminated, truncated)``: terminated when the table is clear; truncated after
         :attr:`max_attempts` attempts or :attr:`max_consecutive_failures` failures in a row."""
         rnd = self._state()
@@ -354,7 +354,7 @@ class ClutterTask:
         return False, (rnd["attempts"] >= self.max_attempts
                        or rnd["failures_in_row"] >= self.max_consecutive_failures)
 
-    def round_info(self, sim: Simulation, over: bool) -> dict:
+    def _round_info(self, sim: Simulation, over: bool) -> dict:
         """The round's counts; at its end (``over``) also ``grasp_success_rate`` and
         ``declutter_rate``."""
         rnd = self._state()
