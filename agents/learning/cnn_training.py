@@ -49,6 +49,7 @@ from agents.learning.metrics import (
 )
 from agents.learning.shards import iter_scenes
 from agents.learning.trainer import (
+    EarlyStopping,
     check_scenes,
     json_ready,
     kinds_of_scene,
@@ -254,8 +255,7 @@ def fit(data: CropSet, fit_rows: np.ndarray, stop_rows: np.ndarray, config: CNNC
     scale = torch.from_numpy(quant_scale(data.colour))
     history: dict[str, Any] = {"loss": [], "stop_auc": [], "best_epoch": None,
                                "epoch_seconds": []}
-    best, best_state, waited = -1.0, None, 0
-    fit_started = time.perf_counter()
+    stopping = EarlyStopping(config.patience, config.max_minutes)
     level_count = min(config.levels, data.crops.shape[0])
     bar = tqdm(range(config.epochs), desc="cnn epochs", disable=not progress, leave=False)
     for epoch in bar:
@@ -281,21 +281,16 @@ def fit(data: CropSet, fit_rows: np.ndarray, stop_rows: np.ndarray, config: CNNC
         history["epoch_seconds"].append(time.perf_counter() - started)
         bar.set_postfix(loss=f"{history['loss'][-1]:.3f}", val_auc=f"{auc:.3f}")
         if not len(stop_rows):
-            best_state = None
             continue
-        if auc > best:
-            best, waited, history["best_epoch"] = auc, 0, epoch + 1
-            best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-        else:
-            waited += 1
-            if waited >= config.patience:
-                break
-        if config.max_minutes is not None and \
-                time.perf_counter() - fit_started > 60 * config.max_minutes:
+        stopping.update(epoch + 1, auc, model)
+        history["best_epoch"] = stopping.best_epoch
+        if stopping.patience_spent:
+            break
+        if stopping.out_of_time():
             history["stopped_by_time"] = True
             break
-    if best_state is not None:
-        model.load_state_dict(best_state)
+    if len(stop_rows) and stopping.best_state is not None:
+        model.load_state_dict(stopping.best_state)
     return model.eval(), history
 
 

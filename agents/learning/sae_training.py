@@ -19,7 +19,6 @@ shuffling) and returns per-epoch histories.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +28,7 @@ from tqdm.auto import tqdm
 
 from agents.evaluators.sae import StackedSparseAutoencoder, as_tensor, init_linear
 from agents.learning.metrics import roc_auc
+from agents.learning.trainer import EarlyStopping
 
 
 @dataclass(frozen=True)
@@ -287,8 +287,7 @@ def finetune(
     if stop_on is not None:
         history["stop_auc"] = []
         stop_features, stop_labels = as_tensor(stop_on[0]), np.asarray(stop_on[1])
-        best, best_state, waited = -1.0, None, 0
-    started = time.perf_counter()
+    stopping = EarlyStopping(config.patience, config.max_minutes)
     for epoch in tqdm(range(config.epochs), desc="fine-tune", disable=not progress,
                       leave=False):
         model.train()
@@ -310,17 +309,14 @@ def finetune(
             with torch.no_grad():
                 auc = roc_auc(model(stop_features).numpy(), stop_labels)
             history["stop_auc"].append(auc)
-            if auc > best:
-                best, waited, history["best_epoch"] = auc, 0, epoch + 1
-                best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-            else:
-                waited += 1
-                if waited >= config.patience:
-                    break
-        if config.max_minutes is not None and \
-                time.perf_counter() - started > 60 * config.max_minutes:
+            stopping.update(epoch + 1, auc, model)
+            if stopping.best_epoch is not None:
+                history["best_epoch"] = stopping.best_epoch
+            if stopping.patience_spent:
+                break
+        if stopping.out_of_time():
             history["stopped_by_time"] = True
             break
-    if stop_on is not None and best_state is not None:
-        model.load_state_dict(best_state)
+    if stop_on is not None and stopping.best_state is not None:
+        model.load_state_dict(stopping.best_state)
     return history

@@ -1,15 +1,18 @@
 """The training skeleton every model shares (the SAE, the CNN, the dense network): the
 options checked before any work (:func:`check_output`, :func:`check_scenes`), the data split
 by scene (:func:`split_by_scene`, :func:`split_by_object`) with the training scenes that
-steer early stopping and calibrate the threshold (:func:`split_for_stopping`), the report's
+steer early stopping and calibrate the threshold (:func:`split_for_stopping`), early
+stopping on their ROC AUC within a time budget (:class:`EarlyStopping`), the report's
 per-kind figures (:func:`kinds_of_scene`) and its JSON (:func:`json_ready`). The figures
 and the threshold are :mod:`agents.learning.metrics`.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +24,46 @@ MIN_SCENES = 10
 stopping by and calibrate on, nor held-out scenes to report."""
 FEW_HELD_OUT_SCENES = 5
 """Below this many held-out scenes a training warns that its held-out figures are noise."""
+
+
+class EarlyStopping:
+    """Early stopping on a validation ROC AUC, within a time budget: the best epoch's weights
+    are kept; training stops once ``patience`` epochs in a row brought no better AUC, or
+    after the epoch that passes ``minutes`` (None: no budget) from ``started``.
+
+    Attributes:
+        best_auc, best_epoch: The best validation AUC so far and its epoch (None before any).
+        best_state: A copy of the model's state at the best epoch.
+        stopped_by_time: The time budget ended the training.
+    """
+
+    def __init__(self, patience: int, minutes: float | None = None,
+                 started: float | None = None):
+        self.patience, self.minutes = int(patience), minutes
+        self.started = time.perf_counter() if started is None else started
+        self.best_auc, self.best_epoch, self.best_state = -math.inf, None, None
+        self.waited = 0
+        self.stopped_by_time = False
+
+    def update(self, epoch: int, auc: float, model) -> None:
+        """Record the validation ``auc`` of ``epoch``; keep ``model``'s state when it is the
+        best so far (a NaN is never the best)."""
+        if auc > self.best_auc:
+            self.best_auc, self.best_epoch, self.waited = auc, epoch, 0
+            self.best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+        else:
+            self.waited += 1
+
+    @property
+    def patience_spent(self) -> bool:
+        """The latest epoch, and ``patience`` in a row, brought no better AUC."""
+        return self.waited > 0 and self.waited >= self.patience
+
+    def out_of_time(self) -> bool:
+        """The time budget is spent (then :attr:`stopped_by_time` is set)."""
+        if self.minutes is not None and time.perf_counter() - self.started > 60 * self.minutes:
+            self.stopped_by_time = True
+        return self.stopped_by_time
 
 
 def check_numbers(config, positive=(), not_negative=()) -> None:

@@ -127,3 +127,24 @@ def test_every_model_lists_the_shared_flags_in_its_help(capsys):
         for flag in ("--data", "--out", "--epochs", "--minutes", "--patience",
                      "--test-fraction", "--seed", "--threads", "--report"):
             assert flag in text, (model, flag)
+
+
+def test_early_stopping_keeps_the_best_epoch_and_spends_its_patience():
+    import time
+
+    import torch
+
+    from agents.learning.trainer import EarlyStopping
+
+    model = torch.nn.Linear(2, 1)
+    stopping = EarlyStopping(patience=2)
+    for epoch, auc in enumerate([0.6, 0.8, float("nan"), 0.7], start=1):
+        with torch.no_grad():
+            model.bias.fill_(epoch)
+        stopping.update(epoch, auc, model)
+        assert stopping.patience_spent == (epoch == 4)
+    assert (stopping.best_epoch, stopping.best_auc) == (2, 0.8)
+    assert float(stopping.best_state["bias"]) == 2.0  # a copy, not the live weights
+    assert not stopping.out_of_time()
+    spent = EarlyStopping(patience=1, minutes=1e-6, started=time.perf_counter() - 1)
+    assert spent.out_of_time() and spent.stopped_by_time
