@@ -52,7 +52,7 @@ from agents.evaluators.dense import (
 )
 from agents.learning.metrics import calibrate_threshold, roc_auc
 from agents.learning.shards import iter_scenes, read_meta
-from agents.learning.trainer import check_numbers, check_output, check_scenes
+from agents.learning.trainer import EarlyStopping, check_numbers, check_output, check_scenes
 from grasp_env.files import write_atomically
 
 SHIFT = 8
@@ -422,7 +422,7 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, config.epochs)
     config.report.mkdir(parents=True, exist_ok=True)
     checkpoint_path = config.report / "checkpoint.pt"
-    history, best = [], {"auc": -np.inf, "epoch": -1, "state": None}
+    history, stopping = [], EarlyStopping(config.patience, config.minutes, started)
     first_epoch = 0
     if checkpoint_path.is_file():
         saved = torch.load(checkpoint_path, weights_only=False)
@@ -430,12 +430,13 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
             net.load_state_dict(saved["net"])
             optimiser.load_state_dict(saved["optimiser"])
             schedule.load_state_dict(saved["schedule"])
-            history, best, first_epoch = saved["history"], saved["best"], saved["epoch"] + 1
+            history, first_epoch = saved["history"], saved["epoch"] + 1
+            stopping.restore(saved["best"], saved["epoch"])
             print(f"resuming from {checkpoint_path} after epoch {saved['epoch']}")
     for epoch in range(first_epoch, config.epochs):
-        if best["epoch"] >= 0 and epoch - best["epoch"] > config.patience:
+        if stopping.best_epoch is not None and stopping.patience_spent:
             break
-        if config.minutes is not None and (time.perf_counter() - started) / 60 > config.minutes:
+        if stopping.out_of_time():
             break
         rng = np.random.default_rng([config.seed, 11, epoch])  # resumable: one per epoch
         net.train()
@@ -459,9 +460,8 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
         auc = roc_auc(np.concatenate(scores),
                       np.concatenate([t[:, 4] for t in val_scenes.trials]) > 0.5)
         history.append({"epoch": epoch, **sums, "validation_auc": auc})
-        if auc > best["auc"]:
-            best = {"auc": auc, "epoch": epoch,
-                    "state": {k: v.clone() for k, v in net.state_dict().items()}}
+        stopping.update(epoch, auc, net)
+        best = stopping.record()
         print(f"epoch {epoch}: loss quality {sums['quality']:.4f} width {sums['width']:.4f}; "
               f"validation ROC AUC {auc:.4f}"
               f" (best {best['auc']:.4f}, epoch {best['epoch']})", flush=True)
@@ -469,9 +469,9 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
                    "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
                    "history": history, "best": best, "epoch": epoch}
         write_atomically(checkpoint_path, lambda file, p=payload: torch.save(p, file))
-    if best["state"] is None:
+    if stopping.best_state is None:
         raise ValueError("no epoch was trained (a --minutes too short?)")
-    net.load_state_dict(best["state"])
+    net.load_state_dict(stopping.best_state)
 
     val_logits = np.concatenate(trial_scores(net, val_scenes))
     val_labels = np.concatenate([t[:, 4] for t in val_scenes.trials]) > 0.5
@@ -485,7 +485,7 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
                    "held_out": len(test_scenes)},
         "trials": int(sum(len(t) for t in scenes.trials)),
         "parameters": int(sum(p.numel() for p in net.parameters())),
-        "best_epoch": best["epoch"],
+        "best_epoch": stopping.best_epoch,
         "history": history,
         "threshold": threshold,
         "calibration": calibration,

@@ -59,6 +59,17 @@ class EarlyStopping:
         """The latest epoch, and ``patience`` in a row, brought no better AUC."""
         return self.waited > 0 and self.waited >= self.patience
 
+    def record(self) -> dict:
+        """The best epoch as a checkpoint keeps it: ``auc``, ``epoch`` (-1: none), ``state``."""
+        epoch = -1 if self.best_epoch is None else self.best_epoch
+        return {"auc": self.best_auc, "epoch": epoch, "state": self.best_state}
+
+    def restore(self, record: dict, last_epoch: int) -> None:
+        """Go on from a checkpoint's :meth:`record` written after epoch ``last_epoch``."""
+        self.best_auc, self.best_state = record["auc"], record["state"]
+        self.best_epoch = None if record["epoch"] < 0 else record["epoch"]
+        self.waited = 0 if self.best_epoch is None else last_epoch - self.best_epoch
+
     def out_of_time(self) -> bool:
         """The time budget is spent (then :attr:`stopped_by_time` is set)."""
         if self.minutes is not None and time.perf_counter() - self.started > 60 * self.minutes:
