@@ -1,5 +1,5 @@
 """The patch-feature adapter: ``score_rectangles`` for a network on the 7 x 24 x 24 patch
-features, and the check every evaluator's answer passes.
+features, and the checks every evaluator's input and answer pass.
 
 A network on the patches (the SAE, a user's own) has ``input_dim``
 (:data:`~agents.perception.spec.FEATURE_DIM`) and ``score(features (N, input_dim)) -> (N,)``;
@@ -9,6 +9,10 @@ when the observation carries one, computed once a window) and scores them chunk 
 a few threads (:func:`agents.threads.score_rows`). The SAE's ``score_rectangles`` and
 :class:`PatchFeatureEvaluator` (a user's network) are this one path, so a user's call scores
 exactly as a search does on the same channel map.
+
+Every shipped evaluator follows one rule where it has nothing to judge: a rectangle with no
+depth reading under it scores :data:`NO_DEPTH_SCORE` (a sure failure), so a search on a
+frame without depth never answers with confidence.
 """
 
 from __future__ import annotations
@@ -20,11 +24,18 @@ import numpy as np
 from agents.perception.channels import channel_map
 from agents.perception.patches import patch_features
 from agents.perception.sampling import group_order
-from agents.perception.spec import FEATURE_DIM
+from agents.perception.spec import FEATURE_DIM, NORMAL_CHANNEL, PATCH_SIZE
 from agents.threads import score_rows
 
 DEFAULT_CHUNK_SIZE = 4096
 """Rectangles per feature batch, to bound memory (4,096 x 4,032 float32 is 66 MB)."""
+
+NO_DEPTH_SCORE = -30.0
+"""Score (a logit) of a rectangle without a depth reading under it: a sure failure."""
+
+# A patch's normals are unit vectors facing the camera where it has depth (their z is never
+# 0 there) and 0 where it has none: its normal_z channel alone says whether it has any.
+_NORMAL_Z = slice((NORMAL_CHANNEL + 2) * PATCH_SIZE**2, (NORMAL_CHANNEL + 3) * PATCH_SIZE**2)
 
 _SCRATCH = threading.local()
 
@@ -70,6 +81,23 @@ def checked_scores(scores, count: int, evaluator, dtype=np.float32) -> np.ndarra
     return values
 
 
+def checked_rectangles(rectangles) -> np.ndarray:
+    """``rectangles`` as an ``(N, 5)`` float32 array, or a one-line ValueError saying what
+    they must be (a wrong shape is never reshaped into rows it does not have)."""
+    try:
+        values = np.asarray(rectangles, dtype=np.float32)
+    except (TypeError, ValueError):
+        values = None
+    if values is not None and values.shape == (0,):
+        return values.reshape(0, 5)  # an empty list: no rectangles
+    if values is None or values.ndim != 2 or values.shape[1] != 5:
+        got = (f"shape {values.shape}" if values is not None
+               else f"{type(rectangles).__name__} {str(rectangles)[:40]!r}")
+        raise ValueError("rectangles must be an (N, 5) array of [cx, cy, angle, width, "
+                         f"height] rows (pixels, radians), got {got}")
+    return values
+
+
 def check_feature_evaluator(evaluator) -> None:
     """ValueError unless ``evaluator`` scores features of :data:`FEATURE_DIM` values."""
     if not callable(getattr(evaluator, "score", None)):
@@ -88,10 +116,13 @@ def score_patch_rectangles(evaluator, channels: np.ndarray, rectangles: np.ndarr
     (0, 0) is ``origin`` in the whole image, see :func:`~agents.perception.patches.
     patch_features`).
 
+    A rectangle whose patch has no depth reading scores :data:`NO_DEPTH_SCORE`.
+
     Raises:
-        ValueError: The evaluator's answer is not one finite score a rectangle.
+        ValueError: ``rectangles`` are not ``(N, 5)``; the evaluator's answer is not one
+            finite score a rectangle.
     """
-    rectangles = np.asarray(rectangles, dtype=np.float32).reshape(-1, 5)
+    rectangles = checked_rectangles(rectangles)
     scores = np.empty(len(rectangles), dtype=np.float32)
     buffer = _feature_buffer(min(len(rectangles), chunk_size), FEATURE_DIM)
     # Chunks of whole (angle, size) groups: the features resample each group's region
@@ -103,13 +134,16 @@ def score_patch_rectangles(evaluator, channels: np.ndarray, rectangles: np.ndarr
         patch_features(channels, rectangles[part], out=out, fast=True, origin=origin)
         # On threads that never spin: the same speed whoever imported torch first.
         scores[part] = checked_scores(score_rows(evaluator, out), len(part), evaluator)
+        blind = ~out[:, _NORMAL_Z].any(axis=1)
+        scores[part[blind]] = NO_DEPTH_SCORE
     return scores
 
 
 def score_observation_patches(network, observation, rectangles,
                               chunk_size: int = DEFAULT_CHUNK_SIZE) -> np.ndarray:
     """``(N,)`` float32 scores by ``network`` (``score(features)``) of the patch features of
-    ``(N, 5)`` rectangles in ``observation``'s pixels.
+    ``(N, 5)`` rectangles in ``observation``'s pixels (:func:`score_patch_rectangles`: one
+    without depth under its patch scores :data:`NO_DEPTH_SCORE`).
 
     A search's observation carries ``"layer"`` (the :class:`~agents.search.pyramid_image.
     ImageLayer` of its pixels) and ``"window"`` (the layer the search cut from it): the
@@ -118,7 +152,7 @@ def score_observation_patches(network, observation, rectangles,
     whole frame.
     """
     window, layer = _search_views(observation)
-    rectangles = np.asarray(rectangles, dtype=np.float32).reshape(-1, 5)
+    rectangles = checked_rectangles(rectangles)
     if window is None:
         return score_patch_rectangles(network, observation_channels(observation), rectangles,
                                       chunk_size=chunk_size)
