@@ -31,7 +31,8 @@ SCHEMA_VERSION = 3
 """The one place the version is written. 1: the unversioned files before (clutter records
 had ``"object": "pile"``); 2: ``seconds`` was the agent's own report; 3: ``seconds`` is the
 benchmark's clock around ``search()``, with ``agent_seconds`` and ``error`` beside it, and
-agent failures recorded as runs (docs/results_schema.md has the migration note)."""
+agent failures recorded as runs; the config records the robot and its hand
+(docs/results_schema.md has the migration note)."""
 SCENES = ("single", "pile", "packed")
 ENDINGS = ("cleared", "truncated", "nothing_found", "agent_error", "agent_timeout")
 MAX_SEED = 2**32 - 1
@@ -75,6 +76,9 @@ CONFIG = {
     "execute": Field("bool", "whether chosen rectangles were executed"),
     "depth_noise": Field("str", "the depth model"),
     "randomize": Field("str", "the randomization preset"),
+    "robot": Field("str", "the robot that grasped (grasp_env.robots)"),
+    "hand": Field("object", "its hand, as the agents searched with it: sizes and grasp rule "
+                  "in metres (grasp_env.hand.HandGeometry.as_dict)"),
     "evaluator": Field("object", "the grid agents' evaluators per stage and the SHA-256 of "
                        "every weight file among them"),
     "fingerprint": Field("object", "code: SHA-256 of the packages, assets and run rules; "
@@ -310,6 +314,7 @@ def load(path: str | Path) -> dict:
     return validate(payload, str(path))
 
 
+
 def _no_constant(name: str):
     raise ValueError(f"{name} is not a JSON number")
 
@@ -318,11 +323,11 @@ def _no_constant(name: str):
 
 # Settings a resume must match exactly (objects, agents and seeds may differ: runs are added).
 SAME_SETTINGS = ("protocol_version", "scene", "n_objects", "execute", "depth_noise",
-                 "randomize", "evaluator")
+                 "randomize", "robot", "hand", "evaluator")
 SETTING_FLAGS = {"protocol_version": "protocol version", "scene": "--scene",
                  "n_objects": "--n-objects", "execute": "--execute (or --no-execute)",
                  "depth_noise": "--depth-noise", "randomize": "--randomize",
-                 "evaluator": "--evaluator"}
+                 "robot": "--robot", "hand": "--robot (its hand)", "evaluator": "--evaluator"}
 """How messages name each of :data:`SAME_SETTINGS`: the command-line flag that sets it."""
 
 
@@ -450,7 +455,9 @@ def schema_markdown() -> str:
               "Schema 3 (round 4) adds `agent_seconds` and `error` to every single-object "
               "record and clutter attempt, the endings `agent_error` and `agent_timeout`, and "
               "records an agent's inputs per file (`config.fingerprint.agents`: {spec: {input: "
-              "SHA-256}}, with `unfollowed`). Its `seconds` is the benchmark's own clock around "
+              "SHA-256}}, with `unfollowed`), and the robot and its hand in the config "
+              "(`config.robot`, `config.hand`: a schema-2 file's runs were all the gantry's). "
+              "Its `seconds` is the benchmark's own clock around "
               "`search()`, where schema 2 recorded the agent's report: the two are not "
               "comparable, so a schema-2 file is not upgraded in place (a resume refuses it, "
               "naming both versions). Rerun into a new `--out`; every other field of a schema-2 "

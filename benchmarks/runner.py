@@ -24,7 +24,6 @@ from agents.backends import run_tasks
 from benchmarks import clutter_rounds, single_object
 from benchmarks.agent_calls import describe
 from benchmarks.agent_specs import build_agents, display_names, evaluator_record
-from benchmarks.compare_search import SECONDS_PER_RUN
 from benchmarks.fingerprint import (
     agent_inputs,
     code_fingerprint,
@@ -39,6 +38,10 @@ from grasp_env.files import exclusive_lock, write_atomically
 
 LOADING_BAR_DELAY_S = 2.0
 """The objects' loading bar shows once loading has taken this long (many objects)."""
+
+SECONDS_PER_RUN = 0.35
+"""A run's rough cost on the 2-core development VM with the shipped agents (the default
+comparison's 720 runs take about 4 minutes), for the estimate printed before a run."""
 
 
 @dataclass(frozen=True)
@@ -68,7 +71,8 @@ def _single_report(out, config, inv, summary, runs, images, scenes, cfg):
     for obj in cfg.objects:
         rgb = images.get(obj)
         if rgb is None and any(r.get("object") == obj and r["seed"] == first for r in runs):
-            rgb = single_object.first_frame(obj, first, cfg.depth_noise, cfg.randomize)
+            rgb = single_object.first_frame(obj, first, cfg.depth_noise, cfg.randomize,
+                                            cfg.robot)
         if rgb is not None:
             frames[obj] = {"rgb": rgb, "rectangles": _relabelled(names, single_object.rectangles_at(
                 runs, obj, first, cfg.agents))}
@@ -83,7 +87,7 @@ def _clutter_report(out, config, inv, summary, runs, images, scenes, cfg):
     rgb = images.get(cfg.scene)
     if rgb is None and any(r["seed"] == first for r in runs):
         rgb = clutter_rounds.first_frame(cfg.scene, first, cfg.objects, cfg.n_objects,
-                                         cfg.depth_noise, cfg.randomize)
+                                         cfg.depth_noise, cfg.randomize, cfg.robot)
     image = None if rgb is None else {
         "rgb": rgb, "rectangles": _relabelled(names, clutter_rounds.first_rectangles(
             runs, first, cfg.agents))}
@@ -136,6 +140,7 @@ def config_record(cfg, built: dict | None = None) -> dict:
     """The ``config`` section (:data:`benchmarks.results.CONFIG`) of a run of ``cfg``;
     ``built``: the agents :func:`prepare` built (for their declared dependencies)."""
     from benchmarks.protocol import PROTOCOL_VERSION
+    from grasp_env.robots import make_robot
 
     objects = {o: object_digest(o) for o in cfg.object_names()}
     inputs = {s: agent_inputs(s, (built or {}).get(s)) for s in cfg.agents}
@@ -146,6 +151,7 @@ def config_record(cfg, built: dict | None = None) -> dict:
         "objects": list(cfg.objects), "n_objects": cfg.n_objects if cfg.clutter else None,
         "agents": list(cfg.agents), "seeds": list(cfg.seed_range), "execute": cfg.execute,
         "depth_noise": cfg.depth_noise, "randomize": cfg.randomize,
+        "robot": cfg.robot, "hand": make_robot(cfg.robot).hand.as_dict(),
         "evaluator": evaluator_record(cfg.evaluator),
         "fingerprint": {"code": code_fingerprint(),
                         "objects": {k: v for k, v in objects.items() if v},

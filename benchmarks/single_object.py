@@ -49,12 +49,12 @@ def run_scene(env, agents: dict, obj: str, seed: int, execute: bool, out: Path, 
     """All agents on one scene; returns the run records, the image with rectangles and, if a
     search timed out, the line to stop the command with (the agents after it do not run:
     a resume runs them). ``agents``: :func:`benchmarks.agent_calls.build`'s."""
-    obs, _ = env.reset(seed=seed)
+    obs, reset_info = env.reset(seed=seed)
     runs, drawn, stopped = [], {}, None
     for spec, agent in agents.items():
         try:
             call = agent_calls.search(agent, obs, env.action_space, timeout,
-                                      episode_seed(obj, seed))
+                                      episode_seed(obj, seed), hand=reset_info["hand"])
         except agent_calls.SearchTimedOut as timeout_error:
             call = timeout_error.call
             stopped = f"agent {spec!r} on {obj}, seed {seed}: {call.error}"
@@ -120,7 +120,7 @@ def scene_task(payload):
     config, (obj, seed), out, video, specs = payload
     from grasp_env.env import PyramidGraspEnv
 
-    key = (config.depth_noise, config.randomize, video)
+    key = (config.depth_noise, config.randomize, config.robot, video)
     if key not in _WORKER_STATE:
         _WORKER_STATE.clear()
         _WORKER_STATE[key] = {}
@@ -130,17 +130,18 @@ def scene_task(payload):
     if obj not in envs:
         envs[obj] = PyramidGraspEnv(object=obj, depth_noise=config.depth_noise,
                                     render_mode="rgb_array_list" if video else None,
-                                    randomize=config.randomize)
+                                    randomize=config.randomize, robot=config.robot)
     return run_scene(envs[obj], agents, obj, seed, config.execute, Path(out), video,
                      config.search_timeout)
 
 
-def first_frame(obj: str, seed: int, depth_noise: str, randomize: str) -> np.ndarray:
+def first_frame(obj: str, seed: int, depth_noise: str, randomize: str,
+                robot: str = "gantry") -> np.ndarray:
     """Scene ``(obj, seed)``'s colour image re-rendered (no search), for a resumed run that
     did not play that scene itself."""
     from grasp_env.env import PyramidGraspEnv
 
-    env = PyramidGraspEnv(object=obj, depth_noise=depth_noise, randomize=randomize)
+    env = PyramidGraspEnv(object=obj, depth_noise=depth_noise, randomize=randomize, robot=robot)
     obs, _ = env.reset(seed=seed)
     env.close()
     return obs["rgb"]

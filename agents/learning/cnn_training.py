@@ -47,7 +47,7 @@ from agents.learning.metrics import (
     threshold_metrics,
     top1_precision,
 )
-from agents.learning.shards import iter_scenes
+from agents.learning.shards import iter_scenes, labelling_hands
 from agents.learning.trainer import (
     EarlyStopping,
     check_scenes,
@@ -399,7 +399,8 @@ def train_cnn(config) -> dict[str, Any]:
             result["held_out"]["roc_auc"] >= GOAL_OBJECT_AUC_CNN)
     report = {
         "model": "cnn", "channels": list(channels(cnn_config.colour)),
-        "data": str(config.data), "records": int(len(data)),
+        "data": str(config.data), "labelled_by": labelling_hands(config.data),
+        "records": int(len(data)),
         "positive_rate": float(labels.mean()),
         "scenes": int(scene_ids(data.trials).max() + 1),
         "objects": sorted(str(o) for o in np.unique(data.trials["object"]) if o),

@@ -51,7 +51,7 @@ from agents.evaluators.dense import (
     view_of,
 )
 from agents.learning.metrics import calibrate_threshold, roc_auc
-from agents.learning.shards import iter_scenes, read_meta
+from agents.learning.shards import iter_scenes, labelling_hands, read_meta
 from agents.learning.trainer import EarlyStopping, check_numbers, check_output, check_scenes
 from grasp_env.files import write_atomically
 
@@ -479,6 +479,7 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
     threshold = calibration["score"]
     report: dict[str, Any] = {
         "data": [str(d) for d in config.data],
+        "labelled_by": labelling_hands(config.data),
         "test_data": [str(d) for d in config.test_data],
         "settings": config.record(),
         "scenes": {"fit": len(fit_scenes), "validation": len(val_scenes),

@@ -58,7 +58,7 @@ from agents.learning.metrics import (
     top1_precision,
 )
 from agents.learning.sae_training import FinetuneConfig, PretrainConfig, finetune, pretrain
-from agents.learning.shards import load_dataset
+from agents.learning.shards import labelling_hands, load_dataset
 from agents.learning.trainer import (
     check_numbers,
     check_output,
@@ -473,6 +473,7 @@ def train(config: TrainConfig) -> dict[str, Any]:
         "stage": config.stage,
         "hidden": list(config.hidden),
         "data": str(config.data),
+        "labelled_by": labelling_hands(config.data),
         "records": int(data["labels"].size),
         "positive_rate": float(data["labels"].mean()),
         "scenes": scene_count(data),

@@ -21,6 +21,7 @@ import numpy as np
 
 from agents.evaluators.features import checked_scores, describe
 from agents.search.pyramid_image import ImageLayer
+from agents.stages import timed
 
 CNN = "cnn"
 """The name of the shipped CNN evaluator (:mod:`agents.evaluators.cnn`)."""
@@ -155,4 +156,5 @@ def score_batch(scorer, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray
     """Call ``scorer`` once; its answer as float64, or a ValueError naming the evaluator
     when it is not one finite score a rectangle."""
     who = getattr(scorer, "evaluator", scorer)
-    return checked_scores(scorer(layer, rectangles), len(rectangles), who, np.float64)
+    return checked_scores(timed("features", scorer, layer, rectangles), len(rectangles), who,
+                          np.float64)

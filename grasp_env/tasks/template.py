@@ -10,7 +10,7 @@ one:
 2. ``scene_objects``: the bodies the scene holds (one compiled scene per distinct tuple, so
    a fixed tuple never recompiles); ``scene_box`` if it needs the pile box.
 3. ``initialize_episode``: place the episode's objects and let physics settle them (bounded
-   durations: :func:`grasp_env.execution.check_duration`); return ``reset``'s task info.
+   durations: :func:`grasp_env.robots.motion.check_duration`); return ``reset``'s task info.
 4. ``attempt_info``: what an attempt's ``info`` reports of the task (e.g. its object).
 5. ``after_attempt``: what the scene does after an attempt, and the step's answer
    (:class:`~grasp_env.tasks.base.AfterAttempt`: reward, terminated, truncated, the task's
@@ -31,7 +31,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from grasp_env.execution import SimulationUnstable
+from grasp_env.robots.motion import SimulationUnstable
 from grasp_env.tasks.base import (
     AfterAttempt,
     EpisodeRecord,

@@ -21,9 +21,9 @@ from agents.learning.dataset import (
 from agents.learning.dataset import main as dataset_main
 from agents.learning.train import main as train_main
 from grasp_env.env import FAILURE_REASONS
-from grasp_env.execution import sleep_at_rest
 from grasp_env.files import DirectoryInUse, exclusive_lock
 from grasp_env.objects.splits import TEST_OBJECTS, TRAIN_OBJECTS, split_of
+from grasp_env.robots.motion import sleep_at_rest
 
 OBJECTS = ("flashlight", "cosmetic")
 
@@ -94,7 +94,7 @@ def test_rerun_with_other_arguments_is_refused(tiny_dataset):
 @pytest.mark.parametrize(
     "change, message",
     [({"scenes": 0}, "scenes"), ({"trials_per_scene": 0}, "trials"), ({"objects": ()}, "objects"),
-     ({"workers": 0}, "workers")],
+     ({"workers": 0}, "workers"), ({"robot": "no_such_robot"}, "--robot must be one of")],
 )
 def test_bad_arguments_raise(tmp_path, change, message):
     config = DatasetConfig(**{"scenes": 1, "trials_per_scene": 1, "objects": OBJECTS,
@@ -458,7 +458,7 @@ def test_a_trial_under_the_datasets_physics_does_not_depend_on_the_trials_before
 def test_label_shard_leaves_the_process_as_it_found_it():
     import numba
 
-    from grasp_env import execution
+    from grasp_env.robots import motion as execution
 
     threads = numba.get_num_threads()
     config = DatasetConfig(scenes=1, trials_per_scene=2, objects=("cosmetic",), cornell=False)
@@ -498,6 +498,17 @@ def test_a_dataset_made_before_the_sleep_option_resumes_with_every_body_simulate
     stats = generate(replace(config, out=old, sleep_tolerance=0.0))
     assert stats["new_trials"] == 8
 
+
+@pytest.mark.slow
+def test_meta_records_the_hand_whose_lifts_label_the_dataset(tiny_dataset):
+    from grasp_env.robots import make_robot
+
+    directory, _, _ = tiny_dataset
+    meta = shards.read_meta(directory)
+    assert meta["config"]["robot"] == "gantry"
+    assert meta["config"]["hand"] == make_robot("gantry").hand.as_dict()
+    assert shards.labelling_hands([directory, directory]) == [
+        {"robot": "gantry", "hand": make_robot("gantry").hand.as_dict()}]
 
 
 @pytest.mark.slow
