@@ -66,12 +66,9 @@ def _exists(name: str) -> bool:
 
 
 MODULES = {module_name(p): p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")}
-# Import cycles being taken apart on another branch (the arch helper, issue 33): listed so
-# that no new one slips in meanwhile; each must go when its branch lands.
-KNOWN_CYCLES = (
-    frozenset({"agents.evaluators", "agents.evaluators.cnn", "agents.evaluators.sae"}),
-    frozenset({"agents.learning.cnn_training", "agents.learning.train"}),
-)
+# Import cycles known and allowed: none (issue 33's, through evaluators.cnn <-> sae and
+# learning.train <-> cnn_training, are gone); a new one fails the test.
+KNOWN_CYCLES: tuple[frozenset, ...] = ()
 
 # (importer prefix, forbidden prefixes)
 RULES = [
