@@ -40,12 +40,12 @@ from typing import Annotated
 
 import numpy as np
 
-from agents.evaluators import load_evaluator
+from agents.evaluators import load
+from agents.evaluators.features import score_observation_patches
 from agents.perception.patches import warm_up
 from agents.search import CascadeSearch, make
 from agents.search.grid_agent import GridSearchAgent
 from agents.search.registry import evaluator_choices
-from agents.search.scoring import EvaluatorScorer
 from agents.stages import STAGES as SEARCH_STAGES
 from agents.stages import StageTimes, recording
 from agents.threads import single_threaded_torch, thread_settings
@@ -110,18 +110,27 @@ class Clock:
 
 
 class TimedEvaluator:
-    """An evaluator whose ``score`` calls (a feature network's) or ``score_rectangles`` calls
-    (an evaluator of rectangles, e.g. the CNN: its crops and network) are timed on
-    ``clock``."""
+    """An evaluator whose ``score_rectangles`` calls are timed on ``scoring`` and whose
+    network is timed on ``network``: a feature network's ``score`` calls (the patches cut
+    through this wrapper, :func:`~agents.evaluators.features.score_observation_patches`), or
+    an evaluator of rectangles' whole ``score_rectangles`` (e.g. the CNN: its crops and
+    network)."""
 
-    def __init__(self, evaluator, clock: Clock):
-        self.evaluator, self.clock = evaluator, clock
+    def __init__(self, evaluator, network: Clock, scoring: Clock):
+        self.evaluator, self.network, self.scoring = evaluator, network, scoring
+        self._patches = callable(getattr(evaluator, "score", None)) and \
+            hasattr(evaluator, "input_dim")
 
     def score(self, features):
-        return self.clock.timed(self.evaluator.score, features)
+        return self.network.timed(self.evaluator.score, features)
 
     def score_rectangles(self, observation, rectangles):
-        return self.clock.timed(self.evaluator.score_rectangles, observation, rectangles)
+        return self.scoring.timed(self._score_rectangles, observation, rectangles)
+
+    def _score_rectangles(self, observation, rectangles):
+        if self._patches:
+            return score_observation_patches(self, observation, rectangles)
+        return self.network.timed(self.evaluator.score_rectangles, observation, rectangles)
 
     def __getattr__(self, name):
         return getattr(self.evaluator, name)
@@ -140,16 +149,6 @@ def stage_shares(times: StageTimes, total: float) -> dict:
     return seconds
 
 
-class TimedScorer:
-    """A scorer (patch features + evaluator) whose calls are timed on ``clock``."""
-
-    def __init__(self, scorer, clock: Clock):
-        self.scorer, self.clock = scorer, clock
-
-    def __call__(self, layer, rectangles):
-        return self.clock.timed(self.scorer, layer, rectangles)
-
-
 def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = None,
           clearance: bool = True):
     """Agent ``spec``; the grid agents score with ``evaluators`` (``{stage: Evaluator}``,
@@ -161,19 +160,18 @@ def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = N
         return agent
     evaluators = evaluators or load_evaluators(None)
 
-    def scorer(stage: str):
-        evaluator = TimedEvaluator(evaluators[stage], network)
-        return TimedScorer(EvaluatorScorer(evaluator), scoring)
+    def timed(stage: str):
+        return TimedEvaluator(evaluators[stage], network, scoring)
 
-    kwargs = {"scorer": scorer("main"), "clearance": clearance}
+    kwargs = {"evaluator": timed("main"), "clearance": clearance}
     if isinstance(agent, CascadeSearch):
-        kwargs["coarse_scorer"] = scorer("cascade")
+        kwargs["coarse_evaluator"] = timed("cascade")
     return make(spec, **kwargs)
 
 
 def load_evaluators(option: str | None) -> dict:
     """``{stage: Evaluator}`` of an ``--evaluator`` option (sizes or weight files)."""
-    return {stage: load_evaluator(choice, stage)
+    return {stage: load(choice, stage)
             for stage, choice in evaluator_choices(option).items()}
 
 

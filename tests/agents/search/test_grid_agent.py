@@ -65,8 +65,14 @@ class _Stop(Exception):
     pass
 
 
-def _stop_scorer(layer, rectangles):
-    raise _Stop(len(rectangles))
+class _StopEvaluator:
+    """An evaluator that stops the search at its first call."""
+
+    def score_rectangles(self, observation, rectangles):
+        raise _Stop(len(rectangles))
+
+
+_STOP = _StopEvaluator()
 
 
 @pytest.mark.parametrize("name", ["global", "cascade"])
@@ -74,8 +80,8 @@ def test_a_search_of_over_a_million_candidates_warns_before_it_starts(name):
 
 
     # 61 x 51 centres (k=1) x 360 angles (alpha=0.5) x 1 size = 1,119,960 candidates.
-    kwargs = {"scorer": _stop_scorer, "coarse_scorer": _stop_scorer} if name == "cascade" else {
-        "scorer": _stop_scorer}
+    kwargs = {"evaluator": _STOP, "coarse_evaluator": _STOP} if name == "cascade" else {
+        "evaluator": _STOP}
     agent = make(name, step=1, alpha=0.5, sizes=((50, 30),), area=(200, 150, 260, 200),
                  clearance=False, **kwargs)
     with pytest.warns(UserWarning, match=r"1,119,960 candidates.*alpha=0.5.*takes minutes"):
@@ -91,8 +97,8 @@ def test_the_default_searches_do_not_warn():
 
 
     for name in ("global", "cascade", "pyramid-3"):
-        agent = make(name, scorer=_stop_scorer, **(
-            {"coarse_scorer": _stop_scorer} if name == "cascade" else {}), clearance=False)
+        agent = make(name, evaluator=_STOP, **(
+            {"coarse_evaluator": _STOP} if name == "cascade" else {}), clearance=False)
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             with pytest.raises(_Stop):
