@@ -47,7 +47,7 @@ def play_round(env, agent, seed: int, agent_seed: int, timeout: float | None = N
     while ended is None:
         try:
             call = agent_calls.search(agent, obs, env.action_space, timeout, agent_seed,
-                                      reset=not attempts)
+                                      reset=not attempts, hand=info["hand"])
         except agent_calls.SearchTimedOut as timeout_error:
             call = timeout_error.call
             stopped = call.error
@@ -114,13 +114,13 @@ def clutter_task(payload):
     config, (scene, seed), out, video, specs = payload
     from grasp_env.clutter_env import PyramidGraspClutterEnv
 
-    key = ("clutter", config.depth_noise, config.randomize, scene, config.n_objects,
-           config.objects, video)
+    key = ("clutter", config.depth_noise, config.randomize, config.robot, scene,
+           config.n_objects, config.objects, video)
     if key not in _WORKER_STATE:
         _WORKER_STATE.clear()
         _WORKER_STATE[key] = PyramidGraspClutterEnv(
             layout=scene, n_objects=config.n_objects, objects=clutter_objects(config.objects),
-            depth_noise=config.depth_noise, randomize=config.randomize,
+            depth_noise=config.depth_noise, randomize=config.randomize, robot=config.robot,
             render_mode="rgb_array_list" if video else None)
     env = _WORKER_STATE[key]
     # Built and loaded before any clock starts.
@@ -138,14 +138,14 @@ def clutter_task(payload):
 
 
 def first_frame(scene: str, seed: int, objects, n_objects: int, depth_noise: str,
-                randomize: str) -> np.ndarray:
+                randomize: str, robot: str = "gantry") -> np.ndarray:
     """Round ``seed``'s initial colour image re-rendered (no search), for a resumed run that
     did not play that round itself."""
     from grasp_env.clutter_env import PyramidGraspClutterEnv
 
     env = PyramidGraspClutterEnv(layout=scene, n_objects=n_objects,
                                  objects=clutter_objects(objects), depth_noise=depth_noise,
-                                 randomize=randomize)
+                                 randomize=randomize, robot=robot)
     obs, _ = env.reset(seed=seed)
     env.close()
     return obs["rgb"]

@@ -60,11 +60,9 @@ CLUTTER_QUICK = {"objects": ("paper",), "agents": ("global", "pyramid-3"), "seed
 MAX_SCENES = 100_000
 """Seeds one command may ask for (more is days of work: split it over several --out)."""
 MAX_RUNS = 100_000
-"""Runs (scenes x agents) one command may ask for: at :data:`SECONDS_PER_RUN` more than
-half a day of work; split it over several --out."""
-SECONDS_PER_RUN = 0.35
-"""A run's rough cost on the 2-core development VM with the shipped agents (the default
-comparison's 720 runs take about 4 minutes), for the estimate printed before a run."""
+"""Runs (scenes x agents) one command may ask for: at
+:data:`benchmarks.runner.SECONDS_PER_RUN` more than half a day of work; split it over
+several --out."""
 
 
 def parse_seeds(text: str) -> tuple[int, int]:
@@ -105,6 +103,7 @@ class Config:
     """Save a video of each execution."""
     depth_noise: str = "kinect"
     """The env's depth model (see grasp_env.sensors)."""
+    robot: Annotated[str, shared("robot", "gantry")] = "gantry"  # agents search with its hand
     randomize: Literal["none", "light", "full"] = "none"
     """The env's randomization preset (grasp_env.randomization), drawn from each scene's seed."""
     search_timeout: Annotated[float, names(f"{DEFAULT_SEARCH_TIMEOUT_S:g}", "SECONDS")] = (
@@ -190,6 +189,11 @@ class Config:
             raise ValueError(f"--objects names {repeated[0]!r} twice")
         check_output_dir(self.out)
         evaluator_record(self.evaluator)  # a malformed --evaluator; files are checked later
+        from benchmarks.runner import SECONDS_PER_RUN
+        from grasp_env.robots import available_robots
+
+        if self.robot not in available_robots():
+            raise ValueError(f"--robot must be one of {available_robots()}, got {self.robot!r}")
         try:
             runs = self.planned_runs()
         except ValueError:  # an unknown object: refused, by name, before any scene

@@ -80,6 +80,7 @@ class Config:
     address: Annotated[str | None, shared("address", "a new local Ray instance")] = None
     evaluator: Annotated[str | None, names("paper", "SIZE|FILE|main=X,cascade=Y")] = None
     """The grid agents' evaluator (as compare_search's)."""
+    robot: Annotated[str, shared("robot", "gantry")] = "gantry"  # in every suite
 
     def __post_init__(self):
         if self.out is None:
@@ -97,7 +98,7 @@ class Config:
                     **options, agents=self.agents, suite=f"{suite}/{part.name}",
                     out=str(Path(self.out) / suite / part.name), workers=self.workers,
                     backend=self.backend, address=self.address, evaluator=self.evaluator,
-                    search_timeout=self.search_timeout)
+                    search_timeout=self.search_timeout, robot=self.robot)
                 found.append((suite, part, config))
         return found
 

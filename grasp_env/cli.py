@@ -88,7 +88,8 @@ SHARED: dict[str, SharedFlag] = {
     "objects": SharedFlag("SPEC [SPEC ...]", "Objects: names (paper names, ycb:*), splits (train, "
                           "test, paper, ycb, catalogue), gen:SEED or gen:A..B (gen-train: "
                           "likewise) or mesh paths (grasp_env.objects.splits)."),
-    "robot": SharedFlag("NAME", "The robot that grasps (grasp_env.robots: gantry, panda)."),
+    "robot": SharedFlag("NAME", "The robot that grasps (grasp_env.robots: gantry, panda, or one "
+                        "registered)."),
     "out": SharedFlag("PATH", "Where the command writes: its output folder, or the file it "
                       "names."),
     "workers": SharedFlag("N", "Processes (or Ray tasks) run at once; they help only with a free "

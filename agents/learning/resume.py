@@ -31,6 +31,11 @@ def check_resumable(config, labels_version: int) -> int | None:
         # Made before the option: every body simulated, which --sleep-tolerance 0 repeats
         # bit for bit (labels, failures and lift heights of a 1,152-trial mix sample).
         recorded = recorded | {"sleep_tolerance": 0.0}
+    if "robot" not in recorded:
+        # Made before the option: the gantry's lifts labelled it.
+        from grasp_env.robots import make_robot
+
+        recorded = recorded | {"robot": "gantry", "hand": make_robot("gantry").hand.as_dict()}
     differ = [key for key in sorted(set(recorded) | set(wanted))
               if recorded.get(key) != wanted.get(key) and key != "split"]
     if differ == ["scenes"] and isinstance(recorded["scenes"], int) \

@@ -25,7 +25,7 @@ Every object
 * is at most :data:`MAX_EXTENT` and at least :data:`MIN_EXTENT` along every axis of its
   bounding box, and can be closed on by the jaws somewhere: its narrow side (a bowl's or
   a rim's wall, a mug's handle, a tool's handle) is a fraction of the jaws' opening, read
-  from :func:`grasp_env.gripper.gripper_geometry`;
+  from :func:`grasp_env.hand_mjcf.reference_hand`;
 * weighs its volume times a drawn density, kept within :data:`MASS_RANGE`;
 * has a colour from its name (:func:`~grasp_env.objects.visuals.seeded_colour`) and grasp
   hints derived from its geometry (:func:`~grasp_env.objects.grasp_hints.derive_grasps`),
@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from grasp_env.gripper import gripper_geometry
+from grasp_env.hand_mjcf import reference_hand
 from grasp_env.objects.generated_families import (
     BUILDERS,
     FAMILIES,
@@ -154,7 +154,7 @@ def generate(seed: int, seeds: SeedRange = TEST_RANGE) -> GeneratedObject:
     seed = check_seed(seed)
     name = seeds.name(seed)
     family = family_of(seed, seeds)
-    grip = GRASPABLE_FRACTION * gripper_geometry().max_opening
+    grip = GRASPABLE_FRACTION * reference_hand().max_opening
     for attempt in range(MAX_ATTEMPTS):
         rng = seeds.rng(seed, attempt)
         pieces, parts = BUILDERS[family](rng, grip)

@@ -21,9 +21,9 @@ from agents.learning.dataset import (
 from agents.learning.dataset import main as dataset_main
 from agents.learning.train import main as train_main
 from grasp_env.env import FAILURE_REASONS
-from grasp_env.execution import sleep_at_rest
 from grasp_env.files import DirectoryInUse, exclusive_lock
 from grasp_env.objects.splits import TEST_OBJECTS, TRAIN_OBJECTS, split_of
+from grasp_env.robots.motion import sleep_at_rest
 
 OBJECTS = ("flashlight", "cosmetic")
 
@@ -94,7 +94,7 @@ def test_rerun_with_other_arguments_is_refused(tiny_dataset):
 @pytest.mark.parametrize(
     "change, message",
     [({"scenes": 0}, "scenes"), ({"trials_per_scene": 0}, "trials"), ({"objects": ()}, "objects"),
-     ({"workers": 0}, "workers")],
+     ({"workers": 0}, "workers"), ({"robot": "no_such_robot"}, "--robot must be one of")],
 )
 def test_bad_arguments_raise(tmp_path, change, message):
     config = DatasetConfig(**{"scenes": 1, "trials_per_scene": 1, "objects": OBJECTS,
@@ -128,14 +128,20 @@ def test_candidates_mix_references_perturbations_and_samples():
 @pytest.mark.slow
 def test_train_on_simulator_data_then_load_and_score(tiny_dataset, tmp_path):
     out, _, _ = tiny_dataset
+    data = shards.load_dataset(out)
+    # Training needs 10 scenes (agents.learning.trainer.MIN_SCENES): the two simulated
+    # scenes' trials, five times over under other scene seeds.
+    copies = tmp_path / "copies"
+    shards.write_meta(copies, {"generator": "test_dataset copies"})
+    for copy in range(5):
+        shards.write_shard(copies, copy, {**data, "scene_seed": data["scene_seed"] + 1000 * copy})
     model = tmp_path / "evaluator.pt"
     code = train_main([
-        "--data", str(out), "--out", str(model), "--epochs-pretrain", "1",
-        "--epochs-finetune", "2", "--no-object-split", "--no-progress", "--test-fraction", "0.5",
+        "--data", str(copies), "--out", str(model), "--epochs-pretrain", "1",
+        "--epochs", "2", "--no-object-split", "--no-progress", "--test-fraction", "0.5",
     ])
     assert code == 0 and model.exists()
     evaluator = GraspEvaluator.load(model)
-    data = shards.load_dataset(out)
     scores = evaluator.score(data["features"])
     assert scores.shape == (16,) and np.all(np.isfinite(scores))
 
@@ -452,7 +458,7 @@ def test_a_trial_under_the_datasets_physics_does_not_depend_on_the_trials_before
 def test_label_shard_leaves_the_process_as_it_found_it():
     import numba
 
-    from grasp_env import execution
+    from grasp_env.robots import motion as execution
 
     threads = numba.get_num_threads()
     config = DatasetConfig(scenes=1, trials_per_scene=2, objects=("cosmetic",), cornell=False)
@@ -492,6 +498,17 @@ def test_a_dataset_made_before_the_sleep_option_resumes_with_every_body_simulate
     stats = generate(replace(config, out=old, sleep_tolerance=0.0))
     assert stats["new_trials"] == 8
 
+
+@pytest.mark.slow
+def test_meta_records_the_hand_whose_lifts_label_the_dataset(tiny_dataset):
+    from grasp_env.robots import make_robot
+
+    directory, _, _ = tiny_dataset
+    meta = shards.read_meta(directory)
+    assert meta["config"]["robot"] == "gantry"
+    assert meta["config"]["hand"] == make_robot("gantry").hand.as_dict()
+    assert shards.labelling_hands([directory, directory]) == [
+        {"robot": "gantry", "hand": make_robot("gantry").hand.as_dict()}]
 
 
 @pytest.mark.slow
