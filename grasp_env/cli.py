@@ -40,16 +40,27 @@ def set_program(name: str | None) -> None:
 
 def parse(config_type: type[T], argv: Sequence[str] | None = None) -> T:
     """The ``config_type`` that ``argv`` (default: the process's arguments) asks for."""
-    config = tyro.cli(config_type, args=None if argv is None else list(argv),
-                      prog=program_name(config_type))
-    check = getattr(config, "check", None)
-    if check is not None:
-        try:
+    args = sys.argv[1:] if argv is None else list(argv)
+    try:
+        _refuse_empty_out(args)
+        config = tyro.cli(config_type, args=args, prog=program_name(config_type))
+        check = getattr(config, "check", None)
+        if check is not None:
             check()
-        except ValueError as error:
-            print(f"error: {error}", file=sys.stderr)
-            raise SystemExit(2) from None
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        raise SystemExit(2) from None
     return config
+
+
+def _refuse_empty_out(args: list[str]) -> None:
+    """ValueError for ``--out ""``: a ``Path`` option would read it as ``.``, the working
+    directory, and the command would write there."""
+    for k, arg in enumerate(args):
+        value = args[k + 1] if arg == "--out" and k + 1 < len(args) else (
+            arg.removeprefix("--out=") if arg.startswith("--out=") else None)
+        if value is not None and not value.strip():
+            raise ValueError("--out must name a directory or a file, got an empty string")
 
 
 def program_name(config_type: type) -> str:

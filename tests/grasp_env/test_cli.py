@@ -57,3 +57,19 @@ def test_usage_names_the_command_as_the_user_runs_it(tmp_path):
     script = subprocess.run([sys.executable, "benchmarks/search_speed.py", "--help"], cwd=root,
                             capture_output=True, text=True, timeout=300)
     assert script.stdout.startswith("usage: python benchmarks/search_speed.py "), script.stderr
+
+
+@pytest.mark.parametrize("argv", [["--out", ""], ["--out="], ["--out", "  "]])
+def test_an_empty_out_is_refused_not_read_as_the_working_directory(argv, capsys):
+    from pathlib import Path
+
+    @dataclass
+    class Writes:
+        out: Path = Path("results")
+
+    with pytest.raises(SystemExit) as stop:
+        parse(Writes, argv)
+    assert stop.value.code == 2
+    assert capsys.readouterr().err == ("error: --out must name a directory or a file, got an "
+                                       "empty string\n")
+    assert parse(Writes, ["--out", "."]).out == Path(".")
