@@ -116,6 +116,11 @@ class PhaseRunner:
         joints = [j for j in range(model.njnt) if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE]
         self._arm_qpos = np.array([model.jnt_qposadr[j] for j in joints])
         self._arm_dofs = np.array([model.jnt_dofadr[j] for j in joints])
+        # Scene.park's float: an object whose applied force is exactly its weight, upward.
+        self._object_bodies = np.array([obj.body for obj in scene.objects], np.int64)
+        self._parked_force = np.zeros((len(scene.objects), 6))
+        self._parked_force[:, :3] = (model.body_subtreemass[self._object_bodies, None]
+                                     * -model.opt.gravity)
 
     # -- what a grasp measures ------------------------------------------------------------
     def descent_blocked(self, data: mujoco.MjData, grasp_z: float) -> bool:
@@ -176,18 +181,26 @@ class PhaseRunner:
         if _sleep_tolerance is None:
             mujoco.mj_step(model, data, nstep=n)
         else:
-            _step_sleeping(model, data, n, _sleep_tolerance)
+            _step_sleeping(model, data, n, _sleep_tolerance, self._parked(data))
         before = self._steps
         self._steps += n
         if self.frame_callback and before // self.frame_every != self._steps // self.frame_every:
             self.frame_callback(data)
-        if np.any(data.warning.number) or not np.all(np.isfinite(data.qpos)):
+        # ndarray methods, not np.any/np.all: this runs ~170 times a grasp
+        if data.warning.number.any() or not np.isfinite(data.qpos).all():
             raise SimulationUnstable(warning_summary(data))
+
+    def _parked(self, data: mujoco.MjData) -> np.ndarray:
+        """The bodies of the objects :meth:`Scene.park` has taken out (their applied force
+        is exactly their weight, upward)."""
+        held = data.xfrc_applied[self._object_bodies]
+        return self._object_bodies[(held == self._parked_force).all(axis=1)]
 
 
 # The grasp phases' sleeping of bodies at rest: None (the default) steps every body
 # (see sleep_at_rest).
 _sleep_tolerance: float | None = None
+_NO_BODIES = np.zeros(0, np.int64)
 
 
 @contextmanager
@@ -209,14 +222,28 @@ def sleep_at_rest(tolerance: float = 0.01) -> Iterator[None]:
         _sleep_tolerance = before
 
 
-def _step_sleeping(model: mujoco.MjModel, data: mujoco.MjData, n: int, tolerance: float):
+def _step_sleeping(model: mujoco.MjModel, data: mujoco.MjData, n: int, tolerance: float,
+                   parked: np.ndarray = _NO_BODIES):
+    """``n`` steps with sleeping on. The ``parked`` bodies float far from everything on an
+    applied force, which keeps MuJoCo from ever letting them sleep: for these steps gravity
+    compensation holds them instead (the same force, from the model), so they fall asleep
+    and cost nothing; both are put back after. Needs a model with a gravity-compensated
+    body (``ngravcomp``; every robot here has one), else they stay awake, as before."""
     flags, before = model.opt.enableflags, model.opt.sleep_tolerance
     model.opt.enableflags = flags | int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     model.opt.sleep_tolerance = tolerance
+    swap = parked.size and model.ngravcomp
+    if swap:
+        forces, gravcomp = data.xfrc_applied[parked], model.body_gravcomp[parked]
+        data.xfrc_applied[parked] = 0.0
+        model.body_gravcomp[parked] = 1.0
     try:
         mujoco.mj_step(model, data, nstep=n)
     finally:
         model.opt.enableflags, model.opt.sleep_tolerance = flags, before
+        if swap:
+            data.xfrc_applied[parked] = forces
+            model.body_gravcomp[parked] = gravcomp
 
 
 def warning_summary(data: mujoco.MjData) -> str:
