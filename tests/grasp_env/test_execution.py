@@ -39,3 +39,36 @@ def test_an_endless_phase_is_refused_before_it_simulates(monkeypatch):
     with pytest.raises(ValueError, match="max_seconds"):
         settle(scene, data, [0], max_seconds=10 * MAX_SETTLE_S)
     assert execution.MAX_PHASE_SECONDS >= 10 * max(execution.HOLD)
+
+
+def test_parked_objects_sleep_through_the_datasets_trials_and_change_no_outcome(monkeypatch):
+    # Parked clutter objects float on an applied force, which keeps MuJoCo from letting them
+    # sleep; under sleep_at_rest gravity compensation holds them for the steps instead, so
+    # they sleep: the same outcomes as when they stayed awake, their float put back after.
+    from grasp_env.clutter_env import PyramidGraspClutterEnv
+
+    env = PyramidGraspClutterEnv(layout="packed", n_objects=2, objects="paper")
+    env.reset(seed=3)
+    slot = env._slot
+    scene, data, model = slot.scene, slot.data, slot.scene.model
+    parked = [i for i in range(len(scene.objects)) if scene.is_parked(data, i)]
+    assert parked and model.ngravcomp
+    trees = model.body_treeid[[scene.objects[i].body for i in parked]]
+    forces, gravcomp = data.xfrc_applied.copy(), model.body_gravcomp.copy()
+    rectangles = env.reference_rectangles(with_owners=False)[:2]
+
+    def attempts():
+        with execution.sleep_at_rest(0.01):
+            infos = [env.execute_rectangle(r) for r in rectangles]
+        return [(i["success"], i["failure"], i["lift_height"], i["grasped_object"])
+                for i in infos]
+
+    asleep = attempts()
+    assert np.all(data.tree_asleep[trees] >= 0)  # they slept (and stay so until a restore)
+    np.testing.assert_array_equal(data.xfrc_applied, forces)
+    np.testing.assert_array_equal(model.body_gravcomp, gravcomp)
+    assert all(scene.is_parked(data, i) for i in parked)
+    monkeypatch.setattr(execution.PhaseRunner, "_parked", lambda self, data: np.zeros(0, int))
+    awake = attempts()
+    assert np.all(data.tree_asleep[trees] < 0)  # the applied force kept them awake
+    assert asleep == awake
