@@ -112,6 +112,7 @@ class PhaseRunner:
         self._ctrl_low = model.actuator_ctrlrange[self._act, 0]
         self._ctrl_high = model.actuator_ctrlrange[self._act, 1]
         self._steps = 0
+        self._in_phase = False  # within _phase: the sleeping steps' settings are made
         # The robot's own joints (every joint but the objects' free joints).
         joints = [j for j in range(model.njnt) if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE]
         self._arm_qpos = np.array([model.jnt_qposadr[j] for j in joints])
@@ -128,11 +129,17 @@ class PhaseRunner:
         return bool(self.scene.tcp_position(data)[2] > grasp_z + BLOCKED_TOLERANCE)
 
     def object_in_hand(self, data: mujoco.MjData) -> int | None:
-        """The first scene object both pads touch, or None."""
-        return next(
-            (i for i in range(len(self.scene.objects)) if all(self.scene.pads_touching(data, i))),
-            None,
-        )
+        """The first scene object both pads touch, or None (:meth:`Scene.pads_touching` of
+        every object, from one pass over the contacts: a clutter scene holds dozens)."""
+        n = data.ncon
+        if n == 0:
+            return None
+        g1, g2 = data.contact.geom1[:n], data.contact.geom2[:n]
+        left, right = (set(g2[g1 == pad].tolist()) | set(g1[g2 == pad].tolist())
+                       for pad in self.scene.pad_geoms)
+        return next((i for i, obj in enumerate(self.scene.objects)
+                     if not obj.geoms.isdisjoint(left) and not obj.geoms.isdisjoint(right)),
+                    None)
 
     def measure_lift(self, data: mujoco.MjData, result: ExecutionResult,
                      settled_object_z) -> ExecutionResult:
@@ -165,23 +172,39 @@ class PhaseRunner:
         check_duration("a phase's hold", hold_s, MAX_PHASE_SECONDS)
         start = data.ctrl[self._act].copy()
         updates = max(1, round(ramp_s / (self._dt * RAMP_UPDATE_STEPS)))
-        for i in range(1, updates + 1):
-            s = i / updates
-            data.ctrl[self._act] = start + (goal - start) * (s * s * (3 - 2 * s))
-            self._step(data, RAMP_UPDATE_STEPS)
-        data.ctrl[self._act] = goal
-        hold_steps = round(hold_s / self._dt)
-        while hold_steps > 0:
-            n = min(hold_steps, self.frame_every)
-            self._step(data, n)
-            hold_steps -= n
+        with self._phase(data):
+            for i in range(1, updates + 1):
+                s = i / updates
+                data.ctrl[self._act] = start + (goal - start) * (s * s * (3 - 2 * s))
+                self._step(data, RAMP_UPDATE_STEPS)
+            data.ctrl[self._act] = goal
+            hold_steps = round(hold_s / self._dt)
+            while hold_steps > 0:
+                n = min(hold_steps, self.frame_every)
+                self._step(data, n)
+                hold_steps -= n
+
+    @contextmanager
+    def _phase(self, data: mujoco.MjData) -> Iterator[None]:
+        """The steps within under one setting of the sleeping steps (see :func:`_sleeping`),
+        made once for a phase's ~40 steps rather than at each."""
+        if _sleep_tolerance is None or self._in_phase:
+            yield
+            return
+        with _sleeping(self.scene.model, data, _sleep_tolerance, self._parked(data)):
+            self._in_phase = True
+            try:
+                yield
+            finally:
+                self._in_phase = False
 
     def _step(self, data: mujoco.MjData, n: int):
         model = self.scene.model
-        if _sleep_tolerance is None:
+        if _sleep_tolerance is None or self._in_phase:
             mujoco.mj_step(model, data, nstep=n)
         else:
-            _step_sleeping(model, data, n, _sleep_tolerance, self._parked(data))
+            with _sleeping(model, data, _sleep_tolerance, self._parked(data)):
+                mujoco.mj_step(model, data, nstep=n)
         before = self._steps
         self._steps += n
         if self.frame_callback and before // self.frame_every != self._steps // self.frame_every:
@@ -200,7 +223,6 @@ class PhaseRunner:
 # The grasp phases' sleeping of bodies at rest: None (the default) steps every body
 # (see sleep_at_rest).
 _sleep_tolerance: float | None = None
-_NO_BODIES = np.zeros(0, np.int64)
 
 
 @contextmanager
@@ -222,13 +244,14 @@ def sleep_at_rest(tolerance: float = 0.01) -> Iterator[None]:
         _sleep_tolerance = before
 
 
-def _step_sleeping(model: mujoco.MjModel, data: mujoco.MjData, n: int, tolerance: float,
-                   parked: np.ndarray = _NO_BODIES):
-    """``n`` steps with sleeping on. The ``parked`` bodies float far from everything on an
-    applied force, which keeps MuJoCo from ever letting them sleep: for these steps gravity
-    compensation holds them instead (the same force, from the model), so they fall asleep
-    and cost nothing; both are put back after. Needs a model with a gravity-compensated
-    body (``ngravcomp``; every robot here has one), else they stay awake, as before."""
+@contextmanager
+def _sleeping(model: mujoco.MjModel, data: mujoco.MjData, tolerance: float,
+              parked: np.ndarray) -> Iterator[None]:
+    """Steps within with sleeping on. The ``parked`` bodies float far from everything on
+    an applied force, which keeps MuJoCo from ever letting them sleep: for these steps
+    gravity compensation holds them instead (the same force, from the model), so they fall
+    asleep and cost nothing; both are put back after. Needs a model with a gravity-
+    compensated body (``ngravcomp``; every robot here has one), else they stay awake."""
     flags, before = model.opt.enableflags, model.opt.sleep_tolerance
     model.opt.enableflags = flags | int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     model.opt.sleep_tolerance = tolerance
@@ -238,7 +261,7 @@ def _step_sleeping(model: mujoco.MjModel, data: mujoco.MjData, n: int, tolerance
         data.xfrc_applied[parked] = 0.0
         model.body_gravcomp[parked] = 1.0
     try:
-        mujoco.mj_step(model, data, nstep=n)
+        yield
     finally:
         model.opt.enableflags, model.opt.sleep_tolerance = flags, before
         if swap:

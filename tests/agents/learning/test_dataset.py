@@ -249,7 +249,7 @@ def test_frames_are_the_observations_the_trials_were_chosen_on(tiny_dataset):
 def test_meta_records_the_label_version_the_objects_and_the_split(tiny_dataset):
     out, _, _ = tiny_dataset
     meta = shards.read_meta(out)
-    assert meta["label_version"] == LABELS_VERSION == 4
+    assert meta["label_version"] == LABELS_VERSION == 5
     assert meta["objects"] == list(OBJECTS) and meta["split"] == list(OBJECTS)
     assert meta["allow_test_objects"] is False
 
