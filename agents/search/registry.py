@@ -23,6 +23,7 @@ from agents.search.dense import DenseAgent
 from agents.search.global_search import GlobalSearch
 from agents.search.pyramid import PyramidSearch
 from agents.search.random_agent import RandomAgent
+from agents.search.specs import parse_agent_spec
 
 ENTRY_POINT_GROUP = "pyramid_grasp.agents"
 
@@ -206,14 +207,44 @@ def evaluator_kwargs(name: str, option: str | None = None) -> dict:
     return kwargs
 
 
-def make(name: str, **kwargs) -> SearchAgent:
-    """Build an agent by name; ``kwargs`` go to its constructor.
+def make(name: str, hand=None, **kwargs) -> SearchAgent:
+    """Build an agent by name; ``kwargs`` go to its constructor, ``hand`` (the hand it
+    grasps with: a :class:`grasp_env.hand.HandGeometry` or ``info["hand"]``'s numbers;
+    None: the reference hand until one is set) to :meth:`SearchAgent.set_hand`.
 
     Examples: ``make("global")``, ``make("pyramid", layers=2)``, ``make("pyramid-3")``,
+    ``make("pyramid-3", hand=env.unwrapped.hand)``,
     ``make("random", seed=1)``, ``make("my_pkg.agents:MyAgent")``,
     ``make("cascade", evaluator="small")`` (the grid agents' ``evaluator``: ``"paper"``,
-    the default, ``"small"``, a weight file or an Evaluator object).
+    the default, ``"small"``, a weight file or an Evaluator object), and any spec the
+    commands' ``--agents`` take (:mod:`agents.search.specs`), e.g.
+    ``make("pyramid-3:evaluator=cnn")``.
     """
+    if isinstance(name, str) and "=" in name:  # a command's spec: "pyramid-3:evaluator=cnn"
+        name, spec_kwargs = parse_agent_spec(name)
+        both = sorted(set(spec_kwargs) & set(kwargs))
+        if both:
+            raise ValueError(f"agent {name!r}: {', '.join(both)} given both in the spec and "
+                             "as keyword arguments")
+        kwargs = spec_kwargs | kwargs
+    agent = _build(name, **kwargs)
+    if hand is not None:
+        set_hand = getattr(agent, "set_hand", None)
+        if set_hand is None:
+            raise ValueError(f"agent {name!r} takes no hand (it has no set_hand method)")
+        set_hand(hand)
+    return agent
+
+
+def hand_agent(agent, hand) -> None:
+    """Give ``agent`` the env's ``hand`` (``info["hand"]``) when it takes one: what every
+    runner does after ``env.reset``, so that no user wires the hand by hand."""
+    set_hand = getattr(agent, "set_hand", None)
+    if set_hand is not None and hand is not None:
+        set_hand(hand)
+
+
+def _build(name: str, **kwargs) -> SearchAgent:
     match = _PYRAMID_LAYERS.fullmatch(name) if isinstance(name, str) else None
     if match:
         if "layers" in kwargs:

@@ -17,11 +17,47 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.search.area import SearchArea
+from agents.stages import timed
 from grasp_env.geometry.rectangles import wrap_angle
 
 # (width, height) in full-resolution pixels. From 0.8 m (fx = 525) 64 px is 9.8 cm, just
 # inside the gripper's 10 cm opening at table level; 28 px is the 4 cm pad length.
 DEFAULT_SIZES = ((36.0, 28.0), (50.0, 28.0), (64.0, 28.0))
+# The camera the paper's sizes are in pixels of: a focal length (px) and the table's distance
+# (m, the camera's height above it). Other frames scale them by their pixels per metre.
+REFERENCE_FOCAL = 525.0
+REFERENCE_TABLE_DISTANCE = 0.8
+# A frame's scale is rounded to this many steps per doubling (2^(1/4) = 19% apart): the
+# camera's jitter (a few cm of height) keeps the paper's pixel sizes exactly, and scales
+# of 0.5 and 2 are met exactly.
+SCALE_STEPS_PER_OCTAVE = 4
+
+
+def frame_scale(focal: float, table_distance: float) -> float:
+    """A frame's pixels per metre at the table over the reference camera's
+    (:data:`REFERENCE_FOCAL` px at :data:`REFERENCE_TABLE_DISTANCE` m), rounded to
+    :data:`SCALE_STEPS_PER_OCTAVE` steps per doubling."""
+    raw = (focal / table_distance) / (REFERENCE_FOCAL / REFERENCE_TABLE_DISTANCE)
+    steps = np.round(np.log2(raw) * SCALE_STEPS_PER_OCTAVE)
+    return float(2.0 ** (steps / SCALE_STEPS_PER_OCTAVE))
+
+
+def hand_sizes(sizes, hand, reference, scale: float, widest: float) -> tuple:
+    """``sizes`` (pixels for ``reference``, a hand, at the reference camera) for ``hand`` on
+    a frame of ``scale`` (:func:`frame_scale`): widths by the ratio of the hands' openings,
+    heights by that of their pad lengths, both by ``scale``; widths at most ``widest``
+    pixels (the hand's full opening at the table), so none is too wide. The same tuple
+    when nothing changes."""
+    opening = hand.max_opening / reference.max_opening * scale
+    jaw = hand.pad_length / reference.pad_length * scale
+    if opening == 1.0 and jaw == 1.0 and max(w for w, _ in sizes) <= widest:
+        return tuple(sizes)
+    out = []
+    for width, height in sizes:
+        size = (float(min(width * opening, widest)), float(height * jaw))
+        if size not in out:  # clipping may fold two widths into one
+            out.append(size)
+    return tuple(out)
 
 
 # Finer angle steps than this are below what a 24 x 24 patch resolves, and multiply the grid
@@ -118,7 +154,8 @@ class Grid:
         """The rows of ``idx`` that :attr:`reachable` passes (all without one)."""
         if self.reachable is None or len(idx) == 0:
             return idx
-        return idx[np.asarray(self.reachable(self.rectangles(idx)), dtype=bool)]
+        passed = timed("clearance", self.reachable, self.rectangles(idx))
+        return idx[np.asarray(passed, dtype=bool)]
 
     def count(self, stride: int = 1) -> int:
         """How many candidates :meth:`full` considers with this stride (before the
@@ -133,6 +170,9 @@ class Grid:
         With ``stride > 1`` the fewest centres are used whose cells (``+- stride / 2``)
         cover every full-resolution grid centre, centred in the area.
         """
+        return timed("candidates", self._full, stride)
+
+    def _full(self, stride: int) -> np.ndarray:
         xs = _covering(self.nx, stride)
         ys = _covering(self.ny, stride)
         return self._reachable(
@@ -146,6 +186,10 @@ class Grid:
         ``angle_window`` / ``size_window`` = how many neighbouring angles (cyclic) /
         sizes on each side; None = all of them. Duplicates are removed.
         """
+        return timed("candidates", self._window, seeds, stride, radius, angle_window,
+                     size_window)
+
+    def _window(self, seeds, stride, radius, angle_window, size_window) -> np.ndarray:
         offsets = np.arange(-radius, radius + 1) * stride
         da = _neighbours(angle_window, self.n_angles)
         ds = _neighbours(size_window, self.n_sizes)

@@ -33,6 +33,7 @@ def test_results_json_follows_the_schema(quick_run):
     config = results["config"]
     assert config["seeds"] == [0, 1] and "mujoco" in config["versions"]
     assert config["protocol_version"] == "1"
+    assert config["robot"] == "gantry" and config["hand"]["max_opening"] == 0.1
     assert "--quick" in results["invocations"][0]["command"]
     runs = results["runs"]
     assert len(runs) == 2 * 4  # two objects x four agents x one seed
@@ -127,6 +128,7 @@ def test_bad_arguments_exit_nonzero_and_write_nothing(tmp_path, capsys, argv, me
     (["--seeds", "-3"], "a count N or a range A..B"),
     (["--seeds", "4294967295..4294967300"], "seeds go up to 4294967295"),
     (["--out", ""], "--out must name a directory"),
+    (["--robot", "no_such_robot"], "--robot must be one of"),
 ])
 def test_bad_seeds_and_out_are_one_line_before_any_work(tmp_path, capsys, monkeypatch, argv,
                                                         message):
