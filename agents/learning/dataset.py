@@ -72,7 +72,7 @@ from grasp_env.sensors import available_depth_models
 # the objects and the table, the scene kind (single, pile, packed) and the randomization of
 # every trial. 4: each trial's failure reason, the frames of every scene, --objects as a
 # split spec (default: the train split). 5: parked clutter objects sleep through the trials
-# (gravity compensation in place of their applied force, grasp_env.execution.sleep_at_rest):
+# (gravity compensation in place of their applied force, grasp_env.robots.motion.sleep_at_rest):
 # with fewer bodies awake MuJoCo's arithmetic is not bit for bit the same (1,536-trial mix
 # sample: 0 labels differ, 1 lift height by 3e-5 m).
 LABELS_VERSION = 5
