@@ -40,17 +40,17 @@ from typing import Annotated
 
 import numpy as np
 
-from agents.evaluators import load_evaluator
+from agents.evaluators import load
+from agents.evaluators.features import score_observation_patches
 from agents.perception.patches import warm_up
 from agents.search import CascadeSearch, make
 from agents.search.grid_agent import GridSearchAgent
 from agents.search.registry import evaluator_choices
-from agents.search.scoring import EvaluatorScorer
 from agents.stages import STAGES as SEARCH_STAGES
 from agents.stages import StageTimes, recording
 from agents.threads import single_threaded_torch, thread_settings
 from benchmarks.compare_search import DEFAULT_AGENTS, DEFAULT_OBJECTS
-from grasp_env.cli import names, parse
+from grasp_env.cli import names, parse, seed_range, shared
 from grasp_env.env import PyramidGraspEnv
 
 
@@ -58,13 +58,11 @@ from grasp_env.env import PyramidGraspEnv
 class Config:
     """How fast is each grasp search (python -m benchmarks.search_speed)?"""
 
-    objects: Annotated[tuple[str, ...], names("the paper's six")] = DEFAULT_OBJECTS
-    """Objects to search on."""
+    objects: Annotated[tuple[str, ...], shared("objects", "the paper's six")] = DEFAULT_OBJECTS
     agents: Annotated[tuple[str, ...], names("global cascade pyramid-2 pyramid-3",
                                              "SPEC [SPEC ...]")] = DEFAULT_AGENTS
     """Agents to time."""
-    seeds: int = 5
-    """Scenes per object."""
+    seeds: Annotated[str, shared("seeds", "5")] = "5"
     repeats: int = 3
     """Rounds over every scene; a search's time is its fastest round."""
     evaluator: Annotated[str | None, names("paper", "SIZE|FILE|main=X,cascade=Y")] = None
@@ -76,9 +74,9 @@ class Config:
     """Also time each stage of the searches (see the module doc)."""
 
     def check(self) -> None:
-        for name in ("seeds", "repeats"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
+        seed_range(self.seeds)
+        if self.repeats < 1:
+            raise ValueError(f"--repeats must be >= 1, got {self.repeats}")
         evaluator_choices(self.evaluator)
 
 
@@ -110,18 +108,27 @@ class Clock:
 
 
 class TimedEvaluator:
-    """An evaluator whose ``score`` calls (a feature network's) or ``score_rectangles`` calls
-    (an evaluator of rectangles, e.g. the CNN: its crops and network) are timed on
-    ``clock``."""
+    """An evaluator whose ``score_rectangles`` calls are timed on ``scoring`` and whose
+    network is timed on ``network``: a feature network's ``score`` calls (the patches cut
+    through this wrapper, :func:`~agents.evaluators.features.score_observation_patches`), or
+    an evaluator of rectangles' whole ``score_rectangles`` (e.g. the CNN: its crops and
+    network)."""
 
-    def __init__(self, evaluator, clock: Clock):
-        self.evaluator, self.clock = evaluator, clock
+    def __init__(self, evaluator, network: Clock, scoring: Clock):
+        self.evaluator, self.network, self.scoring = evaluator, network, scoring
+        self._patches = callable(getattr(evaluator, "score", None)) and \
+            hasattr(evaluator, "input_dim")
 
     def score(self, features):
-        return self.clock.timed(self.evaluator.score, features)
+        return self.network.timed(self.evaluator.score, features)
 
     def score_rectangles(self, observation, rectangles):
-        return self.clock.timed(self.evaluator.score_rectangles, observation, rectangles)
+        return self.scoring.timed(self._score_rectangles, observation, rectangles)
+
+    def _score_rectangles(self, observation, rectangles):
+        if self._patches:
+            return score_observation_patches(self, observation, rectangles)
+        return self.network.timed(self.evaluator.score_rectangles, observation, rectangles)
 
     def __getattr__(self, name):
         return getattr(self.evaluator, name)
@@ -140,16 +147,6 @@ def stage_shares(times: StageTimes, total: float) -> dict:
     return seconds
 
 
-class TimedScorer:
-    """A scorer (patch features + evaluator) whose calls are timed on ``clock``."""
-
-    def __init__(self, scorer, clock: Clock):
-        self.scorer, self.clock = scorer, clock
-
-    def __call__(self, layer, rectangles):
-        return self.clock.timed(self.scorer, layer, rectangles)
-
-
 def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = None,
           clearance: bool = True):
     """Agent ``spec``; the grid agents score with ``evaluators`` (``{stage: Evaluator}``,
@@ -161,30 +158,31 @@ def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = N
         return agent
     evaluators = evaluators or load_evaluators(None)
 
-    def scorer(stage: str):
-        evaluator = TimedEvaluator(evaluators[stage], network)
-        return TimedScorer(EvaluatorScorer(evaluator), scoring)
+    def timed(stage: str):
+        return TimedEvaluator(evaluators[stage], network, scoring)
 
-    kwargs = {"scorer": scorer("main"), "clearance": clearance}
+    kwargs = {"evaluator": timed("main"), "clearance": clearance}
     if isinstance(agent, CascadeSearch):
-        kwargs["coarse_scorer"] = scorer("cascade")
+        kwargs["coarse_evaluator"] = timed("cascade")
     return make(spec, **kwargs)
 
 
 def load_evaluators(option: str | None) -> dict:
     """``{stage: Evaluator}`` of an ``--evaluator`` option (sizes or weight files)."""
-    return {stage: load_evaluator(choice, stage)
+    return {stage: load(choice, stage)
             for stage, choice in evaluator_choices(option).items()}
 
 
-def run(objects, agents, seeds: int, repeats: int = 3, evaluator: str | None = None,
+def run(objects, agents, seeds, repeats: int = 3, evaluator: str | None = None,
         clearance: bool = True, breakdown: bool = False) -> dict:
     """``{(object, agent): figures}``; see the module doc for how searches are timed.
 
     The first object's figures hold ``first_search`` and ``second_search``: the seconds of
     the first search after ``load()`` and of a second one of the same scene. With
-    ``breakdown``, every object's hold ``stages`` (median seconds per stage).
+    ``breakdown``, every object's hold ``stages`` (median seconds per stage). ``seeds``: the
+    scenes' seeds, or a count of them from 0.
     """
+    seeds = range(seeds) if isinstance(seeds, int) else seeds
     warm_up()
     network, scoring = Clock(), Clock()
     times = StageTimes()
@@ -195,7 +193,7 @@ def run(objects, agents, seeds: int, repeats: int = 3, evaluator: str | None = N
     rows, first = {}, {}
     for obj in objects:
         env = PyramidGraspEnv(object=obj)
-        observations = [env.reset(seed=s)[0] for s in range(seeds)]
+        observations = [env.reset(seed=s)[0] for s in seeds]
         env.close()
         for a, agent in built.items():
             # The first search after load(), then a second of the same scene: the two
@@ -206,10 +204,10 @@ def run(objects, agents, seeds: int, repeats: int = 3, evaluator: str | None = N
                     seconds = agent.search(observations[0]).seconds
                 if obj == objects[0]:
                     first.setdefault(a, []).append(seconds)
-        runs = {(a, s): [] for a in agents for s in range(seeds)}
+        runs = {(a, s): [] for a in agents for s in seeds}
         for round_ in range(repeats):
             turn = list(agents[round_ % len(agents):]) + list(agents[:round_ % len(agents)])
-            for s, obs in enumerate(observations):
+            for s, obs in zip(seeds, observations, strict=True):
                 for a in turn:
                     network.seconds = scoring.seconds = 0.0
                     times.reset()
@@ -219,8 +217,8 @@ def run(objects, agents, seeds: int, repeats: int = 3, evaluator: str | None = N
                     parts = stage_shares(times, result.seconds) if breakdown else None
                     runs[a, s].append((result, network.seconds, scoring.seconds, parts))
         for a in agents:
-            best = [min(runs[a, s], key=lambda r: r[0].seconds) for s in range(seeds)]
-            every = [r[0].seconds for s in range(seeds) for r in runs[a, s]]
+            best = [min(runs[a, s], key=lambda r: r[0].seconds) for s in seeds]
+            every = [r[0].seconds for s in seeds for r in runs[a, s]]
             rows[obj, a] = {
                 "seconds": statistics.median(r.seconds for r, *_ in best),
                 "seconds_all_runs": statistics.median(every),
@@ -243,9 +241,10 @@ def _ratio(base, value) -> float:
 
 def main(argv=None):
     args = parse(Config, argv)
-    rows = run(args.objects, args.agents, args.seeds, args.repeats, args.evaluator,
+    seeds = seed_range(args.seeds)
+    rows = run(args.objects, args.agents, seeds, args.repeats, args.evaluator,
                args.clearance, args.breakdown)
-    print(f"median of {args.seeds} seeds per object, each the fastest of {args.repeats} "
+    print(f"median of {len(seeds)} seeds per object, each the fastest of {args.repeats} "
           "interleaved runs; ratios against global search, same scenes; evaluators "
           f"{evaluator_choices(args.evaluator)}; finger-clearance check "
           f"{'on' if args.clearance else 'off (the paper search)'}")

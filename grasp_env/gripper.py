@@ -16,10 +16,8 @@ from grasp_env.hand import (
 )
 from grasp_env.hand_mjcf import reference_hand
 
-GripperGeometry = HandGeometry  # the name of the earlier API
-
-__all__ = ["GRASP_DEPTH", "OPENING_MARGIN", "PAD_FLOOR_CLEARANCE", "GripperGeometry",
-           "HandGeometry", "gripper_geometry"]
+__all__ = ["GRASP_DEPTH", "OPENING_MARGIN", "PAD_FLOOR_CLEARANCE", "HandGeometry",
+           "gripper_geometry"]
 
 
 def gripper_geometry() -> HandGeometry:

@@ -17,11 +17,13 @@ from __future__ import annotations
 import time
 from collections import defaultdict
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 from tqdm import tqdm
 
-from grasp_env.cli import parse
+from agents.learning.metrics import wilson_interval
+from grasp_env.cli import parse, shared
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.objects import catalogue, resolve_objects
 from grasp_env.objects.generated import RANGES, family_of, range_of, seed_of
@@ -31,8 +33,8 @@ from grasp_env.objects.generated import RANGES, family_of, range_of, seed_of
 class Config:
     """Load time and reference-grasp lift rate of generated objects."""
 
-    objects: str = "gen:0..40"
-    """Generated objects, gen:<seed> or gen:<a>..<b> (gen-train: for the train range)."""
+    # --objects: generated ones only, gen:<seed> or gen:<a>..<b> (gen-train: the train range).
+    objects: Annotated[tuple[str, ...], shared("objects", "gen:0..40")] = ("gen:0..40",)
     families: tuple[str, ...] = ()
     """Only the objects of these families (default: every object)."""
     per_family: int = 0
@@ -44,7 +46,7 @@ class Config:
         names = resolve_objects(self.objects)
         if any(seed_of(name) is None for name in names):
             raise ValueError(f"--objects must name generated objects (gen:..., "
-                             f"gen-train:...), got {self.objects!r}")
+                             f"gen-train:...), got {' '.join(self.objects)!r}")
         known = {family for seeds in RANGES for family in seeds.families}
         unknown = sorted(set(self.families) - known)
         if unknown:
@@ -54,13 +56,6 @@ class Config:
             raise ValueError(f"--per-family must be 0-100000, got {self.per_family}")
         if not 1 <= self.episodes <= 100:
             raise ValueError(f"--episodes must be 1-100, got {self.episodes}")
-
-
-def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of a success rate."""
-    centre = (successes + z * z / 2) / (n + z * z)
-    half = z * np.sqrt(successes * (n - successes) / n + z * z / 4) / (n + z * z)
-    return centre - half, centre + half
 
 
 def family_name(name: str) -> str:
@@ -81,7 +76,7 @@ def main(argv=None) -> dict:
         taken[family] += 1
         names.append(name)
     if not names:
-        raise SystemExit(f"--objects {args.objects} holds no object of --families "
+        raise SystemExit(f"--objects {' '.join(args.objects)} holds no object of --families "
                          f"{' '.join(args.families)}")
     for name in tqdm(names, desc="generated objects"):
         catalogue._load_catalogue.cache_clear()  # time the build itself
@@ -100,7 +95,7 @@ def main(argv=None) -> dict:
         tqdm.write(f"{name:>14} {family:<10} load {loads[-1]:.2f} s  {' '.join(results)}")
     n = sum(len(v) for v in outcomes.values())
     lifted = sum(v.count("lifted") for v in outcomes.values())
-    low, high = wilson(lifted, n)
+    low, high = wilson_interval(lifted, n)
     print(f"lifted by the reference grasp: {lifted}/{n} = {lifted / n:.0%} "
           f"[{low:.0%}, {high:.0%}]")
     for family, results in sorted(outcomes.items()):

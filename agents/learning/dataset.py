@@ -56,7 +56,7 @@ from agents.perception.channels import channel_map
 from agents.perception.patches import patch_features
 from agents.perception.spec import FEATURE_DIM
 from grasp_env._gl import check_renderer
-from grasp_env.cli import names, parse
+from grasp_env.cli import parse, shared
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.files import check_output_dir, exclusive_lock
 from grasp_env.geometry.rectangles import wrap_angle
@@ -71,8 +71,11 @@ from grasp_env.sensors import available_depth_models
 # grasp script reads (shards made before are refused on resume). 3: the textured look of
 # the objects and the table, the scene kind (single, pile, packed) and the randomization of
 # every trial. 4: each trial's failure reason, the frames of every scene, --objects as a
-# split spec (default: the train split).
-LABELS_VERSION = 4
+# split spec (default: the train split). 5: parked clutter objects sleep through the trials
+# (gravity compensation in place of their applied force, grasp_env.robots.motion.sleep_at_rest):
+# with fewer bodies awake MuJoCo's arithmetic is not bit for bit the same (1,536-trial mix
+# sample: 0 labels differ, 1 lift height by 3e-5 m).
+LABELS_VERSION = 5
 SCENES = ("single", "pile", "packed", "mix")
 LOOKS = ("none", "light", "full", "mix")
 MAX_SEED = 2**63 - 1  # scene seeds are stored as int64
@@ -111,12 +114,9 @@ class DatasetConfig:
     """Number of scenes (one object each, objects taken in turn)."""
     trials_per_scene: int
     """Rectangles executed per scene."""
-    out: Path = Path("data/grasps")
-    """Dataset directory; a rerun with the same options resumes."""
-    objects: Annotated[tuple[str, ...], names("train", "SPEC [SPEC ...]")] = ("train",)
-    """Objects: split names (train, test, paper, ycb, catalogue), gen:SEED, gen:A..B,
-    catalogue names or mesh paths (grasp_env.objects.splits.resolve_objects). Single scenes
-    take them in turn; clutter scenes draw theirs from them."""
+    out: Annotated[Path, shared("out", "data/grasps")] = Path("data/grasps")
+    # Single scenes take --objects in turn; clutter scenes draw theirs from them.
+    objects: Annotated[tuple[str, ...], shared("objects", "train")] = ("train",)
     allow_test_objects: bool = False
     """Let test-split and test-range generated (gen:*) objects in: a training set must never
     hold them (meta.json records the choice). Generated training objects (gen-train:*) need
@@ -133,17 +133,14 @@ class DatasetConfig:
     """Base seed: scene i uses seed + i for the env and the candidate sampler."""
     scenes_per_shard: int = 4
     """Scenes written together in one shard (the unit of resume)."""
-    workers: int = 1
-    """Shards labelled at once: local worker processes, or Ray tasks (a cluster's CPUs)."""
-    backend: Literal["local", "ray"] = "local"
-    """Where the tasks run: this machine's processes, or Ray (pip install ".[ray]")."""
-    address: Annotated[str | None, names("a new local Ray instance", "auto|HOST:PORT")] = None
-    """With --backend ray: the cluster to join (auto: the one this machine is part of)."""
+    workers: Annotated[int, shared("workers", "1")] = 1  # shards labelled at once
+    backend: Annotated[Literal["local", "ray"], shared("backend", "local")] = "local"
+    address: Annotated[str | None, shared("address", "a new local Ray instance")] = None
     depth_noise: str = "kinect"
     """The env's depth model (see grasp_env.sensors)."""
-    robot: str = "gantry"
-    """The robot whose lifts label the rectangles (grasp_env.robots); meta.json records its
-    hand, and the weights trained on the dataset carry it."""
+    # --robot: its lifts label the rectangles; meta.json records its hand, and the weights
+    # trained on the dataset carry it.
+    robot: Annotated[str, shared("robot", "gantry")] = "gantry"
     cornell: bool = True
     """Also write each scene in the Cornell layout."""
     sleep_tolerance: float = 0.01

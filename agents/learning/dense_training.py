@@ -18,8 +18,8 @@ cropped (``--crop``) around a random trial.
 Scenes are split, never their trials: a share of them is held out for the report (held-out
 scenes), another share steers early stopping (the best epoch by ROC AUC of the quality at
 the trial pixels is kept) and calibrates the threshold, by the project's one rule
-(:mod:`agents.learning.calibration`) on the quality (a probability) at the validation
-trials' pixels. ``--test-data`` directories (held-out objects: the test split,
+(:func:`agents.learning.metrics.calibrate_threshold`) on the quality (a probability) at the
+validation trials' pixels. ``--test-data`` directories (held-out objects: the test split,
 ``gen:`` objects) are only ever reported on. Training checkpoints every epoch beside the
 report and resumes from it when rerun with the same options.
 """
@@ -31,7 +31,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import cv2
 import numpy as np
@@ -50,9 +50,10 @@ from agents.evaluators.dense import (
     network_input,
     view_of,
 )
-from agents.learning.calibration import calibrate_threshold
-from agents.learning.sae_training import roc_auc
+from agents.learning.metrics import calibrate_threshold, roc_auc
 from agents.learning.shards import iter_scenes, labelling_hands, read_meta
+from agents.learning.trainer import EarlyStopping, check_numbers, check_output, check_scenes
+from grasp_env.cli import shared
 from grasp_env.files import write_atomically
 
 SHIFT = 8
@@ -287,12 +288,11 @@ def evaluate(scores: list[np.ndarray], scenes: SceneSet, threshold: float | None
 
 @dataclass
 class DenseTrainConfig:
-    """Train the dense grasp network (python -m agents.train_dense)."""
+    """Train the dense grasp network (python -m agents.train --model dense)."""
 
     data: tuple[Path, ...]
     """Dataset directories (shards with frames) to train on; their scenes are split."""
-    out: Path
-    """Weight file to write (.pt)."""
+    out: Annotated[Path, shared("out", None)]  # the weight file to write (.pt)
     test_data: tuple[Path, ...] = ()
     """Dataset directories of held-out objects (test split, gen: objects): reported only."""
     colour: bool = False
@@ -316,8 +316,9 @@ class DenseTrainConfig:
     """Share of scenes held out for the report."""
     validation_fraction: float = 0.1
     """Share of scenes that steer early stopping and calibrate the threshold."""
-    time_limit: float = 0.0
-    """Stop after this many minutes of training (0: none); the best epoch is kept."""
+    minutes: float | None = None
+    """Time budget of the training, minutes: it stops before the epoch that would start
+    past it, keeping the best epoch (default: none)."""
     seed: int = 0
     threads: int = 1
     """Torch intra-op threads. One: on the shared 2-core machine a training step of 16
@@ -351,8 +352,9 @@ class DenseTrainConfig:
             raise ValueError(f"--angle-bins must be >= 2, got {self.angle_bins}")
         if len(self.channels) != 3 or min(self.channels) < 1:
             raise ValueError(f"--channels must be three positive counts, got {self.channels}")
-        if self.lr <= 0 or self.weight_decay < 0 or self.time_limit < 0:
-            raise ValueError("--lr must be > 0, --weight-decay and --time-limit >= 0")
+        check_numbers(self, positive=("lr", "minutes"), not_negative=("weight_decay",))
+        check_output(self.out, "--out")
+        check_output(self.report, "--report", directory=True)
 
     def record(self) -> dict:
         """The options that define the training (a checkpoint resumes only under them)."""
@@ -403,6 +405,7 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
         part = load_scenes(directory, config.colour, True, find_area, config.progress)
         for name in ("images", "views", "trials", "info"):
             getattr(scenes, name).extend(getattr(part, name))
+    check_scenes(len(scenes), ", ".join(map(str, config.data)), config.test_fraction)
     fit, validation, test = split_scenes(scenes, config)
     fit_scenes = scenes.subset(fit)
     val_scenes = as_inputs(scenes.subset(validation))
@@ -419,7 +422,7 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, config.epochs)
     config.report.mkdir(parents=True, exist_ok=True)
     checkpoint_path = config.report / "checkpoint.pt"
-    history, best = [], {"auc": -np.inf, "epoch": -1, "state": None}
+    history, stopping = [], EarlyStopping(config.patience, config.minutes, started)
     first_epoch = 0
     if checkpoint_path.is_file():
         saved = torch.load(checkpoint_path, weights_only=False)
@@ -427,12 +430,13 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
             net.load_state_dict(saved["net"])
             optimiser.load_state_dict(saved["optimiser"])
             schedule.load_state_dict(saved["schedule"])
-            history, best, first_epoch = saved["history"], saved["best"], saved["epoch"] + 1
+            history, first_epoch = saved["history"], saved["epoch"] + 1
+            stopping.restore(saved["best"], saved["epoch"])
             print(f"resuming from {checkpoint_path} after epoch {saved['epoch']}")
     for epoch in range(first_epoch, config.epochs):
-        if best["epoch"] >= 0 and epoch - best["epoch"] > config.patience:
+        if stopping.best_epoch is not None and stopping.patience_spent:
             break
-        if config.time_limit and (time.perf_counter() - started) / 60 > config.time_limit:
+        if stopping.out_of_time():
             break
         rng = np.random.default_rng([config.seed, 11, epoch])  # resumable: one per epoch
         net.train()
@@ -456,9 +460,8 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
         auc = roc_auc(np.concatenate(scores),
                       np.concatenate([t[:, 4] for t in val_scenes.trials]) > 0.5)
         history.append({"epoch": epoch, **sums, "validation_auc": auc})
-        if auc > best["auc"]:
-            best = {"auc": auc, "epoch": epoch,
-                    "state": {k: v.clone() for k, v in net.state_dict().items()}}
+        stopping.update(epoch, auc, net)
+        best = stopping.record()
         print(f"epoch {epoch}: loss quality {sums['quality']:.4f} width {sums['width']:.4f}; "
               f"validation ROC AUC {auc:.4f}"
               f" (best {best['auc']:.4f}, epoch {best['epoch']})", flush=True)
@@ -466,9 +469,9 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
                    "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
                    "history": history, "best": best, "epoch": epoch}
         write_atomically(checkpoint_path, lambda file, p=payload: torch.save(p, file))
-    if best["state"] is None:
-        raise ValueError("no epoch was trained (a --time-limit too short?)")
-    net.load_state_dict(best["state"])
+    if stopping.best_state is None:
+        raise ValueError("no epoch was trained (a --minutes too short?)")
+    net.load_state_dict(stopping.best_state)
 
     val_logits = np.concatenate(trial_scores(net, val_scenes))
     val_labels = np.concatenate([t[:, 4] for t in val_scenes.trials]) > 0.5
@@ -483,7 +486,7 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
                    "held_out": len(test_scenes)},
         "trials": int(sum(len(t) for t in scenes.trials)),
         "parameters": int(sum(p.numel() for p in net.parameters())),
-        "best_epoch": best["epoch"],
+        "best_epoch": stopping.best_epoch,
         "history": history,
         "threshold": threshold,
         "calibration": calibration,
