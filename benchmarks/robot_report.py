@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Annotated
 
 from benchmarks import compare_search, protocol, runner
-from grasp_env.cli import names, parse
+from grasp_env.cli import names, parse, shared
 
 DEFAULT_OUT = "results/robots"
 DEFAULT_DOC = "docs/robots"
@@ -57,8 +57,8 @@ class Config:
     """Agents of the unseen part(s)."""
     pile_agents: tuple[str, ...] = PILE_AGENTS
     """Agents of the pile part."""
-    out: Annotated[str | None, names(f"{DEFAULT_OUT}; --quick: {QUICK_OUT}", "DIR")] = None
-    """Results folder (one compare_search folder a robot and part); a rerun resumes."""
+    out: Annotated[str | None, shared("out", f"{DEFAULT_OUT}; --quick: {QUICK_OUT}")] = None
+    # the results: one compare_search folder a robot and part; a rerun resumes
     doc: Annotated[str | None, names(f"{DEFAULT_DOC}; --quick: the --out folder", "DIR")] = None
     """Where report.md, robots.json and robots.png are written."""
     speed_repeats: int = 10
@@ -66,8 +66,7 @@ class Config:
     quick: bool = False
     """A smoke-size slice: the first two objects and one seed of each single-object part,
     one 3-object pile round (not a result to cite)."""
-    workers: int = 1
-    """Scenes run at once (as compare_search's)."""
+    workers: Annotated[int, shared("workers", "1")] = 1
     report_only: bool = False
     """Write the report from the folders as they are, running nothing."""
 

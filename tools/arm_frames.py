@@ -9,11 +9,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import cv2
 import numpy as np
 
-from grasp_env.cli import parse
+from grasp_env.cli import parse, shared
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.files import write_atomically
 
@@ -26,16 +27,14 @@ ends near 0.4, the jaws close near 0.6, the lift ends at 1)."""
 class Config:
     """Draw an arm's grasp as a strip of frames (python tools/arm_frames.py)."""
 
-    robot: str = "panda"
-    """The robot that grasps (grasp_env.robots)."""
+    robot: Annotated[str, shared("robot", "panda")] = "panda"
     object: str = "flashlight"
     """The object grasped."""
     seed: int = 0
     """The scene's seed."""
     scale: float = 0.5
     """Each frame's size against the overview camera's."""
-    out: Path = Path("docs/panda.png")
-    """The picture written (PNG)."""
+    out: Annotated[Path, shared("out", "docs/panda.png")] = Path("docs/panda.png")  # a PNG
 
 
 def grasp_frames(robot: str, object_name: str, seed: int) -> tuple[list[np.ndarray], dict]:
