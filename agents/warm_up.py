@@ -4,7 +4,7 @@ agents.warm_up`` (setup.sh runs it).
 A fresh clone has no compiled kernels: the first search of each kind compiles them (tens of
 seconds on 2 cores), so a benchmark's first scene would cost many times a later one. This
 runs what a first run would, once, at set-up; later processes load the kernels from the
-cache (numba's ``__pycache__`` beside the sources, see :mod:`agents.kernel_cache`).
+cache (numba's ``__pycache__`` beside the sources, see :mod:`grasp_env.util.kernel_cache`).
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ import numpy as np
 
 from agents.search.base import SearchResult
 from agents.search.registry import hand_agent
-from agents.threads import single_threaded_torch
+from grasp_env.util.threads import single_threaded_torch
 
 DEFAULT_SEARCH_TIMEOUT_S = 600.0
 """A search's deadline unless ``--search-timeout`` says otherwise: far above any shipped
@@ -153,7 +153,7 @@ def search(agent, obs: dict, action_space, timeout: float | None, seed: int | No
             agent.reset(seed=seed)
     except Exception as error:  # noqa: BLE001
         return Call(None, 0.0, AGENT_ERROR, f"reset(): {describe(error)}")
-    # torch on the search's own thread: plug-ins' torch too (see agents.threads)
+    # torch on the search's own thread: plug-ins' torch too (see grasp_env.util.threads)
     done = _with_deadline(lambda: agent.search(obs), timeout, torch_single=True)
     if done is None:
         raise SearchTimedOut(Call(None, float(timeout), AGENT_TIMEOUT, f"search() did not "

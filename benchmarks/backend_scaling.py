@@ -8,7 +8,7 @@ the machine) and each worker count (1, 2): the dataset's labelling (``python -m
 agents.dataset``'s task, one scene per shard, the driver writing every shard and Cornell
 scene) in trials/s, and the comparison's scenes (``benchmarks/compare_search.py``'s task,
 every default agent on one (object, seed) scene, the driver rewriting results.json after
-each) in scenes/s. Both go through :func:`agents.backends.run_tasks` with the commands' own
+each) in scenes/s. Both go through :func:`grasp_env.util.backends.run_tasks` with the commands' own
 task functions.
 
 A rate is measured in steady state: from the moment every worker process has handed back its
@@ -35,11 +35,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
-from agents.backends import check_backend, run_tasks
 from agents.learning.dataset import DatasetConfig, label_shard_task, write_labelled_shard
 from benchmarks import compare_search, single_object
 from grasp_env.cli import names, parse
-from grasp_env.files import write_atomically
+from grasp_env.util.backends import check_backend, run_tasks
+from grasp_env.util.files import write_atomically
 
 WORKERS = (1, 2)
 BACKENDS = ("local", "ray")

@@ -38,12 +38,12 @@ from typing import Annotated, Literal
 import tyro
 
 import grasp_env
-from agents.backends import check_backend
 from benchmarks.agent_calls import DEFAULT_SEARCH_TIMEOUT_S
 from benchmarks.agent_specs import check_distinct, evaluator_record, parse_agent_spec
 from benchmarks.results import MAX_SEED
 from grasp_env.cli import names, parse
-from grasp_env.files import check_output_dir
+from grasp_env.util.backends import check_backend
+from grasp_env.util.files import check_output_dir
 
 DEFAULT_OBJECTS = grasp_env.PAPER_OBJECTS
 DEFAULT_AGENTS = ("global", "cascade", "pyramid-2", "pyramid-3")

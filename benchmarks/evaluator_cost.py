@@ -50,12 +50,12 @@ from tqdm.auto import tqdm
 from agents.evaluators import GraspEvaluator, StackedSparseAutoencoder, load_default
 from agents.perception.patches import warm_up
 from agents.perception.spec import FEATURE_CHANNELS, FEATURE_DIM, PATCH_SIZE
-from agents.threads import single_threaded_torch
 from benchmarks.compare_search import DEFAULT_AGENTS, DEFAULT_OBJECTS
 from benchmarks.plots import log_ticks
 from benchmarks.search_speed import Clock, build
 from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
+from grasp_env.util.threads import single_threaded_torch
 
 WIDE_HIDDEN = (1000, 500)
 QUICK = {"objects": ("cosmetic",), "seeds": 1, "repeats": 1}

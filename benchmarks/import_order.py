@@ -29,7 +29,7 @@ ORDERS = {"torch first": "import torch\nimport agents\n", "agents first": "impor
 CHILD = """{imports}
 import json
 from benchmarks import search_speed
-from agents.threads import thread_settings
+from grasp_env.util.threads import thread_settings
 rows = search_speed.run({objects!r}, {agents!r}, {seeds}, {repeats})
 seconds = {{f"{{o}}|{{a}}": r["seconds"] for (o, a), r in rows.items()}}
 print("RESULT " + json.dumps({{"settings": thread_settings(), "seconds": seconds}}))

@@ -50,7 +50,7 @@ from benchmarks.results import invocation, load
 from benchmarks.stats import mcnemar_exact, median_iqr, speedup_interval, wilson_interval
 from benchmarks.tables import cell, rate, table
 from grasp_env.cli import names, parse
-from grasp_env.files import check_output_dir, write_atomically
+from grasp_env.util.files import check_output_dir, write_atomically
 
 REFERENCE = "global"
 DEFAULT_OUT = "results/leaderboard"

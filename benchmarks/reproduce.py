@@ -48,7 +48,7 @@ from benchmarks import compare_search, runner, scene_digest
 from benchmarks.fingerprint import RUN_RULES, code_fingerprint, package_versions
 from benchmarks.results import load
 from grasp_env.cli import names, parse
-from grasp_env.files import check_output_dir, write_atomically
+from grasp_env.util.files import check_output_dir, write_atomically
 
 TOLERANCE = 1e-4
 """The one tolerance of every float compared (see the module docstring)."""

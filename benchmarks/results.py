@@ -101,7 +101,7 @@ INVOCATION = {
     "git_dirty": Field("bool?", "whether tracked files differed from that commit"),
     "started": Field("str", "UTC start time, ISO 8601"),
     "machine": Field("str", "architecture, CPU count and platform"),
-    "threads": Field("object", "the search thread settings (agents.threads)"),
+    "threads": Field("object", "the search thread settings (grasp_env.util.threads)"),
     "cpu": Field("object", "the CPU's model and flags, and the SIMD pins in force (pinned: "
                  "whether the renderer ran at the pinned level; grasp_env._cpu)", "round 4"),
 }
@@ -384,8 +384,8 @@ def _changed_inputs(before, now) -> str:
 def invocation(module: str, argv: list[str] | None = None) -> dict:
     """This command's :data:`INVOCATION` entry: the process's own command line, or, for a
     call from Python with ``argv``, ``python -m module argv...``."""
-    from agents.threads import thread_settings
     from grasp_env._cpu import cpu_record
+    from grasp_env.util.threads import thread_settings
 
     commit, dirty = _git_state()
     if argv is None:

@@ -20,7 +20,6 @@ from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
-from agents.backends import run_tasks
 from benchmarks import clutter_rounds, single_object
 from benchmarks.agent_calls import describe
 from benchmarks.agent_specs import build_agents, display_names, evaluator_record
@@ -34,7 +33,8 @@ from benchmarks.fingerprint import (
 )
 from benchmarks.results import SCHEMA_VERSION, check_resumable, invocation, load, record_key
 from grasp_env._gl import check_renderer
-from grasp_env.files import exclusive_lock, write_atomically
+from grasp_env.util.backends import run_tasks
+from grasp_env.util.files import exclusive_lock, write_atomically
 
 LOADING_BAR_DELAY_S = 2.0
 """The objects' loading bar shows once loading has taken this long (many objects)."""

@@ -33,7 +33,7 @@ import numpy as np
 
 from benchmarks.fingerprint import package_versions
 from grasp_env.cli import names, parse
-from grasp_env.files import write_atomically
+from grasp_env.util.files import write_atomically
 
 BLOCK = 16
 FORMAT = 2  # 1: before the CPU record and --blocks

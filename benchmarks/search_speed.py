@@ -48,10 +48,10 @@ from agents.search.grid_agent import GridSearchAgent
 from agents.search.registry import evaluator_choices
 from agents.stages import STAGES as SEARCH_STAGES
 from agents.stages import StageTimes, recording
-from agents.threads import single_threaded_torch, thread_settings
 from benchmarks.compare_search import DEFAULT_AGENTS, DEFAULT_OBJECTS
 from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
+from grasp_env.util.threads import single_threaded_torch, thread_settings
 
 
 @dataclass
@@ -85,7 +85,7 @@ class Config:
 class Clock:
     """Wall seconds during which at least one of the timed calls that share it ran.
 
-    The scorers run the network on several threads at once (agents.threads.score_rows), so
+    The scorers run the network on several threads at once (grasp_env.util.threads.score_rows), so
     overlapping calls count once: the clock runs while any of them is busy.
     """
 

@@ -20,7 +20,7 @@ SOURCES = {path.relative_to(conftest.TESTS).as_posix(): path.read_text()
 
 def test_the_ray_modules_are_one_group():
     grouped = {module for module in SOURCES if conftest._starts_ray(str(conftest.TESTS / module))}
-    assert {"agents/test_backends.py", "agents/learning/test_dataset_backends.py",
+    assert {"grasp_env/util/test_backends.py", "agents/learning/test_dataset_backends.py",
             "agents/learning/test_dataset_on_a_cluster.py",
             "benchmarks/test_compare_search_backends.py"} <= grouped
     assert "agents/search/test_space.py" not in grouped

@@ -1,6 +1,7 @@
 """The package layout's rules: which packages may import which, no cycles, light imports.
 
-Dependencies run one way: benchmarks -> agents -> grasp_env; inside agents,
+Dependencies run one way: benchmarks -> agents -> grasp_env -> grasp_env.util (the shared
+utilities, the bottom layer: they import nothing else of the project); inside agents,
 search -> evaluators -> perception, and learning -> env and evaluators; nothing imports
 benchmarks. The numpy-only geometry loads neither MuJoCo nor torch, and the search agents
 load no MuJoCo.
@@ -70,6 +71,8 @@ MODULES = {module_name(p): p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.
 # learning.train <-> cnn_training, are gone); a new one fails the test.
 KNOWN_CYCLES: tuple[frozenset, ...] = ()
 
+# The shared utilities: the bottom layer (test_the_shared_utilities_are_the_bottom_layer).
+UTILITIES = "grasp_env.util"
 # (importer prefix, forbidden prefixes)
 RULES = [
     ("grasp_env", ("agents", "benchmarks")),
@@ -98,6 +101,20 @@ def test_dependencies_run_one_way(importer, forbidden):
         for name, path in MODULES.items() if _under(name, importer)
         for target in imports(path, top_level_only=False, type_checking=True)
         if any(_under(target, f) for f in forbidden)
+    ]
+    assert not broken, broken
+
+
+def test_the_shared_utilities_are_the_bottom_layer():
+    """grasp_env.util imports nothing of the project but itself: grasp_env's other modules,
+    agents, benchmarks and tools build on it."""
+    utilities = {name: path for name, path in MODULES.items() if _under(name, UTILITIES)}
+    assert utilities, f"no modules under {UTILITIES}"
+    broken = [
+        f"{name} imports {target}"
+        for name, path in utilities.items()
+        for target in imports(path, top_level_only=False, type_checking=True)
+        if not _under(target, UTILITIES)
     ]
     assert not broken, broken
 
@@ -164,6 +181,8 @@ assert not loaded, f"importing {module} loaded {{loaded}}"
 
 
 @pytest.mark.parametrize("module, heavy", [
+    ("grasp_env.util.files", ("mujoco", "torch", "numba")),
+    ("grasp_env.util.backends", ("mujoco", "torch", "numba")),
     ("grasp_env.hand", ("mujoco", "torch", "numba")),
     ("grasp_env.hand_mjcf", ("mujoco", "torch", "numba")),
     ("grasp_env.geometry.rectangles", ("mujoco", "torch")),

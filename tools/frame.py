@@ -18,7 +18,7 @@ import numpy as np
 from grasp_env.cli import parse
 from grasp_env.clutter_env import PyramidGraspClutterEnv
 from grasp_env.env import PyramidGraspEnv
-from grasp_env.files import write_atomically
+from grasp_env.util.files import write_atomically
 
 SPAN = 0.12  # metres of depth shown from bright (near) to dark: the table and what is on it
 

@@ -27,9 +27,9 @@ from tqdm import tqdm
 
 from grasp_env.cli import parse
 from grasp_env.env import PyramidGraspEnv
-from grasp_env.files import write_atomically
 from grasp_env.objects import PAPER_OBJECTS, resolve_objects
 from grasp_env.objects.generated import family_of, range_of, seed_of
+from grasp_env.util.files import write_atomically
 
 YCB_SHOWN = (
     "ycb:004_sugar_box",

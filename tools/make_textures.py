@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import cv2
 
-from grasp_env.files import write_atomically
 from grasp_env.objects.visuals import laminate_texture, wood_texture
 from grasp_env.paths import asset_path
+from grasp_env.util.files import write_atomically
 
 SIZE = 512  # px over one metre of table (texuniform): 2 mm a pixel, near the Kinect's 1.5 mm
 

@@ -39,10 +39,10 @@ import trimesh
 from tqdm import tqdm
 
 from grasp_env.cli import names, parse
-from grasp_env.files import write_atomically
 from grasp_env.objects.meshes import convex_pieces, load_hulls, save_hulls, validate_mesh
 from grasp_env.objects.visuals import fit_texture
 from grasp_env.paths import asset_path
+from grasp_env.util.files import write_atomically
 
 THRESHOLD = 0.06
 MAX_HULLS = 24

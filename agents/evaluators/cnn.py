@@ -37,9 +37,9 @@ from agents.evaluators.weight_files import (
 from agents.perception import crops as crop_spec
 from agents.perception.crops import SCALARS, grasp_crops
 from agents.stages import timed
-from agents.threads import score_rows, single_threaded_torch
-from grasp_env.files import write_atomically
 from grasp_env.paths import asset_path
+from grasp_env.util.files import write_atomically
+from grasp_env.util.threads import score_rows, single_threaded_torch
 
 FORMAT = CNN_FORMAT
 FORMAT_VERSION = 1
@@ -125,7 +125,7 @@ class GraspCNN(nn.Module):
 
 class _CropRows:
     """``score(rows)`` over row indices of one batch of crops, so that
-    :func:`agents.threads.score_rows` can split a batch over its threads."""
+    :func:`grasp_env.util.threads.score_rows` can split a batch over its threads."""
 
     def __init__(self, model: GraspCNN, crops: np.ndarray, scalars: np.ndarray):
         self.model, self.crops, self.scalars = model, crops, scalars

@@ -46,8 +46,8 @@ from agents.evaluators.weight_files import (
     check_header,
     read_torch_file,
 )
-from grasp_env.files import write_atomically
 from grasp_env.paths import asset_path
+from grasp_env.util.files import write_atomically
 
 FORMAT = DENSE_FORMAT
 FORMAT_VERSION = 1

@@ -6,7 +6,7 @@ A network on the patches (the SAE, a user's own) has ``input_dim``
 it is no evaluator by itself. :func:`score_observation_patches` makes it one: it cuts the
 patches of the rectangles from the observation's channel map (the map of the search's window
 when the observation carries one, computed once a window) and scores them chunk by chunk on
-a few threads (:func:`agents.threads.score_rows`). The SAE's ``score_rectangles`` and
+a few threads (:func:`grasp_env.util.threads.score_rows`). The SAE's ``score_rectangles`` and
 :class:`PatchFeatureEvaluator` (a user's network) are this one path, so a user's call scores
 exactly as a search does on the same channel map.
 
@@ -26,7 +26,7 @@ from agents.perception.patches import patch_features
 from agents.perception.sampling import group_order
 from agents.perception.spec import FEATURE_DIM, NORMAL_CHANNEL, PATCH_SIZE
 from agents.stages import timed
-from agents.threads import score_rows
+from grasp_env.util.threads import score_rows
 
 DEFAULT_CHUNK_SIZE = 4096
 """Rectangles per feature batch, to bound memory (4,096 x 4,032 float32 is 66 MB)."""

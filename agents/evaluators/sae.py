@@ -43,8 +43,8 @@ from agents.evaluators.weight_files import (
     read_torch_file,
 )
 from agents.perception.spec import FEATURE_DIM
-from grasp_env.files import write_atomically
 from grasp_env.paths import asset_path
+from grasp_env.util.files import write_atomically
 
 _STD_FLOOR = 1e-3  # features this flat are treated as constant instead of blown up
 

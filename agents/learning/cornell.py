@@ -48,10 +48,10 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from grasp_env.files import write_atomically
 from grasp_env.geometry.camera import deproject
 from grasp_env.geometry.metrics import as_rectangles
 from grasp_env.geometry.rectangles import rectangle_corners, rectangle_from_corners
+from grasp_env.util.files import write_atomically
 
 PCD_FIELDS = ("x", "y", "z", "rgb", "index")
 MM_PER_M = 1000.0

@@ -26,7 +26,7 @@ Output, in ``--out``:
   once instead of writing the same shards beside it.
 
 One task labels one shard (``--workers`` at once, on this machine's processes or, with
-``--backend ray [--address ...]``, on a Ray cluster: :mod:`agents.backends`); it returns the
+``--backend ray [--address ...]``, on a Ray cluster: :mod:`grasp_env.util.backends`); it returns the
 shard's records and encoded Cornell files, and this process alone writes them, atomically,
 as tasks finish. A shard's content depends only on its scenes' seeds, so every backend and
 worker count writes the same arrays.
@@ -48,7 +48,6 @@ import numba
 import numpy as np
 from tqdm import tqdm
 
-from agents.backends import check_backend, run_tasks
 from agents.learning import shards
 from agents.learning.cornell import cornell_scene_files, write_cornell_files
 from agents.learning.resume import check_resumable
@@ -58,13 +57,14 @@ from agents.perception.spec import FEATURE_DIM
 from grasp_env._gl import check_renderer
 from grasp_env.cli import names, parse
 from grasp_env.env import PyramidGraspEnv
-from grasp_env.files import check_output_dir, exclusive_lock
 from grasp_env.geometry.rectangles import wrap_angle
 from grasp_env.objects import list_objects, load_object
 from grasp_env.objects.splits import generated_seed, resolve_objects, split_of
 from grasp_env.robots import available_robots, make_robot
 from grasp_env.robots.motion import sleep_at_rest
 from grasp_env.sensors import available_depth_models
+from grasp_env.util.backends import check_backend, run_tasks
+from grasp_env.util.files import check_output_dir, exclusive_lock
 
 # Bumped whenever the same options would label other candidates or outcomes. 2: reference
 # grasps checked against collision, ordered best first and projected at the surface the
@@ -455,7 +455,8 @@ def _label_shard(config: DatasetConfig, shard_index: int) -> LabelledShard:
 
 
 def label_shard_task(payload: tuple[DatasetConfig, int]) -> LabelledShard:
-    """The worker entry point (one argument, as :func:`agents.backends.run_tasks` calls it)."""
+    """The worker entry point (one argument, as :func:`grasp_env.util.backends.run_tasks`
+    calls it)."""
     return label_shard(*payload)
 
 

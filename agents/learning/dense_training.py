@@ -53,7 +53,7 @@ from agents.evaluators.dense import (
 from agents.learning.metrics import calibrate_threshold, roc_auc
 from agents.learning.shards import iter_scenes, labelling_hands, read_meta
 from agents.learning.trainer import EarlyStopping, check_numbers, check_output, check_scenes
-from grasp_env.files import write_atomically
+from grasp_env.util.files import write_atomically
 
 SHIFT = 8
 """Training images are shifted up to this many input pixels each way."""

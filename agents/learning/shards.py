@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from agents.perception.spec import FEATURE_DIM
-from grasp_env.files import write_atomically
+from grasp_env.util.files import write_atomically
 
 FORMAT_VERSION = 1
 META_FILENAME = "meta.json"

@@ -28,8 +28,8 @@ from agents.search.area import AreaConfig, find_search_area
 from agents.search.base import LayerTrace, SearchAgent, SearchResult, validate_observation
 from agents.search.clearance import FingerClearance
 from agents.search.grid_agent import _warm_clearance, as_area, resolve_area
-from agents.threads import single_threaded_torch
 from grasp_env.geometry.rectangles import rectangle_corners, wrap_angle
+from grasp_env.util.threads import single_threaded_torch
 
 DEFAULT_PEAKS = 32
 """Peaks checked for clearance, best first."""

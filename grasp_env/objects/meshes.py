@@ -35,7 +35,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull, QhullError
 
-from grasp_env.files import write_atomically
+from grasp_env.util.files import write_atomically
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply")
 # m: a mesh must be this wide somewhere: a smaller one cannot be grasped or seen

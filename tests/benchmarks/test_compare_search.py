@@ -238,7 +238,7 @@ def test_a_resume_with_other_agents_or_seeds_reports_only_those(tmp_path):
 
 @pytest.mark.slow
 def test_a_second_run_on_the_same_out_fails_at_once_and_loses_nothing(tmp_path, capsys):
-    from grasp_env.files import exclusive_lock
+    from grasp_env.util.files import exclusive_lock
 
     out = tmp_path / "out"
     argv = [*CHEAP, "--agents", "random:seed=1", "--out", str(out)]

@@ -5,8 +5,8 @@ import json
 
 import pytest
 
-from agents import backends
 from benchmarks import compare_search
+from grasp_env.util import backends
 
 pytestmark = pytest.mark.slow  # every test here takes seconds: the slow tier (-m slow)
 

@@ -93,7 +93,7 @@ def test_every_sae_answers_score_rectangles_as_its_features_score(frame):
         scores = sae.score_rectangles(obs, rects)
         assert scores.dtype == np.float32 and scores.shape == (len(rects),)
         # Same features, same network; the rows may be split over the scoring threads
-        # differently (agents.threads), which moves a float32 sum in its last bits.
+        # differently (grasp_env.util.threads), which moves a float32 sum in its last bits.
         np.testing.assert_allclose(scores, sae.score(features), rtol=1e-5, atol=1e-5)
     wrapped = PatchFeatureEvaluator(TinyCNN()).score_rectangles(obs, rects)
     np.testing.assert_array_equal(wrapped, TinyCNN().score(features))

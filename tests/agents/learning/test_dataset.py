@@ -21,9 +21,9 @@ from agents.learning.dataset import (
 from agents.learning.dataset import main as dataset_main
 from agents.learning.train import main as train_main
 from grasp_env.env import FAILURE_REASONS
-from grasp_env.files import DirectoryInUse, exclusive_lock
 from grasp_env.objects.splits import TEST_OBJECTS, TRAIN_OBJECTS, split_of
 from grasp_env.robots.motion import sleep_at_rest
+from grasp_env.util.files import DirectoryInUse, exclusive_lock
 
 OBJECTS = ("flashlight", "cosmetic")
 

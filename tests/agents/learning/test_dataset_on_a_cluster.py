@@ -5,8 +5,8 @@ from dataclasses import replace
 
 import pytest
 
-from agents import backends
 from agents.learning.dataset import generate
+from grasp_env.util import backends
 from tests.agents.learning.backend_checks import assert_same_dataset
 
 pytestmark = pytest.mark.slow  # every test here takes seconds: the slow tier (-m slow)

@@ -1,4 +1,4 @@
-"""grasp_env.files: atomic writes, output folder checks and locks."""
+"""grasp_env.util.files: atomic writes, output folder checks and locks."""
 
 import os
 import stat
@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from grasp_env.files import DirectoryInUse, check_output_dir, exclusive_lock, write_atomically
+from grasp_env.util.files import DirectoryInUse, check_output_dir, exclusive_lock, write_atomically
 
 
 def test_writes_bytes_text_and_through_a_function(tmp_path):
@@ -59,7 +59,7 @@ def test_a_held_lock_refuses_a_second_holder_until_released(tmp_path):
 
 HOLDER = """
 import sys
-from grasp_env.files import exclusive_lock
+from grasp_env.util.files import exclusive_lock
 with exclusive_lock(sys.argv[1]):
     print("held", flush=True)
     sys.stdin.read()

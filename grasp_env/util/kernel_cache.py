@@ -1,4 +1,4 @@
-"""Where numba keeps the compiled kernels of this package between processes.
+"""Where numba keeps the compiled kernels of the agents between processes.
 
 Every kernel is ``numba.njit(cache=True)``: numba writes it beside its source (the
 ``__pycache__`` of a clone) or, where that is read-only (a system-wide install), into the
@@ -19,8 +19,10 @@ from pathlib import Path
 import numba
 from numba.misc.appdirs import AppDirs
 
-# The folders holding numba kernels (their __pycache__ is numba's first choice).
-KERNEL_PACKAGES = ("perception", "search")
+# The packages holding numba kernels (their __pycache__ is numba's first choice), beside
+# grasp_env wherever the project is installed.
+KERNEL_PACKAGES = ("agents.perception", "agents.search")
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
 
 
 def writable(folder: Path) -> bool:
@@ -47,8 +49,8 @@ def configure() -> Path | None:
     own; returns the folder chosen then, None when numba's own choice stands."""
     if numba.config.CACHE_DIR:
         return None
-    here = Path(__file__).resolve().parent
-    if all(writable(here / package / "__pycache__") for package in KERNEL_PACKAGES):
+    if all(writable(PROJECT_ROOT.joinpath(*package.split("."), "__pycache__"))
+           for package in KERNEL_PACKAGES):
         return None
     if writable(Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)):
         return None
@@ -57,6 +59,6 @@ def configure() -> Path | None:
     return folder
 
 
-# On import, before any kernel of the package is decorated (agents/__init__.py imports this
+# On import, before any kernel of the agents is decorated (agents/__init__.py imports this
 # module first): a decorator without a cache folder raises.
 CHOSEN = configure()

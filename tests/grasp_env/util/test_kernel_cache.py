@@ -9,25 +9,28 @@ from pathlib import Path
 import numba
 import pytest
 
-from agents import kernel_cache
+from grasp_env.util import kernel_cache
 
 KERNEL = "import numba\n\n@numba.njit(cache=True)\ndef plus_one(x):\n    return x + 1\n"
 
 
 def _package(root: Path, with_cache_module: bool) -> None:
-    """A package laid out as agents is, whose __pycache__ folders cannot be made (a file holds
-    each name: even root cannot write there)."""
-    package = root / "pkg"
-    for sub in kernel_cache.KERNEL_PACKAGES:
-        (package / sub).mkdir(parents=True)
-        (package / sub / "__init__.py").write_text("")
-        (package / sub / "__pycache__").write_text("not a folder")
-    (package / "perception" / "kern.py").write_text(KERNEL)
-    if with_cache_module:
-        shutil.copy(kernel_cache.__file__, package / "kernel_cache.py")
-        (package / "__init__.py").write_text("from pkg import kernel_cache  # noqa: F401\n")
-    else:
-        (package / "__init__.py").write_text("")
+    """A project laid out as this one is (agents beside grasp_env), whose kernel packages'
+    __pycache__ folders cannot be made (a file holds each name: even root cannot write
+    there)."""
+    for package in kernel_cache.KERNEL_PACKAGES:
+        folder = root.joinpath(*package.split("."))
+        folder.mkdir(parents=True)
+        (folder / "__init__.py").write_text("")
+        (folder / "__pycache__").write_text("not a folder")
+    (root / "agents" / "perception" / "kern.py").write_text(KERNEL)
+    util = root / "grasp_env" / "util"
+    util.mkdir(parents=True)
+    for folder in (util.parent, util):
+        (folder / "__init__.py").write_text("")
+    shutil.copy(kernel_cache.__file__, util / "kernel_cache.py")
+    (root / "agents" / "__init__.py").write_text(
+        "from grasp_env.util import kernel_cache  # noqa: F401\n" if with_cache_module else "")
 
 
 def _run(root: Path):
@@ -37,7 +40,7 @@ def _run(root: Path):
     env.update(XDG_CACHE_HOME=str(blocked), HOME=str(blocked), TMPDIR=str(root / "tmp"),
                PYTHONPATH=str(root), PYTHONDONTWRITEBYTECODE="1")
     (root / "tmp").mkdir(exist_ok=True)
-    return subprocess.run([sys.executable, "-c", "import pkg.perception.kern as k; "
+    return subprocess.run([sys.executable, "-c", "import agents.perception.kern as k; "
                            "print(k.plus_one(1))"], cwd=root, env=env, capture_output=True,
                           text=True, timeout=300)
 

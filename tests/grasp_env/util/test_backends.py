@@ -1,4 +1,4 @@
-"""agents.backends on real processes and a real Ray instance: every task's result once, a
+"""grasp_env.util.backends on real processes and a real Ray instance: every task's result once, a
 task whose worker died run again, and the errors given before any work starts."""
 
 import math
@@ -8,9 +8,9 @@ import time
 
 import pytest
 
-from agents import backends
 from agents.learning.dataset import main as dataset_main
 from benchmarks import compare_search
+from grasp_env.util import backends
 
 PAYLOADS = list(range(2, 9))
 EXPECTED = {i: math.factorial(p) for i, p in enumerate(PAYLOADS)}
@@ -105,7 +105,7 @@ def test_video_is_refused_on_ray(tmp_path, capsys):
 
 
 SCRIPT = """
-from agents.backends import task_reference
+from grasp_env.util.backends import task_reference
 
 def scene(payload):
     return payload
@@ -169,7 +169,7 @@ def test_a_ray_folder_in_the_working_directory_is_named(tmp_path):
         "        if name == 'ray':\n"
         "            return importlib.machinery.PathFinder.find_spec(name, [os.getcwd()])\n"
         "sys.meta_path.insert(0, OnlyTheFolder())\n"
-        "from agents import backends\n"
+        "from grasp_env.util import backends\n"
         "try:\n    backends.check_backend('ray', None)\n"
         "except ValueError as e:\n    print('REFUSED', e)\n")
     done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,

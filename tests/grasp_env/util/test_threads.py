@@ -1,13 +1,15 @@
-"""agents.threads: the same thread settings, and no warning, whoever imported torch first."""
+"""grasp_env.util.threads: the same thread settings, and no warning, whoever imported torch
+first."""
 
 import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = Path(__file__).resolve().parents[3]  # the checkout: "import agents" finds agents/
 
 SEARCH = """
 import json
@@ -15,7 +17,7 @@ import json
 import numpy as np
 from agents import make
 from agents.evaluators import load_default
-from agents.threads import thread_settings
+from grasp_env.util.threads import thread_settings
 from tests.agents.search.synthetic import observation
 
 
@@ -70,7 +72,7 @@ def test_both_orders_search_with_the_same_thread_settings(settings):
 def test_scoring_restores_the_users_torch_threads():
     import torch
 
-    from agents.threads import single_threaded_torch
+    from grasp_env.util.threads import single_threaded_torch
 
     before = torch.get_num_threads()
     torch.set_num_threads(2)
@@ -86,8 +88,8 @@ def test_split_scoring_gives_the_scores_of_one_call():
     import numpy as np
     import torch
 
-    from agents import threads
     from agents.evaluators import load_default
+    from grasp_env.util import threads
 
     evaluator = load_default("main")
     features = np.random.default_rng(0).normal(size=(1501, evaluator.input_dim)).astype(
@@ -116,8 +118,8 @@ def test_a_pyramid_layer_sized_batch_is_split_and_scores_as_one_call(monkeypatch
     (which would take another kernel and other last bits)."""
     import numpy as np
 
-    from agents import threads
     from agents.evaluators import load_default
+    from grasp_env.util import threads
 
     evaluator = load_default("main")
     features = np.random.default_rng(1).normal(size=(700, evaluator.input_dim)).astype(
