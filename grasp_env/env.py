@@ -1,9 +1,10 @@
 """The grasp envs' common base and ``PyramidGrasp-v0``: the Gymnasium face of scene, sensor,
 robot and task.
 
-:class:`GraspEnv` does what every episode needs (the compiled scenes and their renderers,
-the Kinect frame, the camera jitter and the randomization, planning and running a grasp
-with the robot) and calls its :class:`~grasp_env.tasks.base.Task`'s hooks for the rules;
+:class:`GraspEnv` does what every episode needs (the compiled scenes, the Kinect frame
+and its camera jitter from :mod:`grasp_env.sensors.rendering`, the randomization, planning
+and running a grasp with the robot) and calls its :class:`~grasp_env.tasks.base.Task`'s
+hooks for the rules;
 :class:`PyramidGraspEnv` is it with the paper's single-object task,
 :class:`grasp_env.clutter_env.PyramidGraspClutterEnv` with the clutter task.
 """
@@ -30,12 +31,12 @@ from grasp_env.geometry.rectangles import wrap_angle
 from grasp_env.objects import PAPER_OBJECTS, load_object
 from grasp_env.objects.splits import resolve_objects
 from grasp_env.randomization import Randomizer
-from grasp_env.rgbd import render_rgbd
 from grasp_env.robots import DEFAULT_ROBOT, Motion, Robot, resolve_robot
 from grasp_env.robots.motion import SimulationUnstable
 from grasp_env.scene import Scene, build_scene
-from grasp_env.sensors import checked_depth, make_depth_model
+from grasp_env.sensors import make_depth_model
 from grasp_env.sensors.kinect import KINECT_V1
+from grasp_env.sensors.rendering import kinect_renderer, place_camera, sense_frame
 from grasp_env.tasks.base import EpisodeRecord, Failure, Outcome, Simulation, Task, judge
 from grasp_env.tasks.single import SETTLE_SECONDS, SingleObjectTask
 from grasp_env.timing import Timing
@@ -43,8 +44,6 @@ from grasp_env.vector import warn_if_built_to_drop_actions
 
 # Every value info["failure"] can take besides None (the members of Failure, as strings).
 FAILURE_REASONS = tuple(failure.value for failure in Failure)
-# Camera pose jitter (standard deviations): position (m), tilt and roll (rad), yaw (rad).
-CAMERA_JITTER = (0.005, np.radians(0.7), np.radians(1.5))
 # The intrinsics' bound in the observation space, in frame sides: no focal length or
 # principal point of a real camera comes near 100 times the image's larger side.
 INTRINSICS_BOUND_SIDES = 100
@@ -181,12 +180,10 @@ class GraspEnv(gym.Env):
                 data=data,
                 motion=motion,
                 sim=Simulation(scene, data, motion, self.hand, self.model_of, self._restore),
-                kinect=make_renderer(scene.model, self.camera.height, self.camera.width),
+                kinect=kinect_renderer(scene.model, self.camera),
                 base_cam_pos=scene.model.cam_pos[cam].copy(),
                 base_cam_quat=scene.model.cam_quat[cam].copy(),
             )
-            # Shadows (scene.xml) are for the overview camera: they would halve the Kinect's fps.
-            self._slots[names].kinect.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         return self._slots[names]
 
     @property
@@ -208,7 +205,8 @@ class GraspEnv(gym.Env):
 
         t0 = time.perf_counter()
         mujoco.mj_resetDataKeyframe(scene.model, data, scene.home_key)
-        self._place_camera(slot, rng)
+        place_camera(scene.model, scene.kinect_camera, slot.base_cam_pos, slot.base_cam_quat,
+                     rng if self.camera_jitter else None)
         self._randomization, self.depth_model = self.randomizer.apply(rng, scene)
         task_info = self.task.initialize_episode(slot.sim, rng)
         settle_s = time.perf_counter() - t0
@@ -248,7 +246,8 @@ class GraspEnv(gym.Env):
         camera_pose = pose_from_mujoco(
             data.cam_xpos[scene.kinect_camera], data.cam_xmat[scene.kinect_camera]
         )
-        rgb, depth = self._render_kinect(slot, rng)
+        rgb, depth = sense_frame(slot.kinect, data, scene.kinect_camera, self.depth_model,
+                                 self._depth_model_name, self.intrinsics, rng)
         render_s = time.perf_counter() - t0
 
         state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -442,31 +441,6 @@ class GraspEnv(gym.Env):
             )
         a[2] = wrap_angle(angle)
         return a
-
-    def _place_camera(self, slot: _SceneSlot, rng: np.random.Generator):
-        model, cam = slot.scene.model, slot.scene.kinect_camera
-        model.cam_pos[cam] = slot.base_cam_pos
-        model.cam_quat[cam] = slot.base_cam_quat
-        if not self.camera_jitter:
-            return
-        pos_sigma, tilt_sigma, yaw_sigma = CAMERA_JITTER
-        model.cam_pos[cam] = slot.base_cam_pos + rng.normal(0.0, pos_sigma, 3)
-        rotvec = np.array(
-            [rng.normal(0, tilt_sigma), rng.normal(0, tilt_sigma), rng.normal(0, yaw_sigma)]
-        )
-        dq = np.empty(4)
-        mujoco.mju_axisAngle2Quat(
-            dq, rotvec / max(np.linalg.norm(rotvec), 1e-12), np.linalg.norm(rotvec)
-        )
-        q = np.empty(4)
-        mujoco.mju_mulQuat(q, slot.base_cam_quat, dq)
-        model.cam_quat[cam] = q
-
-    def _render_kinect(self, slot: _SceneSlot, rng: np.random.Generator):
-        # One render for both where exact (grasp_env/rgbd.py): the depth pass was a third of it.
-        rgb, depth = render_rgbd(slot.kinect, slot.data, slot.scene.kinect_camera)
-        sensed = self.depth_model.apply(depth, self.intrinsics, rng)
-        return rgb, checked_depth(self._depth_model_name, self.depth_model, sensed, depth.shape)
 
     def _overview_frame(self, data: mujoco.MjData) -> np.ndarray:
         slot = self._slot

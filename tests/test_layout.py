@@ -87,6 +87,9 @@ RULES = [
     ("grasp_env.geometry", ("grasp_env.robots", "grasp_env.objects", "grasp_env.tasks")),
     ("grasp_env.objects", ("grasp_env.robots", "grasp_env.tasks", "grasp_env.scene")),
     ("grasp_env.scene", ("grasp_env.tasks", "grasp_env.env")),
+    # The sensor renders and senses a compiled scene: it knows no env, task, robot or scene.
+    ("grasp_env.sensors", ("grasp_env.env", "grasp_env.clutter_env", "grasp_env.tasks",
+                           "grasp_env.robots", "grasp_env.scene", "grasp_env.objects")),
 ]
 
 

@@ -18,6 +18,10 @@ Add your own with :func:`register_depth_model`::
     register_depth_model("my_sensor", MySensorModel)      # a class or factory, no arguments
     env = gym.make("PyramidGrasp-v0", depth_noise="my_sensor")
 
+Rendering the frame that a depth model is applied to lives beside them:
+:mod:`grasp_env.sensors.rendering` (the Kinect's renderer, its camera jitter, the sensed
+frame) and :mod:`grasp_env.sensors.rgbd` (colours and depth from one render).
+
 Worker processes (``--workers`` in the benchmark and the dataset command) start fresh, so
 a model registered in a script is known there only if the module that registers it is
 imported by the agents or objects they load; register it in your package's import.

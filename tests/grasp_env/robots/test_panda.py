@@ -13,7 +13,6 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import grasp_env  # noqa: F401 - registers the envs
-from grasp_env.env import CAMERA_JITTER
 from grasp_env.geometry.grasp_pose import GraspPose
 from grasp_env.objects import list_objects, load_object
 from grasp_env.objects.grasp_hints import footprint_of, hand_grasps, seen_surface_heights
@@ -32,6 +31,7 @@ from grasp_env.robots.panda import (
     top_down_rotation,
 )
 from grasp_env.scene import build_scene
+from grasp_env.sensors.rendering import CAMERA_JITTER
 from grasp_env.tasks.base import Failure, judge
 from grasp_env.tasks.clutter import PACKED_HALF
 

@@ -1,12 +1,13 @@
-"""grasp_env.rgbd: one render gives the Kinect's colours and depth exactly as mujoco.Renderer's
-two passes (colour, then depth) do, and transparent scenes keep the two passes."""
+"""grasp_env.sensors.rgbd: one render gives the Kinect's colours and depth exactly as
+mujoco.Renderer's two passes (colour, then depth) do, and transparent scenes keep the two
+passes."""
 
 import mujoco
 import numpy as np
 import pytest
 
 from grasp_env.env import PyramidGraspEnv
-from grasp_env.rgbd import drawn_geoms_opaque, render_rgbd
+from grasp_env.sensors.rgbd import drawn_geoms_opaque, render_rgbd
 
 
 def two_passes(renderer: mujoco.Renderer, data, camera: int):
