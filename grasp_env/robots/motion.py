@@ -112,10 +112,16 @@ class PhaseRunner:
         self._ctrl_low = model.actuator_ctrlrange[self._act, 0]
         self._ctrl_high = model.actuator_ctrlrange[self._act, 1]
         self._steps = 0
+        self._in_phase = False  # within _phase: the sleeping steps' settings are made
         # The robot's own joints (every joint but the objects' free joints).
         joints = [j for j in range(model.njnt) if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE]
         self._arm_qpos = np.array([model.jnt_qposadr[j] for j in joints])
         self._arm_dofs = np.array([model.jnt_dofadr[j] for j in joints])
+        # Scene.park's float: an object whose applied force is exactly its weight, upward.
+        self._object_bodies = np.array([obj.body for obj in scene.objects], np.int64)
+        self._parked_force = np.zeros((len(scene.objects), 6))
+        self._parked_force[:, :3] = (model.body_subtreemass[self._object_bodies, None]
+                                     * -model.opt.gravity)
 
     # -- what a grasp measures ------------------------------------------------------------
     def descent_blocked(self, data: mujoco.MjData, grasp_z: float) -> bool:
@@ -123,11 +129,17 @@ class PhaseRunner:
         return bool(self.scene.tcp_position(data)[2] > grasp_z + BLOCKED_TOLERANCE)
 
     def object_in_hand(self, data: mujoco.MjData) -> int | None:
-        """The first scene object both pads touch, or None."""
-        return next(
-            (i for i in range(len(self.scene.objects)) if all(self.scene.pads_touching(data, i))),
-            None,
-        )
+        """The first scene object both pads touch, or None (:meth:`Scene.pads_touching` of
+        every object, from one pass over the contacts: a clutter scene holds dozens)."""
+        n = data.ncon
+        if n == 0:
+            return None
+        g1, g2 = data.contact.geom1[:n], data.contact.geom2[:n]
+        left, right = (set(g2[g1 == pad].tolist()) | set(g1[g2 == pad].tolist())
+                       for pad in self.scene.pad_geoms)
+        return next((i for i, obj in enumerate(self.scene.objects)
+                     if not obj.geoms.isdisjoint(left) and not obj.geoms.isdisjoint(right)),
+                    None)
 
     def measure_lift(self, data: mujoco.MjData, result: ExecutionResult,
                      settled_object_z) -> ExecutionResult:
@@ -160,29 +172,52 @@ class PhaseRunner:
         check_duration("a phase's hold", hold_s, MAX_PHASE_SECONDS)
         start = data.ctrl[self._act].copy()
         updates = max(1, round(ramp_s / (self._dt * RAMP_UPDATE_STEPS)))
-        for i in range(1, updates + 1):
-            s = i / updates
-            data.ctrl[self._act] = start + (goal - start) * (s * s * (3 - 2 * s))
-            self._step(data, RAMP_UPDATE_STEPS)
-        data.ctrl[self._act] = goal
-        hold_steps = round(hold_s / self._dt)
-        while hold_steps > 0:
-            n = min(hold_steps, self.frame_every)
-            self._step(data, n)
-            hold_steps -= n
+        with self._phase(data):
+            for i in range(1, updates + 1):
+                s = i / updates
+                data.ctrl[self._act] = start + (goal - start) * (s * s * (3 - 2 * s))
+                self._step(data, RAMP_UPDATE_STEPS)
+            data.ctrl[self._act] = goal
+            hold_steps = round(hold_s / self._dt)
+            while hold_steps > 0:
+                n = min(hold_steps, self.frame_every)
+                self._step(data, n)
+                hold_steps -= n
+
+    @contextmanager
+    def _phase(self, data: mujoco.MjData) -> Iterator[None]:
+        """The steps within under one setting of the sleeping steps (see :func:`_sleeping`),
+        made once for a phase's ~40 steps rather than at each."""
+        if _sleep_tolerance is None or self._in_phase:
+            yield
+            return
+        with _sleeping(self.scene.model, data, _sleep_tolerance, self._parked(data)):
+            self._in_phase = True
+            try:
+                yield
+            finally:
+                self._in_phase = False
 
     def _step(self, data: mujoco.MjData, n: int):
         model = self.scene.model
-        if _sleep_tolerance is None:
+        if _sleep_tolerance is None or self._in_phase:
             mujoco.mj_step(model, data, nstep=n)
         else:
-            _step_sleeping(model, data, n, _sleep_tolerance)
+            with _sleeping(model, data, _sleep_tolerance, self._parked(data)):
+                mujoco.mj_step(model, data, nstep=n)
         before = self._steps
         self._steps += n
         if self.frame_callback and before // self.frame_every != self._steps // self.frame_every:
             self.frame_callback(data)
-        if np.any(data.warning.number) or not np.all(np.isfinite(data.qpos)):
+        # ndarray methods, not np.any/np.all: this runs ~170 times a grasp
+        if data.warning.number.any() or not np.isfinite(data.qpos).all():
             raise SimulationUnstable(warning_summary(data))
+
+    def _parked(self, data: mujoco.MjData) -> np.ndarray:
+        """The bodies of the objects :meth:`Scene.park` has taken out (their applied force
+        is exactly their weight, upward)."""
+        held = data.xfrc_applied[self._object_bodies]
+        return self._object_bodies[(held == self._parked_force).all(axis=1)]
 
 
 # The grasp phases' sleeping of bodies at rest: None (the default) steps every body
@@ -209,14 +244,29 @@ def sleep_at_rest(tolerance: float = 0.01) -> Iterator[None]:
         _sleep_tolerance = before
 
 
-def _step_sleeping(model: mujoco.MjModel, data: mujoco.MjData, n: int, tolerance: float):
+@contextmanager
+def _sleeping(model: mujoco.MjModel, data: mujoco.MjData, tolerance: float,
+              parked: np.ndarray) -> Iterator[None]:
+    """Steps within with sleeping on. The ``parked`` bodies float far from everything on
+    an applied force, which keeps MuJoCo from ever letting them sleep: for these steps
+    gravity compensation holds them instead (the same force, from the model), so they fall
+    asleep and cost nothing; both are put back after. Needs a model with a gravity-
+    compensated body (``ngravcomp``; every robot here has one), else they stay awake."""
     flags, before = model.opt.enableflags, model.opt.sleep_tolerance
     model.opt.enableflags = flags | int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     model.opt.sleep_tolerance = tolerance
+    swap = parked.size and model.ngravcomp
+    if swap:
+        forces, gravcomp = data.xfrc_applied[parked], model.body_gravcomp[parked]
+        data.xfrc_applied[parked] = 0.0
+        model.body_gravcomp[parked] = 1.0
     try:
-        mujoco.mj_step(model, data, nstep=n)
+        yield
     finally:
         model.opt.enableflags, model.opt.sleep_tolerance = flags, before
+        if swap:
+            data.xfrc_applied[parked] = forces
+            model.body_gravcomp[parked] = gravcomp
 
 
 def warning_summary(data: mujoco.MjData) -> str:
