@@ -16,7 +16,7 @@ import json
 {imports}
 import numpy as np
 from agents import make
-from agents.evaluators import load_default
+from agents.evaluators import PatchFeatureEvaluator, load_default
 from grasp_env.util.threads import thread_settings
 from tests.agents.search.synthetic import observation
 
@@ -33,7 +33,7 @@ class Probe:
 
 
 probe = Probe()
-result = make("pyramid-3", evaluator=probe).search(observation())
+result = make("pyramid-3", evaluator=PatchFeatureEvaluator(probe)).search(observation())
 assert result.evaluations > 0 and np.isfinite(result.score)
 settings = thread_settings()
 settings["torch_threads_seen_while_scoring"] = sorted(probe.seen)
@@ -88,7 +88,7 @@ def test_split_scoring_gives_the_scores_of_one_call():
     import numpy as np
     import torch
 
-    from agents.evaluators import load_default
+    from agents.evaluators import PatchFeatureEvaluator, load_default
     from grasp_env.util import threads
 
     evaluator = load_default("main")
@@ -118,7 +118,7 @@ def test_a_pyramid_layer_sized_batch_is_split_and_scores_as_one_call(monkeypatch
     (which would take another kernel and other last bits)."""
     import numpy as np
 
-    from agents.evaluators import load_default
+    from agents.evaluators import PatchFeatureEvaluator, load_default
     from grasp_env.util import threads
 
     evaluator = load_default("main")
