@@ -23,8 +23,8 @@ from benchmarks.plots import OTHER_COLOURS, _pyplot
 from benchmarks.results import invocation, load
 from benchmarks.stats import mcnemar_exact
 from benchmarks.tables import cell, rate, table
-from grasp_env.files import write_atomically
 from grasp_env.tasks.base import Failure
+from grasp_env.util.files import write_atomically
 
 ALWAYS_COUNTED = (Failure.UNREACHABLE.value, Failure.ARM_COLLISION.value, Failure.TOO_WIDE.value)
 """Reasons given a column even at zero: what an arm adds, and what the hand-aware search

@@ -16,7 +16,7 @@ import numpy as np
 
 from grasp_env.cli import parse, shared
 from grasp_env.env import PyramidGraspEnv
-from grasp_env.files import write_atomically
+from grasp_env.util.files import write_atomically
 
 MOMENTS = (0.4, 0.6, 1.0)
 """Where in the grasp's recorded motion each frame is, as a fraction of it (the approach

@@ -88,7 +88,7 @@ def test_split_scoring_gives_the_scores_of_one_call():
     import numpy as np
     import torch
 
-    from agents.evaluators import PatchFeatureEvaluator, load_default
+    from agents.evaluators import load_default
     from grasp_env.util import threads
 
     evaluator = load_default("main")
@@ -118,7 +118,7 @@ def test_a_pyramid_layer_sized_batch_is_split_and_scores_as_one_call(monkeypatch
     (which would take another kernel and other last bits)."""
     import numpy as np
 
-    from agents.evaluators import PatchFeatureEvaluator, load_default
+    from agents.evaluators import load_default
     from grasp_env.util import threads
 
     evaluator = load_default("main")
