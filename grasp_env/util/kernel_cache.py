@@ -20,8 +20,9 @@ import numba
 from numba.misc.appdirs import AppDirs
 
 # The packages holding numba kernels (their __pycache__ is numba's first choice), beside
-# grasp_env wherever the project is installed.
-KERNEL_PACKAGES = ("agents.perception", "agents.search")
+# grasp_env wherever the project is installed: grasp_env holds the hand's kernel
+# (hand_kernel.py), which only agents import, after this module has run.
+KERNEL_PACKAGES = ("agents.perception", "agents.search", "grasp_env")
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 
 
