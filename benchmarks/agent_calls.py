@@ -144,15 +144,17 @@ def search(agent, obs: dict, action_space, timeout: float | None, seed: int | No
         raise SearchTimedOut(Call(None, float(timeout), AGENT_TIMEOUT, str(agent)))
     if isinstance(agent, AgentError):
         return Call(None, 0.0, AGENT_ERROR, str(agent))
-    try:
-        hand_agent(agent, hand)
-    except Exception as error:  # noqa: BLE001
-        return Call(None, 0.0, AGENT_ERROR, f"set_hand(): {describe(error)}")
-    try:
-        if reset:
-            agent.reset(seed=seed)
-    except Exception as error:  # noqa: BLE001
-        return Call(None, 0.0, AGENT_ERROR, f"reset(): {describe(error)}")
+    # A plug-in's set_hand() and reset() are under the same deadline as its search().
+    steps = [("set_hand()", lambda: hand_agent(agent, hand))]
+    if reset:
+        steps.append(("reset()", lambda: agent.reset(seed=seed)))
+    for what, step in steps:
+        done = _with_deadline(step, timeout)
+        if done is None:
+            raise SearchTimedOut(Call(None, float(timeout), AGENT_TIMEOUT, f"{what} did not "
+                                      f"return within {timeout:g} s (--search-timeout)"))
+        if "error" in done:
+            return Call(None, 0.0, AGENT_ERROR, f"{what}: {describe(done['error'])}")
     # torch on the search's own thread: plug-ins' torch too (see grasp_env.util.threads)
     done = _with_deadline(lambda: agent.search(obs), timeout, torch_single=True)
     if done is None:

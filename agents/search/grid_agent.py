@@ -150,11 +150,15 @@ class GridSearchAgent(SearchAgent):
         if not self.sizes_follow_hand:
             return self.space
         scale = frame_scale(focal, table_distance)
-        key = (scale, self.hand)
+        hand = self.hand or reference_hand()
+        widest = hand.max_opening * focal / table_distance
+        # The widest opening clips the sizes: it is in the key, or a frame's sizes would
+        # depend on which frame filled the cache first (the cache is cleared at 64 spaces).
+        key = (scale, self.hand, widest)
         if key not in self._spaces:
+            if len(self._spaces) >= 64:
+                self._spaces.clear()
             reference = reference_hand()
-            hand = self.hand or reference
-            widest = hand.max_opening * focal / table_distance
             # The centre step too: the same grid on the table at any resolution.
             self._spaces[key] = replace(
                 self.space, step=max(1, int(round(self.space.step * scale))),
@@ -233,6 +237,8 @@ class GridSearchAgent(SearchAgent):
                           self.area_config).plane
         space = self.space if plane is None else self.space_for(
             float(np.sqrt(intrinsics[0, 0] * intrinsics[1, 1])), float(plane[3]))
+        if space.step != self.space.step:  # the area was grown for the unscaled grid
+            area = area.grown_to(space.step * self.coarsest_stride, depth.shape)
         grid = Grid(space, area, self.coarsest_stride,
                     self.reachable(area, depth, intrinsics, space, plane))
         self._warn_if_large(grid)

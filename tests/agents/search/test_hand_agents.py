@@ -32,7 +32,12 @@ def test_make_gives_the_agent_its_hand_and_its_clearance_checks_that_hand():
 def test_the_papers_sizes_follow_the_hand_and_the_frames_scale():
     agent = agents.make("global")
     assert agent.space_for(525.0, 0.8).sizes == DEFAULT_SIZES  # the paper's, exactly
-    assert agent.space_for(525.0, 0.84).sizes == DEFAULT_SIZES  # the camera's jitter
+    assert agent.space_for(525.0, 0.805).sizes == DEFAULT_SIZES  # the camera's jitter
+    # 64 px is 10.2 cm at 0.84 m, wider than the hand opens: clipped, whatever came before
+    far = agent.space_for(525.0, 0.84).sizes
+    assert far[:-1] == DEFAULT_SIZES[:-1] and far[-1][1] == DEFAULT_SIZES[-1][1]
+    assert far[-1][0] == pytest.approx(reference_hand().max_opening * 525.0 / 0.84)
+    assert agent.space_for(525.0, 0.8).sizes == DEFAULT_SIZES  # and back
     assert frame_scale(262.5, 0.8) == 0.5 and frame_scale(1050.0, 0.8) == 2.0
     half = agent.space_for(262.5, 0.8)
     np.testing.assert_allclose(half.sizes, np.array(DEFAULT_SIZES) / 2)
