@@ -6,7 +6,11 @@ The suite runs on pytest-xdist workers, one per core, unless the command line sa
 ``-n auto`` would break ``-p no:xdist``. Every test module that starts Ray (it uses
 :func:`local_ray` or imports ray) is one ``xdist_group``: its tests run one after another on
 one worker, so that no two Ray instances share the two cores, and a module's Ray instance is
-started once.
+started once. So are the tests that share a slow fixture made once a module or a session
+(:data:`SLOW_FIXTURES`): spread over both workers, each would make it again. xdist starts the
+groups first, the largest first; a long test of its own (a whole command in a subprocess) is
+marked ``@pytest.mark.slow(first=True)`` and starts before the other single tests, so that no
+worker is left alone with it at the end.
 
 The slow tier (``-m slow``; ``-m "not slow"`` is the fast one) is marked where each test is
 written: ``@pytest.mark.slow``, or a module's ``pytestmark = pytest.mark.slow``. A test
@@ -40,8 +44,9 @@ def _starts_ray(path: str) -> bool:
 
 
 # Fixtures that take seconds to make (a Ray instance, a quick comparison, a dataset, a
-# decomposed mesh): a test that uses one must be marked slow where it is written.
-SLOW_FIXTURES = frozenset({"local_ray", "quick_run", "tiny_dataset", "cup"})
+# decomposed mesh, a robot report): a test that uses one must be marked slow where it is
+# written, and the tests that share one made once a module or session are one xdist group.
+SLOW_FIXTURES = frozenset({"local_ray", "quick_run", "tiny_dataset", "cup", "robot_report_out"})
 
 
 @pytest.hookimpl(tryfirst=True)
@@ -56,14 +61,45 @@ def pytest_cmdline_main(config):
     option.dist = "loadgroup"
 
 
+def _shared_fixture(item) -> str | None:
+    """The slow fixture, made once a module or a session, that ``item`` shares with others."""
+    for name in sorted(SLOW_FIXTURES.intersection(item.fixturenames)):
+        definitions = item._fixtureinfo.name2fixturedefs.get(name)
+        if definitions and definitions[-1].scope != "function":
+            return name
+    return None
+
+
+def _send_to_one_worker(item, group: str) -> None:
+    """What xdist (3.8) does for an ``xdist_group`` mark: the group's name after an ``@`` in
+    the test's id, which its scheduler reads. xdist writes ``item._nodeid``, which pytest 9
+    no longer has (the id is ``item._id``): without this every test is a group of its own."""
+    from _pytest.nodeid import NodeId
+
+    if isinstance(getattr(item, "_id", None), NodeId) and "@" not in item.nodeid:
+        item._id = NodeId.parse(f"{item.nodeid}@{group}")
+
+
+def _starts_first(item) -> bool:
+    slow = item.get_closest_marker("slow")
+    return slow is not None and slow.kwargs.get("first", False)
+
+
+@pytest.hookimpl(tryfirst=True)  # before xdist reads the groups
 def pytest_collection_modifyitems(config, items):
-    """Ray modules on one worker; stop where a test uses a slow fixture but is not marked."""
+    """Ray modules on one worker, the tests of a shared slow fixture on one worker, the long
+    tests of their own first; stop where a test uses a slow fixture but is not marked."""
     unmarked = []
     for item in items:
-        if _starts_ray(str(item.path)):
-            item.add_marker(pytest.mark.xdist_group(RAY_GROUP))
+        # One group a test (xdist joins the names of several into another group).
+        group = RAY_GROUP if _starts_ray(str(item.path)) else _shared_fixture(item)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
+            if getattr(config.option, "loadgroup", False):  # a worker of --dist loadgroup
+                _send_to_one_worker(item, group)
         if SLOW_FIXTURES.intersection(item.fixturenames) and not item.get_closest_marker("slow"):
             unmarked.append(item.nodeid)
+    items.sort(key=lambda item: not _starts_first(item))  # stable: the rest keep their order
     if unmarked:
         raise pytest.UsageError(
             f"{len(unmarked)} tests use a slow fixture ({', '.join(sorted(SLOW_FIXTURES))}) "

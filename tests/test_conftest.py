@@ -1,12 +1,15 @@
 """The suite's own set-up (tests/conftest.py): slow tests are marked where they are written
-(a test on a slow fixture without the mark stops collection), and the modules that start
-Ray are kept on one worker."""
+(a test on a slow fixture without the mark stops collection), the modules that start Ray and
+the tests that share a slow fixture are kept on one worker, and long tests start first."""
 
 import importlib.util
+import os
 import re
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 # By path: "conftest" in sys.modules is whichever conftest.py pytest imported last.
 _SPEC = importlib.util.spec_from_file_location("suite_conftest",
@@ -27,7 +30,8 @@ def test_the_ray_modules_are_one_group():
 
 
 def test_every_slow_fixture_exists():
-    sources = "\n".join(SOURCES.values()) + (conftest.TESTS / "conftest.py").read_text()
+    sources = "\n".join([*SOURCES.values(),
+                         *(path.read_text() for path in conftest.TESTS.rglob("conftest.py"))])
     for name in conftest.SLOW_FIXTURES:
         assert re.search(rf"^def {name}\(", sources, re.M), f"SLOW_FIXTURES: no fixture {name}"
 
@@ -59,3 +63,52 @@ def test_the_readmes_leaderboard_run_and_help_sweep_are_slow():
     for test in (test_readme.test_the_plugin_command_runs_verbatim_from_a_users_directory,
                  test_readme.test_every_python_command_of_the_readme_exists):
         assert "slow" in {mark.name for mark in getattr(test, "pytestmark", [])}, test.__name__
+
+
+SHARED_FIXTURE_MODULE = '''
+import os
+
+import pytest
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    with open(os.environ["MADE"], "a") as made:
+        made.write("made\\n")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("i", range(6))
+def test_uses_it(quick_run, i):
+    pass
+
+
+@pytest.mark.parametrize("i", range(6))
+def test_alone(i):
+    pass
+'''
+
+
+@pytest.mark.slow  # two xdist workers in a subprocess
+def test_the_tests_of_a_shared_slow_fixture_make_it_once_on_two_workers(tmp_path):
+    folder = tmp_path / "shared"
+    folder.mkdir()
+    (folder / "conftest.py").write_text((conftest.TESTS / "conftest.py").read_text())
+    (folder / "test_example.py").write_text(SHARED_FIXTURE_MODULE)
+    made = tmp_path / "made.txt"
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "2", "--dist",
+                           "loadgroup", "-p", "no:cacheprovider", str(folder)], cwd=folder,
+                          capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "MADE": str(made)})
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "12 passed" in done.stdout
+    assert made.read_text() == "made\n"  # one worker made it, once
+
+
+def test_a_long_test_of_its_own_is_collected_first(tmp_path):
+    collected = _collect(tmp_path / "first", "import pytest\n\n\ndef test_a():\n    pass\n\n\n"
+                                             "@pytest.mark.slow(first=True)\n"
+                                             "def test_long():\n    pass\n")
+    assert collected.returncode == 0, collected.stdout + collected.stderr
+    names = [line for line in collected.stdout.splitlines() if "::" in line]
+    assert names == ["test_example.py::test_long", "test_example.py::test_a"]

@@ -11,7 +11,7 @@ from benchmarks.results import load
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
+def robot_report_out(tmp_path_factory):
     out = tmp_path_factory.mktemp("robots")
     argv = ["--quick", "--unseen-seeds", "0", "--paper-agents", "pyramid-3",
             "--pile-agents", "pyramid-3", "--speed-repeats", "1", "--out", str(out)]
@@ -20,29 +20,29 @@ def report(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_both_robots_ran_the_same_scenes_and_the_report_puts_them_side_by_side(report):
-    paper = {robot: load(report / robot / "paper" / "results.json") for robot in
+def test_both_robots_ran_the_same_scenes_and_the_report_puts_them_side_by_side(robot_report_out):
+    paper = {robot: load(robot_report_out / robot / "paper" / "results.json") for robot in
              ("gantry", "panda")}
     assert {p["config"]["robot"] for p in paper.values()} == {"gantry", "panda"}
     keys = [sorted((r["object"], r["seed"]) for r in p["runs"]) for p in paper.values()]
     assert keys[0] == keys[1] and len(keys[0]) == 2  # --quick: two objects, one seed
-    text = (report / "report.md").read_text()
+    text = (robot_report_out / "report.md").read_text()
     assert "| part | agent | gantry success | panda success | panda - gantry |" in text
     assert "A --quick smoke slice" in text and "## Failures by reason" in text
     # What the arm adds, and what a hand-aware search never answers, counted even at zero.
     assert "| `unreachable` | `too_wide` |" in text and "| `arm_collision` |" in text
     assert "## Clutter rounds" in text and "| pile | pyramid-3 | panda | 1 |" in text
     assert "| reset (settle + RGB-D) |" in text and "panda / gantry" in text
-    assert (report / "robots.png").stat().st_size > 10_000
+    assert (robot_report_out / "robots.png").stat().st_size > 10_000
 
 
 @pytest.mark.slow
-def test_failures_and_pairs_are_counted_from_the_records(report):
-    board = json.loads((report / "robots.json").read_text())
+def test_failures_and_pairs_are_counted_from_the_records(robot_report_out):
+    board = json.loads((robot_report_out / "robots.json").read_text())
     for part, robot_folder in (("paper", "paper"), ("pile", "pile")):
         entry = board["parts"][part]
         for robot in ("gantry", "panda"):
-            runs = load(report / robot / robot_folder / "results.json")["runs"]
+            runs = load(robot_report_out / robot / robot_folder / "results.json")["runs"]
             attempts = [a for r in runs for a in r.get("attempts", [r])]
             expected = Counter(a["failure"] for a in attempts if a["failure"] is not None)
             assert entry["failures"][robot]["pyramid-3"] == dict(expected)

@@ -3,7 +3,6 @@
 import mujoco
 import numpy as np
 import pytest
-import trimesh
 
 from grasp_env.gripper import GRASP_DEPTH, gripper_geometry
 from grasp_env.objects import list_objects, load_object
@@ -19,26 +18,7 @@ from grasp_env.objects.grasp_hints import (
     surface_points,
 )
 from grasp_env.robots.motion import PRE_GRASP_CLEARANCE
-
-CUP = {"outer": 0.045, "wall": 0.004, "height": 0.09}
-
-
-def open_cup(outer=0.045, wall=0.004, height=0.09, bottom=0.004, sections=32) -> trimesh.Trimesh:
-    """A thick-walled tube standing upright on its bottom (256 faces): too wide for the jaws
-    as a whole, but its rim fits them."""
-    inner = outer - wall
-    profile = [[0, 0], [outer, 0], [outer, height], [inner, height], [inner, bottom], [0, bottom]]
-    return trimesh.creation.revolve(np.array(profile), sections=sections)
-
-
-@pytest.fixture(scope="module")
-def cup(tmp_path_factory):
-    path = tmp_path_factory.mktemp("cup") / "cup.obj"
-    open_cup(**CUP).export(path)
-    with pytest.MonkeyPatch.context() as patch:
-        # Shared with test_task's cup: CoACD splits it once per session (~10 s).
-        patch.setenv("PYRAMID_GRASP_CACHE", str(tmp_path_factory.getbasetemp() / "hulls"))
-        yield load_object(str(path))
+from tests.grasp_env.cup import CUP
 
 
 def gripper_columns(hint: GraspHint, pad_z: float):

@@ -4,7 +4,6 @@ references."""
 import mujoco
 import numpy as np
 import pytest
-import trimesh
 
 from grasp_env.env import PyramidGraspEnv
 from grasp_env.objects import load_object
@@ -14,6 +13,7 @@ from grasp_env.robots.motion import ExecutionResult
 from grasp_env.scene import build_scene
 from grasp_env.tasks.base import SUCCESS_LIFT, judge
 from grasp_env.tasks.single import SingleObjectTask, reference_rectangles
+from tests.grasp_env.cup import cup_cache
 
 
 @pytest.mark.parametrize("result, success, failure", [
@@ -68,19 +68,13 @@ def test_reference_rectangles_name_their_object():
     assert np.all(rects[owners == 0, 0] < 319.5) and np.all(rects[owners == 1, 0] > 319.5)
 
 
-def open_cup_mesh() -> trimesh.Trimesh:
-    """A cup too wide for the jaws (9 cm), 9 cm tall, 4 mm walls, with a bottom."""
-    profile = [[0, 0], [0.045, 0], [0.045, 0.09], [0.041, 0.09], [0.041, 0.004], [0, 0.004]]
-    return trimesh.creation.revolve(np.array(profile), sections=32)
-
-
 @pytest.mark.slow
-def test_open_cup_first_reference_grasp_lifts_it(tmp_path, tmp_path_factory, monkeypatch):
-    # The decomposition cache of test_grasp_hints' cup (the same mesh): CoACD runs once.
-    monkeypatch.setenv("PYRAMID_GRASP_CACHE", str(tmp_path_factory.getbasetemp() / "hulls"))
-    path = tmp_path / "cup.obj"
-    open_cup_mesh().export(path)
-    first = load_object(str(path)).grasps[0]
+def test_open_cup_first_reference_grasp_lifts_it(cup, tmp_path_factory, monkeypatch):
+    # A cup too wide for the jaws (9 cm), 9 cm tall, 4 mm walls, with a bottom; the env
+    # loads its file again from the fixture's decomposition cache: CoACD runs once.
+    monkeypatch.setenv("PYRAMID_GRASP_CACHE", cup_cache(tmp_path_factory))
+    path = cup.source
+    first = cup.grasps[0]
     env = PyramidGraspEnv(object=str(path))
     lifts = 0
     for seed in range(3):
