@@ -65,7 +65,7 @@ def test_the_environment_block_runs_verbatim(tmp_path):
     assert done.stdout.strip(), "the block prints the outcome"
 
 
-@pytest.mark.slow  # a leaderboard run in a subprocess (minutes)
+@pytest.mark.slow(first=True)  # a leaderboard run in a subprocess (minutes): start it first
 def test_the_plugin_command_runs_verbatim_from_a_users_directory(tmp_path):
     agent = next(b for b in blocks(README, "python") if "class MyAgent" in b)
     (tmp_path / "my_agent.py").write_text(agent)

@@ -189,7 +189,7 @@ def test_clutter_rounds_record_an_agent_error_and_keep_the_others(tmp_path):
     assert runs[good]["ended"] != "agent_error" and runs[good]["executed"] >= 1
 
 
-@pytest.mark.slow
+@pytest.mark.slow(first=True)  # a leaderboard run: start it before the short tests
 def test_the_leaderboard_records_an_agent_error_and_ranks_by_the_benchmarks_clock(tmp_path):
     bad = _plugin(tmp_path, "nan_seconds", HOSTILE["nan_seconds"][0])
     out = tmp_path / "board"

@@ -37,6 +37,15 @@ def tiny_dataset(tmp_path_factory):
     return out, config, stats
 
 
+@pytest.fixture(scope="module")
+def other_seed_dataset(tiny_dataset, tmp_path_factory):
+    """One scene of tiny_dataset's options under another seed (50): shards to copy in."""
+    _, config, _ = tiny_dataset
+    other = replace(config, out=tmp_path_factory.mktemp("seed50"), seed=50, scenes=1)
+    generate(other)
+    return other
+
+
 @pytest.mark.slow
 def test_shards_hold_labelled_simulator_trials(tiny_dataset):
     out, _, stats = tiny_dataset
@@ -69,8 +78,8 @@ def test_cornell_export_matches_the_labels(tiny_dataset):
 def test_resume_completes_a_partial_run_without_duplicates(tiny_dataset, tmp_path):
     out, config, _ = tiny_dataset
     partial = tmp_path / "partial"
+    shutil.copytree(out, partial)  # the whole run, made once for the module
     other = replace(config, out=partial)
-    generate(other)
     first = shards.shard_path(partial, 0).read_bytes()
     shards.shard_path(partial, 1).unlink()  # as if interrupted before the second shard
     stats = generate(replace(other, workers=2))  # the worker count is not part of the data
@@ -359,10 +368,10 @@ def test_a_resume_with_meta_deleted_and_another_seed_refuses_the_old_shards(tiny
 
 
 @pytest.mark.slow
-def test_a_shard_copied_in_from_another_seed_is_refused_naming_it(tiny_dataset, tmp_path):
+def test_a_shard_copied_in_from_another_seed_is_refused_naming_it(tiny_dataset,
+                                                                  other_seed_dataset, tmp_path):
     out, config, _ = tiny_dataset
-    other = replace(config, out=tmp_path / "seed50", seed=50, scenes=1)
-    generate(other)
+    other = other_seed_dataset
     mixed = tmp_path / "mixed"
     shutil.copytree(out, mixed)
     for name in ("shard_00001.npz", "frames_00001.npz"):
@@ -526,10 +535,11 @@ def test_a_resume_with_other_options_names_each_that_differs(tiny_dataset, chang
 
 
 @pytest.mark.slow
-def test_frames_copied_in_from_another_dataset_are_refused_naming_them(tiny_dataset, tmp_path):
+def test_frames_copied_in_from_another_dataset_are_refused_naming_them(tiny_dataset,
+                                                                       other_seed_dataset,
+                                                                       tmp_path):
     out, config, _ = tiny_dataset
-    other = replace(config, out=tmp_path / "seed50", seed=50, scenes=1)
-    generate(other)
+    other = other_seed_dataset
     mixed = tmp_path / "mixed"
     shutil.copytree(out, mixed)
     shutil.copy(other.out / "frames_00000.npz", mixed / "frames_00000.npz")  # same scene 0
