@@ -280,14 +280,11 @@ def fit(data: CropSet, fit_rows: np.ndarray, stop_rows: np.ndarray, config: CNNC
         history["stop_auc"].append(auc)
         history["epoch_seconds"].append(time.perf_counter() - started)
         bar.set_postfix(loss=f"{history['loss'][-1]:.3f}", val_auc=f"{auc:.3f}")
-        if not len(stop_rows):
-            continue
-        stopping.update(epoch + 1, auc, model)
+        stop = stopping.after_epoch(epoch + 1, auc if len(stop_rows) else None, model)
         history["best_epoch"] = stopping.best_epoch
-        if stopping.patience_spent:
-            break
-        if stopping.out_of_time():
+        if stopping.stopped_by_time:
             history["stopped_by_time"] = True
+        if stop:
             break
     if len(stop_rows) and stopping.best_state is not None:
         model.load_state_dict(stopping.best_state)

@@ -434,9 +434,7 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
             stopping.restore(saved["best"], saved["epoch"])
             print(f"resuming from {checkpoint_path} after epoch {saved['epoch']}")
     for epoch in range(first_epoch, config.epochs):
-        if stopping.best_epoch is not None and stopping.patience_spent:
-            break
-        if stopping.out_of_time():
+        if stopping.should_stop():  # checked first: a resumed training may be done already
             break
         rng = np.random.default_rng([config.seed, 11, epoch])  # resumable: one per epoch
         net.train()
@@ -470,7 +468,8 @@ def train(config: DenseTrainConfig, find_area: FindArea) -> dict[str, Any]:
                    "history": history, "best": best, "epoch": epoch}
         write_atomically(checkpoint_path, lambda file, p=payload: torch.save(p, file))
     if stopping.best_state is None:
-        raise ValueError("no epoch was trained (a --minutes too short?)")
+        raise ValueError("no epoch gave a validation ROC AUC (a --minutes too short, or "
+                         "validation scenes of one outcome?)")
     net.load_state_dict(stopping.best_state)
 
     val_logits = np.concatenate(trial_scores(net, val_scenes))

@@ -305,17 +305,17 @@ def finetune(
         model.eval()
         if validation is not None:
             history["validation_loss"].append(mean_bce(model, *validation))
+        auc = None
         if stop_on is not None:
             with torch.no_grad():
                 auc = roc_auc(model(stop_features).numpy(), stop_labels)
             history["stop_auc"].append(auc)
-            stopping.update(epoch + 1, auc, model)
-            if stopping.best_epoch is not None:
-                history["best_epoch"] = stopping.best_epoch
-            if stopping.patience_spent:
-                break
-        if stopping.out_of_time():
+        stop = stopping.after_epoch(epoch + 1, auc, model)
+        if stopping.best_epoch is not None:
+            history["best_epoch"] = stopping.best_epoch
+        if stopping.stopped_by_time:
             history["stopped_by_time"] = True
+        if stop:
             break
     if stop_on is not None and stopping.best_state is not None:
         model.load_state_dict(stopping.best_state)

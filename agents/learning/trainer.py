@@ -29,7 +29,9 @@ FEW_HELD_OUT_SCENES = 5
 class EarlyStopping:
     """Early stopping on a validation ROC AUC, within a time budget: the best epoch's weights
     are kept; training stops once ``patience`` epochs in a row brought no better AUC, or
-    after the epoch that passes ``minutes`` (None: no budget) from ``started``.
+    after the epoch that passes ``minutes`` (None: no budget) from ``started``. Every trainer
+    ends an epoch with :meth:`after_epoch` (a resumable loop asks :meth:`should_stop` before
+    one).
 
     Attributes:
         best_auc, best_epoch: The best validation AUC so far and its epoch (None before any).
@@ -75,6 +77,18 @@ class EarlyStopping:
         if self.minutes is not None and time.perf_counter() - self.started > 60 * self.minutes:
             self.stopped_by_time = True
         return self.stopped_by_time
+
+    def should_stop(self) -> bool:
+        """Training ends here: :attr:`patience_spent`, or the time budget is spent (checked
+        only when patience is not: :attr:`stopped_by_time` says the budget ended it)."""
+        return self.patience_spent or self.out_of_time()
+
+    def after_epoch(self, epoch: int, auc: float | None, model) -> bool:
+        """End ``epoch``: :meth:`update` with its validation ``auc`` (None: no validation
+        rows, so only the time budget can end the training), then :meth:`should_stop`."""
+        if auc is not None:
+            self.update(epoch, auc, model)
+        return self.should_stop()
 
 
 def check_numbers(config, positive=(), not_negative=()) -> None:

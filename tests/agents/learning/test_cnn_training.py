@@ -12,6 +12,7 @@ from agents.evaluators.cnn import CNNEvaluator
 from agents.learning.cnn_training import (
     CNNConfig,
     build_crop_set,
+    fit,
     quant_scale,
     scene_crops,
     unseen_objects,
@@ -112,6 +113,15 @@ def test_stored_crops_are_the_evaluators_crops_quantised(datasets):
     data = build_crop_set(datasets[1], colour=False, levels=1, progress=False)
     assert data.crops.shape == (1, 320, 2, 32, 32) and len(data) == 320
     assert set(data.trials["object"]) == {"block_x", "block_y"}
+
+
+def test_the_time_budget_ends_a_training_without_stopping_rows(datasets):
+    data = build_crop_set(datasets[1], colour=False, levels=1, progress=False)
+    rows = np.arange(len(data))
+    config = CNNConfig(colour=False, epochs=4, levels=1, batch_size=64, max_minutes=1e-9)
+    _, history = fit(data, rows, rows[:0], config, seed=0, progress=False)
+    assert len(history["loss"]) == 1 and history["stopped_by_time"]
+    assert history["best_epoch"] is None
 
 
 @pytest.mark.slow

@@ -148,3 +148,22 @@ def test_early_stopping_keeps_the_best_epoch_and_spends_its_patience():
     assert not stopping.out_of_time()
     spent = EarlyStopping(patience=1, minutes=1e-6, started=time.perf_counter() - 1)
     assert spent.out_of_time() and spent.stopped_by_time
+
+
+def test_an_epoch_ends_on_spent_patience_or_time_even_without_validation():
+    import time
+
+    import torch
+
+    from agents.learning.trainer import EarlyStopping
+
+    model = torch.nn.Linear(2, 1)
+    stopping = EarlyStopping(patience=1)
+    assert not stopping.after_epoch(1, 0.7, model) and stopping.best_epoch == 1
+    assert stopping.after_epoch(2, 0.6, model) and not stopping.stopped_by_time
+    late = time.perf_counter() - 1
+    # No validation rows (auc None): nothing recorded, the time budget still ends it.
+    blind = EarlyStopping(patience=1, minutes=1e-6, started=late)
+    assert blind.after_epoch(1, None, model) and blind.stopped_by_time
+    assert blind.best_epoch is None and blind.waited == 0
+    assert not EarlyStopping(patience=1).after_epoch(1, None, model)
