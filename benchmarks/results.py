@@ -102,8 +102,9 @@ INVOCATION = {
     "started": Field("str", "UTC start time, ISO 8601"),
     "machine": Field("str", "architecture, CPU count and platform"),
     "threads": Field("object", "the search thread settings (grasp_env.util.threads)"),
-    "cpu": Field("object", "the CPU's model and flags, and the SIMD pins in force (pinned: "
-                 "whether the renderer ran at the pinned level; grasp_env._cpu)", "round 4"),
+    "cpu": Field("object", "the CPU's model and flags, the SIMD pins in force and torch's "
+                 "capability (pinned: whether the renderer and torch ran at the pinned "
+                 "levels; grasp_env._cpu)", "round 4"),
 }
 RECORD = {
     "scene": Field("scene", "single, pile or packed (the file's config.scene)"),

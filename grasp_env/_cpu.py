@@ -18,11 +18,13 @@ them too (each only lowers what the host has): ``ATEN_CPU_CAPABILITY=avx2`` and
 The pins overwrite values set outside (they would make the figures follow the shell), unless
 ``PYRAMID_GRASP_NATIVE_CPU=1`` asks for the host's own level (faster rendering, figures that
 may differ on other machines). :func:`cpu_record` says which was in force; results.json keeps
-it with the CPU model and flags.
+it with the CPU model and flags. A pin only lowers: a host without AVX2 and FMA runs torch's
+lower kernels (torch reports another capability), so its record says not pinned.
 """
 
 import os
 import platform
+import sys
 
 PINS = {
     "GALLIUM_OVERRIDE_CPU_CAPS": "sse4.1",
@@ -31,8 +33,11 @@ PINS = {
     "ONEDNN_MAX_CPU_ISA": "AVX2",
 }
 NATIVE_SWITCH = "PYRAMID_GRASP_NATIVE_CPU"
-# /proc/cpuinfo flags the pinned renderer needs: a host without them renders other bytes.
-NEEDED_FLAGS = ("sse4_1", "ssse3")
+# /proc/cpuinfo flags the pinned renderer and torch's pinned kernels need (ATen's AVX2
+# level asks for FMA too): a host without them renders or computes at a lower level.
+NEEDED_FLAGS = ("sse4_1", "ssse3", "avx2", "fma")
+TORCH_PIN = PINS["ATEN_CPU_CAPABILITY"].upper()
+"""What ``torch.backends.cpu.get_cpu_capability()`` reads when torch runs at the pin."""
 
 
 def native() -> bool:
@@ -61,14 +66,28 @@ def _cpuinfo() -> tuple[str, list[str]]:
     return model, flags
 
 
+def torch_capability() -> str | None:
+    """The SIMD level torch's kernels run at (``"AVX2"``, ``"NO AVX"``, ...), or None when
+    torch is not imported yet: recording it never imports torch."""
+    torch = sys.modules.get("torch")
+    try:
+        return str(torch.backends.cpu.get_cpu_capability()) if torch else None
+    except AttributeError:  # torch still importing (or too old to say)
+        return None
+
+
 def cpu_record() -> dict:
-    """The CPU and the pins in force: ``{"model", "flags", "pins", "pinned"}``; ``pinned`` is
-    False when :data:`NATIVE_SWITCH` is set or the host is not x86, or when it lacks
-    :data:`NEEDED_FLAGS` (its renderer cannot reach the pinned level)."""
+    """The CPU and the pins in force: ``{"model", "flags", "pins", "torch_capability",
+    "pinned"}``; ``pinned`` is False when :data:`NATIVE_SWITCH` is set or the host is not
+    x86, when it lacks :data:`NEEDED_FLAGS` (its renderer or torch cannot reach the pinned
+    level), or when torch (if imported) runs another level than :data:`TORCH_PIN`."""
     model, flags = _cpuinfo()
     pins = {name: os.environ.get(name) for name in PINS}
-    pinned = pins == PINS and (not flags or all(f in flags for f in NEEDED_FLAGS))
-    return {"model": model, "flags": flags, "pins": pins, "pinned": pinned}
+    capability = torch_capability()
+    pinned = (pins == PINS and (not flags or all(f in flags for f in NEEDED_FLAGS))
+              and capability in (None, TORCH_PIN))
+    return {"model": model, "flags": flags, "pins": pins, "torch_capability": capability,
+            "pinned": pinned}
 
 
 pin()

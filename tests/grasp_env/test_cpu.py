@@ -44,3 +44,28 @@ def test_the_pins_and_the_cpu_are_recorded():
     assert record["pins"] == _cpu.PINS and record["pinned"]  # grasp_env's import pinned them
     assert os.environ["GALLIUM_OVERRIDE_CPU_CAPS"] == "sse4.1"
     assert "sse4_1" in record["flags"]  # this project's machines: x86-64 Linux
+
+
+def test_a_host_below_the_torch_pin_is_not_pinned(monkeypatch):
+    import torch
+
+    assert _cpu.cpu_record()["torch_capability"] == torch.backends.cpu.get_cpu_capability()
+    flags = _cpu._cpuinfo()
+
+    # An SSE4.1 host without AVX2: torch's pin cannot lift it, it runs its lower kernels.
+    no_avx2 = [f for f in flags[1] if f not in ("avx2", "fma")] or ["sse4_1", "ssse3"]
+    monkeypatch.setattr(_cpu, "_cpuinfo", lambda: (flags[0], no_avx2))
+    assert not _cpu.cpu_record()["pinned"]
+    monkeypatch.setattr(_cpu, "_cpuinfo", lambda: flags)
+    # torch's own word, where it says a lower level than the pin.
+    monkeypatch.setattr(torch.backends.cpu, "get_cpu_capability", lambda: "NO AVX")
+    record = _cpu.cpu_record()
+    assert record["torch_capability"] == "NO AVX" and not record["pinned"]
+
+
+def test_recording_the_cpu_does_not_import_torch():
+    code = ("import sys, grasp_env; from grasp_env._cpu import cpu_record; "
+            "r = cpu_record(); print('torch' in sys.modules, r['torch_capability'])")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300, check=True)
+    assert done.stdout.split() == ["False", "None"]
