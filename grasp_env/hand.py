@@ -192,12 +192,21 @@ def strip_pixels(rectangle) -> np.ndarray:
 
 def strip_percentile(values, mask=None, percentile: float = SURFACE_PERCENTILE):
     """The rule's percentile of ``values`` (numpy's linear rule): of a 1-D array, or of
-    each row's ``mask``-ed values of a 2-D one (rows without any give their smallest)."""
+    each row's ``mask``-ed values of a 2-D one.
+
+    An empty strip (no values; a row with none masked) has no surface to read: NaN, as
+    :func:`strip_surface` and the kernel's ``percentile`` give. Its callers take NaN as no
+    grasp there: a grasp hint whose strip reads NaN does not fit (the height it was cut at
+    is never within a step of NaN), an image rectangle without a surface has no depth.
+    """
     values = np.asarray(values)
     if mask is None:
+        if not values.shape[-1]:
+            return np.full(values.shape[:-1], np.nan)[()]
         return np.percentile(values, percentile, axis=-1)
     count = np.maximum(mask.sum(axis=1), 1)
     ordered = np.sort(np.where(mask, values, np.inf), axis=1)
+    ordered[~mask.any(axis=1)] = np.nan  # an empty row: NaN, not inf - inf
     position = (count - 1) * percentile / 100
     below = np.floor(position).astype(int)
     above = np.minimum(below + 1, count - 1)

@@ -49,7 +49,10 @@ def _select(values, count, rank):
 @numba.njit(cache=True, inline="always")
 def percentile(values, count, quantile):
     """``np.percentile(values[:count], 100 quantile)`` (linear interpolation; reorders
-    ``values``)."""
+    ``values``); NaN for no values (``count`` 0), as :func:`grasp_env.hand.strip_percentile`
+    gives an empty strip."""
+    if count == 0:
+        return np.nan
     rank = quantile * (count - 1)
     low = int(np.floor(rank))
     below = _select(values, count, low)
@@ -104,9 +107,7 @@ def strip_surface(image, rectangle, origin_x, origin_y, floor, quantile, buffer)
             if h == h:
                 buffer[count] = h
                 count += 1
-    if count == 0:
-        return np.nan
-    return percentile(buffer, count, quantile)
+    return percentile(buffer, count, quantile)  # NaN for an empty strip
 
 
 @numba.njit(cache=True)

@@ -1,6 +1,8 @@
 """The grasp rule's one home: the numba kernel held to the numpy reference, and every user
 of the rule (the env's pose, the clearance, the crops) reading the same surface."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -145,3 +147,21 @@ def test_the_catalogues_reference_hand_is_the_default_robots():
 
     assert reference_hand() == make_robot(DEFAULT_ROBOT).hand
     assert make_robot(DEFAULT_ROBOT).mjcf.parent.name == DEFAULT_ROBOT  # assets/robots/gantry
+
+
+def test_an_empty_strip_reads_no_surface_in_the_reference_and_the_kernel():
+    values = np.array([[0.01, 0.02, 0.03], [0.01, 0.02, 0.03]])
+    mask = np.array([[True, False, True], [False, False, False]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no inf - inf on the way
+        got = strip_percentile(values, mask)
+        assert got[0] == pytest.approx(np.percentile([0.01, 0.03], SURFACE_PERCENTILE))
+        assert np.isnan(got[1])
+        assert np.isnan(strip_percentile(np.empty(0)))
+    assert np.isnan(hand_kernel.percentile(np.array([0.05, 0.07]), 0, hand_kernel.QUANTILE))
+    # A rectangle wholly off the image: both rules read NaN.
+    image = np.full((8, 8), 0.02)
+    rectangle = np.array([[100.0, 100.0, 0.0, 4.0, 2.0]])
+    assert np.isnan(strip_surface(image, rectangle[0]))
+    assert np.isnan(hand_kernel.strip_surfaces(image, rectangle, 0, 0, -np.inf,
+                                               hand_kernel.QUANTILE)[0])
