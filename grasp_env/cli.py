@@ -5,7 +5,8 @@ dataclass whose fields, with their types, defaults and docstrings, are its optio
 CleanRL's scripts do; :func:`parse` turns ``argv`` into one through `tyro
 <https://brentyi.github.io/tyro/>`_. A config that can be wrong in ways a type cannot
 say defines ``check()``, raising ValueError; :func:`parse` prints that as a one-line
-``error: ...`` and exits with status 2, before any work starts.
+``error: ...`` and exits with status 2, before any work starts (a ValueError raised outside
+``check()`` and tyro's parsing is a bug and keeps its traceback).
 
 One concept, one flag: the options several commands share (``--seeds``, ``--objects``,
 ``--robot``, ``--out``, ``--workers``, ``--backend``, ``--address``, ``--suites``) take
@@ -39,18 +40,30 @@ def set_program(name: str | None) -> None:
 
 
 def parse(config_type: type[T], argv: Sequence[str] | None = None) -> T:
-    """The ``config_type`` that ``argv`` (default: the process's arguments) asks for."""
+    """The ``config_type`` that ``argv`` (default: the process's arguments) asks for.
+
+    The user's bad flags end the process with status 2 and one line: tyro's own parse
+    errors (a malformed or unknown flag, a ValueError of the config's ``__post_init__``)
+    and the ValueErrors of ``check()`` and of an empty ``--out``. A ValueError from
+    anywhere else (a default that fails, a config tyro cannot read: a bug, not a flag)
+    keeps its traceback.
+    """
     args = sys.argv[1:] if argv is None else list(argv)
+    _one_line(_refuse_empty_out, args)
+    config = tyro.cli(config_type, args=args, prog=program_name(config_type))
+    check = getattr(config, "check", None)
+    if check is not None:
+        _one_line(check)
+    return config
+
+
+def _one_line(step, *args) -> None:
+    """Run ``step``; its ValueError (a bad flag) as ``error: ...`` on stderr, status 2."""
     try:
-        _refuse_empty_out(args)
-        config = tyro.cli(config_type, args=args, prog=program_name(config_type))
-        check = getattr(config, "check", None)
-        if check is not None:
-            check()
+        step(*args)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         raise SystemExit(2) from None
-    return config
 
 
 def _refuse_empty_out(args: list[str]) -> None:

@@ -1,6 +1,6 @@
 """grasp_env.cli: a command's options from its config dataclass."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Annotated
 
 import pytest
@@ -41,6 +41,42 @@ def test_a_malformed_option_exits_2():
     with pytest.raises(SystemExit) as stop:
         parse(Options, ["--count", "many"])
     assert stop.value.code == 2
+
+
+@dataclass
+class Checked:
+    """A command whose __post_init__ refuses a value (tyro's own parse error)."""
+
+    count: int = 1
+
+    def __post_init__(self):
+        if self.count > 9:
+            raise ValueError("count above 9")
+
+
+def test_the_users_bad_flags_are_one_line(capsys):
+    for argv, message in ((["--count", "12"], "count above 9"), (["--out", ""], "--out must")):
+        with pytest.raises(SystemExit) as stop:
+            parse(Checked, argv)
+        assert stop.value.code == 2
+        assert message in capsys.readouterr().err
+
+
+def _a_bug():
+    raise ValueError("a bug, not a flag")
+
+
+@dataclass
+class Broken:
+    """A command whose default fails: a bug in the command, not the user's flag."""
+
+    items: list = field(default_factory=_a_bug)
+
+
+def test_a_bug_keeps_its_traceback():
+    with pytest.raises(ValueError, match="a bug, not a flag") as raised:
+        parse(Broken, [])
+    assert any(entry.name == "_a_bug" for entry in raised.traceback)
 
 
 @pytest.mark.slow
