@@ -14,7 +14,8 @@ count chosen from its own size (:func:`decompose_faces`), CoACD runs with every 
 seed) on one thread. A run past :data:`DECOMPOSE_LIMIT` is stopped and the load fails with
 an error naming the mesh and the ways out (``decompose="coarse"`` or ``"hull"``); nothing
 degrades silently. Decompositions are cached on disk under ``$PYRAMID_GRASP_CACHE`` (default
-``~/.cache/pyramid_grasp``), keyed by a hash of the mesh geometry and the settings, and
+``~/.cache/pyramid_grasp``), keyed by a hash of the mesh geometry, the settings and the
+face count CoACD runs on (:func:`coacd_faces`), and
 written atomically so concurrent processes never read a half-written file. CoACD runs in a
 child process (it has no timeout of its own), with a progress bar after a few seconds.
 """
@@ -301,6 +302,17 @@ def decompose_faces(mesh: trimesh.Trimesh, preprocess_resolution: int) -> int:
     return min(len(mesh.faces), max(MIN_DECOMPOSE_FACES, min(MAX_DECOMPOSE_FACES, wanted)))
 
 
+def coacd_faces(mesh: trimesh.Trimesh, method: str, max_faces: int | None = -1) -> int:
+    """How many faces ``mesh`` has when CoACD runs on it with ``method`` (``"full"`` or
+    ``"coarse"``): ``max_faces`` resolved (-1: :func:`decompose_faces` for ``"full"``,
+    :data:`COARSE_FACES` for ``"coarse"``; None: as it is), never more than it has (a
+    smaller mesh is not simplified)."""
+    if max_faces == -1:
+        resolution = decompose_settings(method)["preprocess_resolution"]
+        max_faces = decompose_faces(mesh, resolution) if method == "full" else COARSE_FACES
+    return len(mesh.faces) if max_faces is None else min(int(max_faces), len(mesh.faces))
+
+
 def decompose_settings(
     method: str = "full", threshold: float = DEFAULT_THRESHOLD,
     max_hulls: int = DEFAULT_MAX_HULLS, seed: int = 0,
@@ -345,11 +357,7 @@ def decompose(
                               f"got {method!r}")
     if method != "hull":
         settings = decompose_settings(method, threshold, max_hulls, seed)
-        if max_faces == -1:
-            max_faces = (decompose_faces(mesh, settings["preprocess_resolution"])
-                         if method == "full" else COARSE_FACES)
-        if max_faces is not None:
-            mesh = simplify(mesh, max_faces, source, warn=False)
+        mesh = simplify(mesh, coacd_faces(mesh, method, max_faces), source, warn=False)
         parts, failure = _run_coacd(mesh, settings, limit, f"{source}: CoACD ({method})")
         if parts is None:
             others = " or ".join(f"decompose={m!r}" for m in DECOMPOSE_METHODS if m != method)
@@ -468,9 +476,10 @@ def convex_pieces(
     if method == "hull":
         return decompose(mesh, method="hull", source=source), "hull"
     # Every setting that changes the result is in the key (the mesh is hashed as given,
-    # before decompose simplifies it): a cached decomposition is never from other settings.
+    # before decompose simplifies it, with the face count it is simplified to, not the -1
+    # that asks for it): a cached decomposition is never from other settings.
     settings = sorted(decompose_settings(method, threshold, max_hulls).items())
-    key = geometry_hash(mesh, "coacd-2", method, settings, max_faces)
+    key = geometry_hash(mesh, "coacd-3", method, settings, coacd_faces(mesh, method, max_faces))
     cache_file = cache_dir() / f"hulls-{key}.npz"
     if use_cache and cache_file.is_file():
         try:

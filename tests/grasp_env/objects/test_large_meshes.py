@@ -167,3 +167,30 @@ def test_second_load_uses_the_disk_cache_and_settings_change_the_key(
     hulls, _ = convex_pieces(open_box(), method="coarse", max_hulls=3, source="box.obj")
     assert len(decompositions) == 2 and len(hulls) <= 3
     assert len(list(cache_dir.glob("hulls-*.npz"))) == 2
+
+
+def test_the_cache_key_holds_the_face_count_coacd_runs_on(monkeypatch):
+    sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.05)  # 5,120 faces
+    resolved = meshes.coacd_faces(sphere, "full")
+    assert resolved == meshes.decompose_faces(sphere, 50) == len(sphere.faces)
+    assert meshes.coacd_faces(sphere, "coarse") == meshes.COARSE_FACES
+    assert meshes.coacd_faces(sphere, "full", None) == meshes.coacd_faces(sphere, "full", 10**6)
+    # The rule's bounds move: the same request (-1) now means another mesh for CoACD.
+    monkeypatch.setattr(meshes, "MAX_DECOMPOSE_FACES", 3_000)
+    assert meshes.coacd_faces(sphere, "full") == 3_000
+
+
+@pytest.mark.slow
+def test_the_default_face_count_shares_the_cache_with_the_same_count_asked_for(
+    cache_dir, decompositions, monkeypatch
+):
+    shape = u_shape()
+    asked, _ = convex_pieces(shape, max_faces=len(shape.faces), source="u.obj")
+    default, _ = convex_pieces(shape, source="u.obj")  # -1: the same 28 faces
+    assert len(decompositions) == 1 and len(list(cache_dir.glob("hulls-*.npz"))) == 1
+    for a, b in zip(asked, default, strict=True):
+        np.testing.assert_array_equal(a, b)
+    # A rule that asks for fewer faces (the same -1): not that entry.
+    monkeypatch.setattr(meshes, "decompose_faces", lambda mesh, resolution: 24)
+    convex_pieces(shape, source="u.obj")
+    assert len(decompositions) == 2
