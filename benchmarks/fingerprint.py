@@ -17,6 +17,7 @@ import inspect
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 import sysconfig
@@ -248,14 +249,16 @@ def agent_inputs(spec: str, agent=None) -> tuple[dict[str, str], list[str]]:
     warning).
 
     Hashed: a plug-in's sources (:func:`plugin_sources`, named relative to their common
-    folder), the non-Python files beside them (its data: a ``conf.json``, weights; up to
-    :data:`MAX_BESIDE_BYTES` each; ``beside/NAME``), every file or folder a spec argument
+    folder), the non-Python files beside them that a string literal of theirs names (its
+    data: ``HERE / "conf.json"``, weights; up to :data:`MAX_BESIDE_BYTES` each;
+    ``beside/NAME``; a log or a result beside a plug-in in the working directory is no
+    input of it), every file or folder a spec argument
     names (``pyramid-3:evaluator=W.pt``) and every path the built ``agent``'s
     :meth:`~agents.search.base.SearchAgent.dependencies` returns (by the path given); the
     version of every installed distribution the sources import (``package NAME``). Not
     followed: imports that resolve to no file, files beside it over the size limit; files in
-    folders beside it and files a plug-in opens by a computed name are not seen at all
-    (declare them in ``dependencies()``). Empty for a built-in agent naming no file.
+    folders beside it and files a plug-in opens by a computed name (or a glob) are not seen
+    at all (declare them in ``dependencies()``). Empty for a built-in agent naming no file.
     """
     from agents.search.registry import agent_class
     from benchmarks.agent_specs import parse_agent_spec
@@ -267,9 +270,12 @@ def agent_inputs(spec: str, agent=None) -> tuple[dict[str, str], list[str]]:
     if sources:
         root = Path(*_common_parts(sources))
         files += [(_relative(f, root), f) for f in sources]
+    named_in_sources = _string_names(sources)
     for folder in dict.fromkeys(f.parent for f in sources):
         for path in sorted(folder.iterdir()):
             if not path.is_file() or path.suffix in (".py", ".pyc") or path.name.startswith("."):
+                continue
+            if path.name not in named_in_sources:  # a log, a result: nothing it reads
                 continue
             if path.stat().st_size > MAX_BESIDE_BYTES:
                 unfollowed.append(f"{path} ({path.stat().st_size / 2**20:.0f} MiB, not hashed)")
@@ -290,6 +296,22 @@ def agent_inputs(spec: str, agent=None) -> tuple[dict[str, str], list[str]]:
     digests = {label: _digest_files([(label, path)]) for label, path in files}
     digests |= {f"package {top}": _distribution_version(top) for top in sorted(installed)}
     return digests, unfollowed
+
+
+def _string_names(sources: list[Path]) -> set[str]:
+    """The file names the string literals of ``sources`` spell (``"conf.json"``,
+    ``"data/table.bin"`` gives ``table.bin`` and ``data``; f-strings by their literal
+    parts): the files beside a plug-in it can open by name."""
+    names: set[str] = set()
+    for file in sources:
+        try:
+            tree = ast.parse(file.read_text(errors="replace"))
+        except SyntaxError:
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str):
+                names.update(re.split(r"[/\\\s]+", node.value.strip()))
+    return names
 
 
 def _dependencies(spec: str, agent) -> list[str]:

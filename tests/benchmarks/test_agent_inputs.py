@@ -73,6 +73,23 @@ def test_a_plugins_data_file_beside_it_is_fingerprinted(tmp_path, capsys):
     _refused(capsys, out, agent, "beside/conf.json")
 
 
+@pytest.mark.slow
+def test_a_log_beside_a_plugin_in_the_working_directory_does_not_refuse_a_resume(
+    tmp_path, monkeypatch
+):
+    folder = tmp_path / "work"
+    agent, out = _plugin(folder), folder / "out"
+    monkeypatch.chdir(folder)
+    (folder / "run.log").write_text("first run\n")
+    assert _run(out, agent, 1) == 0
+    recorded = json.loads((out / "results.json").read_text())["config"]["fingerprint"]
+    assert "beside/conf.json" in recorded["agents"][agent]  # named in its source: read
+    assert "beside/run.log" not in recorded["agents"][agent]
+    (folder / "run.log").write_text("first run\nsecond run\n")
+    assert _run(out, agent, 2) == 0
+    assert len(json.loads((out / "results.json").read_text())["runs"]) == 2
+
+
 def test_a_plugins_helper_on_the_python_path_is_fingerprinted(tmp_path, capsys, monkeypatch):
     helpers = tmp_path / "elsewhere"
     helpers.mkdir()
