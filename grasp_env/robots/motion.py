@@ -249,24 +249,40 @@ def _sleeping(model: mujoco.MjModel, data: mujoco.MjData, tolerance: float,
               parked: np.ndarray) -> Iterator[None]:
     """Steps within with sleeping on. The ``parked`` bodies float far from everything on
     an applied force, which keeps MuJoCo from ever letting them sleep: for these steps
-    gravity compensation holds them instead (the same force, from the model), so they fall
-    asleep and cost nothing; both are put back after. Needs a model with a gravity-
-    compensated body (``ngravcomp``; every robot here has one), else they stay awake."""
+    gravity compensation holds them instead (the same force, from the model: MuJoCo's is
+    per body, so every body of a parked object's subtree gets it, as the applied force
+    carries the subtree's weight), so they fall asleep and cost nothing; both are put back
+    after. Needs a model with a gravity-compensated body (``ngravcomp``; every robot here
+    has one), else they stay awake."""
     flags, before = model.opt.enableflags, model.opt.sleep_tolerance
     model.opt.enableflags = flags | int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     model.opt.sleep_tolerance = tolerance
     swap = parked.size and model.ngravcomp
     if swap:
-        forces, gravcomp = data.xfrc_applied[parked], model.body_gravcomp[parked]
+        held = _subtrees(model, parked)
+        forces, gravcomp = data.xfrc_applied[parked], model.body_gravcomp[held]
         data.xfrc_applied[parked] = 0.0
-        model.body_gravcomp[parked] = 1.0
+        model.body_gravcomp[held] = 1.0
     try:
         yield
     finally:
         model.opt.enableflags, model.opt.sleep_tolerance = flags, before
         if swap:
             data.xfrc_applied[parked] = forces
-            model.body_gravcomp[parked] = gravcomp
+            model.body_gravcomp[held] = gravcomp
+
+
+def _subtrees(model: mujoco.MjModel, roots: np.ndarray) -> np.ndarray:
+    """The bodies of the subtrees below ``roots``, the roots included (one body each for
+    the objects a :class:`~grasp_env.scene.Scene` builds)."""
+    inside = np.zeros(model.nbody, bool)
+    inside[roots] = True
+    while True:  # a level of the tree a pass
+        grown = inside | inside[model.body_parentid]
+        grown[0] = inside[0]  # the world is its own parent
+        if (grown == inside).all():
+            return np.flatnonzero(inside)
+        inside = grown
 
 
 def warning_summary(data: mujoco.MjData) -> str:

@@ -72,3 +72,29 @@ def test_parked_objects_sleep_through_the_datasets_trials_and_change_no_outcome(
     awake = attempts()
     assert np.all(data.tree_asleep[trees] < 0)  # the applied force kept them awake
     assert asleep == awake
+
+
+def test_a_parked_object_with_child_bodies_stays_put_while_its_tree_sleeps():
+    # Gravity compensation is per body: a parked object of two bodies (a handle welded
+    # under its root, no joint between) floats only if both get it.
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string("""
+    <mujoco><option timestep="0.002"/><worldbody>
+      <body name="anchor" gravcomp="1" pos="5 5 1"><joint type="slide" axis="0 0 1"/>
+        <geom type="sphere" size="0.01" mass="0.1"/></body>
+      <body name="object" pos="0 0 2"><freejoint/>
+        <geom type="box" size="0.02 0.02 0.02" mass="0.2"/>
+        <body name="handle" pos="0 0 0.05"><geom type="capsule" size="0.005 0.03" mass="0.3"/>
+        </body></body>
+    </worldbody></mujoco>""")
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    root = model.body("object").id
+    data.xfrc_applied[root, :3] = model.body_subtreemass[root] * -model.opt.gravity
+    gravcomp = model.body_gravcomp.copy()
+    with execution._sleeping(model, data, 0.01, np.array([root])):
+        mujoco.mj_step(model, data, nstep=250)  # half a second
+    assert abs(data.xpos[root, 2] - 2.0) < 1e-6  # held: nothing fell
+    np.testing.assert_array_equal(model.body_gravcomp, gravcomp)  # put back
+    assert data.xfrc_applied[root, 2] > 0
