@@ -27,6 +27,7 @@ def test_the_ray_modules_are_one_group():
             "agents/learning/test_dataset_on_a_cluster.py",
             "benchmarks/test_compare_search_backends.py"} <= grouped
     assert "agents/search/test_space.py" not in grouped
+    assert "test_conftest.py" not in grouped  # it names the fixture, starts no Ray
 
 
 def test_every_slow_fixture_exists():
@@ -47,12 +48,12 @@ def _collect(folder: Path, test_source: str) -> subprocess.CompletedProcess:
 
 
 def test_a_test_on_a_slow_fixture_must_carry_the_slow_mark(tmp_path):
-    unmarked = _collect(tmp_path / "unmarked", "def test_a(local_ray):\n    pass\n")
+    unmarked = _collect(tmp_path / "unmarked", "def test_a(quick_run):\n    pass\n")
     assert unmarked.returncode != 0
     assert "not marked slow" in unmarked.stdout + unmarked.stderr
     assert "test_example.py::test_a" in unmarked.stdout + unmarked.stderr
     marked = _collect(tmp_path / "marked", "import pytest\n\n@pytest.mark.slow\n"
-                                           "def test_a(local_ray):\n    pass\n")
+                                           "def test_a(quick_run):\n    pass\n")
     assert marked.returncode == 0, marked.stdout + marked.stderr
     assert "1 test collected" in marked.stdout
 
