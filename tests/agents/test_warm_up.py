@@ -41,7 +41,7 @@ print(json.dumps({"compiled": compiled, "evaluations": evaluations}))
 """
 
 
-@pytest.mark.slow
+@pytest.mark.slow(first=True)  # numba's whole compile, in two subprocesses: start it first
 def test_after_the_warm_up_a_first_run_compiles_no_kernel(tmp_path):
     env = dict(os.environ, MUJOCO_GL="egl", PYTHONPATH=str(ROOT),
                NUMBA_CACHE_DIR=str(tmp_path / "numba"))  # an empty cache, as a fresh clone's
