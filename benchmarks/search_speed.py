@@ -46,6 +46,8 @@ from agents.perception.patches import warm_up
 from agents.search import CascadeSearch, make
 from agents.search.grid_agent import GridSearchAgent
 from agents.search.registry import evaluator_choices
+from agents.search.scoring import CNN
+from agents.search.specs import parse_agent_spec
 from agents.stages import STAGES as SEARCH_STAGES
 from agents.stages import StageTimes, recording
 from benchmarks.compare_search import DEFAULT_AGENTS, DEFAULT_OBJECTS
@@ -156,15 +158,32 @@ def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = N
     agent = make(spec)
     if not isinstance(agent, GridSearchAgent):
         return agent
-    evaluators = evaluators or load_evaluators(None)
+    name, given = parse_agent_spec(spec)
+    evaluators = dict(evaluators or load_evaluators(None))
+    # An evaluator the spec names (pyramid-3:evaluator=cnn) replaces the option's, timed too.
+    for stage, keyword in (("main", "evaluator"), ("cascade", "coarse_evaluator")):
+        if keyword in given:
+            evaluators[stage] = load(given.pop(keyword), stage)
 
     def timed(stage: str):
         return TimedEvaluator(evaluators[stage], network, scoring)
 
-    kwargs = {"evaluator": timed("main"), "clearance": clearance}
+    kwargs = {"evaluator": timed("main"), "clearance": given.pop("clearance", clearance)}
     if isinstance(agent, CascadeSearch):
         kwargs["coarse_evaluator"] = timed("cascade")
-    return make(spec, **kwargs)
+    return make(name, **given, **kwargs)
+
+
+def baseline(spec: str, agents) -> str | None:
+    """The global search among ``agents`` that ``spec`` is compared with: the one with the
+    same evaluators (``pyramid-3:evaluator=cnn`` against ``global:evaluator=cnn``)."""
+    _, given = parse_agent_spec(spec)
+    same = {key: given.get(key) for key in ("evaluator", "coarse_evaluator")}
+    for other in agents:
+        name, theirs = parse_agent_spec(other)
+        if name == "global" and {key: theirs.get(key) for key in same} == same:
+            return other
+    return None
 
 
 def load_evaluators(option: str | None) -> dict:
@@ -255,9 +274,9 @@ def main(argv=None):
     columns = ("fast", "fast_all", "fewer", "seconds", "evaluator_share", "scoring_share")
     per_agent = {a: [] for a in args.agents}
     for obj in args.objects:
-        base = rows.get((obj, "global"))
         for a in args.agents:
             r = rows[obj, a]
+            base = rows.get((obj, baseline(a, args.agents)))
             fast = _ratio(base and base["seconds"], r["seconds"])
             fast_all = _ratio(base and base["seconds_all_runs"], r["seconds_all_runs"])
             fewer = _ratio(base and base["evaluations"], max(r["evaluations"], 1))
@@ -284,10 +303,17 @@ def main(argv=None):
               f"{_ratio(r['first_search'], r['second_search']):.2f} |")
     if args.breakdown:
         print_breakdown(rows, args.objects, args.agents)
-    if "pyramid-3" in medians and "global" in args.agents:
-        m = medians["pyramid-3"]
-        print_goals(m["fast"], m["fewer"], m["seconds"], m["evaluator_share"],
-                    fast_all_runs=m["fast_all"], clearance=args.clearance)
+    main_evaluator = evaluator_choices(args.evaluator)["main"]
+    for a in args.agents:
+        name, given = parse_agent_spec(a)
+        if name != "pyramid-3" or baseline(a, args.agents) is None:
+            continue
+        m = medians[a]
+        if given.get("evaluator", main_evaluator) == CNN:
+            print_cnn_goals(a, m["fast"], m["seconds"], fast_all_runs=m["fast_all"])
+        else:
+            print_goals(m["fast"], m["fewer"], m["seconds"], m["evaluator_share"],
+                        fast_all_runs=m["fast_all"], clearance=args.clearance)
     return rows
 
 
@@ -333,6 +359,28 @@ def print_goals(fast: float, fewer: float, seconds: float, share: float,
          f"{share:.0%}", share >= GOAL_NETWORK_SHARE),
     ]
     print("\nGoals for pyramid-3 (2 cores, paper-size evaluator):")
+    for text, value, met in goals:
+        print(f"- {text}: {value}, {'MET' if met else 'NOT MET'}")
+
+
+# The goals for pyramid-3 on the CNN evaluator: speed-up against global search on the CNN
+# (with the clearance check), the longest search.
+GOAL_CNN_SPEEDUP = 10.0
+GOAL_CNN_SEARCH_SECONDS = 0.030
+
+
+def print_cnn_goals(agent: str, fast: float, seconds: float,
+                    fast_all_runs: float | None = None) -> None:
+    """The issue's goals for pyramid-3 on the CNN evaluator (medians over the objects)."""
+    speed = f"{fast:.1f}x" + ("" if fast_all_runs is None else
+                              f" ({fast_all_runs:.1f}x by the median of all runs)")
+    goals = [
+        (f"is >= {GOAL_CNN_SPEEDUP:g}x faster than global search on the CNN", speed,
+         fast >= GOAL_CNN_SPEEDUP),
+        (f"one search takes <= {GOAL_CNN_SEARCH_SECONDS * 1e3:g} ms (on a quiet machine)",
+         f"{seconds * 1e3:.1f} ms", seconds <= GOAL_CNN_SEARCH_SECONDS),
+    ]
+    print(f"\nGoals for {agent} (2 cores, the CNN evaluator):")
     for text, value, met in goals:
         print(f"- {text}: {value}, {'MET' if met else 'NOT MET'}")
 

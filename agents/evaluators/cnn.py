@@ -49,10 +49,12 @@ SCALAR_SCALE_M = 0.1
 ROWS_PER_PASS = 512
 """Candidates per forward pass: bounds the activations (16 x 16 x 16 floats a row)."""
 PASS_ROUNDING = (8, 64)
-"""A pass's rows are padded to a multiple of 8 up to 64 rows, of 64 beyond: oneDNN builds
-its kernels anew for every batch shape it has not seen (2-4 ms, the cost of ~50
-candidates), and a pyramid's refinement windows come in many sizes; :meth:`CNNEvaluator.
-warm_up` builds each of these 15 shapes once."""
+"""A pass holds a multiple of 64 rows, or fewer than 64 padded to a multiple of 8: oneDNN
+builds its kernels anew for every batch shape it has not seen (2-4 ms, the cost of ~50
+candidates), so a batch is cut into passes of these 15 shapes (:func:`passes`), which
+:meth:`CNNEvaluator.warm_up` builds once. A row's logit is the same in a pass of any of
+them (a multiple of 4 rows keeps the head's matrix product on its full-block kernel;
+checked bit for bit in the tests), so how a batch is cut never moves a score."""
 
 
 def padded_rows(count: int) -> int:
@@ -65,10 +67,31 @@ def padded_rows(count: int) -> int:
 def pass_shapes() -> list[int]:
     """Every padded pass size up to :data:`ROWS_PER_PASS`."""
     return sorted({padded_rows(n) for n in range(1, ROWS_PER_PASS + 1)})
-PARALLEL_MIN_ROWS = 64
+
+
+def passes(count: int) -> list[tuple[int, int]]:
+    """``(start, rows)`` of the passes over ``count`` candidates: whole multiples of 64 up to
+    :data:`ROWS_PER_PASS`, then the remainder (< 64, padded to a multiple of 8), so that no
+    pass computes more than 7 padding rows (one padded to 64 could compute 63)."""
+    fine, coarse = PASS_ROUNDING
+    out, start = [], 0
+    while count - start >= coarse:
+        rows = min(ROWS_PER_PASS, (count - start) // coarse * coarse)
+        out.append((start, rows))
+        start += rows
+    if start < count:
+        out.append((start, count - start))
+    return out
+
+
+PARALLEL_MIN_ROWS = 8
 """Batches of at least twice this many candidates are split over the scoring threads: a
-candidate costs the network ~50 us, so a pyramid's top layer (a few hundred) is worth
-splitting (the SAE's 10 us rows split from 512 on)."""
+candidate costs the network ~50 us, a hand-off ~0.1 ms, so even a pyramid's lower layers
+(a few dozen candidates) are worth splitting (the SAE's 10 us rows split from 128 on)."""
+ROW_ALIGNMENT = PASS_ROUNDING[0]
+"""The scoring threads' parts are multiples of this (the last gets the rest): the parts
+stay balanced (a top layer of 581 rows splits 288 + 293, not 256 + 325) and every pass's
+shape is one of :func:`pass_shapes`."""
 FILTERS = (16, 32, 32)
 HIDDEN = 64
 
@@ -122,6 +145,22 @@ class GraspCNN(nn.Module):
         x = torch.cat([x, scalars / SCALAR_SCALE_M], dim=1)
         return self.head(x).squeeze(1)
 
+    def logits(self, crops: torch.Tensor, scalars: torch.Tensor) -> torch.Tensor:
+        """:meth:`forward`'s logits bit for bit, for inference only (in place, no autograd):
+        the last ReLU after the max-pool (the two commute exactly: both pick or clip
+        values, never round them), which is taken as the maximum of four strided views
+        (6x faster than ``max_pool2d`` here, a tenth of the network's time), and the other
+        ReLUs in place. Training keeps :meth:`forward`, whose pooling gradient picks one of
+        tied values."""
+        conv1, _, conv2, _, conv3 = self.features[:5]
+        x = torch.relu_(conv1(crops))
+        x = torch.relu_(conv2(x))
+        x = conv3(x)
+        x = torch.maximum(torch.maximum(x[:, :, 0::2, 0::2], x[:, :, 0::2, 1::2]),
+                          torch.maximum(x[:, :, 1::2, 0::2], x[:, :, 1::2, 1::2]))
+        x = torch.cat([torch.relu_(x).flatten(1), scalars / SCALAR_SCALE_M], dim=1)
+        return self.head(x).squeeze(1)
+
 
 class _CropRows:
     """``score(rows)`` over row indices of one batch of crops, so that
@@ -131,11 +170,11 @@ class _CropRows:
         self.model, self.crops, self.scalars = model, crops, scalars
 
     def score(self, rows: np.ndarray) -> np.ndarray:
+        """Logits of ``rows`` (ascending indices), pass by pass (:func:`passes`)."""
         out = np.empty(len(rows), np.float32)
         with torch.inference_mode():
-            for start in range(0, len(rows), ROWS_PER_PASS):
-                part = rows[start : start + ROWS_PER_PASS]
-                count = len(part)
+            for start, count in passes(len(rows)):
+                part = rows[start : start + count]
                 padded = padded_rows(count)
                 if padded == count and part[-1] - part[0] == count - 1:  # a slice: no copy
                     window = slice(int(part[0]), int(part[-1]) + 1)
@@ -144,7 +183,7 @@ class _CropRows:
                     x = np.zeros((padded, *self.crops.shape[1:]), np.float32)
                     s = np.zeros((padded, self.scalars.shape[1]), np.float32)
                     x[:count], s[:count] = self.crops[part], self.scalars[part]
-                logits = self.model(torch.from_numpy(x), torch.from_numpy(s)).numpy()
+                logits = self.model.logits(torch.from_numpy(x), torch.from_numpy(s)).numpy()
                 out[start : start + count] = logits[:count]
         return out
 
@@ -198,7 +237,8 @@ class CNNEvaluator:
         """Logits ``(N,)`` float32 of crops and scalars (rows split over the scoring
         threads)."""
         rows = _CropRows(self.model, crops, scalars)
-        return score_rows(rows, np.arange(len(crops)), min_rows=PARALLEL_MIN_ROWS)
+        return score_rows(rows, np.arange(len(crops)), min_rows=PARALLEL_MIN_ROWS,
+                          alignment=ROW_ALIGNMENT)
 
     def score_rectangles(self, observation: dict, rectangles) -> np.ndarray:
         """Scores ``(N,)`` float32 of ``(N, 5)`` rectangles in ``observation``'s pixels."""
@@ -244,8 +284,8 @@ def _warm_shapes(model: GraspCNN) -> None:
     channels = len(crop_spec.channels(model.colour))
     with single_threaded_torch(), torch.inference_mode():
         for rows in pass_shapes():
-            model(torch.zeros(rows, channels, crop_spec.CROP_SIZE, crop_spec.CROP_SIZE),
-                  torch.zeros(rows, len(SCALARS)))
+            model.logits(torch.zeros(rows, channels, crop_spec.CROP_SIZE,
+                                     crop_spec.CROP_SIZE), torch.zeros(rows, len(SCALARS)))
     _WARMED.add(key)
 
 

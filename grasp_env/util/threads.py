@@ -71,10 +71,13 @@ def single_threaded_torch():
             torch.set_num_threads(before)
 
 
-def score_rows(evaluator, features, min_rows: int = PARALLEL_MIN_ROWS) -> np.ndarray:
+def score_rows(evaluator, features, min_rows: int = PARALLEL_MIN_ROWS,
+               alignment: int = ROW_ALIGNMENT) -> np.ndarray:
     """``evaluator.score(features)`` with the rows split over :data:`SCORING_WORKERS` threads,
     as a flat float32 array; batches smaller than twice ``min_rows`` run on the calling thread
-    (an evaluator dear per row, the CNN, splits smaller batches than the SAE).
+    (an evaluator dear per row, the CNN, splits smaller batches than the SAE). The split
+    points are multiples of ``alignment`` (:data:`ROW_ALIGNMENT` for a matrix product; the
+    CNN, which pads its own passes, splits at its finer rounding).
 
     The workers wait on a queue (they sleep, they never spin) and run torch on their own
     thread; the rows of a matrix product do not depend on each other, so the scores are
@@ -83,13 +86,14 @@ def score_rows(evaluator, features, min_rows: int = PARALLEL_MIN_ROWS) -> np.nda
     safe so). Searches run one at a time: torch's thread count is a process setting.
     """
     rows = len(features)
-    parts = min(SCORING_WORKERS, rows // max(int(min_rows), ROW_ALIGNMENT))
+    alignment = int(alignment)
+    parts = min(SCORING_WORKERS, rows // max(int(min_rows), alignment))
     with single_threaded_torch():
         if parts < 2:
             return np.asarray(evaluator.score(features), dtype=np.float32).reshape(-1)
         # Whole blocks for all parts but the last, which gets the rest: at least
-        # rows / parts >= ROW_ALIGNMENT rows.
-        step = rows // parts // ROW_ALIGNMENT * ROW_ALIGNMENT
+        # rows / parts >= alignment rows.
+        step = rows // parts // alignment * alignment
         bounds = [i * step for i in range(parts)] + [rows]
         chunks = [features[a:b] for a, b in zip(bounds, bounds[1:], strict=False)]
         scored = list(_pool().map(evaluator.score, chunks))
