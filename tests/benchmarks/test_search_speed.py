@@ -93,3 +93,37 @@ def test_an_evaluator_of_rectangles_has_its_share_timed():
     row = search_speed.run(["cosmetic"], ["pyramid-3"], 1, 1, evaluator="cnn")[
         "cosmetic", "pyramid-3"]
     assert 0 < row["evaluator_share"] <= row["scoring_share"] <= 1
+
+
+def test_each_agent_is_compared_with_the_global_search_on_its_evaluators():
+    agents = ["global", "pyramid-3", "global:evaluator=cnn", "pyramid-3:evaluator=cnn",
+              "cascade:evaluator=small"]
+    assert search_speed.baseline("pyramid-3", agents) == "global"
+    assert search_speed.baseline("pyramid-3:evaluator=cnn", agents) == "global:evaluator=cnn"
+    assert search_speed.baseline("global:evaluator=cnn", agents) == "global:evaluator=cnn"
+    assert search_speed.baseline("cascade:evaluator=small", agents) is None
+
+
+def test_cnn_goal_verdicts(capsys):
+    search_speed.print_cnn_goals("pyramid-3:evaluator=cnn", fast=10.5, seconds=0.03)
+    out = capsys.readouterr().out
+    assert "Goals for pyramid-3:evaluator=cnn" in out and out.count(", MET") == 2
+    search_speed.print_cnn_goals("pyramid-3:evaluator=cnn", fast=9.9, seconds=0.031)
+    assert capsys.readouterr().out.count("NOT MET") == 2
+
+
+@pytest.mark.slow
+def test_agents_whose_spec_names_the_cnn_are_timed_against_global_search_on_it(capsys):
+    rows = search_speed.main(["--objects", "cosmetic", "--agents", "global:evaluator=cnn",
+                              "pyramid-3:evaluator=cnn", "--seeds", "1", "--repeats", "1",
+                              "--breakdown"])
+    out = capsys.readouterr().out
+    assert "Goals for pyramid-3:evaluator=cnn (2 cores, the CNN evaluator)" in out
+    assert "Goals for pyramid-3 (2 cores, paper-size" not in out
+    for agent in ("global:evaluator=cnn", "pyramid-3:evaluator=cnn"):
+        row = rows["cosmetic", agent]
+        # The CNN's crops and network are timed: both clocks and both hook stages.
+        assert 0 < row["evaluator_share"] <= row["scoring_share"] <= 1
+        assert row["stages"]["features"] > 0 and row["stages"]["network"] > 0
+    line = next(x for x in out.splitlines() if x.startswith("| cosmetic | pyramid-3:evaluator"))
+    assert "nan" not in line  # its ratios are against global:evaluator=cnn

@@ -147,3 +147,82 @@ def test_the_shipped_cnns_calibrated_threshold_finds_nothing_on_an_ungraspable_f
     obs, _ = env.reset(seed=0)
     env.close()
     assert calibrated.search(obs).found
+
+
+def _crops(count: int, seed: int = 0):
+    """Random crops and scalars; every 5th crop is all zeros (ties everywhere in the pools,
+    as outside the frame)."""
+    rng = np.random.default_rng(seed)
+    crops = rng.normal(size=(count, 5, 32, 32)).astype(np.float32)
+    crops[::5] = 0.0
+    return crops, rng.uniform(0.0, 0.1, (count, 2)).astype(np.float32)
+
+
+def test_the_inference_pass_is_forward_bit_for_bit(evaluator):
+    crops, scalars = _crops(96)
+    with torch.inference_mode():
+        for rows in (8, 40, 96):
+            x, s = torch.from_numpy(crops[:rows]), torch.from_numpy(scalars[:rows])
+            torch.testing.assert_close(evaluator.model.logits(x, s), evaluator.model(x, s),
+                                       rtol=0, atol=0)
+
+
+@pytest.mark.slow
+def test_a_row_scores_alike_in_a_pass_of_every_shape():
+    """What lets a batch be cut into passes (and over threads) freely; the shipped network."""
+    from agents.evaluators.cnn import ROWS_PER_PASS, pass_shapes
+
+    model = load("cnn").model
+    crops, scalars = (torch.from_numpy(a) for a in _crops(ROWS_PER_PASS, seed=1))
+    with torch.inference_mode():
+        whole = model.logits(crops, scalars)
+        torch.testing.assert_close(whole, model(crops, scalars), rtol=0, atol=0)
+        for rows in pass_shapes():
+            torch.testing.assert_close(model.logits(crops[:rows], scalars[:rows]),
+                                       whole[:rows], rtol=0, atol=0)
+            torch.testing.assert_close(model.logits(crops[-rows:], scalars[-rows:]),
+                                       whole[-rows:], rtol=0, atol=0)
+
+
+def test_passes_cover_a_batch_in_warmed_shapes_with_few_padding_rows():
+    from agents.evaluators.cnn import ROWS_PER_PASS, pass_shapes, padded_rows, passes
+
+    shapes = set(pass_shapes())
+    assert len(shapes) == 15
+    for count in range(0, 1500):
+        cut = passes(count)
+        assert [start for start, _ in cut] == list(np.cumsum([0] + [n for _, n in cut])[:-1])
+        assert sum(n for _, n in cut) == count
+        assert all(0 < n <= ROWS_PER_PASS and padded_rows(n) in shapes for _, n in cut)
+        assert sum(padded_rows(n) - n for _, n in cut) <= 7
+    assert passes(581) == [(0, 512), (512, 64), (576, 5)]
+
+
+@pytest.mark.parametrize("workers", [2, 4])
+def test_split_crop_scoring_equals_one_pass_of_the_whole_batch(evaluator, monkeypatch, workers):
+    """The scoring threads get balanced parts (multiples of 8 rows, the last the rest) and
+    the scores are those of one forward pass over the whole batch, bit for bit."""
+    from agents.evaluators import cnn
+    from grasp_env.util import threads
+
+    monkeypatch.setattr(threads, "SCORING_WORKERS", workers)
+    monkeypatch.setattr(threads, "_POOL", None)
+    parts = []
+    score = cnn._CropRows.score
+    monkeypatch.setattr(cnn._CropRows, "score", lambda self, rows: (
+        parts.append(len(rows)), score(self, rows))[1])
+    crops, scalars = _crops(1100, seed=2)
+    for count in (1, 7, 16, 22, 37, 130, 581, 1100):
+        parts.clear()
+        split = evaluator.score_crops(crops[:count], scalars[:count])
+        padded = -(-count // 8) * 8  # one pass, padded as a pass is
+        x, s = np.zeros((padded, 5, 32, 32), np.float32), np.zeros((padded, 2), np.float32)
+        x[:count], s[:count] = crops[:count], scalars[:count]
+        with torch.inference_mode():
+            whole = evaluator.model(torch.from_numpy(x), torch.from_numpy(s)).numpy()[:count]
+        np.testing.assert_array_equal(split, whole)
+        assert sum(parts) == count
+        expected = min(workers, count // 8)
+        assert len(parts) == (expected if expected >= 2 else 1)
+        if len(parts) > 1:
+            assert all(p % 8 == 0 for p in parts[:-1]) and max(parts) - min(parts) < 8 * workers

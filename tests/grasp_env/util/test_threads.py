@@ -141,3 +141,28 @@ def test_a_pyramid_layer_sized_batch_is_split_and_scores_as_one_call(monkeypatch
             np.testing.assert_array_equal(threads.score_rows(Counted(), features[:rows]), whole)
             assert sum(calls) == rows and min(calls) >= threads.ROW_ALIGNMENT
             assert len(calls) == min(workers, rows // threads.ROW_ALIGNMENT)
+
+
+def test_a_finer_alignment_splits_a_batch_evenly(monkeypatch):
+    """An evaluator that pads its own passes (the CNN) splits at its finer rounding."""
+    import numpy as np
+
+    from grasp_env.util import threads
+
+    monkeypatch.setattr(threads, "SCORING_WORKERS", 2)
+    monkeypatch.setattr(threads, "_POOL", None)
+    calls = []
+
+    class Counted:
+        def score(self, rows):
+            calls.append(len(rows))
+            return rows.astype(np.float32)
+
+    for rows, parts in ((581, [288, 293]), (22, [8, 14]), (15, [15])):
+        calls.clear()
+        out = threads.score_rows(Counted(), np.arange(rows), min_rows=8, alignment=8)
+        np.testing.assert_array_equal(out, np.arange(rows))
+        assert calls == parts
+    calls.clear()
+    threads.score_rows(Counted(), np.arange(581), min_rows=64)  # the default: 64-row blocks
+    assert calls == [256, 325]
