@@ -65,6 +65,7 @@ from grasp_env.robots.motion import sleep_at_rest
 from grasp_env.sensors import available_depth_models
 from grasp_env.util.backends import check_backend, run_tasks
 from grasp_env.util.files import check_output_dir, exclusive_lock
+from grasp_env.util.threads import calling_thread_only
 
 # Bumped whenever the same options would label other candidates or outcomes. 2: reference
 # grasps checked against collision, ordered best first and projected at the surface the
@@ -466,7 +467,8 @@ def _one_numba_thread():
     before = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
-        yield
+        with calling_thread_only():  # the patch kernels' split over the scoring workers too
+            yield
     finally:
         numba.set_num_threads(before)
 

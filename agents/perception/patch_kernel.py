@@ -9,18 +9,18 @@
   groups, whose grid would be mostly unused), then normalise it.
 
 They write rows of the ``(N, 4032)`` output (or the grids) in place, so nothing is gathered
-or scattered in Python. Each is compiled twice (:func:`_builds`), parallel and serial, and
-small batches take the serial one.
+or scattered in Python. Each is compiled once, serial and without the GIL, over a range of
+its work list; a large batch is split over the scoring workers (:func:`_split`,
+:func:`grasp_env.util.threads.run_parts`), a small one runs on the calling thread.
 """
 
 from __future__ import annotations
-
-import types
 
 import numba
 import numpy as np
 
 from agents.perception.spec import DEPTH_CHANNEL, FEATURE_CHANNELS, PATCH_SIZE
+from grasp_env.util.threads import SCORING_WORKERS, part_bounds, run_parts
 
 # numba freezes these module globals into the compiled code and its disk cache, which only
 # notices changes to this file; warm_up() checks the cached kernels against the spec.
@@ -33,30 +33,24 @@ DEPTH = DEPTH_CHANNEL
 # Copying a window out of a grid and normalising it costs about as much as this many point
 # samples (measured on the 2-core development machine; only speed depends on it).
 WINDOW_COST_SAMPLES = 120
-# A parallel launch wakes the sleeping worker threads (OpenMP waits passively, see
-# agents/__init__.py): 0.1-0.2 ms on the development machine, the cost of some 15,000 point
-# samples on one core. Smaller batches (a pyramid's refinement windows) run on the calling
-# thread.
+# Handing a part of a batch to a sleeping worker thread costs about 0.1 ms on the
+# development machine, the cost of some 15,000 point samples on one core. Smaller batches (a
+# pyramid's refinement windows) run on the calling thread.
 PARALLEL_MIN_SAMPLES = 30_000
 
 
-def _parallel_if(samples: int, parallel, serial):
-    """The parallel kernel for at least ``PARALLEL_MIN_SAMPLES`` of work, else the serial one."""
-    return parallel if samples >= PARALLEL_MIN_SAMPLES else serial
-
-
-def _builds(kernel):
-    """Parallel and serial numba builds of ``kernel``, a function with ``numba.prange`` loops.
-
-    The serial build compiles a renamed copy: numba's disk cache tells functions apart by
-    name, not by compile options, so one name would let one build load the other. (Sharing
-    the body through a helper function instead made sample_grids ~1.3x slower, as measured
-    here, inlined or not.)
-    """
-    serial = types.FunctionType(kernel.__code__, kernel.__globals__, kernel.__name__ + "_serial",
-                                kernel.__defaults__, kernel.__closure__)
-    serial.__qualname__ = kernel.__qualname__ + "_serial"
-    return (numba.njit(cache=True, parallel=True)(kernel), numba.njit(cache=True)(serial))
+def _split(kernel, bounds_or_count, samples: int, *args) -> None:
+    """``kernel(*args, start, stop)`` over its work list (``range(count)``, or the given
+    part bounds), on the scoring workers when the batch has ``PARALLEL_MIN_SAMPLES`` of work,
+    else on the calling thread. Every item is computed by the same serial code either way, so
+    the split never changes a value."""
+    if isinstance(bounds_or_count, int | np.integer):
+        parts = SCORING_WORKERS if samples >= PARALLEL_MIN_SAMPLES else 1
+        bounds = part_bounds(int(bounds_or_count), parts)
+    else:
+        bounds = bounds_or_count if samples >= PARALLEL_MIN_SAMPLES else \
+            [bounds_or_count[0], bounds_or_count[-1]]
+    run_parts(lambda start, stop: kernel(*args, start, stop), bounds)
 
 
 # Reassociation lets LLVM vectorise the patch sums (the order of a float sum changes its last
@@ -123,9 +117,10 @@ def finish_grid(colour_depth, normals_valid, grid, min_valid, chroma, chroma_neu
                 grid[4 + n, r, c] = normals_valid[r, c, n] * gain
 
 
+@numba.njit(cache=True, nogil=True)
 def _copy_windows(grids, offsets, shapes, group_of, starts, rows, out, normalise, y_std_floor,
-                  inverse_depth_scale):
-    for k in numba.prange(len(rows)):
+                  inverse_depth_scale, start, stop):
+    for k in range(start, stop):
         dst = out[rows[k]]
         g = group_of[k]
         width = shapes[g, 1]
@@ -141,9 +136,6 @@ def _copy_windows(grids, offsets, shapes, group_of, starts, rows, out, normalise
             _normalise(dst, False, y_std_floor, 0.0, 1.0, inverse_depth_scale)
 
 
-_copy_windows_parallel, _copy_windows_serial = _builds(_copy_windows)
-
-
 def copy_windows(grids, offsets, shapes, group_of, starts, rows, out, normalise, y_std_floor,
                  inverse_depth_scale):
     """``out[rows[k]]`` = the 24x24 window at ``starts[k]`` (row, column) of a grid.
@@ -152,10 +144,8 @@ def copy_windows(grids, offsets, shapes, group_of, starts, rows, out, normalise,
     (U and V already normalised when ``normalise``): grid ``g`` starts at ``offsets[g]`` and
     has shape ``shapes[g]``; rectangle ``k`` belongs to grid ``group_of[k]``.
     """
-    kernel = _parallel_if(len(rows) * WINDOW_COST_SAMPLES, _copy_windows_parallel,
-                          _copy_windows_serial)
-    kernel(grids, offsets, shapes, group_of, starts, rows, out, normalise, y_std_floor,
-           inverse_depth_scale)
+    _split(_copy_windows, len(rows), len(rows) * WINDOW_COST_SAMPLES, grids, offsets, shapes,
+           group_of, starts, rows, out, normalise, y_std_floor, inverse_depth_scale)
 
 
 @numba.njit(cache=True, inline="always")
@@ -193,9 +183,10 @@ def _interpolate(flat, top, row_stride, channel, w00, w10, w01, w11):
             + w01 * flat[bottom + c] + w11 * flat[bottom + right + c])
 
 
+@numba.njit(cache=True, nogil=True)
 def _sample_grids(source, geometry, shapes, offsets, row_group, row_index, row_span, grids,
-                  min_valid, chroma, chroma_neutral, chroma_gain, chunks):
-    """:func:`sample_grids` over ``chunks`` slices of the work list.
+                  min_valid, chroma, chroma_neutral, chroma_gain, row_start, row_stop):
+    """:func:`sample_grids` over rows ``row_start <= t < row_stop`` of the work list.
 
     Per row, the taps of all its nodes are found first (a loop LLVM vectorises), then each
     node's 8 source channels are interpolated and written to the 7 planes. (Sampling into a
@@ -206,55 +197,46 @@ def _sample_grids(source, geometry, shapes, offsets, row_group, row_index, row_s
     row_stride = np.uint64(width * SOURCE_CHANNELS)
     right = np.uint64(SOURCE_CHANNELS)
     one, zero = np.float32(1.0), np.float32(0.0)
-    n_rows = len(row_group)
     max_cols = 0
     for g in range(len(shapes)):
         max_cols = max(max_cols, shapes[g, 1])
-    for chunk in numba.prange(chunks):
-        tops = np.empty(max_cols, np.uint64)
-        weights = np.empty((4, max_cols), np.float32)
-        values = np.empty(SOURCE_CHANNELS, np.float32)
-        for t in range(chunk * n_rows // chunks, (chunk + 1) * n_rows // chunks):
-            g, r = row_group[t], row_index[t]
-            lo, nodes = row_span[t, 0], row_span[t, 1] - row_span[t, 0]
-            x0 = geometry[g, 0] + r * geometry[g, 4]
-            y0 = geometry[g, 1] + r * geometry[g, 5]
-            ux, uy = geometry[g, 2], geometry[g, 3]
-            for c in range(nodes):
-                column = lo + c  # node (r, column) at x0 + column * ux: one rounding per point
-                top, w00, w10, w01, w11 = _taps(width, height, x0 + column * ux,
-                                                y0 + column * uy)
-                tops[c] = top
-                weights[0, c], weights[1, c] = w00, w10
-                weights[2, c], weights[3, c] = w01, w11
-            plane = np.uint64(shapes[g, 0] * shapes[g, 1])
-            first = np.uint64(offsets[g] + r * shapes[g, 1] + lo)
-            for c in range(nodes):
-                top = tops[c]
-                bottom = top + row_stride
-                w00, w10, w01, w11 = weights[0, c], weights[1, c], weights[2, c], weights[3, c]
-                for n in range(SOURCE_CHANNELS):
-                    k = np.uint64(n)
-                    values[n] = (w00 * flat[top + k] + w10 * flat[top + right + k]
-                                 + w01 * flat[bottom + k] + w11 * flat[bottom + right + k])
-                support = values[CHANNELS]  # the normalised convolution's gain
-                gain = one / support if support >= min_valid else zero
-                at = first + np.uint64(c)
-                grids[at] = values[0]
-                for n in range(1, DEPTH):
-                    value = values[n]
-                    if chroma:
-                        value = (value - chroma_neutral) * chroma_gain
-                    grids[at + np.uint64(n) * plane] = value
-                for n in range(DEPTH, CHANNELS):
-                    grids[at + np.uint64(n) * plane] = values[n] * gain
-
-
-# Work-list slices of a parallel sample_grids call, each with its own tap scratch: enough for
-# the threads to balance, few enough that the scratch allocations do not show.
-SAMPLE_CHUNKS = 64
-
-_sample_grids_parallel, _sample_grids_serial = _builds(_sample_grids)
+    tops = np.empty(max_cols, np.uint64)
+    weights = np.empty((4, max_cols), np.float32)
+    values = np.empty(SOURCE_CHANNELS, np.float32)
+    for t in range(row_start, row_stop):
+        g, r = row_group[t], row_index[t]
+        lo, nodes = row_span[t, 0], row_span[t, 1] - row_span[t, 0]
+        x0 = geometry[g, 0] + r * geometry[g, 4]
+        y0 = geometry[g, 1] + r * geometry[g, 5]
+        ux, uy = geometry[g, 2], geometry[g, 3]
+        for c in range(nodes):
+            column = lo + c  # node (r, column) at x0 + column * ux: one rounding per point
+            top, w00, w10, w01, w11 = _taps(width, height, x0 + column * ux,
+                                            y0 + column * uy)
+            tops[c] = top
+            weights[0, c], weights[1, c] = w00, w10
+            weights[2, c], weights[3, c] = w01, w11
+        plane = np.uint64(shapes[g, 0] * shapes[g, 1])
+        first = np.uint64(offsets[g] + r * shapes[g, 1] + lo)
+        for c in range(nodes):
+            top = tops[c]
+            bottom = top + row_stride
+            w00, w10, w01, w11 = weights[0, c], weights[1, c], weights[2, c], weights[3, c]
+            for n in range(SOURCE_CHANNELS):
+                k = np.uint64(n)
+                values[n] = (w00 * flat[top + k] + w10 * flat[top + right + k]
+                             + w01 * flat[bottom + k] + w11 * flat[bottom + right + k])
+            support = values[CHANNELS]  # the normalised convolution's gain
+            gain = one / support if support >= min_valid else zero
+            at = first + np.uint64(c)
+            grids[at] = values[0]
+            for n in range(1, DEPTH):
+                value = values[n]
+                if chroma:
+                    value = (value - chroma_neutral) * chroma_gain
+                grids[at + np.uint64(n) * plane] = value
+            for n in range(DEPTH, CHANNELS):
+                grids[at + np.uint64(n) * plane] = values[n] * gain
 
 
 def sample_grids(source, geometry, shapes, offsets, row_group, row_index, row_span, grids,
@@ -268,11 +250,14 @@ def sample_grids(source, geometry, shapes, offsets, row_group, row_index, row_sp
     sampled (the rest of the row is left as it was). Depth and normals get the normalised
     convolution, U and V (with ``chroma``) their constant normalisation.
     """
-    nodes = int(np.sum(row_span[:, 1] - row_span[:, 0]))
-    kernel = _parallel_if(nodes, _sample_grids_parallel, _sample_grids_serial)
-    chunks = SAMPLE_CHUNKS if kernel is _sample_grids_parallel else 1
-    kernel(source, geometry, shapes, offsets, row_group, row_index, row_span, grids, min_valid,
-           chroma, chroma_neutral, chroma_gain, chunks)
+    # Parts of equal node counts (rows differ in length).
+    done = np.concatenate([[0], np.cumsum(row_span[:, 1] - row_span[:, 0])])
+    nodes = int(done[-1])
+    bounds = [0, *np.searchsorted(done, [nodes * i // SCORING_WORKERS
+                                         for i in range(1, SCORING_WORKERS)]).tolist(),
+              len(row_group)]
+    _split(_sample_grids, bounds, nodes, source, geometry, shapes, offsets, row_group, row_index,
+           row_span, grids, min_valid, chroma, chroma_neutral, chroma_gain)
 
 
 @numba.njit(cache=True)
@@ -302,13 +287,14 @@ def covered_spans(shapes, first_row, group_of, starts):
     return spans
 
 
+@numba.njit(cache=True, nogil=True)
 def _sample_patches(source, geometry, rows, out, min_valid, normalise, y_std_floor,
-                    chroma_neutral, chroma_gain, inverse_depth_scale):
+                    chroma_neutral, chroma_gain, inverse_depth_scale, start, stop):
     height, width = source.shape[0], source.shape[1]
     flat = source.reshape(-1)
     row_stride = np.uint64(width * SOURCE_CHANNELS)
     one, zero = np.float32(1.0), np.float32(0.0)
-    for k in numba.prange(len(rows)):
+    for k in range(start, stop):
         dst = out[rows[k]]
         x0, y0 = geometry[k, 0], geometry[k, 1]
         ux, uy, vx, vy = geometry[k, 2], geometry[k, 3], geometry[k, 4], geometry[k, 5]
@@ -326,9 +312,6 @@ def _sample_patches(source, geometry, rows, out, min_valid, normalise, y_std_flo
             _normalise(dst, True, y_std_floor, chroma_neutral, chroma_gain, inverse_depth_scale)
 
 
-_sample_patches_parallel, _sample_patches_serial = _builds(_sample_patches)
-
-
 def sample_patches(source, geometry, rows, out, min_valid, normalise, y_std_floor,
                    chroma_neutral, chroma_gain, inverse_depth_scale):
     """``out[rows[k]]`` = the patch of rectangle ``k`` sampled from ``source``.
@@ -340,6 +323,5 @@ def sample_patches(source, geometry, rows, out, min_valid, normalise, y_std_floo
     convolution), or 0 where it is below ``min_valid``; then, with ``normalise``, the patch
     becomes a network input.
     """
-    kernel = _parallel_if(len(rows) * PIXELS, _sample_patches_parallel, _sample_patches_serial)
-    kernel(source, geometry, rows, out, min_valid, normalise, y_std_floor, chroma_neutral,
-           chroma_gain, inverse_depth_scale)
+    _split(_sample_patches, len(rows), len(rows) * PIXELS, source, geometry, rows, out,
+           min_valid, normalise, y_std_floor, chroma_neutral, chroma_gain, inverse_depth_scale)

@@ -415,7 +415,7 @@ def warm_up() -> None:
     depth = rng.uniform(0.7, 0.8, (40, 60)).astype(np.float32)
     channel_map(rng.integers(0, 256, (40, 60, 3), dtype=np.uint8), depth,
                 np.array([[50.0, 0, 30], [0, 50.0, 20], [0, 0, 1]]))
-    # A small batch and a large one: the kernels have serial and parallel builds.
+    # A small batch and a large one: the large one is split over the scoring workers.
     for scale, dense_count, sparse_count in ((1, 80, 2), (5, 800, 60)):
         rows, cols = 40 * scale, 60 * scale
         channels = rng.random((rows, cols, len(FEATURE_CHANNELS)), dtype=np.float32)

@@ -37,6 +37,7 @@ import numpy as np
 from grasp_env import hand_kernel
 from grasp_env.gripper import gripper_geometry
 from grasp_env.hand import SAMPLES, HandGeometry
+from grasp_env.util.threads import SCORING_WORKERS, run_parts
 
 # Footprint sample spacing (metres): a pad's grid finds a 1 cm scissor blade, the palm's
 # (which only tall neighbours reach) anything 1.5 cm wide.
@@ -51,7 +52,7 @@ TOP_VIEW_MAX_CELLS = 2048
 # With bounds, the check reads the pixels of neighbours up to this tall (metres; the search
 # area's own height limit) around the rectangles.
 NEIGHBOUR_HEIGHT = 0.3
-# Batches this large are checked on numba's threads, as the patch features are computed.
+# Batches this large are split over the scoring workers, as the patch features are.
 PARALLEL_MIN_RECTANGLES = 512
 
 
@@ -203,10 +204,12 @@ class ClearanceView:
         rectangles = _checked(rectangles)
         arguments = (self.heights, self.top, self.top_frame, self.camera, self.plane,
                      self.basis, rectangles, self.parameters, self.samples)
-        if len(rectangles) < PARALLEL_MIN_RECTANGLES:
-            return _clear(*arguments)
-        # A few chunks per thread: rectangles blocked early cost less than clear ones.
-        return _clear_parallel(*arguments, 4 * numba.get_num_threads())
+        out = np.zeros(len(rectangles), np.bool_)
+        # Interleaved parts, one per scoring worker: neighbouring rectangles are blocked (and
+        # cheap) together, so contiguous halves would not balance.
+        parts = SCORING_WORKERS if len(rectangles) >= PARALLEL_MIN_RECTANGLES else 1
+        run_parts(lambda first, stop: _clear(*arguments, out, first, parts), range(parts + 1))
+        return out
 
 
 def _checked(rectangles) -> np.ndarray:
@@ -400,25 +403,11 @@ def _check(heights, top, frame, camera, plane, basis, rectangle, p, samples, buf
                         palm_bottom + tolerance, p.min_hits)
 
 
-@numba.njit(cache=True)
-def _clear(heights, top, frame, camera, plane, basis, rectangles, p, samples):
-    """:func:`_check` of every rectangle."""
-    out = np.zeros(len(rectangles), np.bool_)
+@numba.njit(cache=True, nogil=True)
+def _clear(heights, top, frame, camera, plane, basis, rectangles, p, samples, out, first,
+           stride):
+    """``out[k]`` = :func:`_check` of rectangles ``k = first, first + stride, ...``."""
     buffer = np.empty(samples.strip_along * samples.strip_across)
-    for k in range(len(rectangles)):
+    for k in range(first, len(rectangles), stride):
         out[k] = _check(heights, top, frame, camera, plane, basis, rectangles[k], p, samples,
                         buffer)
-    return out
-
-
-@numba.njit(cache=True, parallel=True)
-def _clear_parallel(heights, top, frame, camera, plane, basis, rectangles, p, samples, chunks):
-    """:func:`_clear` on numba's threads, in ``chunks`` runs of rectangles."""
-    n = len(rectangles)
-    out = np.zeros(n, np.bool_)
-    for chunk in numba.prange(chunks):
-        buffer = np.empty(samples.strip_along * samples.strip_across)
-        for k in range(chunk * n // chunks, (chunk + 1) * n // chunks):
-            out[k] = _check(heights, top, frame, camera, plane, basis, rectangles[k], p,
-                            samples, buffer)
-    return out

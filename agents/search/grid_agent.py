@@ -170,7 +170,7 @@ class GridSearchAgent(SearchAgent):
         return (self.scorer,)
 
     def load(self) -> None:
-        """Compile the feature kernels (both builds of each), load the default evaluators,
+        """Compile the feature kernels, load the default evaluators,
         then run the warm-up search (see SearchAgent): every other kernel a search uses."""
         warm_up()
         if self.clearance is not None:

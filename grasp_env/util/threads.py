@@ -1,23 +1,31 @@
-"""The thread pools a search runs on: one policy, whoever imported torch first.
+"""The threads a search runs on: one pool of sleeping workers, whoever imported torch first.
 
-A search uses three pools on the same cores: torch's (the evaluator network), numba's (the
-patch features and the channel map) and OpenCV's. torch's and numba's are OpenMP runtimes
-(numba's kernels even run on torch's copy once torch is loaded, whose symbols torch makes
-global), and an OpenMP runtime reads its wait policy once, when it loads. An earlier version
-set ``OMP_WAIT_POLICY=PASSIVE`` when ``agents`` was imported: imported after torch (as
-stable-baselines3, Lightning or a user's own model import it), that came too late, and the
-same searches ran 0.8x to 3x as fast as with agents first, depending on what else ran.
+A search's compiled kernels (the patch features, the finger-clearance check) and its
+evaluator network share :data:`SCORING_WORKERS` Python threads that sleep on a queue between
+batches (:func:`run_parts`): a large batch is split into parts, all but the last handed to
+the workers, the last run on the calling thread; small batches run on the calling thread
+alone. A kernel runs its one serial build, with the GIL released, on its part; the network
+runs torch on the part's thread alone (:func:`single_threaded_torch`, :func:`score_rows`).
+Every item of a batch is computed by the same serial code however the batch is split (the
+rows of a matrix product do not depend on each other; the split points of the network's
+rows are aligned, :data:`ROW_ALIGNMENT`), so the scores equal one single-threaded call bit
+for bit.
 
-So nothing here chooses a wait policy: every runtime sees the environment the process
-started with (``OMP_WAIT_POLICY`` if the user set one), in either order. And searches never
-enter torch's pool: :func:`score_rows` splits a batch's rows over a few Python worker
-threads that sleep on a queue between batches, each running torch on its own thread
-(:func:`single_threaded_torch`); small batches run on the calling thread. The rows of a
-matrix product do not depend on each other, so the scores equal one single-threaded call
-bit for bit. The benchmarks also time whole searches inside :func:`single_threaded_torch`,
-which holds plug-in agents with their own torch networks to the same rule. Measured with
-``python -m benchmarks.import_order`` (both orders, alternating child processes): the
-per-agent times agree within this machine's noise, torch first or agents first.
+Why not the OpenMP pools. torch's intra-op pool and numba's kernels are OpenMP (numba's even
+run on torch's copy of libgomp once torch is loaded), and an OpenMP runtime reads its wait
+policy once, when it loads. An earlier version set ``OMP_WAIT_POLICY=PASSIVE`` when
+``agents`` was imported: imported after torch (as stable-baselines3, Lightning or a user's
+own model import it), that came too late, and the same searches ran 0.8x to 3x as fast as
+with agents first. Nothing here chooses a wait policy. Until round 5 the kernels still ran on
+numba's OpenMP team, whose threads spin for a while after every parallel loop (libgomp's
+default): the network that followed shared the two cores with them, and a pyramid's top
+layer took about 1.5x its time. Sleeping workers for both leave nothing spinning. (numba's
+team still runs the reference feature path, :func:`agents.perception.patch_kernel.
+finish_grid`, and the CNN's crops.) The benchmarks time whole searches inside
+:func:`single_threaded_torch`, which holds plug-in agents with their own torch networks to
+the same rule. Measured with ``python -m benchmarks.import_order`` (both orders, alternating
+child processes): the per-agent times agree within this machine's noise, torch first or
+agents first.
 """
 
 from __future__ import annotations
@@ -26,7 +34,7 @@ import contextlib
 import os
 import sys
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 
 import numpy as np
 
@@ -71,6 +79,61 @@ def single_threaded_torch():
             torch.set_num_threads(before)
 
 
+_WORKER = threading.local()
+
+
+def in_worker() -> bool:
+    """Whether the calling thread runs its batches' parts in turn: one of the scoring
+    workers (a part of a split batch), or inside :func:`calling_thread_only`."""
+    return getattr(_WORKER, "active", False)
+
+
+@contextlib.contextmanager
+def calling_thread_only():
+    """Run every batch split inside the block on the calling thread, part after part (a
+    process that is one of several workers on the cores, e.g. a dataset's, gains nothing by
+    splitting); the values are the same."""
+    before = in_worker()
+    _WORKER.active = True
+    try:
+        yield
+    finally:
+        _WORKER.active = before
+
+
+def _start_worker(torch_threads: int) -> None:
+    _WORKER.active = True
+    import torch
+
+    torch.set_num_threads(torch_threads)
+
+
+def part_bounds(count: int, parts: int, alignment: int = 1) -> list[int]:
+    """``parts + 1`` increasing bounds splitting ``range(count)`` into contiguous parts: every
+    part but the last a multiple of ``alignment`` long, the last one the rest (never
+    shorter than the others' length less ``alignment``)."""
+    parts = max(1, min(int(parts), count // max(int(alignment), 1) or 1))
+    step = count // parts // alignment * alignment
+    return [i * step for i in range(parts)] + [count]
+
+
+def run_parts(call, bounds) -> list:
+    """``[call(a, b) for a, b in consecutive bounds]``, the parts at once: all but the last
+    on the scoring workers (:data:`SCORING_WORKERS` sleeping threads), the last on the
+    calling thread. ``call`` must release the GIL for the parts to overlap (numba kernels
+    compiled with ``nogil=True``, torch). A call from a worker itself runs its parts in
+    turn (no worker waits on another). Exceptions propagate, after every part finished."""
+    pairs = list(zip(bounds, bounds[1:], strict=False))
+    if len(pairs) < 2 or in_worker():
+        return [call(a, b) for a, b in pairs]
+    futures = [_pool().submit(call, a, b) for a, b in pairs[:-1]]
+    try:
+        last = call(*pairs[-1])
+    finally:
+        wait(futures)  # no part outlives the call, even when one raised
+    return [f.result() for f in futures] + [last]
+
+
 def score_rows(evaluator, features, min_rows: int = PARALLEL_MIN_ROWS) -> np.ndarray:
     """``evaluator.score(features)`` with the rows split over :data:`SCORING_WORKERS` threads,
     as a flat float32 array; batches smaller than twice ``min_rows`` run on the calling thread
@@ -89,10 +152,8 @@ def score_rows(evaluator, features, min_rows: int = PARALLEL_MIN_ROWS) -> np.nda
             return np.asarray(evaluator.score(features), dtype=np.float32).reshape(-1)
         # Whole blocks for all parts but the last, which gets the rest: at least
         # rows / parts >= ROW_ALIGNMENT rows.
-        step = rows // parts // ROW_ALIGNMENT * ROW_ALIGNMENT
-        bounds = [i * step for i in range(parts)] + [rows]
-        chunks = [features[a:b] for a, b in zip(bounds, bounds[1:], strict=False)]
-        scored = list(_pool().map(evaluator.score, chunks))
+        scored = run_parts(lambda a, b: evaluator.score(features[a:b]),
+                           part_bounds(rows, parts, ROW_ALIGNMENT))
     return np.concatenate([np.asarray(s, dtype=np.float32).reshape(-1) for s in scored])
 
 
@@ -103,10 +164,8 @@ def _pool():
     global _POOL
     with _POOL_LOCK:
         if _POOL is None:
-            import torch
-
             pool = ThreadPoolExecutor(SCORING_WORKERS, thread_name_prefix="scoring",
-                                      initializer=torch.set_num_threads,
+                                      initializer=_start_worker,
                                       initargs=(SCORING_TORCH_THREADS,))
             started = threading.Barrier(SCORING_WORKERS + 1)
             for _ in range(SCORING_WORKERS):

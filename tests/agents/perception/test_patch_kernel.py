@@ -97,8 +97,8 @@ def test_copy_windows_copies_the_window_and_normalises_it():
     np.testing.assert_allclose(normalised, expected, atol=2e-5)
 
 
-def test_serial_and_parallel_builds_agree(monkeypatch):
-    """Small batches run the serial build of each kernel, large ones the parallel build."""
+def test_split_and_unsplit_batches_agree(monkeypatch):
+    """Small batches run on the calling thread, large ones split over the scoring workers."""
     rng = np.random.default_rng(2)
     channels = rng.random((80, 120, 7), dtype=np.float32)
     dense = np.column_stack([rng.uniform(20, 100, 60), rng.uniform(20, 60, 60),
@@ -106,7 +106,7 @@ def test_serial_and_parallel_builds_agree(monkeypatch):
     sparse = np.array([[10.0, 10.0, 1.0, 10.0, 8.0], [110.0, 70.0, 1.0, 10.0, 8.0]])
     rectangles = np.vstack([dense, sparse])
     outputs = {}
-    for threshold in (0, 10**12):  # everything parallel / everything serial
+    for threshold in (0, 10**12):  # everything split / nothing split
         monkeypatch.setattr(patch_kernel, "PARALLEL_MIN_SAMPLES", threshold)
         outputs[threshold] = [patch_features(channels, rectangles, fast=fast)
                               for fast in (False, True)]

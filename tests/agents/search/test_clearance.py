@@ -380,3 +380,20 @@ def test_the_check_follows_the_robots_hand():
     rect = [CX, CY, 0.0, 40, 28]
     assert clear(depth, rect)[0]
     assert not clear(depth, rect, rule=toy)[0]
+
+
+def test_a_split_check_answers_as_one_part(monkeypatch):
+    """A large batch is checked in interleaved parts on the scoring workers, a small one on
+    the calling thread: the same answers."""
+    from agents.search import clearance as module
+
+    rng = np.random.default_rng(5)
+    depth = scene(BOX, (345, 200, 352, 280, 0.06))
+    rectangles = np.column_stack([rng.uniform(280, 370, 900), rng.uniform(190, 290, 900),
+                                  rng.uniform(0, np.pi, 900), rng.uniform(20, 80, 900),
+                                  np.full(900, 28.0)])
+    split = clear(depth, *rectangles)
+    monkeypatch.setattr(module, "PARALLEL_MIN_RECTANGLES", 10**9)
+    whole = clear(depth, *rectangles)
+    assert split.any() and not split.all()
+    np.testing.assert_array_equal(split, whole)

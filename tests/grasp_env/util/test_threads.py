@@ -141,3 +141,74 @@ def test_a_pyramid_layer_sized_batch_is_split_and_scores_as_one_call(monkeypatch
             np.testing.assert_array_equal(threads.score_rows(Counted(), features[:rows]), whole)
             assert sum(calls) == rows and min(calls) >= threads.ROW_ALIGNMENT
             assert len(calls) == min(workers, rows // threads.ROW_ALIGNMENT)
+
+
+def test_run_parts_runs_all_but_the_last_part_on_the_workers_at_once():
+    import threading
+
+    from grasp_env.util import threads
+
+    barrier = threading.Barrier(2, timeout=30)  # both parts must be running at once
+    seen = []
+
+    def part(start, stop):
+        seen.append((start, stop, threading.current_thread().name))
+        barrier.wait()
+        return list(range(start, stop))
+
+    results = threads.run_parts(part, [0, 3, 7])
+    assert results == [[0, 1, 2], [3, 4, 5, 6]]  # in order, whichever finished first
+    by_part = {(a, b): name for a, b, name in seen}
+    assert by_part[(0, 3)].startswith("scoring")
+    assert by_part[(3, 7)] == threading.current_thread().name
+
+
+def test_run_parts_in_a_worker_or_on_the_calling_thread_only_runs_the_parts_in_turn():
+    import threading
+
+    from grasp_env.util import threads
+
+    names = []
+
+    def part(start, stop):
+        names.append(threading.current_thread().name)
+        return stop - start
+
+    with threads.calling_thread_only():
+        assert threads.run_parts(part, [0, 2, 5, 9]) == [2, 3, 4]
+    assert set(names) == {threading.current_thread().name}
+    assert not threads.in_worker()
+    # A part that splits again runs its own parts in turn (no worker waits on another).
+    nested = threads.run_parts(lambda a, b: threads.run_parts(part, [a, a + 1, b]), [0, 4, 8])
+    assert nested == [[1, 3], [1, 3]]
+
+
+def test_a_part_that_raises_raises_after_every_part_finished():
+    import time
+
+    from grasp_env.util import threads
+
+    finished = []
+
+    def part(start, stop):
+        if start == 4:  # the calling thread's part fails at once
+            raise ValueError("bad part")
+        time.sleep(0.2)
+        finished.append(start)
+
+    with pytest.raises(ValueError, match="bad part"):
+        threads.run_parts(part, [0, 4, 8])
+    assert finished == [0]
+
+
+@pytest.mark.parametrize("count,parts,alignment", [(10, 2, 1), (9, 4, 1), (700, 2, 64),
+                                                   (131, 4, 64), (1, 2, 1), (0, 2, 1)])
+def test_part_bounds_cover_the_range_in_order(count, parts, alignment):
+    from grasp_env.util.threads import part_bounds
+
+    bounds = part_bounds(count, parts, alignment)
+    assert bounds[0] == 0 and bounds[-1] == count
+    assert all(a <= b for a, b in zip(bounds, bounds[1:], strict=False))
+    lengths = [b - a for a, b in zip(bounds, bounds[1:], strict=False)]
+    assert all(length % alignment == 0 for length in lengths[:-1])
+    assert len(lengths) <= max(1, parts)
