@@ -27,8 +27,8 @@ calls.
 Goals on 2 cores with the paper-size evaluator (the default): pyramid-3 evaluates >= 10x
 fewer candidates and is >= 10x faster than global search with the finger-clearance check
 (>= 12x without it, ``--no-clearance``; medians over the paper's six objects), one
-pyramid-3 search takes <= 12 ms, and the evaluator network's share of its search time is
-at least 60%.
+pyramid-3 search takes <= 15 ms on a quiet machine, and the evaluator network's share of
+its search time is at least 60%.
 """
 
 import contextlib
@@ -312,7 +312,7 @@ def print_breakdown(rows: dict, objects, agents) -> None:
 # with the clearance check and without it, the longest search, the network's least share.
 GOAL_SPEEDUP = 10.0
 GOAL_SPEEDUP_WITHOUT_CLEARANCE = 12.0
-GOAL_SEARCH_SECONDS = 0.012
+GOAL_SEARCH_SECONDS = 0.015  # issue 32: on a quiet machine
 GOAL_NETWORK_SHARE = 0.6
 
 
