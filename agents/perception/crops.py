@@ -31,19 +31,23 @@ A rectangle whose strip has no reading gets NaN (the env would refuse that grasp
 ``no_depth``).
 
 Sampling is bilinear, depth by normalised convolution with its validity (holes do not drag
-it towards 0); outside the frame everything reads 0. The kernels (numba) run parallel over
-rectangles for large batches; about 10 us a candidate with colour on one core here.
+it towards 0); outside the frame everything reads 0. The kernel (numba, one serial build
+that releases the GIL) cuts a large batch in parts on the search's scoring workers
+(:func:`grasp_env.util.threads.run_parts`, as the patch features and the clearance check
+do), never on numba's OpenMP team, whose threads spin after each loop and would take the
+cores from the network that follows; a crop is the same however the batch is split. About
+10 us a candidate with colour on one core here.
 """
 
 from __future__ import annotations
 
 import functools
-import types
 
 import numba
 import numpy as np
 
 from grasp_env import hand_kernel
+from grasp_env.util.threads import SCORING_WORKERS, part_bounds, run_parts
 
 CROP_SIZE = 32
 """Crop side, pixels."""
@@ -57,8 +61,9 @@ DEPTH_CHANNELS = ("height", "valid")
 COLOUR_CHANNELS = ("red", "green", "blue")
 SCALARS = ("opening_m", "jaw_m")
 """Per-rectangle numbers beside the crop: width and height in metres at the grasp height."""
-# Batches at least this large are cut on numba's threads (a launch costs ~0.1 ms).
-PARALLEL_MIN_CROPS = 64
+PARALLEL_MIN_CROPS = 32
+"""Batches at least this large are cut in parts on the scoring workers (a hand-off costs
+about 0.1 ms, ten crops)."""
 
 
 def channels(colour: bool) -> tuple[str, ...]:
@@ -86,12 +91,14 @@ def _padded_source(rgb, depth, colour):
     return out
 
 
-def _crop_kernel(source, depth, origin, rectangles, focal, out, scalars, surface):
+@numba.njit(cache=True, nogil=True)
+def _crop_kernel(source, depth, origin, rectangles, focal, out, scalars, surface, first, stop):
+    """The crops, scalars and surfaces of rectangles ``first`` to ``stop - 1``."""
     rows, cols = depth.shape
     size = out.shape[2]
     planes = source.shape[2]
     buffer_size = hand_kernel.STRIP_ALONG * hand_kernel.STRIP_ACROSS
-    for r in numba.prange(rectangles.shape[0]):
+    for r in range(first, stop):
         cx, cy, angle, width, height = (rectangles[r, 0], rectangles[r, 1], rectangles[r, 2],
                                         rectangles[r, 3], rectangles[r, 4])
         dx, dy = np.cos(angle), -np.sin(angle)
@@ -151,18 +158,6 @@ def _crop_kernel(source, depth, origin, rectangles, focal, out, scalars, surface
                     out[r, c, j, i] = (w00 * source[y0 - 1, x0 - 1, c]
                                        + w01 * source[y0 - 1, x0, c]
                                        + w10 * source[y0, x0 - 1, c] + w11 * source[y0, x0, c])
-
-
-def _serial_copy(kernel):
-    """A renamed copy of ``kernel`` (numba's disk cache tells builds apart by name)."""
-    serial = types.FunctionType(kernel.__code__, kernel.__globals__, kernel.__name__ + "_serial",
-                                kernel.__defaults__, kernel.__closure__)
-    serial.__qualname__ = kernel.__qualname__ + "_serial"
-    return serial
-
-
-_crops_parallel = numba.njit(cache=True, parallel=True)(_crop_kernel)
-_crops_serial = numba.njit(cache=True)(_serial_copy(_crop_kernel))
 
 
 def _checked_frame(rgb, depth, intrinsics, colour: bool):
@@ -241,16 +236,18 @@ def grasp_crops(rgb, depth, intrinsics, rectangles, colour: bool = True,
         rectangles = rectangles.copy()
         rectangles[:, 0] -= x0
         rectangles[:, 1] -= y0
-    kernel = _crops_parallel if n >= PARALLEL_MIN_CROPS else _crops_serial
-    kernel(source, sub_depth, np.array([x0 + origin[0], y0 + origin[1]], np.int64), rectangles,
-           focal, out, scalars, surface)
+    whole_origin = np.array([x0 + origin[0], y0 + origin[1]], np.int64)
+    parts = SCORING_WORKERS if n >= PARALLEL_MIN_CROPS else 1
+    run_parts(lambda first, stop: _crop_kernel(source, sub_depth, whole_origin, rectangles,
+                                               focal, out, scalars, surface, first, stop),
+              part_bounds(n, parts))
     return out, scalars, surface
 
 
 @functools.cache
 def warm_up() -> None:
-    """Compile (or load from numba's cache) both builds of the crop kernel, with and without
-    colour, so that no timed search pays for it."""
+    """Compile (or load from numba's cache) the crop kernels, with and without colour, and
+    split, so that no timed search pays for it."""
     rng = np.random.default_rng(0)
     depth = rng.uniform(0.7, 0.8, (48, 64)).astype(np.float32)
     rgb = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)

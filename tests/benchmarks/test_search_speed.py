@@ -27,9 +27,9 @@ def test_goal_verdicts(capsys):
     out = capsys.readouterr().out
     assert "12.0x, MET" in out and "11.0x, MET" in out and "12.0 ms, MET" in out
     assert "60%, MET" in out
-    search_speed.print_goals(fast=9.0, fewer=9.0, seconds=0.013, share=0.59)
+    search_speed.print_goals(fast=9.0, fewer=9.0, seconds=0.016, share=0.59)
     out = capsys.readouterr().out
-    assert out.count("NOT MET") == 4 and "13.0 ms, NOT MET" in out
+    assert out.count("NOT MET") == 4 and "16.0 ms, NOT MET" in out
     # Without the clearance check the speed-up goal is 12x.
     search_speed.print_goals(fast=11.0, fewer=12.0, seconds=0.01, share=0.7, clearance=False)
     out = capsys.readouterr().out

@@ -185,7 +185,7 @@ def test_a_row_scores_alike_in_a_pass_of_every_shape():
 
 
 def test_passes_cover_a_batch_in_warmed_shapes_with_few_padding_rows():
-    from agents.evaluators.cnn import ROWS_PER_PASS, pass_shapes, padded_rows, passes
+    from agents.evaluators.cnn import ROWS_PER_PASS, padded_rows, pass_shapes, passes
 
     shapes = set(pass_shapes())
     assert len(shapes) == 15
@@ -225,4 +225,5 @@ def test_split_crop_scoring_equals_one_pass_of_the_whole_batch(evaluator, monkey
         expected = min(workers, count // 8)
         assert len(parts) == (expected if expected >= 2 else 1)
         if len(parts) > 1:
-            assert all(p % 8 == 0 for p in parts[:-1]) and max(parts) - min(parts) < 8 * workers
+            # (the parts run at once: the last, the rest, may be counted first)
+            assert sum(p % 8 != 0 for p in parts) <= 1 and max(parts) - min(parts) < 8 * workers

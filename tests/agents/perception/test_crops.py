@@ -176,3 +176,33 @@ def test_a_part_of_the_frame_with_its_origin_gives_the_frames_crops():
         np.testing.assert_array_equal(a, b)
     with pytest.raises(ValueError, match="origin"):
         grasp_crops(rgb, depth, intrinsics(), rects, origin=(0.5, 0))
+
+
+def test_a_large_batch_is_cut_on_the_scoring_workers_into_the_same_crops(monkeypatch):
+    """Parts of a batch run on the search's sleeping workers (not numba's spinning team), and
+    a crop is the same however the batch is split."""
+    from agents.perception import crops
+    from grasp_env.util import threads
+
+    rgb, depth = scene(3)
+    rng = np.random.default_rng(3)
+    count = 150
+    rects = np.column_stack([rng.uniform(60, 260, count), rng.uniform(40, 200, count),
+                             rng.uniform(-np.pi, np.pi, count), rng.uniform(20, 60, count),
+                             rng.uniform(8, 20, count)])
+    bounds = []
+    split = crops.run_parts
+    monkeypatch.setattr(crops, "run_parts", lambda call, b: (bounds.append(list(b)),
+                                                             split(call, b))[1])
+    with threads.calling_thread_only():  # one part after another: the reference
+        whole = grasp_crops(rgb, depth, intrinsics(), rects)
+    for workers in (2, 4):
+        monkeypatch.setattr(crops, "SCORING_WORKERS", workers)
+        bounds.clear()
+        parts = grasp_crops(rgb, depth, intrinsics(), rects)
+        assert len(bounds[0]) == workers + 1  # split into one part a worker
+        for a, b in zip(whole, parts, strict=True):
+            np.testing.assert_array_equal(a, b)
+    bounds.clear()
+    grasp_crops(rgb, depth, intrinsics(), rects[: crops.PARALLEL_MIN_CROPS - 1])
+    assert bounds == [[0, crops.PARALLEL_MIN_CROPS - 1]]  # a small batch: one part
