@@ -4,7 +4,9 @@
         [--evaluator paper|small|FILE|main=X,cascade=Y]
 
 Prints, per object and agent, the median search seconds, evaluations and score, the
-ratios against global search (same scenes, same run) and where the time goes: the
+ratios against global search on the same evaluators (same scenes, same run; an agent spec
+may name its own, ``--agents global:evaluator=cnn pyramid-3:evaluator=cnn``, which is
+timed as the option's is) and where the time goes: the
 evaluator network's share and the scoring share (patch features + network; the rest is
 the search's own work: search area, pyramid, channel maps, bookkeeping).
 
@@ -28,7 +30,9 @@ Goals on 2 cores with the paper-size evaluator (the default): pyramid-3 evaluate
 fewer candidates and is >= 10x faster than global search with the finger-clearance check
 (>= 12x without it, ``--no-clearance``; medians over the paper's six objects), one
 pyramid-3 search takes <= 15 ms on a quiet machine, and the evaluator network's share of
-its search time is at least 60%.
+its search time is at least 60%. With the CNN evaluator (``--evaluator cnn``, or
+``pyramid-3:evaluator=cnn`` beside ``global:evaluator=cnn``): pyramid-3 is >= 10x faster
+than global search on the CNN and takes <= 30 ms a search (on a quiet machine).
 """
 
 import contextlib
