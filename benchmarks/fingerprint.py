@@ -351,20 +351,51 @@ context.free()
 """
 
 
-@functools.cache
-def renderer_version() -> str | None:
-    """The OpenGL version and renderer MuJoCo renders with here (e.g. ``4.5 (Compatibility
-    Profile) Mesa 22.3.6 | llvmpipe (LLVM 15.0.6, 256 bits)``): a system library, not a
-    Python package, yet it draws every observation. None if it cannot be asked."""
+_RENDERER_TIMEOUT_S = 120
+_UNASKED = object()
+_renderer_query: subprocess.Popen | None = None
+_renderer_answer = _UNASKED
+
+
+def ask_renderer() -> None:
+    """Start asking for :func:`renderer_version` in a child process now and return at once,
+    so that the question (a second or two: the child imports MuJoCo and makes a GL context)
+    overlaps a command's loading instead of adding to it. Calling it again does nothing."""
+    global _renderer_query
+    if _renderer_query is not None or _renderer_answer is not _UNASKED:
+        return
     env = os.environ | {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     if env["MUJOCO_GL"] == "egl":
         env.setdefault("PYOPENGL_PLATFORM", "egl")
     try:
-        done = subprocess.run([sys.executable, "-c", _RENDERER_QUERY], capture_output=True,
-                              text=True, timeout=120, env=env)
-    except (OSError, subprocess.SubprocessError):
+        _renderer_query = subprocess.Popen([sys.executable, "-c", _RENDERER_QUERY],
+                                           stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                           stdin=subprocess.DEVNULL, text=True, env=env)
+    except OSError:
+        _renderer_query = None
+
+
+def renderer_version() -> str | None:
+    """The OpenGL version and renderer MuJoCo renders with here (e.g. ``4.5 (Compatibility
+    Profile) Mesa 22.3.6 | llvmpipe (LLVM 15.0.6, 256 bits)``): a system library, not a
+    Python package, yet it draws every observation. None if it cannot be asked. Asked once
+    per process (the child :func:`ask_renderer` started, if it did)."""
+    global _renderer_query, _renderer_answer
+    if _renderer_answer is _UNASKED:
+        ask_renderer()
+        query, _renderer_query = _renderer_query, None
+        _renderer_answer = None if query is None else _answer(query)
+    return _renderer_answer
+
+
+def _answer(query: subprocess.Popen) -> str | None:
+    try:
+        stdout, _ = query.communicate(timeout=_RENDERER_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        query.kill()
+        query.communicate()
         return None
-    return done.stdout.strip() or None if done.returncode == 0 else None
+    return stdout.strip() or None if query.returncode == 0 else None
 
 
 def package_versions() -> dict[str, str | None]:

@@ -25,6 +25,7 @@ from benchmarks.agent_calls import describe
 from benchmarks.agent_specs import build_agents, display_names, evaluator_record
 from benchmarks.fingerprint import (
     agent_inputs,
+    ask_renderer,
     code_fingerprint,
     object_collision,
     object_digest,
@@ -212,6 +213,7 @@ def run(cfg, argv: list[str] | None = None, module: str = "benchmarks.compare_se
     refused configuration (one ``error:`` line), 130 when interrupted. ``argv`` and
     ``module``: the command recorded, when called from Python (default: this process's)."""
     out = Path(cfg.out)
+    ask_renderer()  # the versions' renderer question runs beside the loading below
     with ExitStack() as held:
         try:
             if not cfg.clutter:  # splits and gen:A..B spelled out: the scenes are objects

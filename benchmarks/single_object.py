@@ -3,10 +3,12 @@ for lift success; and its report (the paper's Tables III-V, lift success, figure
 
 For every (object, seed) the env is reset once; every agent searches the *same* observation
 and its rectangle is executed on the same settled scene (the simulator state is restored
-between agents). A search that finds nothing (``SearchResult.found`` false) is a failed lift,
-``failure: "nothing_found"``, not executed. Agents are built afresh for every scene
-(evaluators loaded and kernels compiled before the clock starts) and reset with the scene's
-:func:`episode_seed`, so a resumed or multi-worker run records what a fresh one does.
+between agents; a rectangle another agent already executed on the scene shares that
+execution's outcome, the same bit for bit). A search that finds nothing
+(``SearchResult.found`` false) is a failed lift, ``failure: "nothing_found"``, not executed.
+Agents are built afresh for every scene (evaluators loaded and kernels compiled before the
+clock starts) and reset with the scene's :func:`episode_seed`, so a resumed or multi-worker
+run records what a fresh one does.
 """
 
 from __future__ import annotations
@@ -51,6 +53,11 @@ def run_scene(env, agents: dict, obj: str, seed: int, execute: bool, out: Path, 
     a resume runs them). ``agents``: :func:`benchmarks.agent_calls.build`'s."""
     obs, reset_info = env.reset(seed=seed)
     runs, drawn, stopped = [], {}, None
+    # An execution is a function of the scene's restored state and the rectangle alone
+    # (every agent's grasp starts from the frame's state), so an agent answering a
+    # rectangle another has already executed on this scene shares its outcome, bit for
+    # bit, instead of running the same physics again (a video still films every run).
+    executed: dict[bytes, dict] = {}
     for spec, agent in agents.items():
         try:
             call = agent_calls.search(agent, obs, env.action_space, timeout,
@@ -83,7 +90,9 @@ def run_scene(env, agents: dict, obj: str, seed: int, execute: bool, out: Path, 
             # Its rectangle (NaN) means nothing: not executed, a failed lift if lifts count.
             record.update(success=False if execute else None, failure="nothing_found")
         elif execute:
-            info = env.unwrapped.execute_rectangle(rect)
+            if video or rect.tobytes() not in executed:
+                executed[rect.tobytes()] = env.unwrapped.execute_rectangle(rect)
+            info = executed[rect.tobytes()]
             record.update(success=bool(info["success"]), lift_height=float(info["lift_height"]),
                           failure=info["failure"])
             if video:

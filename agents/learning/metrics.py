@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.stats import rankdata
 
 __all__ = ["MIN_TRIALS", "RULE", "TARGET_PRECISION", "calibrate_threshold", "group_ids", "roc_auc",
            "threshold_metrics", "top1_precision", "wilson_interval"]
@@ -34,6 +33,10 @@ def roc_auc(scores, labels) -> float:
     n_neg = labels.size - n_pos
     if n_pos == 0 or n_neg == 0:
         return float("nan")
+    # Imported here: scipy.stats takes a second or more, and the benchmarks that import
+    # this module for the Wilson interval never rank.
+    from scipy.stats import rankdata
+
     ranks = rankdata(scores)  # 1-based, ties share their average rank
     return float((ranks[labels].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
 

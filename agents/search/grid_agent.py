@@ -69,15 +69,22 @@ def check_threshold(threshold):
     return float(threshold)
 
 
+_WARMED_CLEARANCES: set = set()
+
+
 def _warm_clearance(clearance: FingerClearance) -> None:
     """Compile the clearance kernels (serial and parallel) on a small image, so that no
-    timed search pays for it."""
+    timed search pays for it: once per rule and process (a benchmark builds its agents
+    afresh for every scene; the kernels stay compiled)."""
+    if clearance in _WARMED_CLEARANCES:
+        return
     depth = np.full((64, 64), 0.8, np.float32)
     depth[28:36, 28:36] = 0.78  # something in the top view
     view = clearance.view(depth, np.array([[525.0, 0, 32], [0, 525.0, 32], [0, 0, 1]]),
                           np.array([0.0, 0.0, -1.0, 0.8]))
     for count in (1, PARALLEL_MIN_RECTANGLES):
         view(np.tile([32.0, 32.0, 0.0, 30.0, 20.0], (count, 1)))
+    _WARMED_CLEARANCES.add(clearance)
 
 
 class GridSearchAgent(SearchAgent):

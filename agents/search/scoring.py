@@ -16,6 +16,8 @@ the whole batch, and its answer is checked here.
 from __future__ import annotations
 
 import os
+import threading
+from pathlib import Path
 
 import numpy as np
 
@@ -99,6 +101,7 @@ class DefaultScorer:
         if not path.is_file():
             raise EvaluatorFileError(f"{path}: the shipped {self.size} {stage} evaluator's "
                                      "weight file is missing")
+        self._path = path
         self._scorer: EvaluatorScorer | None = None
 
     def __repr__(self) -> str:
@@ -107,9 +110,7 @@ class DefaultScorer:
     def load(self) -> EvaluatorScorer:
         """Load the evaluator now (e.g. before timing searches); returns the inner scorer."""
         if self._scorer is None:
-            from agents.evaluators import load
-
-            self._scorer = EvaluatorScorer(load(self.size, self.stage))
+            self._scorer = _shipped_scorer(self.size, self.stage, self._path)
         return self._scorer
 
     @property
@@ -124,6 +125,28 @@ class DefaultScorer:
 
     def __call__(self, layer: ImageLayer, rectangles: np.ndarray) -> np.ndarray:
         return self.load()(layer, rectangles)
+
+
+# The shipped evaluators loaded in this process, by name, stage and weight file's identity:
+# every agent made with a shipped evaluator scores with the same read-only network, so a
+# benchmark that builds its agents afresh for every scene reads each file once, not once an
+# agent and a scene (a tenth of a second each on 2 cores).
+_SHIPPED: dict[tuple, EvaluatorScorer] = {}
+_SHIPPED_LOCK = threading.Lock()
+
+
+def _shipped_scorer(size: str, stage: str, path: Path) -> EvaluatorScorer:
+    """The scorer of shipped evaluator ``size``/``stage`` (weight file ``path``), loaded once
+    per process and file contents (a rewritten file, by size and modification time, is read
+    again)."""
+    from agents.evaluators import load
+
+    stat = path.stat()
+    key = (size, stage, str(path), stat.st_size, stat.st_mtime_ns)
+    with _SHIPPED_LOCK:
+        if key not in _SHIPPED:
+            _SHIPPED[key] = EvaluatorScorer(load(size, stage))
+        return _SHIPPED[key]
 
 
 def is_size_name(evaluator) -> bool:
