@@ -181,6 +181,33 @@ def sealed(record: dict) -> dict:
     return record | {"digest": digest(record)}
 
 
+class ResultsWriter:
+    """Writes a growing ``results.json`` the way ``json.dumps(payload, indent=1)`` would, byte
+    for byte, encoding each run once: a command rewrites the file after every scene, and
+    encoding every run again each time grows with the square of the runs (seconds for the
+    default comparison's 720)."""
+
+    def __init__(self):
+        self._runs: list[str] = []
+        self._encoded = 0
+
+    def text(self, payload: dict) -> str:
+        """``payload`` as JSON text; its ``runs`` may only have grown since the last call
+        (the runs encoded before are not looked at again)."""
+        runs = payload["runs"]
+        if len(runs) < self._encoded:
+            raise ValueError(f"results.json's runs shrank from {self._encoded} to {len(runs)}")
+        # indent=1 puts a run two levels deep: its own lines shift by two spaces. JSON text
+        # has no raw newline inside a string, so every newline is one of the layout's.
+        self._runs += [json.dumps(r, indent=1).replace("\n", "\n  ")
+                       for r in runs[self._encoded:]]
+        self._encoded = len(runs)
+        marker = "\0runs\0"
+        head = json.dumps({**payload, "runs": marker}, indent=1)
+        body = "[\n  " + ",\n  ".join(self._runs) + "\n ]" if self._runs else "[]"
+        return head.replace(json.dumps(marker), body, 1)
+
+
 # -- validation ---------------------------------------------------------------------------
 
 

@@ -12,7 +12,6 @@ time per ``out`` (``out/.lock``). Ctrl-C leaves a valid ``results.json``.
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from collections.abc import Callable
@@ -32,7 +31,14 @@ from benchmarks.fingerprint import (
     package_versions,
     plugin_sources,
 )
-from benchmarks.results import SCHEMA_VERSION, check_resumable, invocation, load, record_key
+from benchmarks.results import (
+    SCHEMA_VERSION,
+    ResultsWriter,
+    check_resumable,
+    invocation,
+    load,
+    record_key,
+)
 from grasp_env._gl import check_renderer
 from grasp_env.util.backends import run_tasks
 from grasp_env.util.files import exclusive_lock, write_atomically
@@ -263,11 +269,13 @@ def _run(cfg, out: Path, config: dict, invocations: list[dict], runs: list[dict]
     def reported() -> tuple[list[dict], int]:
         return select_runs(runs, scene_keys, cfg.agents, seeds)
 
+    writer = ResultsWriter()  # runs only grow: each is encoded once, not once a scene
+
     def save():
         payload = {"schema_version": SCHEMA_VERSION, "config": config,
                    "invocations": invocations, "runs": runs,
                    "summary": protocol.summarize(reported()[0])}
-        write_atomically(out / "results.json", json.dumps(payload, indent=1))
+        write_atomically(out / "results.json", writer.text(payload))
 
     planned = sum(len(missing) for _, missing in todo)
     estimate = (f", about {_duration(planned * SECONDS_PER_RUN)} at ~{SECONDS_PER_RUN:g} s a "

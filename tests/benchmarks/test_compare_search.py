@@ -194,6 +194,41 @@ def test_agents_are_reset_with_each_scenes_own_seed(tmp_path):
     assert single_object.episode_seed("comb", 0) != expected[0]
 
 
+def test_a_rectangle_already_executed_on_the_scene_shares_its_outcome(monkeypatch):
+    from agents.search import SearchAgent, SearchResult
+    from grasp_env.env import PyramidGraspEnv
+
+    class Fixed(SearchAgent):
+        def __init__(self, rectangle):
+            self.rectangle = np.array(rectangle, np.float32)
+
+        def search(self, obs):
+            return SearchResult(self.rectangle.copy(), 0.0, 1, 0.0)
+
+    env = PyramidGraspEnv(object="cosmetic")
+    env.reset(seed=0)
+    good = env.reference_rectangles()[0]
+    other = good + np.array([14, -9, 0.4, 0, 0], np.float32)
+    executed = []
+    execute = PyramidGraspEnv.execute_rectangle
+
+    def counting(self, rectangle):
+        executed.append(np.asarray(rectangle).copy())
+        return execute(self, rectangle)
+
+    monkeypatch.setattr(PyramidGraspEnv, "execute_rectangle", counting)
+    agents = {"a": Fixed(good), "b": Fixed(other), "a again": Fixed(good)}
+    runs, _, _ = single_object.run_scene(env, agents, "cosmetic", 0, True, None, False)
+    assert len(executed) == 2  # "a again" answered what "a" executed
+    outcome = [{k: r[k] for k in ("success", "lift_height", "failure")} for r in runs]
+    assert outcome[0] == outcome[2] and outcome[0]["success"]
+    # Sharing is exact: the grasp run again after another one's gives the same outcome.
+    again = execute(env, good)
+    assert {"success": again["success"], "lift_height": again["lift_height"],
+            "failure": again["failure"]} == outcome[0]
+    env.close()
+
+
 # -- Hardening: runs are neither mixed nor lost, bad options fail before the work -------------
 
 NOTHING = "tests.benchmarks.nothing_agent:NothingAgent"

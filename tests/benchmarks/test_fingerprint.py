@@ -137,3 +137,21 @@ def test_constraints_pin_every_dependency_and_every_versioned_package():
     for name in fingerprint.PACKAGES:
         assert name in pins, f"{name} (versioned in results) is not pinned"
     assert pins["torch"].startswith("2.13.0")
+
+
+@pytest.mark.slow
+def test_the_renderer_is_asked_once_beside_other_work(monkeypatch):
+    import subprocess
+
+    monkeypatch.setattr(fingerprint, "_renderer_answer", fingerprint._UNASKED)
+    monkeypatch.setattr(fingerprint, "_renderer_query", None)
+    fingerprint.ask_renderer()  # returns at once: the child answers later
+    child = fingerprint._renderer_query
+    assert isinstance(child, subprocess.Popen)
+    fingerprint.ask_renderer()
+    assert fingerprint._renderer_query is child  # one question, not two
+    answer = fingerprint.renderer_version()
+    assert answer and "|" in answer and child.returncode == 0
+    assert fingerprint.renderer_version() == answer and fingerprint._renderer_query is None
+    fingerprint.ask_renderer()
+    assert fingerprint._renderer_query is None  # answered: nothing more is asked

@@ -137,3 +137,23 @@ def test_the_command_validates_files(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "valid, 1 runs" in captured.out and "repeats run 0" in captured.err
 
+
+
+def test_the_writer_writes_what_json_dumps_does_encoding_each_run_once(monkeypatch):
+    committed = Path(__file__).resolve().parents[2] / "docs" / "compare_search" / "results.json"
+    payload = json.loads(committed.read_text())
+    writer = results.ResultsWriter()
+    for count in (0, 1, 5, len(payload["runs"])):  # as a command's file grows scene by scene
+        grown = payload | {"runs": payload["runs"][:count]}
+        assert writer.text(grown) == json.dumps(grown, indent=1)
+    assert writer.text(payload) == committed.read_text()  # the committed file's very bytes
+    encoded = []
+    dumps = json.dumps
+    monkeypatch.setattr(json, "dumps", lambda value, **kw: encoded.append(value) or dumps(
+        value, **kw))
+    writer.text(payload | {"runs": [*payload["runs"], payload["runs"][0]]})
+    runs = [v for v in encoded if isinstance(v, dict) and "agent" in v]
+    assert runs == [payload["runs"][0]]  # the new run alone, not the 720 again
+    assert all(not isinstance(v, dict) or isinstance(v.get("runs", ""), str) for v in encoded)
+    with pytest.raises(ValueError, match="shrank"):
+        writer.text(payload | {"runs": []})

@@ -170,3 +170,17 @@ def test_only_scenes_every_agent_has_run_are_reported():
 
 def runner_main(argv):
     return compare_search.main(argv)
+
+
+@pytest.mark.slow
+def test_the_comparison_does_not_import_scipy_stats():
+    # scipy.stats is a second or more of the main job's start (agents.learning.metrics ranks
+    # with it; the benchmarks import that module for the Wilson interval alone).
+    import subprocess
+    import sys
+
+    code = ("import sys, benchmarks.compare_search, benchmarks.runner, benchmarks.single_object;"
+            "print(sorted(m for m in sys.modules if m.startswith('scipy.stats')))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300, check=True)
+    assert done.stdout.strip() == "[]"

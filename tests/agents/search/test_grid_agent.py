@@ -103,3 +103,21 @@ def test_the_default_searches_do_not_warn():
             warnings.simplefilter("error")
             with pytest.raises(_Stop):
                 agent.search(observation())
+
+
+def test_the_clearance_kernels_warm_once_per_rule_and_process(monkeypatch):
+    # A benchmark builds its agents afresh for every scene: the kernels stay compiled.
+    from agents.search import grid_agent
+    from agents.search.clearance import FingerClearance
+
+    rule = FingerClearance(tolerance=0.00417)  # a rule nothing else warms
+    grid_agent._warm_clearance(rule)
+    assert rule in grid_agent._WARMED_CLEARANCES
+
+    def refuse(*_):
+        raise AssertionError("warmed again")
+
+    monkeypatch.setattr(FingerClearance, "view", refuse)
+    grid_agent._warm_clearance(rule)  # nothing to do
+    with pytest.raises(AssertionError, match="warmed again"):
+        grid_agent._warm_clearance(FingerClearance(tolerance=0.00418))  # another rule is

@@ -143,6 +143,24 @@ def test_default_scorer_loads_once_on_demand():
     assert DefaultScorer("cascade").load().evaluator.hidden == (50, 50)  # paper by default
 
 
+def test_the_shipped_evaluators_load_once_per_process_and_file(tmp_path, monkeypatch):
+    # A benchmark builds its agents afresh for every scene: they share one loaded network.
+    from agents.evaluators import shipped_path
+    from agents.search import scoring
+
+    first, second = DefaultScorer("cascade", size="small"), DefaultScorer("cascade", size="small")
+    assert first.load() is second.load()
+    assert DefaultScorer("main", size="small").load() is not first.load()  # another stage
+    # Another file (a rewritten one) is read again, never answered from the cache.
+    copy = tmp_path / "weights.pt"
+    copy.write_bytes(shipped_path("small", "cascade").read_bytes())
+    loaded = []
+    monkeypatch.setattr("agents.evaluators.load", lambda *a: loaded.append(a) or object())
+    with pytest.raises(ValueError):  # the stand-in has no score_rectangles: it was loaded
+        scoring._shipped_scorer("small", "cascade", copy)
+    assert loaded == [("small", "cascade")]
+
+
 def test_evaluator_scorer_chunks_give_the_same_scores():
     layer = _layer()
     rng = np.random.default_rng(0)
