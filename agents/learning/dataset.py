@@ -618,7 +618,8 @@ def main(argv=None) -> int:
     print(
         f"{len(data['labels'])} labelled trials in {config.out} ({rate:.1%} positive); "
         f"{stats['new_trials']} new in {stats['seconds']:.1f} s = "
-        f"{stats['trials_per_s']:.1f} trials/s with {config.workers} worker(s) (goal: >= 40/s on 2 workers)"
+        f"{stats['trials_per_s']:.1f} trials/s with {config.workers} worker(s) "
+        "(goal: >= 40/s on 2 workers)"
     )
     return 0
 

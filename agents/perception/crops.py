@@ -38,12 +38,12 @@ rectangles for large batches; about 10 us a candidate with colour on one core he
 from __future__ import annotations
 
 import functools
-import types
 
 import numba
 import numpy as np
 
 from grasp_env import hand_kernel
+from grasp_env.util.threads import SCORING_WORKERS, part_bounds, run_parts
 
 CROP_SIZE = 32
 """Crop side, pixels."""
@@ -57,7 +57,7 @@ DEPTH_CHANNELS = ("height", "valid")
 COLOUR_CHANNELS = ("red", "green", "blue")
 SCALARS = ("opening_m", "jaw_m")
 """Per-rectangle numbers beside the crop: width and height in metres at the grasp height."""
-# Batches at least this large are cut on numba's threads (a launch costs ~0.1 ms).
+# Batches at least this large are split over the scoring workers (a hand-off costs ~0.1 ms).
 PARALLEL_MIN_CROPS = 64
 
 
@@ -86,12 +86,13 @@ def _padded_source(rgb, depth, colour):
     return out
 
 
-def _crop_kernel(source, depth, origin, rectangles, focal, out, scalars, surface):
+@numba.njit(cache=True, nogil=True)
+def _crop_kernel(source, depth, origin, rectangles, focal, out, scalars, surface, start, stop):
     rows, cols = depth.shape
     size = out.shape[2]
     planes = source.shape[2]
     buffer_size = hand_kernel.STRIP_ALONG * hand_kernel.STRIP_ACROSS
-    for r in numba.prange(rectangles.shape[0]):
+    for r in range(start, stop):
         cx, cy, angle, width, height = (rectangles[r, 0], rectangles[r, 1], rectangles[r, 2],
                                         rectangles[r, 3], rectangles[r, 4])
         dx, dy = np.cos(angle), -np.sin(angle)
@@ -151,18 +152,6 @@ def _crop_kernel(source, depth, origin, rectangles, focal, out, scalars, surface
                     out[r, c, j, i] = (w00 * source[y0 - 1, x0 - 1, c]
                                        + w01 * source[y0 - 1, x0, c]
                                        + w10 * source[y0, x0 - 1, c] + w11 * source[y0, x0, c])
-
-
-def _serial_copy(kernel):
-    """A renamed copy of ``kernel`` (numba's disk cache tells builds apart by name)."""
-    serial = types.FunctionType(kernel.__code__, kernel.__globals__, kernel.__name__ + "_serial",
-                                kernel.__defaults__, kernel.__closure__)
-    serial.__qualname__ = kernel.__qualname__ + "_serial"
-    return serial
-
-
-_crops_parallel = numba.njit(cache=True, parallel=True)(_crop_kernel)
-_crops_serial = numba.njit(cache=True)(_serial_copy(_crop_kernel))
 
 
 def _checked_frame(rgb, depth, intrinsics, colour: bool):
@@ -241,16 +230,18 @@ def grasp_crops(rgb, depth, intrinsics, rectangles, colour: bool = True,
         rectangles = rectangles.copy()
         rectangles[:, 0] -= x0
         rectangles[:, 1] -= y0
-    kernel = _crops_parallel if n >= PARALLEL_MIN_CROPS else _crops_serial
-    kernel(source, sub_depth, np.array([x0 + origin[0], y0 + origin[1]], np.int64), rectangles,
-           focal, out, scalars, surface)
+    corner = np.array([x0 + origin[0], y0 + origin[1]], np.int64)
+    parts = SCORING_WORKERS if n >= PARALLEL_MIN_CROPS else 1
+    run_parts(lambda start, stop: _crop_kernel(source, sub_depth, corner, rectangles, focal, out,
+                                               scalars, surface, start, stop),
+              part_bounds(n, parts))
     return out, scalars, surface
 
 
 @functools.cache
 def warm_up() -> None:
-    """Compile (or load from numba's cache) both builds of the crop kernel, with and without
-    colour, so that no timed search pays for it."""
+    """Compile (or load from numba's cache) the crop kernel, with and without colour, so
+    that no timed search pays for it."""
     rng = np.random.default_rng(0)
     depth = rng.uniform(0.7, 0.8, (48, 64)).astype(np.float32)
     rgb = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)

@@ -21,7 +21,7 @@ numba's OpenMP team, whose threads spin for a while after every parallel loop (l
 default): the network that followed shared the two cores with them, and a pyramid's top
 layer took about 1.5x its time. Sleeping workers for both leave nothing spinning. (numba's
 team still runs the reference feature path, :func:`agents.perception.patch_kernel.
-finish_grid`, and the CNN's crops.) The benchmarks time whole searches inside
+finish_grid`, which no search uses.) The benchmarks time whole searches inside
 :func:`single_threaded_torch`, which holds plug-in agents with their own torch networks to
 the same rule. Measured with ``python -m benchmarks.import_order`` (both orders, alternating
 child processes): the per-agent times agree within this machine's noise, torch first or
