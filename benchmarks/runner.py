@@ -12,7 +12,6 @@ time per ``out`` (``out/.lock``). Ctrl-C leaves a valid ``results.json``.
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from collections.abc import Callable
@@ -25,13 +24,21 @@ from benchmarks.agent_calls import describe
 from benchmarks.agent_specs import build_agents, display_names, evaluator_record
 from benchmarks.fingerprint import (
     agent_inputs,
+    ask_renderer,
     code_fingerprint,
     object_collision,
     object_digest,
     package_versions,
     plugin_sources,
 )
-from benchmarks.results import SCHEMA_VERSION, check_resumable, invocation, load, record_key
+from benchmarks.results import (
+    SCHEMA_VERSION,
+    ResultsWriter,
+    check_resumable,
+    invocation,
+    load,
+    record_key,
+)
 from grasp_env._gl import check_renderer
 from grasp_env.util.backends import run_tasks
 from grasp_env.util.files import exclusive_lock, write_atomically
@@ -212,6 +219,7 @@ def run(cfg, argv: list[str] | None = None, module: str = "benchmarks.compare_se
     refused configuration (one ``error:`` line), 130 when interrupted. ``argv`` and
     ``module``: the command recorded, when called from Python (default: this process's)."""
     out = Path(cfg.out)
+    ask_renderer()  # the versions' renderer question runs beside the loading below
     with ExitStack() as held:
         try:
             if not cfg.clutter:  # splits and gen:A..B spelled out: the scenes are objects
@@ -261,11 +269,13 @@ def _run(cfg, out: Path, config: dict, invocations: list[dict], runs: list[dict]
     def reported() -> tuple[list[dict], int]:
         return select_runs(runs, scene_keys, cfg.agents, seeds)
 
+    writer = ResultsWriter()  # runs only grow: each is encoded once, not once a scene
+
     def save():
         payload = {"schema_version": SCHEMA_VERSION, "config": config,
                    "invocations": invocations, "runs": runs,
                    "summary": protocol.summarize(reported()[0])}
-        write_atomically(out / "results.json", json.dumps(payload, indent=1))
+        write_atomically(out / "results.json", writer.text(payload))
 
     planned = sum(len(missing) for _, missing in todo)
     estimate = (f", about {_duration(planned * SECONDS_PER_RUN)} at ~{SECONDS_PER_RUN:g} s a "

@@ -31,12 +31,8 @@ A rectangle whose strip has no reading gets NaN (the env would refuse that grasp
 ``no_depth``).
 
 Sampling is bilinear, depth by normalised convolution with its validity (holes do not drag
-it towards 0); outside the frame everything reads 0. The kernel (numba, one serial build
-that releases the GIL) cuts a large batch in parts on the search's scoring workers
-(:func:`grasp_env.util.threads.run_parts`, as the patch features and the clearance check
-do), never on numba's OpenMP team, whose threads spin after each loop and would take the
-cores from the network that follows; a crop is the same however the batch is split. About
-10 us a candidate with colour on one core here.
+it towards 0); outside the frame everything reads 0. The kernels (numba) run parallel over
+rectangles for large batches; about 10 us a candidate with colour on one core here.
 """
 
 from __future__ import annotations
@@ -61,9 +57,8 @@ DEPTH_CHANNELS = ("height", "valid")
 COLOUR_CHANNELS = ("red", "green", "blue")
 SCALARS = ("opening_m", "jaw_m")
 """Per-rectangle numbers beside the crop: width and height in metres at the grasp height."""
-PARALLEL_MIN_CROPS = 32
-"""Batches at least this large are cut in parts on the scoring workers (a hand-off costs
-about 0.1 ms, ten crops)."""
+# Batches at least this large are split over the scoring workers (a hand-off costs ~0.1 ms).
+PARALLEL_MIN_CROPS = 64
 
 
 def channels(colour: bool) -> tuple[str, ...]:
@@ -92,13 +87,12 @@ def _padded_source(rgb, depth, colour):
 
 
 @numba.njit(cache=True, nogil=True)
-def _crop_kernel(source, depth, origin, rectangles, focal, out, scalars, surface, first, stop):
-    """The crops, scalars and surfaces of rectangles ``first`` to ``stop - 1``."""
+def _crop_kernel(source, depth, origin, rectangles, focal, out, scalars, surface, start, stop):
     rows, cols = depth.shape
     size = out.shape[2]
     planes = source.shape[2]
     buffer_size = hand_kernel.STRIP_ALONG * hand_kernel.STRIP_ACROSS
-    for r in range(first, stop):
+    for r in range(start, stop):
         cx, cy, angle, width, height = (rectangles[r, 0], rectangles[r, 1], rectangles[r, 2],
                                         rectangles[r, 3], rectangles[r, 4])
         dx, dy = np.cos(angle), -np.sin(angle)
@@ -236,18 +230,18 @@ def grasp_crops(rgb, depth, intrinsics, rectangles, colour: bool = True,
         rectangles = rectangles.copy()
         rectangles[:, 0] -= x0
         rectangles[:, 1] -= y0
-    whole_origin = np.array([x0 + origin[0], y0 + origin[1]], np.int64)
+    corner = np.array([x0 + origin[0], y0 + origin[1]], np.int64)
     parts = SCORING_WORKERS if n >= PARALLEL_MIN_CROPS else 1
-    run_parts(lambda first, stop: _crop_kernel(source, sub_depth, whole_origin, rectangles,
-                                               focal, out, scalars, surface, first, stop),
+    run_parts(lambda start, stop: _crop_kernel(source, sub_depth, corner, rectangles, focal, out,
+                                               scalars, surface, start, stop),
               part_bounds(n, parts))
     return out, scalars, surface
 
 
 @functools.cache
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the crop kernels, with and without colour, and
-    split, so that no timed search pays for it."""
+    """Compile (or load from numba's cache) the crop kernel, with and without colour, so
+    that no timed search pays for it."""
     rng = np.random.default_rng(0)
     depth = rng.uniform(0.7, 0.8, (48, 64)).astype(np.float32)
     rgb = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
