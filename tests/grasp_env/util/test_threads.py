@@ -143,6 +143,31 @@ def test_a_pyramid_layer_sized_batch_is_split_and_scores_as_one_call(monkeypatch
             assert len(calls) == min(workers, rows // threads.ROW_ALIGNMENT)
 
 
+def test_a_finer_alignment_splits_a_batch_evenly(monkeypatch):
+    """An evaluator that pads its own passes (the CNN) splits at its finer rounding."""
+    import numpy as np
+
+    from grasp_env.util import threads
+
+    monkeypatch.setattr(threads, "SCORING_WORKERS", 2)
+    monkeypatch.setattr(threads, "_POOL", None)
+    calls = []
+
+    class Counted:
+        def score(self, rows):
+            calls.append(len(rows))
+            return rows.astype(np.float32)
+
+    for rows, parts in ((581, [288, 293]), (22, [8, 14]), (15, [15])):
+        calls.clear()
+        out = threads.score_rows(Counted(), np.arange(rows), min_rows=8, alignment=8)
+        np.testing.assert_array_equal(out, np.arange(rows))
+        assert sorted(calls) == parts  # (the parts run at once, in either order)
+    calls.clear()
+    threads.score_rows(Counted(), np.arange(581), min_rows=64)  # the default: 64-row blocks
+    assert sorted(calls) == [256, 325]
+
+
 def test_run_parts_runs_all_but_the_last_part_on_the_workers_at_once():
     import threading
 
