@@ -87,8 +87,14 @@ def _padded_source(rgb, depth, colour):
 
 
 @numba.njit(cache=True, nogil=True)
-def _crop_kernel(source, depth, origin, rectangles, focal, out, scalars, surface, start, stop):
+def _crop_kernel(source, depth, corner, origin, rectangles, focal, out, scalars, surface,
+                 start, stop):
     rows, cols = depth.shape
+    # The window (``source``, ``depth``) starts at frame pixel ``corner``. A crop's sampling
+    # points are computed from the fraction of its centre alone, and only whole pixels are
+    # added to index the window: its values then depend on the rectangle, not on the window
+    # its batch needed nor on the crop of the frame it was given (``origin``).
+    left, up = corner[0], corner[1]
     size = out.shape[2]
     planes = source.shape[2]
     buffer_size = hand_kernel.STRIP_ALONG * hand_kernel.STRIP_ACROSS
@@ -99,7 +105,10 @@ def _crop_kernel(source, depth, origin, rectangles, focal, out, scalars, surface
         nx, ny = -dy, dx
         # The grasp height (as camera depth): the grasp rule's strip, rounded in the whole
         # frame's pixels (np.rint rounds ties to even, so not shift-invariant).
-        top = hand_kernel.strip_surface(depth, rectangles[r], origin[0], origin[1], 0.0,
+        window_rectangle = rectangles[r].copy()
+        window_rectangle[0] -= left  # exact: integers off a float of no smaller magnitude
+        window_rectangle[1] -= up
+        top = hand_kernel.strip_surface(depth, window_rectangle, origin[0], origin[1], 0.0,
                                         hand_kernel.DEPTH_QUANTILE, np.empty(buffer_size))
         if not top == top:
             surface[r] = np.nan
@@ -114,26 +123,31 @@ def _crop_kernel(source, depth, origin, rectangles, focal, out, scalars, surface
         # Crop pixel (i, j) samples corner + i * step_i + j * step_j (pixel centres).
         ix, iy = pitch * dx, pitch * dy
         jx, jy = pitch * nx, pitch * ny
-        x_first = cx - (size - 1) / 2.0 * (ix + jx)
-        y_first = cy - (size - 1) / 2.0 * (iy + jy)
+        whole_x, whole_y = np.floor(cx), np.floor(cy)  # exact, as are the fractions
+        x_first = (cx - whole_x) - (size - 1) / 2.0 * (ix + jx)
+        y_first = (cy - whole_y) - (size - 1) / 2.0 * (iy + jy)
+        column_shift = np.int64(whole_x) - left + 1  # + 1: the source's border of zeros
+        row_shift = np.int64(whole_y) - up + 1
         for j in range(size):
-            # Shifted by 2 pixels so that int() truncates as floor for every point that can
-            # touch the frame (x >= -1).
-            x = x_first + j * jx + 2.0
-            y = y_first + j * jy + 2.0
+            x = x_first + j * jx
+            y = y_first + j * jy
             for i in range(size):
                 if i > 0:
                     x += ix
                     y += iy
-                if x < 1.0 or y < 1.0 or x >= cols + 2.0 or y >= rows + 2.0:  # all outside
+                floor_x, floor_y = np.floor(x), np.floor(y)
+                # source[y0, x0] holds the point's floor pixel (the window's pixel y0 - 1,
+                # x0 - 1), source[y0 + 1, x0 + 1] the opposite tap.
+                x0 = np.int64(floor_x) + column_shift
+                y0 = np.int64(floor_y) + row_shift
+                if x0 < 0 or y0 < 0 or x0 > cols or y0 > rows:  # both taps outside
                     for c in range(planes):
                         out[r, c, j, i] = 0.0
                     continue
-                x0 = int(x)
-                y0 = int(y)
-                fx = x - x0
-                fy = y - y0
-                # source[y0 - 1, x0 - 1] is image pixel (x0 - 2, y0 - 2): the floor of the point
+                fx = x - floor_x
+                fy = y - floor_y
+                x0 += 1  # the old convention below: taps at [y0 - 1, x0 - 1] .. [y0, x0]
+                y0 += 1
                 w00 = (1.0 - fx) * (1.0 - fy)
                 w01 = fx * (1.0 - fy)
                 w10 = (1.0 - fx) * fy
@@ -226,14 +240,11 @@ def grasp_crops(rgb, depth, intrinsics, rectangles, colour: bool = True,
     window = np.s_[y0 : y1 + 1, x0 : x1 + 1]
     sub_depth = np.ascontiguousarray(depth[window])
     source = _padded_source(rgb[window] if colour else rgb, sub_depth, bool(colour))
-    if (x0, y0) != (0, 0):
-        rectangles = rectangles.copy()
-        rectangles[:, 0] -= x0
-        rectangles[:, 1] -= y0
-    corner = np.array([x0 + origin[0], y0 + origin[1]], np.int64)
+    corner = np.array([x0, y0], np.int64)
+    whole = np.array([x0 + origin[0], y0 + origin[1]], np.int64)  # the window in the image
     parts = SCORING_WORKERS if n >= PARALLEL_MIN_CROPS else 1
-    run_parts(lambda start, stop: _crop_kernel(source, sub_depth, corner, rectangles, focal, out,
-                                               scalars, surface, start, stop),
+    run_parts(lambda start, stop: _crop_kernel(source, sub_depth, corner, whole, rectangles,
+                                               focal, out, scalars, surface, start, stop),
               part_bounds(n, parts))
     return out, scalars, surface
 

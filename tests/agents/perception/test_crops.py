@@ -206,3 +206,25 @@ def test_a_large_batch_is_cut_on_the_scoring_workers_into_the_same_crops(monkeyp
     bounds.clear()
     grasp_crops(rgb, depth, intrinsics(), rects[: crops.PARALLEL_MIN_CROPS - 1])
     assert bounds == [[0, crops.PARALLEL_MIN_CROPS - 1]]  # a small batch: one part
+
+
+def test_a_crop_does_not_depend_on_its_batch():
+    """A rectangle's crop is the same alone and beside one far away (which moves the part of
+    the frame the batch prepares), bit for bit, so a search scores a candidate alike in any
+    layer or agent. Search-like rectangles (integer centres, 15-degree angles) on flat faces
+    without noise, where heights near 0 show the last bits of the sampling points (155 of 186
+    differed when the points were computed in the prepared part's pixels)."""
+    rows, cols = 480, 640
+    k = intrinsics(rows, cols)
+    depth = np.full((rows, cols), 0.8, np.float32)
+    depth[180:300, 240:400] = 0.76
+    rgb = np.random.default_rng(4).integers(0, 256, (rows, cols, 3), dtype=np.uint8)
+    angles = np.deg2rad(np.arange(-90.0, 90.0, 15.0))
+    rects = np.array([[x, y, a, 36.0, 28.0] for x in range(250, 390, 12)
+                      for y in range(190, 290, 12) for a in angles])[::7]
+    far = np.array([[40.0, 30.0, 0.0, 36.0, 28.0]])
+    for rect in rects:
+        alone = grasp_crops(rgb, depth, k, rect[None])
+        beside = grasp_crops(rgb, depth, k, np.vstack([far, rect[None]]))
+        for a, b in zip(alone, beside, strict=True):
+            np.testing.assert_array_equal(a[0], b[1])
