@@ -14,7 +14,9 @@ The agents take turns on each scene, ``--repeats`` rounds, in an order rotated e
 so a slow spell on this shared machine hits them all alike. A search's time is the fastest
 of its repeats (the convention of ``timeit``: the slower runs measure the neighbours); the
 median over all runs is printed beside it. The built-in agents are deterministic, so their
-repeats differ only in time.
+repeats differ only in time. Beside the wall clock, each search's CPU seconds (every thread
+of the process: the search's own work, which other jobs on the cores move less than its
+wall time) give a "x less CPU" ratio; the goals read the wall clock.
 
 The first search of each agent after ``load()`` (the run's first scene, before anything
 else searched in the process) is timed beside a second search of the same scene: ``load()``
@@ -228,6 +230,7 @@ def run(objects, agents, seeds, repeats: int = 3, evaluator: str | None = None,
                 if obj == objects[0]:
                     first.setdefault(a, []).append(seconds)
         runs = {(a, s): [] for a in agents for s in seeds}
+        cpu = {(a, s): [] for a in agents for s in seeds}
         for round_ in range(repeats):
             turn = list(agents[round_ % len(agents):]) + list(agents[:round_ % len(agents)])
             for s, obs in zip(seeds, observations, strict=True):
@@ -235,8 +238,10 @@ def run(objects, agents, seeds, repeats: int = 3, evaluator: str | None = None,
                     network.seconds = scoring.seconds = 0.0
                     times.reset()
                     stage_hook = recording(times) if breakdown else contextlib.nullcontext()
+                    started = time.process_time()  # every thread of the process
                     with single_threaded_torch(), stage_hook:  # as compare_search times them
                         result = built[a].search(obs)
+                    cpu[a, s].append(time.process_time() - started)
                     parts = stage_shares(times, result.seconds) if breakdown else None
                     runs[a, s].append((result, network.seconds, scoring.seconds, parts))
         for a in agents:
@@ -249,6 +254,7 @@ def run(objects, agents, seeds, repeats: int = 3, evaluator: str | None = None,
                 "score": statistics.median(r.score for r, *_ in best),
                 "evaluator_share": statistics.median(n / r.seconds for r, n, *_ in best),
                 "scoring_share": statistics.median(c / r.seconds for r, _, c, _ in best),
+                "cpu_seconds": statistics.median(min(cpu[a, s]) for s in seeds),
             }
             if breakdown:
                 rows[obj, a]["stages"] = {
@@ -275,7 +281,8 @@ def main(argv=None):
     print("| object | agent | seconds | seconds (all runs) | evaluations | score | "
           "evaluator share | scoring share | x faster | x fewer evals |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    columns = ("fast", "fast_all", "fewer", "seconds", "evaluator_share", "scoring_share")
+    columns = ("fast", "fast_all", "fewer", "seconds", "evaluator_share", "scoring_share",
+               "less_cpu")
     per_agent = {a: [] for a in args.agents}
     for obj in args.objects:
         for a in args.agents:
@@ -284,19 +291,24 @@ def main(argv=None):
             fast = _ratio(base and base["seconds"], r["seconds"])
             fast_all = _ratio(base and base["seconds_all_runs"], r["seconds_all_runs"])
             fewer = _ratio(base and base["evaluations"], max(r["evaluations"], 1))
+            less_cpu = _ratio(base and base["cpu_seconds"], r["cpu_seconds"])
             per_agent[a].append((fast, fast_all, fewer, r["seconds"], r["evaluator_share"],
-                                 r["scoring_share"]))
+                                 r["scoring_share"], less_cpu))
             print(f"| {obj} | {a} | {r['seconds']:.4f} | {r['seconds_all_runs']:.4f} | "
                   f"{r['evaluations']:.0f} | {r['score']:.2f} | {r['evaluator_share']:.0%} | "
                   f"{r['scoring_share']:.0%} | {fast:.1f} | {fewer:.1f} |")
     print("\n| agent | median x faster | (all runs) | median x fewer evals | median seconds | "
-          "median evaluator share | median scoring share |")
-    print("|---|---|---|---|---|---|---|")
+          "median evaluator share | median scoring share | median x less CPU |")
+    print("|---|---|---|---|---|---|---|---|")
     medians = {}
     for a, values in per_agent.items():
         m = medians[a] = dict(zip(columns, np.median(np.array(values), axis=0), strict=True))
         print(f"| {a} | {m['fast']:.1f} | {m['fast_all']:.1f} | {m['fewer']:.1f} | "
-              f"{m['seconds']:.4f} | {m['evaluator_share']:.0%} | {m['scoring_share']:.0%} |")
+              f"{m['seconds']:.4f} | {m['evaluator_share']:.0%} | {m['scoring_share']:.0%} | "
+              f"{m['less_cpu']:.1f} |")
+    print("(x less CPU: the CPU seconds of every thread of the process during a search, the "
+          "least of its repeats: less moved by other jobs on the cores than the wall clock, "
+          "which the goals read)")
     print(f"\nThe first search after load() in this process, and a second one of the same "
           f"scene ({args.objects[0]}, seed 0):")
     print("| agent | first search (s) | second search (s) | first / second |")

@@ -18,6 +18,10 @@ def test_small_run_prints_rows_ratios_and_goals(capsys):
         assert 0 < r["evaluator_share"] < r["scoring_share"] <= 1
         # One seed: the fastest of two runs is at most their median.
         assert 0 < r["seconds"] <= r["seconds_all_runs"]
+        # The CPU seconds of the process's threads while it searched: the search's work.
+        assert r["cpu_seconds"] > 0
+    assert pyramid["cpu_seconds"] < base["cpu_seconds"]
+    assert "median x less CPU" in out
     assert "| cosmetic | pyramid-3 |" in out and "Goals for pyramid-3" in out
     assert out.count("MET") == 4  # every goal gets a verdict
 
