@@ -4,7 +4,9 @@
         [--evaluator paper|small|FILE|main=X,cascade=Y]
 
 Prints, per object and agent, the median search seconds, evaluations and score, the
-ratios against global search (same scenes, same run) and where the time goes: the
+ratios against global search on the same evaluators (same scenes, same run; an agent spec
+may name its own, ``--agents global:evaluator=cnn pyramid-3:evaluator=cnn``, which is
+timed as the option's is) and where the time goes: the
 evaluator network's share and the scoring share (patch features + network; the rest is
 the search's own work: search area, pyramid, channel maps, bookkeeping).
 
@@ -12,7 +14,9 @@ The agents take turns on each scene, ``--repeats`` rounds, in an order rotated e
 so a slow spell on this shared machine hits them all alike. A search's time is the fastest
 of its repeats (the convention of ``timeit``: the slower runs measure the neighbours); the
 median over all runs is printed beside it. The built-in agents are deterministic, so their
-repeats differ only in time.
+repeats differ only in time. Beside the wall clock, each search's CPU seconds (every thread
+of the process: the search's own work, which other jobs on the cores move less than its
+wall time) give a "x less CPU" ratio; the goals read the wall clock.
 
 The first search of each agent after ``load()`` (the run's first scene, before anything
 else searched in the process) is timed beside a second search of the same scene: ``load()``
@@ -27,8 +31,10 @@ calls.
 Goals on 2 cores with the paper-size evaluator (the default): pyramid-3 evaluates >= 10x
 fewer candidates and is >= 10x faster than global search with the finger-clearance check
 (>= 12x without it, ``--no-clearance``; medians over the paper's six objects), one
-pyramid-3 search takes <= 12 ms, and the evaluator network's share of its search time is
-at least 60%.
+pyramid-3 search takes <= 15 ms on a quiet machine, and the evaluator network's share of
+its search time is at least 60%. With the CNN evaluator (``--evaluator cnn``, or
+``pyramid-3:evaluator=cnn`` beside ``global:evaluator=cnn``): pyramid-3 is >= 10x faster
+than global search on the CNN and takes <= 30 ms a search (on a quiet machine).
 """
 
 import contextlib
@@ -46,6 +52,8 @@ from agents.perception.patches import warm_up
 from agents.search import CascadeSearch, make
 from agents.search.grid_agent import GridSearchAgent
 from agents.search.registry import evaluator_choices
+from agents.search.scoring import CNN
+from agents.search.specs import parse_agent_spec
 from agents.stages import STAGES as SEARCH_STAGES
 from agents.stages import StageTimes, recording
 from benchmarks.compare_search import DEFAULT_AGENTS, DEFAULT_OBJECTS
@@ -156,15 +164,32 @@ def build(spec: str, network: Clock, scoring: Clock, evaluators: dict | None = N
     agent = make(spec)
     if not isinstance(agent, GridSearchAgent):
         return agent
-    evaluators = evaluators or load_evaluators(None)
+    name, given = parse_agent_spec(spec)
+    evaluators = dict(evaluators or load_evaluators(None))
+    # An evaluator the spec names (pyramid-3:evaluator=cnn) replaces the option's, timed too.
+    for stage, keyword in (("main", "evaluator"), ("cascade", "coarse_evaluator")):
+        if keyword in given:
+            evaluators[stage] = load(given.pop(keyword), stage)
 
     def timed(stage: str):
         return TimedEvaluator(evaluators[stage], network, scoring)
 
-    kwargs = {"evaluator": timed("main"), "clearance": clearance}
+    kwargs = {"evaluator": timed("main"), "clearance": given.pop("clearance", clearance)}
     if isinstance(agent, CascadeSearch):
         kwargs["coarse_evaluator"] = timed("cascade")
-    return make(spec, **kwargs)
+    return make(name, **given, **kwargs)
+
+
+def baseline(spec: str, agents) -> str | None:
+    """The global search among ``agents`` that ``spec`` is compared with: the one with the
+    same evaluators (``pyramid-3:evaluator=cnn`` against ``global:evaluator=cnn``)."""
+    _, given = parse_agent_spec(spec)
+    same = {key: given.get(key) for key in ("evaluator", "coarse_evaluator")}
+    for other in agents:
+        name, theirs = parse_agent_spec(other)
+        if name == "global" and {key: theirs.get(key) for key in same} == same:
+            return other
+    return None
 
 
 def load_evaluators(option: str | None) -> dict:
@@ -205,6 +230,7 @@ def run(objects, agents, seeds, repeats: int = 3, evaluator: str | None = None,
                 if obj == objects[0]:
                     first.setdefault(a, []).append(seconds)
         runs = {(a, s): [] for a in agents for s in seeds}
+        cpu = {(a, s): [] for a in agents for s in seeds}
         for round_ in range(repeats):
             turn = list(agents[round_ % len(agents):]) + list(agents[:round_ % len(agents)])
             for s, obs in zip(seeds, observations, strict=True):
@@ -212,8 +238,10 @@ def run(objects, agents, seeds, repeats: int = 3, evaluator: str | None = None,
                     network.seconds = scoring.seconds = 0.0
                     times.reset()
                     stage_hook = recording(times) if breakdown else contextlib.nullcontext()
+                    started = time.process_time()  # every thread of the process
                     with single_threaded_torch(), stage_hook:  # as compare_search times them
                         result = built[a].search(obs)
+                    cpu[a, s].append(time.process_time() - started)
                     parts = stage_shares(times, result.seconds) if breakdown else None
                     runs[a, s].append((result, network.seconds, scoring.seconds, parts))
         for a in agents:
@@ -226,6 +254,7 @@ def run(objects, agents, seeds, repeats: int = 3, evaluator: str | None = None,
                 "score": statistics.median(r.score for r, *_ in best),
                 "evaluator_share": statistics.median(n / r.seconds for r, n, *_ in best),
                 "scoring_share": statistics.median(c / r.seconds for r, _, c, _ in best),
+                "cpu_seconds": statistics.median(min(cpu[a, s]) for s in seeds),
             }
             if breakdown:
                 rows[obj, a]["stages"] = {
@@ -252,28 +281,34 @@ def main(argv=None):
     print("| object | agent | seconds | seconds (all runs) | evaluations | score | "
           "evaluator share | scoring share | x faster | x fewer evals |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    columns = ("fast", "fast_all", "fewer", "seconds", "evaluator_share", "scoring_share")
+    columns = ("fast", "fast_all", "fewer", "seconds", "evaluator_share", "scoring_share",
+               "less_cpu")
     per_agent = {a: [] for a in args.agents}
     for obj in args.objects:
-        base = rows.get((obj, "global"))
         for a in args.agents:
             r = rows[obj, a]
+            base = rows.get((obj, baseline(a, args.agents)))
             fast = _ratio(base and base["seconds"], r["seconds"])
             fast_all = _ratio(base and base["seconds_all_runs"], r["seconds_all_runs"])
             fewer = _ratio(base and base["evaluations"], max(r["evaluations"], 1))
+            less_cpu = _ratio(base and base["cpu_seconds"], r["cpu_seconds"])
             per_agent[a].append((fast, fast_all, fewer, r["seconds"], r["evaluator_share"],
-                                 r["scoring_share"]))
+                                 r["scoring_share"], less_cpu))
             print(f"| {obj} | {a} | {r['seconds']:.4f} | {r['seconds_all_runs']:.4f} | "
                   f"{r['evaluations']:.0f} | {r['score']:.2f} | {r['evaluator_share']:.0%} | "
                   f"{r['scoring_share']:.0%} | {fast:.1f} | {fewer:.1f} |")
     print("\n| agent | median x faster | (all runs) | median x fewer evals | median seconds | "
-          "median evaluator share | median scoring share |")
-    print("|---|---|---|---|---|---|---|")
+          "median evaluator share | median scoring share | median x less CPU |")
+    print("|---|---|---|---|---|---|---|---|")
     medians = {}
     for a, values in per_agent.items():
         m = medians[a] = dict(zip(columns, np.median(np.array(values), axis=0), strict=True))
         print(f"| {a} | {m['fast']:.1f} | {m['fast_all']:.1f} | {m['fewer']:.1f} | "
-              f"{m['seconds']:.4f} | {m['evaluator_share']:.0%} | {m['scoring_share']:.0%} |")
+              f"{m['seconds']:.4f} | {m['evaluator_share']:.0%} | {m['scoring_share']:.0%} | "
+              f"{m['less_cpu']:.1f} |")
+    print("(x less CPU: the CPU seconds of every thread of the process during a search, the "
+          "least of its repeats: less moved by other jobs on the cores than the wall clock, "
+          "which the goals read)")
     print(f"\nThe first search after load() in this process, and a second one of the same "
           f"scene ({args.objects[0]}, seed 0):")
     print("| agent | first search (s) | second search (s) | first / second |")
@@ -284,10 +319,17 @@ def main(argv=None):
               f"{_ratio(r['first_search'], r['second_search']):.2f} |")
     if args.breakdown:
         print_breakdown(rows, args.objects, args.agents)
-    if "pyramid-3" in medians and "global" in args.agents:
-        m = medians["pyramid-3"]
-        print_goals(m["fast"], m["fewer"], m["seconds"], m["evaluator_share"],
-                    fast_all_runs=m["fast_all"], clearance=args.clearance)
+    main_evaluator = evaluator_choices(args.evaluator)["main"]
+    for a in args.agents:
+        name, given = parse_agent_spec(a)
+        if name != "pyramid-3" or baseline(a, args.agents) is None:
+            continue
+        m = medians[a]
+        if given.get("evaluator", main_evaluator) == CNN:
+            print_cnn_goals(a, m["fast"], m["seconds"], fast_all_runs=m["fast_all"])
+        else:
+            print_goals(m["fast"], m["fewer"], m["seconds"], m["evaluator_share"],
+                        fast_all_runs=m["fast_all"], clearance=args.clearance)
     return rows
 
 
@@ -312,7 +354,7 @@ def print_breakdown(rows: dict, objects, agents) -> None:
 # with the clearance check and without it, the longest search, the network's least share.
 GOAL_SPEEDUP = 10.0
 GOAL_SPEEDUP_WITHOUT_CLEARANCE = 12.0
-GOAL_SEARCH_SECONDS = 0.012
+GOAL_SEARCH_SECONDS = 0.015  # issue 32: on a quiet machine
 GOAL_NETWORK_SHARE = 0.6
 
 
@@ -333,6 +375,28 @@ def print_goals(fast: float, fewer: float, seconds: float, share: float,
          f"{share:.0%}", share >= GOAL_NETWORK_SHARE),
     ]
     print("\nGoals for pyramid-3 (2 cores, paper-size evaluator):")
+    for text, value, met in goals:
+        print(f"- {text}: {value}, {'MET' if met else 'NOT MET'}")
+
+
+# The goals for pyramid-3 on the CNN evaluator: speed-up against global search on the CNN
+# (with the clearance check), the longest search.
+GOAL_CNN_SPEEDUP = 10.0
+GOAL_CNN_SEARCH_SECONDS = 0.030
+
+
+def print_cnn_goals(agent: str, fast: float, seconds: float,
+                    fast_all_runs: float | None = None) -> None:
+    """The issue's goals for pyramid-3 on the CNN evaluator (medians over the objects)."""
+    speed = f"{fast:.1f}x" + ("" if fast_all_runs is None else
+                              f" ({fast_all_runs:.1f}x by the median of all runs)")
+    goals = [
+        (f"is >= {GOAL_CNN_SPEEDUP:g}x faster than global search on the CNN", speed,
+         fast >= GOAL_CNN_SPEEDUP),
+        (f"one search takes <= {GOAL_CNN_SEARCH_SECONDS * 1e3:g} ms (on a quiet machine)",
+         f"{seconds * 1e3:.1f} ms", seconds <= GOAL_CNN_SEARCH_SECONDS),
+    ]
+    print(f"\nGoals for {agent} (2 cores, the CNN evaluator):")
     for text, value, met in goals:
         print(f"- {text}: {value}, {'MET' if met else 'NOT MET'}")
 
