@@ -308,14 +308,28 @@ def _dependencies(spec: str, agent) -> list[str]:
 
 
 def _distribution_version(top: str) -> str:
-    names = metadata.packages_distributions().get(top, [])
+    names = _top_level_distributions(tuple(sys.path)).get(top, [])
     versions = []
     for name in names:
-        try:
-            versions.append(f"{name} {metadata.version(name)}")
-        except metadata.PackageNotFoundError:
-            continue
+        version = _installed_version(name, tuple(sys.path))
+        if version is not None:
+            versions.append(f"{name} {version}")
     return ", ".join(versions) or "stdlib"
+
+
+# Both read every installed distribution's metadata (about 1 s and 0.2 s on 2 cores), and a
+# benchmark asks them for every agent spec and resume: once per search path per process.
+@functools.lru_cache(maxsize=8)
+def _top_level_distributions(search_path: tuple[str, ...]) -> dict[str, list[str]]:
+    return metadata.packages_distributions()
+
+
+@functools.lru_cache(maxsize=256)
+def _installed_version(name: str, search_path: tuple[str, ...]) -> str | None:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return None
 
 
 def agent_digest(spec_name: str) -> str | None:
@@ -374,8 +388,5 @@ def package_versions() -> dict[str, str | None]:
                                        "libc": " ".join(platform.libc_ver()) or None,
                                        "renderer": renderer_version()}
     for name in PACKAGES:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = None
+        versions[name] = _installed_version(name, tuple(sys.path))
     return versions

@@ -36,6 +36,7 @@ if os.environ.get("MUJOCO_GL", "").lower().strip() not in (*BACKENDS, "", "enabl
 
 _context_created = False
 _forked_after_context = False
+_renderer_worked = False  # check_renderer() made one in this process
 
 
 def _after_fork_in_child() -> None:
@@ -91,8 +92,15 @@ def make_renderer(model, height: int, width: int):
 def check_renderer() -> None:
     """Raise :class:`RendererUnavailable` now if this process cannot render: a command line
     that renders in its workers calls it before any work, so that a bad ``MUJOCO_GL`` is
-    its one ``error:`` line rather than a worker's traceback."""
+    its one ``error:`` line rather than a worker's traceback. Once one renderer was made,
+    the backend is known to work (MuJoCo read ``MUJOCO_GL`` at import): later calls only
+    check for a fork (a context costs about 0.2 s, and tests run many commands a process)."""
+    global _renderer_worked
+    if _renderer_worked:
+        renderer_allowed()
+        return
     import mujoco
 
     model = mujoco.MjModel.from_xml_string("<mujoco/>")
     make_renderer(model, 1, 1).close()
+    _renderer_worked = True

@@ -137,3 +137,14 @@ def test_constraints_pin_every_dependency_and_every_versioned_package():
     for name in fingerprint.PACKAGES:
         assert name in pins, f"{name} (versioned in results) is not pinned"
     assert pins["torch"].startswith("2.13.0")
+
+
+def test_a_distribution_on_a_new_search_path_is_versioned(tmp_path, monkeypatch):
+    # The distribution lookups are cached per search path: a path added later is read anew.
+    assert fingerprint._distribution_version("fakemod_fp") == "stdlib"
+    info = tmp_path / "fake_fp-1.2.3.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fake-fp\nVersion: 1.2.3\n")
+    (info / "top_level.txt").write_text("fakemod_fp\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert fingerprint._distribution_version("fakemod_fp") == "fake-fp 1.2.3"

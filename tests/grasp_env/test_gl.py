@@ -48,3 +48,14 @@ def test_the_command_lines_say_it_in_one_line_before_any_work(tmp_path):
     assert done.returncode == 2 and done.stderr.strip().splitlines()[-1].startswith(
         "error: MUJOCO_GL='nope' is not a MuJoCo backend"), done.stderr[-2000:]
     assert "set MUJOCO_GL=egl" in done.stderr and not (tmp_path / "data").exists()
+
+
+def test_a_renderer_is_checked_once_a_process_and_a_fork_still_refuses(monkeypatch):
+    from grasp_env import _gl
+
+    _gl.check_renderer()  # makes one renderer (or has already)
+    monkeypatch.setattr(_gl, "make_renderer", lambda *a: pytest.fail("checked again"))
+    _gl.check_renderer()
+    monkeypatch.setattr(_gl, "_forked_after_context", True)
+    with pytest.raises(RuntimeError, match="forked"):
+        _gl.check_renderer()
