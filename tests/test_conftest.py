@@ -59,3 +59,22 @@ def test_the_readmes_leaderboard_run_and_help_sweep_are_slow():
     for test in (test_readme.test_the_plugin_command_runs_verbatim_from_a_users_directory,
                  test_readme.test_every_python_command_of_the_readme_exists):
         assert "slow" in {mark.name for mark in getattr(test, "pytestmark", [])}, test.__name__
+
+
+def test_a_modules_tests_share_one_worker_and_its_module_fixtures(tmp_path):
+    folder = tmp_path / "suite"
+    folder.mkdir()
+    (folder / "conftest.py").write_text((conftest.TESTS / "conftest.py").read_text())
+    log = tmp_path / "made.log"
+    for module in ("a", "b"):
+        (folder / f"test_{module}.py").write_text(
+            "import os\nimport pytest\n\n@pytest.fixture(scope='module')\ndef made():\n"
+            f"    with open({str(log)!r}, 'a') as f:\n"
+            f"        f.write('{module} ' + os.environ['PYTEST_XDIST_WORKER'] + '\\n')\n\n"
+            "@pytest.mark.parametrize('i', range(6))\ndef test_x(made, i):\n    pass\n")
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "2", "--dist",
+                           "loadgroup", "-p", "no:cacheprovider", str(folder)], cwd=folder,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and "12 passed" in done.stdout, done.stdout + done.stderr
+    made = log.read_text().split()
+    assert sorted(made[::2]) == ["a", "b"], made  # each module's fixture made once
