@@ -17,6 +17,7 @@ import inspect
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 import sysconfig
@@ -248,14 +249,16 @@ def agent_inputs(spec: str, agent=None) -> tuple[dict[str, str], list[str]]:
     warning).
 
     Hashed: a plug-in's sources (:func:`plugin_sources`, named relative to their common
-    folder), the non-Python files beside them (its data: a ``conf.json``, weights; up to
-    :data:`MAX_BESIDE_BYTES` each; ``beside/NAME``), every file or folder a spec argument
+    folder), the non-Python files beside them that a string literal of theirs names (its
+    data: ``HERE / "conf.json"``, weights; up to :data:`MAX_BESIDE_BYTES` each;
+    ``beside/NAME``; a log or a result beside a plug-in in the working directory is no
+    input of it), every file or folder a spec argument
     names (``pyramid-3:evaluator=W.pt``) and every path the built ``agent``'s
     :meth:`~agents.search.base.SearchAgent.dependencies` returns (by the path given); the
     version of every installed distribution the sources import (``package NAME``). Not
     followed: imports that resolve to no file, files beside it over the size limit; files in
-    folders beside it and files a plug-in opens by a computed name are not seen at all
-    (declare them in ``dependencies()``). Empty for a built-in agent naming no file.
+    folders beside it and files a plug-in opens by a computed name (or a glob) are not seen
+    at all (declare them in ``dependencies()``). Empty for a built-in agent naming no file.
     """
     from agents.search.registry import agent_class
     from benchmarks.agent_specs import parse_agent_spec
@@ -267,9 +270,12 @@ def agent_inputs(spec: str, agent=None) -> tuple[dict[str, str], list[str]]:
     if sources:
         root = Path(*_common_parts(sources))
         files += [(_relative(f, root), f) for f in sources]
+    named_in_sources = _string_names(sources)
     for folder in dict.fromkeys(f.parent for f in sources):
         for path in sorted(folder.iterdir()):
             if not path.is_file() or path.suffix in (".py", ".pyc") or path.name.startswith("."):
+                continue
+            if path.name not in named_in_sources:  # a log, a result: nothing it reads
                 continue
             if path.stat().st_size > MAX_BESIDE_BYTES:
                 unfollowed.append(f"{path} ({path.stat().st_size / 2**20:.0f} MiB, not hashed)")
@@ -290,6 +296,22 @@ def agent_inputs(spec: str, agent=None) -> tuple[dict[str, str], list[str]]:
     digests = {label: _digest_files([(label, path)]) for label, path in files}
     digests |= {f"package {top}": _distribution_version(top) for top in sorted(installed)}
     return digests, unfollowed
+
+
+def _string_names(sources: list[Path]) -> set[str]:
+    """The file names the string literals of ``sources`` spell (``"conf.json"``,
+    ``"data/table.bin"`` gives ``table.bin`` and ``data``; f-strings by their literal
+    parts): the files beside a plug-in it can open by name."""
+    names: set[str] = set()
+    for file in sources:
+        try:
+            tree = ast.parse(file.read_text(errors="replace"))
+        except SyntaxError:
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str):
+                names.update(re.split(r"[/\\\s]+", node.value.strip()))
+    return names
 
 
 def _dependencies(spec: str, agent) -> list[str]:
@@ -365,20 +387,51 @@ context.free()
 """
 
 
-@functools.cache
-def renderer_version() -> str | None:
-    """The OpenGL version and renderer MuJoCo renders with here (e.g. ``4.5 (Compatibility
-    Profile) Mesa 22.3.6 | llvmpipe (LLVM 15.0.6, 256 bits)``): a system library, not a
-    Python package, yet it draws every observation. None if it cannot be asked."""
+_RENDERER_TIMEOUT_S = 120
+_UNASKED = object()
+_renderer_query: subprocess.Popen | None = None
+_renderer_answer = _UNASKED
+
+
+def ask_renderer() -> None:
+    """Start asking for :func:`renderer_version` in a child process now and return at once,
+    so that the question (a second or two: the child imports MuJoCo and makes a GL context)
+    overlaps a command's loading instead of adding to it. Calling it again does nothing."""
+    global _renderer_query
+    if _renderer_query is not None or _renderer_answer is not _UNASKED:
+        return
     env = os.environ | {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     if env["MUJOCO_GL"] == "egl":
         env.setdefault("PYOPENGL_PLATFORM", "egl")
     try:
-        done = subprocess.run([sys.executable, "-c", _RENDERER_QUERY], capture_output=True,
-                              text=True, timeout=120, env=env)
-    except (OSError, subprocess.SubprocessError):
+        _renderer_query = subprocess.Popen([sys.executable, "-c", _RENDERER_QUERY],
+                                           stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                           stdin=subprocess.DEVNULL, text=True, env=env)
+    except OSError:
+        _renderer_query = None
+
+
+def renderer_version() -> str | None:
+    """The OpenGL version and renderer MuJoCo renders with here (e.g. ``4.5 (Compatibility
+    Profile) Mesa 22.3.6 | llvmpipe (LLVM 15.0.6, 256 bits)``): a system library, not a
+    Python package, yet it draws every observation. None if it cannot be asked. Asked once
+    per process (the child :func:`ask_renderer` started, if it did)."""
+    global _renderer_query, _renderer_answer
+    if _renderer_answer is _UNASKED:
+        ask_renderer()
+        query, _renderer_query = _renderer_query, None
+        _renderer_answer = None if query is None else _answer(query)
+    return _renderer_answer
+
+
+def _answer(query: subprocess.Popen) -> str | None:
+    try:
+        stdout, _ = query.communicate(timeout=_RENDERER_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        query.kill()
+        query.communicate()
         return None
-    return done.stdout.strip() or None if done.returncode == 0 else None
+    return stdout.strip() or None if query.returncode == 0 else None
 
 
 def package_versions() -> dict[str, str | None]:

@@ -148,3 +148,21 @@ def test_a_distribution_on_a_new_search_path_is_versioned(tmp_path, monkeypatch)
     (info / "top_level.txt").write_text("fakemod_fp\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     assert fingerprint._distribution_version("fakemod_fp") == "fake-fp 1.2.3"
+
+
+@pytest.mark.slow
+def test_the_renderer_is_asked_once_beside_other_work(monkeypatch):
+    import subprocess
+
+    monkeypatch.setattr(fingerprint, "_renderer_answer", fingerprint._UNASKED)
+    monkeypatch.setattr(fingerprint, "_renderer_query", None)
+    fingerprint.ask_renderer()  # returns at once: the child answers later
+    child = fingerprint._renderer_query
+    assert isinstance(child, subprocess.Popen)
+    fingerprint.ask_renderer()
+    assert fingerprint._renderer_query is child  # one question, not two
+    answer = fingerprint.renderer_version()
+    assert answer and "|" in answer and child.returncode == 0
+    assert fingerprint.renderer_version() == answer and fingerprint._renderer_query is None
+    fingerprint.ask_renderer()
+    assert fingerprint._renderer_query is None  # answered: nothing more is asked

@@ -176,3 +176,55 @@ def test_a_part_of_the_frame_with_its_origin_gives_the_frames_crops():
         np.testing.assert_array_equal(a, b)
     with pytest.raises(ValueError, match="origin"):
         grasp_crops(rgb, depth, intrinsics(), rects, origin=(0.5, 0))
+
+
+def test_a_large_batch_is_cut_on_the_scoring_workers_into_the_same_crops(monkeypatch):
+    """Parts of a batch run on the search's sleeping workers (not numba's spinning team), and
+    a crop is the same however the batch is split."""
+    from agents.perception import crops
+    from grasp_env.util import threads
+
+    rgb, depth = scene(3)
+    rng = np.random.default_rng(3)
+    count = 150
+    rects = np.column_stack([rng.uniform(60, 260, count), rng.uniform(40, 200, count),
+                             rng.uniform(-np.pi, np.pi, count), rng.uniform(20, 60, count),
+                             rng.uniform(8, 20, count)])
+    bounds = []
+    split = crops.run_parts
+    monkeypatch.setattr(crops, "run_parts", lambda call, b: (bounds.append(list(b)),
+                                                             split(call, b))[1])
+    with threads.calling_thread_only():  # one part after another: the reference
+        whole = grasp_crops(rgb, depth, intrinsics(), rects)
+    for workers in (2, 4):
+        monkeypatch.setattr(crops, "SCORING_WORKERS", workers)
+        bounds.clear()
+        parts = grasp_crops(rgb, depth, intrinsics(), rects)
+        assert len(bounds[0]) == workers + 1  # split into one part a worker
+        for a, b in zip(whole, parts, strict=True):
+            np.testing.assert_array_equal(a, b)
+    bounds.clear()
+    grasp_crops(rgb, depth, intrinsics(), rects[: crops.PARALLEL_MIN_CROPS - 1])
+    assert bounds == [[0, crops.PARALLEL_MIN_CROPS - 1]]  # a small batch: one part
+
+
+def test_a_crop_does_not_depend_on_its_batch():
+    """A rectangle's crop is the same alone and beside one far away (which moves the part of
+    the frame the batch prepares), bit for bit, so a search scores a candidate alike in any
+    layer or agent. Search-like rectangles (integer centres, 15-degree angles) on flat faces
+    without noise, where heights near 0 show the last bits of the sampling points (155 of 186
+    differed when the points were computed in the prepared part's pixels)."""
+    rows, cols = 480, 640
+    k = intrinsics(rows, cols)
+    depth = np.full((rows, cols), 0.8, np.float32)
+    depth[180:300, 240:400] = 0.76
+    rgb = np.random.default_rng(4).integers(0, 256, (rows, cols, 3), dtype=np.uint8)
+    angles = np.deg2rad(np.arange(-90.0, 90.0, 15.0))
+    rects = np.array([[x, y, a, 36.0, 28.0] for x in range(250, 390, 12)
+                      for y in range(190, 290, 12) for a in angles])[::7]
+    far = np.array([[40.0, 30.0, 0.0, 36.0, 28.0]])
+    for rect in rects:
+        alone = grasp_crops(rgb, depth, k, rect[None])
+        beside = grasp_crops(rgb, depth, k, np.vstack([far, rect[None]]))
+        for a, b in zip(alone, beside, strict=True):
+            np.testing.assert_array_equal(a[0], b[1])
