@@ -47,7 +47,7 @@ from agents.learning.metrics import (
     threshold_metrics,
     top1_precision,
 )
-from agents.learning.shards import iter_scenes, labelling_hands
+from agents.learning.shards import iter_scenes, labelling_hands, trial_fields
 from agents.learning.trainer import (
     EarlyStopping,
     check_scenes,
@@ -344,16 +344,34 @@ def unseen_objects(train: CropSet, test: CropSet, name: str) -> CropSet:
     Raises:
         ValueError: No such trial: every object of ``name`` was trained on.
     """
-    seen = set(np.unique(train.trials["object"]).tolist()) - {""}
-    objects = test.trials["object"]
-    single = test.trials["scene"] == "single" if "scene" in test.trials else \
-        np.ones(len(test), bool)
+    keep = _unseen_rows(train.trials, test.trials, name)
+    return CropSet(test.crops[:, keep], test.scalars[:, keep], test.placed[:, keep],
+                   {field: values[keep] for field, values in test.trials.items()}, test.colour)
+
+
+def _unseen_rows(train_trials: dict, test_trials: dict, name: str) -> np.ndarray:
+    """Rows of ``test_trials`` that are single-object scenes of an object ``train_trials``
+    never holds (see :func:`unseen_objects`); ValueError when there is none."""
+    seen = set(np.unique(train_trials["object"]).tolist()) - {""}
+    objects = test_trials["object"]
+    single = test_trials["scene"] == "single" if "scene" in test_trials else \
+        np.ones(len(objects), bool)
     keep = np.flatnonzero(single & ~np.isin(objects, sorted(seen)) & (objects != ""))
     if not len(keep):
         raise ValueError(f"--test-data {name}: no single-object trial of an object the network "
                          "never saw (held-out objects must be ones absent from --data)")
-    return CropSet(test.crops[:, keep], test.scalars[:, keep], test.placed[:, keep],
-                   {field: values[keep] for field, values in test.trials.items()}, test.colour)
+    return keep
+
+
+def check_test_data(data, test_data) -> None:
+    """Refuse, before any crop is cut, a ``--test-data`` dataset without a trial of an object
+    ``data`` never holds (read from the shards' trial fields alone)."""
+    if not test_data:
+        return
+    fields = ("object", "scene")
+    seen = trial_fields(data, fields)
+    for path in test_data:
+        _unseen_rows(seen, trial_fields(path, fields), str(path))
 
 
 # --- the whole training ----------------------------------------------------------------
@@ -368,6 +386,7 @@ def train_cnn(config) -> dict[str, Any]:
                            weight_decay=config.weight_decay, patience=config.patience,
                            max_minutes=config.minutes)
     cnn_config.check()
+    check_test_data(config.data, config.test_data)
     torch.set_num_threads(config.threads)
     started = time.perf_counter()
     data = build_crop_set(config.data, cnn_config.colour, cnn_config.levels, config.progress)

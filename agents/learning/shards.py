@@ -467,6 +467,32 @@ def load_dataset(directory: str | os.PathLike) -> dict[str, np.ndarray]:
     return {name: np.concatenate([p[name] for p in parts]) for name in common}
 
 
+def trial_fields(directory: str | os.PathLike, names) -> dict[str, np.ndarray]:
+    """The per-trial arrays ``names`` of every shard in ``directory`` (in index order), read
+    without the features, for checks to make before any work; a name no shard holds is left
+    out.
+
+    Raises:
+        ValueError: The directory is missing or holds no shards, or a shard is unreadable.
+    """
+    directory = _dataset_directory(directory)
+    indices = sorted(_shard_files(directory))
+    if not indices:
+        raise ValueError(f"{directory}: no shard_NNNNN.npz files in the dataset directory")
+    parts: dict[str, list] = {name: [] for name in names}
+    for index in indices:
+        path = shard_path(directory, index)
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                for name in names:
+                    if name in archive.files:
+                        parts[name].append(archive[name])
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as error:
+            raise ValueError(f"{path}: truncated or corrupt shard ({error})") from None
+    return {name: np.concatenate(values) for name, values in parts.items()
+            if len(values) == len(indices)}
+
+
 def _dataset_directory(directory: str | os.PathLike) -> Path:
     directory = Path(directory)
     if not directory.is_dir():

@@ -153,10 +153,15 @@ def test_training_learns_the_rule_calibrates_and_reports(datasets, tmp_path):
                                   evaluator.model.head[2].weight.detach())
 
 
-def test_held_out_objects_are_only_the_unseen_ones(datasets, tmp_path, capsys):
+def test_held_out_objects_are_only_the_unseen_ones(datasets, tmp_path, capsys, monkeypatch):
+    from agents.learning import cnn_training
+
     train, test = datasets
-    status = main(["--model", "cnn", "--data", str(train), "--out", str(tmp_path / "c.pt"),
-                   "--test-data", str(train), "--epochs", "1", "--no-progress"])
+    with monkeypatch.context() as patch:  # refused before any crop is cut
+        patch.setattr(cnn_training, "build_crop_set",
+                      lambda *a, **k: pytest.fail("crops cut before the refusal"))
+        status = main(["--model", "cnn", "--data", str(train), "--out", str(tmp_path / "c.pt"),
+                       "--test-data", str(train), "--epochs", "1", "--no-progress"])
     assert status == 2 and "never saw" in capsys.readouterr().err
     assert not (tmp_path / "c.pt").exists()
     seen = build_crop_set(train, colour=False, levels=1, progress=False)

@@ -70,6 +70,20 @@ def test_round_trip_concatenates_shards_in_order(tmp_path):
     assert read_meta(tmp_path)["feature_dim"] == FEATURE_DIM
 
 
+def test_trial_fields_read_the_named_arrays_of_every_shard_in_order(tmp_path):
+    first, second = make_records(7, seed=1), make_records(5, seed=2)
+    write_shard(tmp_path, 1, second)
+    write_shard(tmp_path, 0, first)
+    fields = shards.trial_fields(tmp_path, ("object", "scene_seed", "no_such_field"))
+    assert set(fields) == {"object", "scene_seed"}  # never the features
+    data = load_dataset(tmp_path)
+    for name, values in fields.items():
+        np.testing.assert_array_equal(values, data[name])
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="no shard"):
+        shards.trial_fields(tmp_path / "empty", ("object",))
+
+
 def test_finished_shards_lists_only_complete_shards(tmp_path):
     assert finished_shards(tmp_path / "missing") == set()
     write_shard(tmp_path, 0, make_records(3, seed=0))
