@@ -66,43 +66,54 @@ def test_the_readmes_leaderboard_run_and_help_sweep_are_slow():
         assert "slow" in {mark.name for mark in getattr(test, "pytestmark", [])}, test.__name__
 
 
-SHARED_FIXTURE_MODULE = '''
-import os
+def test_a_modules_tests_share_one_worker_and_its_module_fixtures(tmp_path):
+    folder = tmp_path / "suite"
+    folder.mkdir()
+    (folder / "conftest.py").write_text((conftest.TESTS / "conftest.py").read_text())
+    log = tmp_path / "made.log"
+    for module in ("a", "b"):
+        (folder / f"test_{module}.py").write_text(
+            "import os\nimport pytest\n\n@pytest.fixture(scope='module')\ndef made():\n"
+            f"    with open({str(log)!r}, 'a') as f:\n"
+            f"        f.write('{module} ' + os.environ['PYTEST_XDIST_WORKER'] + '\\n')\n\n"
+            "@pytest.mark.parametrize('i', range(6))\ndef test_x(made, i):\n    pass\n")
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "2", "--dist",
+                           "loadgroup", "-p", "no:cacheprovider", str(folder)], cwd=folder,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and "12 passed" in done.stdout, done.stdout + done.stderr
+    made = log.read_text().split()
+    assert sorted(made[::2]) == ["a", "b"], made  # each module's fixture made once
 
-import pytest
+
+SESSION_FIXTURE = '''
 
 
-@pytest.fixture(scope="module")
-def quick_run(tmp_path_factory):
+@pytest.fixture(scope="session")
+def quick_run():
     with open(os.environ["MADE"], "a") as made:
         made.write("made\\n")
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("i", range(6))
-def test_uses_it(quick_run, i):
-    pass
-
-
-@pytest.mark.parametrize("i", range(6))
-def test_alone(i):
-    pass
 '''
+USES_IT = ("import pytest\n\n\n@pytest.mark.slow\n@pytest.mark.parametrize('i', range(4))\n"
+           "def test_uses_it(quick_run, i):\n    pass\n")
 
 
 @pytest.mark.slow  # two xdist workers in a subprocess
-def test_the_tests_of_a_shared_slow_fixture_make_it_once_on_two_workers(tmp_path):
+def test_the_tests_of_a_shared_slow_fixture_make_it_once_across_modules(tmp_path):
+    # Two modules on a session fixture: one group, on one worker (an xdist_group that pytest 9
+    # ignored left each module a unit of its own, on either worker).
     folder = tmp_path / "shared"
     folder.mkdir()
-    (folder / "conftest.py").write_text((conftest.TESTS / "conftest.py").read_text())
-    (folder / "test_example.py").write_text(SHARED_FIXTURE_MODULE)
+    (folder / "conftest.py").write_text((conftest.TESTS / "conftest.py").read_text()
+                                        + SESSION_FIXTURE)
+    for module in ("a", "b"):
+        (folder / f"test_{module}.py").write_text(USES_IT)
     made = tmp_path / "made.txt"
     done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "2", "--dist",
                            "loadgroup", "-p", "no:cacheprovider", str(folder)], cwd=folder,
                           capture_output=True, text=True, timeout=300,
                           env={**os.environ, "MADE": str(made)})
     assert done.returncode == 0, done.stdout + done.stderr
-    assert "12 passed" in done.stdout
+    assert "8 passed" in done.stdout
     assert made.read_text() == "made\n"  # one worker made it, once
 
 
