@@ -46,9 +46,9 @@ from grasp_env.util.files import exclusive_lock, write_atomically
 LOADING_BAR_DELAY_S = 2.0
 """The objects' loading bar shows once loading has taken this long (many objects)."""
 
-SECONDS_PER_RUN = 0.35
+SECONDS_PER_RUN = 0.2
 """A run's rough cost on the 2-core development VM with the shipped agents (the default
-comparison's 720 runs take about 4 minutes), for the estimate printed before a run."""
+comparison's 720 runs took 135 s in round 5, quiet), for the estimate printed before a run."""
 
 
 @dataclass(frozen=True)
