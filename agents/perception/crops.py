@@ -43,7 +43,7 @@ import numba
 import numpy as np
 
 from grasp_env import hand_kernel
-from grasp_env.util.threads import SCORING_WORKERS, part_bounds, run_parts
+from grasp_env.util.threads import run_range
 
 CROP_SIZE = 32
 """Crop side, pixels."""
@@ -97,7 +97,8 @@ def _crop_kernel(source, depth, corner, origin, rectangles, focal, out, scalars,
     left, up = corner[0], corner[1]
     size = out.shape[2]
     planes = source.shape[2]
-    buffer_size = hand_kernel.STRIP_ALONG * hand_kernel.STRIP_ACROSS
+    strip = np.empty(hand_kernel.STRIP_ALONG * hand_kernel.STRIP_ACROSS)  # scratch of a part
+    window_rectangle = np.empty(5)
     for r in range(start, stop):
         cx, cy, angle, width, height = (rectangles[r, 0], rectangles[r, 1], rectangles[r, 2],
                                         rectangles[r, 3], rectangles[r, 4])
@@ -105,11 +106,11 @@ def _crop_kernel(source, depth, corner, origin, rectangles, focal, out, scalars,
         nx, ny = -dy, dx
         # The grasp height (as camera depth): the grasp rule's strip, rounded in the whole
         # frame's pixels (np.rint rounds ties to even, so not shift-invariant).
-        window_rectangle = rectangles[r].copy()
+        window_rectangle[:] = rectangles[r]
         window_rectangle[0] -= left  # exact: integers off a float of no smaller magnitude
         window_rectangle[1] -= up
         top = hand_kernel.strip_surface(depth, window_rectangle, origin[0], origin[1], 0.0,
-                                        hand_kernel.DEPTH_QUANTILE, np.empty(buffer_size))
+                                        hand_kernel.DEPTH_QUANTILE, strip)
         if not top == top:
             surface[r] = np.nan
             out[r] = 0.0
@@ -242,10 +243,9 @@ def grasp_crops(rgb, depth, intrinsics, rectangles, colour: bool = True,
     source = _padded_source(rgb[window] if colour else rgb, sub_depth, bool(colour))
     corner = np.array([x0, y0], np.int64)
     whole = np.array([x0 + origin[0], y0 + origin[1]], np.int64)  # the window in the image
-    parts = SCORING_WORKERS if n >= PARALLEL_MIN_CROPS else 1
-    run_parts(lambda start, stop: _crop_kernel(source, sub_depth, corner, whole, rectangles,
+    run_range(lambda start, stop: _crop_kernel(source, sub_depth, corner, whole, rectangles,
                                                focal, out, scalars, surface, start, stop),
-              part_bounds(n, parts))
+              n, split=n >= PARALLEL_MIN_CROPS)
     return out, scalars, surface
 
 

@@ -10,8 +10,10 @@
 
 They write rows of the ``(N, 4032)`` output (or the grids) in place, so nothing is gathered
 or scattered in Python. Each is compiled once, serial and without the GIL, over a range of
-its work list; a large batch is split over the scoring workers (:func:`_split`,
-:func:`grasp_env.util.threads.run_parts`), a small one runs on the calling thread.
+its work list; a batch of at least :data:`PARALLEL_MIN_SAMPLES` of work is split over the
+scoring workers (:func:`grasp_env.util.threads.run_range`), a smaller one runs on the
+calling thread. Every item is computed by the same serial code either way, so the split
+never changes a value.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import numba
 import numpy as np
 
 from agents.perception.spec import DEPTH_CHANNEL, FEATURE_CHANNELS, PATCH_SIZE
-from grasp_env.util.threads import SCORING_WORKERS, part_bounds, run_parts
+from grasp_env.util.threads import SCORING_WORKERS, run_parts, run_range
 
 # numba freezes these module globals into the compiled code and its disk cache, which only
 # notices changes to this file; warm_up() checks the cached kernels against the spec.
@@ -37,20 +39,6 @@ WINDOW_COST_SAMPLES = 120
 # development machine, the cost of some 15,000 point samples on one core. Smaller batches (a
 # pyramid's refinement windows) run on the calling thread.
 PARALLEL_MIN_SAMPLES = 30_000
-
-
-def _split(kernel, bounds_or_count, samples: int, *args) -> None:
-    """``kernel(*args, start, stop)`` over its work list (``range(count)``, or the given
-    part bounds), on the scoring workers when the batch has ``PARALLEL_MIN_SAMPLES`` of work,
-    else on the calling thread. Every item is computed by the same serial code either way, so
-    the split never changes a value."""
-    if isinstance(bounds_or_count, int | np.integer):
-        parts = SCORING_WORKERS if samples >= PARALLEL_MIN_SAMPLES else 1
-        bounds = part_bounds(int(bounds_or_count), parts)
-    else:
-        bounds = bounds_or_count if samples >= PARALLEL_MIN_SAMPLES else \
-            [bounds_or_count[0], bounds_or_count[-1]]
-    run_parts(lambda start, stop: kernel(*args, start, stop), bounds)
 
 
 # Reassociation lets LLVM vectorise the patch sums (the order of a float sum changes its last
@@ -144,8 +132,10 @@ def copy_windows(grids, offsets, shapes, group_of, starts, rows, out, normalise,
     (U and V already normalised when ``normalise``): grid ``g`` starts at ``offsets[g]`` and
     has shape ``shapes[g]``; rectangle ``k`` belongs to grid ``group_of[k]``.
     """
-    _split(_copy_windows, len(rows), len(rows) * WINDOW_COST_SAMPLES, grids, offsets, shapes,
-           group_of, starts, rows, out, normalise, y_std_floor, inverse_depth_scale)
+    run_range(lambda start, stop: _copy_windows(grids, offsets, shapes, group_of, starts, rows,
+                                                out, normalise, y_std_floor,
+                                                inverse_depth_scale, start, stop),
+              len(rows), split=len(rows) * WINDOW_COST_SAMPLES >= PARALLEL_MIN_SAMPLES)
 
 
 @numba.njit(cache=True, inline="always")
@@ -250,14 +240,16 @@ def sample_grids(source, geometry, shapes, offsets, row_group, row_index, row_sp
     sampled (the rest of the row is left as it was). Depth and normals get the normalised
     convolution, U and V (with ``chroma``) their constant normalisation.
     """
-    # Parts of equal node counts (rows differ in length).
     done = np.concatenate([[0], np.cumsum(row_span[:, 1] - row_span[:, 0])])
     nodes = int(done[-1])
-    bounds = [0, *np.searchsorted(done, [nodes * i // SCORING_WORKERS
-                                         for i in range(1, SCORING_WORKERS)]).tolist(),
-              len(row_group)]
-    _split(_sample_grids, bounds, nodes, source, geometry, shapes, offsets, row_group, row_index,
-           row_span, grids, min_valid, chroma, chroma_neutral, chroma_gain)
+    bounds = [0, len(row_group)]
+    if nodes >= PARALLEL_MIN_SAMPLES:  # parts of equal node counts (rows differ in length)
+        bounds[1:1] = np.searchsorted(done, [nodes * i // SCORING_WORKERS
+                                             for i in range(1, SCORING_WORKERS)]).tolist()
+    run_parts(lambda start, stop: _sample_grids(source, geometry, shapes, offsets, row_group,
+                                                row_index, row_span, grids, min_valid, chroma,
+                                                chroma_neutral, chroma_gain, start, stop),
+              bounds)
 
 
 @numba.njit(cache=True)
@@ -323,5 +315,7 @@ def sample_patches(source, geometry, rows, out, min_valid, normalise, y_std_floo
     convolution), or 0 where it is below ``min_valid``; then, with ``normalise``, the patch
     becomes a network input.
     """
-    _split(_sample_patches, len(rows), len(rows) * PIXELS, source, geometry, rows, out,
-           min_valid, normalise, y_std_floor, chroma_neutral, chroma_gain, inverse_depth_scale)
+    run_range(lambda start, stop: _sample_patches(source, geometry, rows, out, min_valid,
+                                                  normalise, y_std_floor, chroma_neutral,
+                                                  chroma_gain, inverse_depth_scale, start, stop),
+              len(rows), split=len(rows) * PIXELS >= PARALLEL_MIN_SAMPLES)

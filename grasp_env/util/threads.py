@@ -134,6 +134,12 @@ def run_parts(call, bounds) -> list:
     return [f.result() for f in futures] + [last]
 
 
+def run_range(call, count: int, split: bool = True) -> list:
+    """``call(start, stop)`` over ``range(count)``: in :data:`SCORING_WORKERS` contiguous
+    parts at once (:func:`run_parts`) when ``split``, else in one call on this thread."""
+    return run_parts(call, part_bounds(count, SCORING_WORKERS if split else 1))
+
+
 def score_rows(evaluator, features, min_rows: int = PARALLEL_MIN_ROWS,
                alignment: int = ROW_ALIGNMENT) -> np.ndarray:
     """``evaluator.score(features)`` with the rows split over :data:`SCORING_WORKERS` threads,

@@ -191,13 +191,13 @@ def test_a_large_batch_is_cut_on_the_scoring_workers_into_the_same_crops(monkeyp
                              rng.uniform(-np.pi, np.pi, count), rng.uniform(20, 60, count),
                              rng.uniform(8, 20, count)])
     bounds = []
-    split = crops.run_parts
-    monkeypatch.setattr(crops, "run_parts", lambda call, b: (bounds.append(list(b)),
-                                                             split(call, b))[1])
+    split = threads.run_parts
+    monkeypatch.setattr(threads, "run_parts", lambda call, b: (bounds.append(list(b)),
+                                                               split(call, b))[1])
     with threads.calling_thread_only():  # one part after another: the reference
         whole = grasp_crops(rgb, depth, intrinsics(), rects)
     for workers in (2, 4):
-        monkeypatch.setattr(crops, "SCORING_WORKERS", workers)
+        monkeypatch.setattr(threads, "SCORING_WORKERS", workers)
         bounds.clear()
         parts = grasp_crops(rgb, depth, intrinsics(), rects)
         assert len(bounds[0]) == workers + 1  # split into one part a worker
