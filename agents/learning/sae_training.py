@@ -211,7 +211,6 @@ def class_weights(labels: torch.Tensor) -> torch.Tensor:
     return (counts.sum() / (2 * counts)).float()
 
 
-@torch.inference_mode()
 def mean_bce(model: StackedSparseAutoencoder, features, labels, class_weight=None,
              chunk_size: int = 8192) -> float:
     """Mean binary cross-entropy of ``model`` on ``(features, labels)``, unweighted or with

@@ -197,8 +197,8 @@ class ClearanceView:
     def surface_heights(self, rectangles) -> np.ndarray:
         """``(N,)`` height above the table (metres) of the surface each rectangle's jaws close
         around, as the env reads it (NaN where its strip has no reading)."""
-        return _surface_heights(self.heights, _checked(rectangles), self.parameters,
-                                self.samples)
+        return hand_kernel.strip_surfaces(self.heights, _checked(rectangles), 0, 0, -np.inf,
+                                          hand_kernel.QUANTILE)
 
     def __call__(self, rectangles) -> np.ndarray:
         rectangles = _checked(rectangles)
@@ -333,12 +333,6 @@ def _on_ray(camera, plane, x, y, height):
     return t * rx, t * ry, t
 
 
-
-
-@numba.njit(cache=True)
-def _surface_heights(heights, rectangles, p, samples):
-    """The rule's surface (:func:`grasp_env.hand_kernel.strip_surface`) of every rectangle."""
-    return hand_kernel.strip_surfaces(heights, rectangles, 0, 0, -np.inf, hand_kernel.QUANTILE)
 
 
 @numba.njit(cache=True, inline="always")

@@ -73,9 +73,9 @@ _WARMED_CLEARANCES: set = set()
 
 
 def _warm_clearance(clearance: FingerClearance) -> None:
-    """Compile the clearance kernels (serial and parallel) on a small image, so that no
-    timed search pays for it: once per rule and process (a benchmark builds its agents
-    afresh for every scene; the kernels stay compiled)."""
+    """Compile the clearance kernel (and start the workers a large batch splits over) on a
+    small image, so that no timed search pays for it: once per rule and process (a benchmark
+    builds its agents afresh for every scene; the kernels stay compiled)."""
     if clearance in _WARMED_CLEARANCES:
         return
     depth = np.full((64, 64), 0.8, np.float32)
@@ -143,8 +143,12 @@ class GridSearchAgent(SearchAgent):
 
     def set_hand(self, hand) -> None:
         """Grasp with ``hand`` (see :meth:`SearchAgent.set_hand`): the default clearance
-        checks its footprints, the paper's sizes take its openings."""
+        checks its footprints, the paper's sizes take its openings. The same hand again (a
+        runner hands it over after every reset) keeps what was made for it."""
+        before = self.hand
         super().set_hand(hand)
+        if self.hand == before:
+            return
         if self.clearance_follows_hand:
             self.clearance = FingerClearance(self.hand)
         self._spaces = {}

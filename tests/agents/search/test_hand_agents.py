@@ -29,6 +29,16 @@ def test_make_gives_the_agent_its_hand_and_its_clearance_checks_that_hand():
         agents.make("global", hand={"max_opening": 0.1})
 
 
+def test_the_same_hand_again_keeps_what_the_agent_made_for_it():
+    """Runners hand the hand over after every reset: the same one rebuilds nothing."""
+    agent = agents.make("pyramid-3", hand=SMALL)
+    clearance = agent.clearance
+    agent.set_hand(SMALL.as_dict())
+    assert agent.clearance is clearance
+    agent.set_hand(None)
+    assert agent.clearance is not clearance and agent.clearance.geometry() == reference_hand()
+
+
 def test_the_papers_sizes_follow_the_hand_and_the_frames_scale():
     agent = agents.make("global")
     assert agent.space_for(525.0, 0.8).sizes == DEFAULT_SIZES  # the paper's, exactly
